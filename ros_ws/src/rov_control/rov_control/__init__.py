@@ -1,0 +1,1 @@
+"""rov_control package."""

@@ -1,0 +1,1 @@
+"""rov_msgs_py package."""

@@ -1,0 +1,1 @@
+"""rov_sim package."""

@@ -1,0 +1,106 @@
+# The paper's case (DESIGN.md section 7; paper Section V, Tab. II-V).
+name: paper
+description: >-
+  Cleaning campaign on a monopile: hold surge -0.10 m inside [-0.15, -0.08] m while climbing from
+  20 m to 5 m at 0.06 m/s; JONSWAP Hs 1.8 m / Tp 6.75 s short-crested waves, 0.2 m/s current from
+  the North-West, 35 m tether, 150 N water jet from t = 20 s, 15 Hz noisy feedback.
+duration_s: 250.0
+seed: 2024
+
+timing:
+  sample_rate_hz: 15.0        # control and sensor rate (paper Section V)
+  physics_step_s: 0.016666666666666666   # RK4 step of the plant: 4 sub-steps per sample
+
+environment:
+  gravity_m_s2: 9.82          # Tab. III
+  rho_kg_m3: 1000.0           # Tab. III
+  water_depth_m: 50.0         # Tab. II, d
+
+vehicle:                      # ACOMAR, Tab. III / IV (DESIGN.md 6.1, 6.2)
+  mass_kg: 133.94
+  added_mass_kg: [123.42, 123.42, 311.80]
+  inertia_kg_m2: [19.97, 20.53, 30.08]
+  added_inertia_kg_m2: [133.94, 133.94, 133.94]   # printed as "133.94 kg": copy error, kept as kg m^2
+  volume_m3: 0.134
+  cob_above_com_m: 0.012
+  dimensions_m: [0.46, 0.58, 0.38]                # L, W, H
+  damping_linear: [31.17, 31.17, 0.0, 0.0, 0.0, 0.0]
+  damping_quadratic: [189.5, 189.5, 371.3, 237.9, 237.9, 237.9]
+  damping_cubic: [0.0, 0.0, 900.1, 0.0, 0.0, 0.0]
+  tether_attachment_body_m: [-0.23, 0.0, -0.19]   # top of the rear face
+
+initial:
+  eta: [-0.2, 0.0, 20.0, 0.0, 0.0, 0.0]
+  nu: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+
+waves:                        # DESIGN.md 6.11
+  enabled: true
+  hs_m: 1.8
+  tp_s: 6.75
+  gamma: 3.3
+  main_direction_rad: -0.7854
+  spreading_s: 2.0
+  n_frequencies: 40
+  n_directions: 9
+
+current:                      # DESIGN.md 6.12, eq. (4)
+  enabled: true
+  speed_m_s: 0.2
+  from_direction_rad: -0.7854  # coming from the North-West, flowing to the South-East
+
+tether:                       # Tab. II, DESIGN.md 6.13
+  enabled: true
+  length_m: 35.0
+  diameter_m: 0.033
+  submerged_mass_per_m_kg: 0.043
+  youngs_modulus_pa: 6.4e10
+  normal_drag_coefficient: 1.2
+  tangential_drag_coefficient: 0.01
+  damping_n_s_m: 100.0
+  topside_ned_m: [-20.0, 0.0, 0.0]
+
+jet:                          # DESIGN.md 6.14
+  enabled: true
+  force_n: 150.0
+  on_time_s: 20.0
+
+sensors:                      # DESIGN.md 6.15 (1-sigma per sample)
+  rate_hz: 15.0
+  position_sigma_m: 0.003
+  depth_sigma_m: 0.005
+  roll_pitch_sigma_rad: 0.002
+  yaw_sigma_rad: 0.005
+  linear_velocity_sigma_m_s: 0.003
+  angular_rate_sigma_rad_s: 0.001
+  linear_acceleration_sigma_m_s2: 0.01
+
+reference:                    # Section V
+  surge_m: -0.1
+  sway_m: 0.0
+  start_depth_m: 20.0
+  end_depth_m: 5.0
+  heave_speed_m_s: 0.06
+  attitude_rad: [0.0, 0.0, 0.0]
+
+control:
+  mode: cbf                   # cbf | nominal | observer_open_loop
+  observer:                   # eq. (7), DESIGN.md 6.6-6.8
+    a_per_s: 10.0
+    b_per_s: 10.0
+    input: applied
+    acceleration_source: imu
+  nominal:                    # eq. (15), (17), Tab. V
+    kp: 10.0
+    kd: 3.17
+  cbf:                        # eq. (18)-(25), Tab. V
+    delta_1_m: -0.08
+    delta_2_m: -0.15
+    t1_s: 0.01
+    t2_s: 0.4
+    t3_s: 0.01
+    t4_s: 0.4
+    k1: 0.01
+    k2: 25.0
+    k3: 100.0
+    gamma0: 1.0
+  thrust_limits: [500.0, 500.0, 500.0, 100.0, 100.0, 100.0]   # DESIGN.md 6.16, N and N m
