@@ -84,6 +84,10 @@ reference:                    # Section V
 
 control:
   mode: cbf                   # cbf | nominal | observer_open_loop
+  surge_model:                # control design model (5)-(6): m + m_a,x and Tab. IV surge drag
+    mass_kg: 257.36
+    drag_linear_n_s_m: 31.17
+    drag_quadratic_n_s2_m2: 189.5
   observer:                   # eq. (7), DESIGN.md 6.6-6.8
     a_per_s: 10.0
     b_per_s: 10.0
