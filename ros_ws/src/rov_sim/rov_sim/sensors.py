@@ -1,0 +1,199 @@
+"""Sensor model: what the 15 Hz navigation suite of the vehicle reports (DESIGN.md 6.15).
+
+The paper feeds its controllers "realistic noise measured from the ACOMAR" at 15 Hz (Section V)
+but does not publish the noise. The defaults below are 1-sigma values of the sensor classes such a
+vehicle carries (DESIGN.md 6.15): laser/DVL range to the monopile for surge/sway, a Bar30-class
+pressure sensor for depth, an AHRS for attitude, an A50-class DVL for body velocity and a MEMS IMU
+for angular rate and specific force. Every channel gets independent, white, zero-mean Gaussian
+noise from one seeded ``numpy.random.Generator`` so that a run is reproducible bit for bit.
+
+No ROS imports here (numpy in, numpy out); the sensor node converts a ``Measurement`` into
+nav_msgs/Odometry and sensor_msgs/Imu.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "Measurement",
+    "SensorModel",
+    "SensorParams",
+    "rotation_body_to_ned",
+    "specific_force_body",
+    "wrap_angle",
+]
+
+
+@dataclass(frozen=True)
+class SensorParams:
+    """1-sigma white-noise levels per 15 Hz sample (DESIGN.md 6.15) and the sample rate."""
+
+    rate_hz: float = 15.0  # paper Section V: limited by the feedback available on ACOMAR
+    position_sigma_m: float = 0.003  # N and E (structure-relative surge/sway position)
+    depth_sigma_m: float = 0.005  # D, pressure sensor
+    roll_pitch_sigma_rad: float = 0.002  # phi, theta
+    yaw_sigma_rad: float = 0.005  # psi
+    linear_velocity_sigma_m_s: float = 0.003  # u, v, w (body, DVL)
+    angular_rate_sigma_rad_s: float = 0.001  # p, q, r (gyro)
+    linear_acceleration_sigma_m_s2: float = 0.01  # accelerometer, per axis
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise ValueError(f"sensors.{f.name} = {value!r}: must be a finite real number")
+            if not math.isfinite(value):
+                raise ValueError(f"sensors.{f.name} = {value!r}: must be finite")
+            if f.name == "rate_hz":
+                if value <= 0.0:
+                    raise ValueError(f"sensors.rate_hz = {value!r}: must be > 0")
+            elif value < 0.0:
+                raise ValueError(f"sensors.{f.name} = {value!r}: must be >= 0 (1-sigma)")
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any] | None) -> SensorParams:
+        """Build from the ``sensors`` section of a scenario; unknown keys are an error."""
+        if d is None:
+            return cls()
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(d) - known)
+        if unknown:
+            raise ValueError(
+                f"sensors.{unknown[0]} = {d[unknown[0]]!r}: unknown key "
+                f"(allowed: {', '.join(sorted(known))})"
+            )
+        return cls(**{k: float(v) if _is_real(v) else v for k, v in d.items()})
+
+    @property
+    def eta_sigma(self) -> np.ndarray:
+        """1-sigma of each eta channel [N, E, D, phi, theta, psi]."""
+        return np.array(
+            [
+                self.position_sigma_m,
+                self.position_sigma_m,
+                self.depth_sigma_m,
+                self.roll_pitch_sigma_rad,
+                self.roll_pitch_sigma_rad,
+                self.yaw_sigma_rad,
+            ]
+        )
+
+    @property
+    def nu_sigma(self) -> np.ndarray:
+        """1-sigma of each nu channel [u, v, w, p, q, r]."""
+        return np.array([self.linear_velocity_sigma_m_s] * 3 + [self.angular_rate_sigma_rad_s] * 3)
+
+
+def _is_real(v: Any) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool)
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """One sensor sample. Arrays are float64; sigmas are the 1-sigma used (covariance = sigma^2)."""
+
+    t_s: float
+    eta: np.ndarray  # (6,) [N, E, D, phi, theta, psi], map_ned, psi in (-pi, pi]
+    nu: np.ndarray  # (6,) [u, v, w, p, q, r], base_link_fsd; nu[3:] is the gyro sample
+    specific_force_body: np.ndarray  # (3,) m/s^2, accelerometer at the body origin
+    angular_rate_body: np.ndarray  # (3,) rad/s, identical to nu[3:]
+    eta_sigma: np.ndarray  # (6,)
+    nu_sigma: np.ndarray  # (6,)
+    specific_force_sigma: np.ndarray  # (3,)
+    angular_rate_sigma: np.ndarray  # (3,)
+
+
+def wrap_angle(angle_rad: float | np.ndarray) -> float | np.ndarray:
+    """Wrap to (-pi, pi]; atan2 alone would give [-pi, pi], so -pi is mapped to +pi."""
+    wrapped = np.arctan2(np.sin(angle_rad), np.cos(angle_rad))
+    wrapped = np.where(wrapped <= -np.pi, np.pi, wrapped)
+    return float(wrapped) if np.ndim(wrapped) == 0 else wrapped
+
+
+def rotation_body_to_ned(phi: float, theta: float, psi: float) -> np.ndarray:
+    """R(Theta_nb), zyx convention (Fossen 2021, eq. 2.18); local copy so sensors stand alone."""
+    cphi, sphi = math.cos(phi), math.sin(phi)
+    cth, sth = math.cos(theta), math.sin(theta)
+    cpsi, spsi = math.cos(psi), math.sin(psi)
+    return np.array(
+        [
+            [
+                cpsi * cth,
+                -spsi * cphi + cpsi * sth * sphi,
+                spsi * sphi + cpsi * cphi * sth,
+            ],
+            [
+                spsi * cth,
+                cpsi * cphi + sphi * sth * spsi,
+                -cpsi * sphi + sth * spsi * cphi,
+            ],
+            [-sth, cth * sphi, cth * cphi],
+        ]
+    )
+
+
+def specific_force_body(
+    eta: np.ndarray, nu: np.ndarray, nu_dot: np.ndarray, g: float
+) -> np.ndarray:
+    """Accelerometer reading at the body origin, f = a - g, in body axes (REP-145 convention).
+
+    The inertial acceleration of the origin expressed in body axes is v_dot + omega x v
+    (Fossen 2021, eq. 3.11 with r_g = 0); gravity in NED is [0, 0, g], rotated into the body with
+    R^T. A level vehicle at rest therefore reads [0, 0, -g] (z body points down).
+    """
+    eta = np.asarray(eta, dtype=float)
+    nu = np.asarray(nu, dtype=float)
+    nu_dot = np.asarray(nu_dot, dtype=float)
+    rot = rotation_body_to_ned(eta[3], eta[4], eta[5])
+    return nu_dot[:3] + np.cross(nu[3:], nu[:3]) - rot.T @ np.array([0.0, 0.0, g])
+
+
+class SensorModel:
+    """Seeded white-noise sensor suite; ``sample`` is called once per 15 Hz sample."""
+
+    def __init__(self, params: SensorParams, g: float, seed: int | None) -> None:
+        if not (math.isfinite(g) and g > 0.0):
+            raise ValueError(f"environment.gravity_m_s2 = {g!r}: must be > 0 and finite")
+        self.params = params
+        self.g = float(g)
+        self._rng = np.random.default_rng(seed)
+        self._eta_sigma = params.eta_sigma
+        self._nu_sigma = params.nu_sigma
+        self._acc_sigma = np.full(3, params.linear_acceleration_sigma_m_s2)
+
+    @property
+    def sample_period_s(self) -> float:
+        return 1.0 / self.params.rate_hz
+
+    def sample(
+        self, t_s: float, eta: np.ndarray, nu: np.ndarray, nu_dot: np.ndarray
+    ) -> Measurement:
+        """Measure the true state (eta, nu) and body acceleration nu_dot at time t_s."""
+        eta = np.asarray(eta, dtype=float).reshape(6)
+        nu = np.asarray(nu, dtype=float).reshape(6)
+        nu_dot = np.asarray(nu_dot, dtype=float).reshape(6)
+        # One draw of 15 numbers per sample in a fixed order keeps the stream reproducible and
+        # the channels independent; zero sigma scales the draw to exactly zero.
+        z = self._rng.standard_normal(15)
+        eta_m = eta + self._eta_sigma * z[0:6]
+        eta_m[5] = wrap_angle(eta_m[5])
+        nu_m = nu + self._nu_sigma * z[6:12]
+        f_true = specific_force_body(eta, nu, nu_dot, self.g)
+        f_m = f_true + self._acc_sigma * z[12:15]
+        return Measurement(
+            t_s=float(t_s),
+            eta=eta_m,
+            nu=nu_m,
+            specific_force_body=f_m,
+            angular_rate_body=nu_m[3:].copy(),
+            eta_sigma=self._eta_sigma.copy(),
+            nu_sigma=self._nu_sigma.copy(),
+            specific_force_sigma=self._acc_sigma.copy(),
+            angular_rate_sigma=self._nu_sigma[3:].copy(),
+        )
