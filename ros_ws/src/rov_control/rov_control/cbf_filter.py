@@ -1,0 +1,332 @@
+"""Adaptive high-order CBF safety filter for surge: eq. (18)-(25); DESIGN.md 6.4, 6.9-6.10, 6.16.
+
+Barrier functions on the design model (5)-(6), x = [x1, x2], f2 = -d(x2) x2 / m, g2 = 1/m:
+
+    forward (structure side, eq. 18-19):   B1f = x1 - delta_1
+                                           B2f = L_f B1f + B1f / T1 = x2 + B1f / T1
+    backward (eq. 22-23, typos fixed as in DESIGN.md 6.4):
+                                           B1b = delta_2 - x1
+                                           B2b = L_f B1b + B1b / T3 = -x2 + B1b / T3
+
+Lie derivatives (Definition 1): grad B2f = [1/T1, 1], grad B2b = [-1/T3, -1], hence
+
+    L_f B2f = x2 / T1 + f2,    L_g B2f = 1 / m
+    L_f B2b = -x2 / T3 - f2,   L_g B2b = -1 / m
+
+The input sets are half-lines in the scalar surge force u:
+
+    U_f (eq. 20): L_f B2f + L_g B2f u <= -B2f / T2 - gamma
+                  <=>  u <= u_max = m (-B2f/T2 - gamma - x2/T1 - f2)
+    U_b (eq. 24): L_f B2b + L_g B2b u <= -B2b / T4
+                  <=>  u >= u_min = m (B2b/T4 + x2/T3 + f2)
+
+gamma follows eq. (21) exactly: gamma_dot = k1 min(0, B2f) + k2 max(0, B2f) + k3 max(0, B1f),
+gamma(0) = gamma0. The rate evaluated at sample k is held over [t_k, t_{k+1}) (the same zero-order
+hold the command gets), and for a piecewise-constant rate forward Euler with the actual dt is the
+exact integral: gamma_{k+1} = gamma_k + (t_{k+1} - t_k) Gamma(x_k). Optional clamps gamma_min /
+gamma_max are off by default: the paper lets gamma go negative inside K (DESIGN.md 6.10).
+
+QP (25): min (u - u_nom)^2 over the feasible interval, solved by one persistent, warm-started OSQP
+problem (DESIGN.md 6.9) updated with q, l, u each step. Conflict policy:
+
+* bounds crossed (u_min > u_max): the forward (collision) constraint wins; the lower bound is
+  dropped and ``bounds_crossed`` is set.
+* thrust limit |u| <= L (DESIGN.md 6.16): physical, so it always wins. The CBF interval is
+  intersected with [-L, L]; if the CBF interval lies entirely outside, the command is the limit
+  nearest to it and ``cbf_infeasible`` is set. ``saturated`` is set whenever the command sits on
+  the limit (|u_safe| >= L - 1e-6 N), whether the CBF or u_nom pushed it there.
+* NaN/Inf state or time: the command is 0 N (thrusters idle: the fallback that adds no energy),
+  gamma is held, ``invalid_input`` is set. NaN/Inf u_nom with a valid state: u_nom is replaced by
+  0 N and the CBF constraints still apply; ``invalid_input`` is set.
+* OSQP not solved (never seen in tests): the closed form (clip) is used and ``qp_status`` carries
+  OSQP's status value.
+
+The closed form :func:`closed_form_safe_input` implements the same policy and is the test oracle.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Mapping
+from dataclasses import astuple, dataclass, field, fields
+from typing import Any
+
+import numpy as np
+import osqp
+import scipy.sparse as sp
+
+from rov_control.surge_model import SurgeModelParams, drag_force
+from rov_control.validation import (
+    as_float,
+    check_bool,
+    check_non_negative,
+    check_positive,
+    reject_unknown_keys,
+)
+
+SECTION = "control.cbf"
+OSQP_INFINITY = 1e30  # OSQP treats |bound| >= 1e30 as unbounded
+ACTIVE_TOLERANCE_N = 1e-6  # DESIGN.md 9, filter_active_fraction
+SATURATION_TOLERANCE_N = 1e-6
+QP_NOT_SOLVED = int(osqp.SolverStatus.OSQP_UNSOLVED)
+QP_SOLVED = int(osqp.SolverStatus.OSQP_SOLVED)
+
+
+@dataclass(frozen=True)
+class CbfParams:
+    """Tab. V values; thrust limit from control.thrust_limits[0] (DESIGN.md 6.16)."""
+
+    delta_1_m: float = -0.08
+    delta_2_m: float = -0.15
+    t1_s: float = 0.01
+    t2_s: float = 0.4
+    t3_s: float = 0.01
+    t4_s: float = 0.4
+    k1: float = 0.01
+    k2: float = 25.0
+    k3: float = 100.0
+    gamma0: float = 1.0
+    gamma_min: float | None = None
+    gamma_max: float | None = None
+    # Add the observer estimate to the constraints (u + tau_hat in eq. 20, 24). Off: the paper
+    # leaves tau_dis out of the CBF and relies on gamma for robustness.
+    use_disturbance_estimate: bool = False
+    thrust_limit_n: float | None = 500.0  # None: no limit
+    model: SurgeModelParams = field(default_factory=SurgeModelParams)
+
+    def __post_init__(self) -> None:
+        s = SECTION
+        for key in ("delta_1_m", "delta_2_m", "gamma0"):
+            object.__setattr__(self, key, as_float(f"{s}.{key}", getattr(self, key)))
+        for key in ("t1_s", "t2_s", "t3_s", "t4_s"):
+            object.__setattr__(self, key, check_positive(f"{s}.{key}", getattr(self, key)))
+        for key in ("k1", "k2", "k3"):
+            object.__setattr__(self, key, check_non_negative(f"{s}.{key}", getattr(self, key)))
+        if self.delta_2_m >= self.delta_1_m:
+            raise ValueError(
+                f"{s}.delta_2_m = {self.delta_2_m!r}: must be < {s}.delta_1_m = {self.delta_1_m!r}"
+            )
+        for key in ("gamma_min", "gamma_max"):
+            if getattr(self, key) is not None:
+                object.__setattr__(self, key, as_float(f"{s}.{key}", getattr(self, key)))
+        if self.gamma_min is not None and self.gamma_max is not None:
+            if self.gamma_min > self.gamma_max:
+                raise ValueError(
+                    f"{s}.gamma_min = {self.gamma_min!r}: "
+                    f"must be <= {s}.gamma_max = {self.gamma_max!r}"
+                )
+        if self.gamma_min is not None and self.gamma0 < self.gamma_min:
+            raise ValueError(f"{s}.gamma0 = {self.gamma0!r}: must be >= {self.gamma_min!r}")
+        if self.gamma_max is not None and self.gamma0 > self.gamma_max:
+            raise ValueError(f"{s}.gamma0 = {self.gamma0!r}: must be <= {self.gamma_max!r}")
+        check_bool(f"{s}.use_disturbance_estimate", self.use_disturbance_estimate)
+        if self.thrust_limit_n is not None:
+            lim = check_positive("control.thrust_limits[0]", self.thrust_limit_n)
+            object.__setattr__(self, "thrust_limit_n", lim)
+        if not isinstance(self.model, SurgeModelParams):
+            raise ValueError(f"{s}.model = {self.model!r}: must be a SurgeModelParams")
+
+    @classmethod
+    def from_dict(
+        cls,
+        d: Mapping[str, Any],
+        model: SurgeModelParams | None = None,
+        thrust_limit_n: float | None = 500.0,
+    ) -> CbfParams:
+        allowed = [f.name for f in fields(cls) if f.name not in ("model", "thrust_limit_n")]
+        reject_unknown_keys(SECTION, d, allowed)
+        return cls(
+            **dict(d),
+            thrust_limit_n=thrust_limit_n,
+            model=model if model is not None else SurgeModelParams(),
+        )
+
+
+@dataclass(frozen=True)
+class CbfDiagnostics:
+    """One filter step; field order is the /rov/cbf/state layout (DESIGN.md 4)."""
+
+    stamp_s: float
+    B1f: float
+    B2f: float
+    B1b: float
+    B2b: float
+    gamma: float
+    gamma_rate: float
+    u_nom: float
+    u_safe: float
+    u_min: float
+    u_max: float
+    active: bool
+    bounds_crossed: bool
+    saturated: bool
+    cbf_infeasible: bool
+    invalid_input: bool
+    qp_status: int
+    solve_time_us: float
+
+    @classmethod
+    def labels(cls) -> tuple[str, ...]:
+        return tuple(f.name for f in fields(cls))
+
+    def to_array(self) -> np.ndarray:
+        """float64 vector in :meth:`labels` order (booleans as 0/1)."""
+        return np.array([float(v) for v in astuple(self)])
+
+
+def barrier_values(
+    params: CbfParams, x1_m: float, x2_m_s: float
+) -> tuple[float, float, float, float]:
+    """(B1f, B2f, B1b, B2b), eq. (18), (19), (22), (23) with DESIGN.md 6.4."""
+    b1f = x1_m - params.delta_1_m
+    b2f = x2_m_s + b1f / params.t1_s
+    b1b = params.delta_2_m - x1_m
+    b2b = -x2_m_s + b1b / params.t3_s
+    return b1f, b2f, b1b, b2b
+
+
+def input_bounds(
+    params: CbfParams, x1_m: float, x2_m_s: float, gamma: float, tau_hat_n: float = 0.0
+) -> tuple[float, float]:
+    """(u_min, u_max) from U_b (eq. 24) and U_f (eq. 20); see the module docstring."""
+    _, b2f, _, b2b = barrier_values(params, x1_m, x2_m_s)
+    m = params.model.mass_kg
+    f2 = -float(drag_force(params.model, x2_m_s)) / m
+    u_max = m * (-b2f / params.t2_s - gamma - x2_m_s / params.t1_s - f2)
+    u_min = m * (b2b / params.t4_s + x2_m_s / params.t3_s + f2)
+    if params.use_disturbance_estimate:
+        u_max -= tau_hat_n
+        u_min -= tau_hat_n
+    return u_min, u_max
+
+
+def gamma_rate(params: CbfParams, b1f: float, b2f: float) -> float:
+    """Gamma(x, gamma) of eq. (21)."""
+    return params.k1 * min(0.0, b2f) + params.k2 * max(0.0, b2f) + params.k3 * max(0.0, b1f)
+
+
+def feasible_interval(
+    u_min: float, u_max: float, thrust_limit_n: float | None
+) -> tuple[float, float, bool, bool]:
+    """The interval the QP is posed on: (lo, hi, bounds_crossed, cbf_infeasible).
+
+    Crossed bounds drop the lower (backward) bound; the thrust limit then clips both ends, so an
+    interval entirely outside [-L, L] collapses onto the nearest limit.
+    """
+    crossed = u_min > u_max
+    lo = -math.inf if crossed else u_min
+    hi = u_max
+    if thrust_limit_n is None:
+        return lo, hi, crossed, False
+    lim = thrust_limit_n
+    infeasible = hi < -lim or lo > lim
+    return min(max(lo, -lim), lim), min(max(hi, -lim), lim), crossed, infeasible
+
+
+def closed_form_safe_input(
+    u_nom: float, u_min: float, u_max: float, thrust_limit_n: float | None
+) -> float:
+    """Exact minimiser of the 1-D QP (25): u_nom clipped to :func:`feasible_interval`."""
+    lo, hi, _, _ = feasible_interval(u_min, u_max, thrust_limit_n)
+    return min(max(u_nom, lo), hi)
+
+
+class CbfSafetyFilter:
+    """Stateful filter: gamma, the previous sample time and the persistent OSQP problem."""
+
+    def __init__(self, params: CbfParams, sample_period_s: float) -> None:
+        self.params = params
+        self.sample_period_s = check_positive("sample_period_s", sample_period_s)
+        self._qp = osqp.OSQP()
+        # min 0.5 P u^2 + q u with P = 2, q = -2 u_nom  ==  min (u - u_nom)^2 up to a constant.
+        self._qp.setup(
+            sp.csc_matrix(np.array([[2.0]])),
+            np.array([0.0]),
+            sp.csc_matrix(np.array([[1.0]])),
+            np.array([-OSQP_INFINITY]),
+            np.array([OSQP_INFINITY]),
+            verbose=False,
+            polishing=False,  # polishing prints a line per solve (DESIGN.md 8)
+            warm_starting=True,
+            eps_abs=1e-10,
+            eps_rel=1e-10,
+            max_iter=4000,
+        )
+        self.reset()
+
+    def reset(self) -> None:
+        self.gamma: float = self.params.gamma0
+        self._gamma_rate_prev: float = 0.0
+        self._t_prev: float | None = None
+
+    def _integrate_gamma(self, t_s: float) -> None:
+        p = self.params
+        if self._t_prev is not None and t_s > self._t_prev:
+            self.gamma += (t_s - self._t_prev) * self._gamma_rate_prev
+            if p.gamma_min is not None:
+                self.gamma = max(self.gamma, p.gamma_min)
+            if p.gamma_max is not None:
+                self.gamma = min(self.gamma, p.gamma_max)
+        self._t_prev = t_s if self._t_prev is None else max(self._t_prev, t_s)
+
+    def step(
+        self, t_s: float, x1_m: float, x2_m_s: float, u_nom_n: float, tau_hat_n: float = 0.0
+    ) -> tuple[float, CbfDiagnostics]:
+        """Filter u_nom at sample t_k with the measured state; returns (u_safe [N], diagnostics)."""
+        p = self.params
+        nan = math.nan
+        if not (math.isfinite(t_s) and math.isfinite(x1_m) and math.isfinite(x2_m_s)):
+            return 0.0, CbfDiagnostics(
+                t_s, nan, nan, nan, nan, self.gamma, nan, u_nom_n, 0.0, nan, nan,
+                abs(u_nom_n) > ACTIVE_TOLERANCE_N if math.isfinite(u_nom_n) else True,
+                False, False, False, True, QP_NOT_SOLVED, 0.0,
+            )  # fmt: skip
+        invalid = not (math.isfinite(u_nom_n) and math.isfinite(tau_hat_n))
+        u_nom = u_nom_n if math.isfinite(u_nom_n) else 0.0
+        tau_hat = tau_hat_n if math.isfinite(tau_hat_n) else 0.0
+
+        self._integrate_gamma(t_s)
+        b1f, b2f, b1b, b2b = barrier_values(p, x1_m, x2_m_s)
+        u_min, u_max = input_bounds(p, x1_m, x2_m_s, self.gamma, tau_hat)
+        lo, hi, crossed, infeasible = feasible_interval(u_min, u_max, p.thrust_limit_n)
+
+        t0 = time.perf_counter()
+        self._qp.update(
+            q=np.array([-2.0 * u_nom]),
+            l=np.array([max(lo, -OSQP_INFINITY)]),
+            u=np.array([min(hi, OSQP_INFINITY)]),
+        )
+        result = self._qp.solve(raise_error=False)
+        solve_time_us = (time.perf_counter() - t0) * 1e6
+        status = int(result.info.status_val)
+        if status == QP_SOLVED and result.x is not None and math.isfinite(result.x[0]):
+            u_safe = float(result.x[0])
+        else:
+            u_safe = min(max(u_nom, lo), hi)
+
+        rate = gamma_rate(p, b1f, b2f)
+        self._gamma_rate_prev = rate
+        lim = p.thrust_limit_n
+        saturated = lim is not None and abs(u_safe) >= lim - SATURATION_TOLERANCE_N
+        diag = CbfDiagnostics(
+            stamp_s=t_s,
+            B1f=b1f,
+            B2f=b2f,
+            B1b=b1b,
+            B2b=b2b,
+            gamma=self.gamma,
+            gamma_rate=rate,
+            u_nom=u_nom,
+            u_safe=u_safe,
+            u_min=u_min,
+            u_max=u_max,
+            active=abs(u_safe - u_nom) > ACTIVE_TOLERANCE_N,
+            bounds_crossed=crossed,
+            saturated=saturated,
+            cbf_infeasible=infeasible,
+            invalid_input=invalid,
+            qp_status=status,
+            solve_time_us=solve_time_us,
+        )
+        return u_safe, diag

@@ -1,0 +1,195 @@
+"""Surge disturbance observer, paper eq. (7) with DESIGN.md 6.6-6.8.
+
+Continuous law (eq. 7, with a = b for an unbiased steady state, DESIGN.md 6.7):
+
+    tau_hat_dot = -a tau_hat + b y(t),   y = m u_dot + d(u) u - u_in
+
+For the design model (5), m u_dot + d(u) u = u_in + tau_dis, so y is a measurement of tau_dis and
+tau_hat is tau_dis seen through the first-order low-pass b / (s + a).
+
+Discretisation (exact zero-order hold, DESIGN.md 6.7). The controller only has samples at t_k. Hold
+y at its sample y_k over (t_{k-1}, t_k] and solve the linear ODE exactly over dt_k = t_k - t_{k-1}:
+
+    tau_hat(t_k) = exp(-a dt_k) tau_hat(t_{k-1}) + int_0^{dt_k} exp(-a s) b y_k ds
+                 = exp(-a dt_k) tau_hat_{k-1} + (b / a) (1 - exp(-a dt_k)) y_k
+
+This is stable for every dt (|exp(-a dt)| < 1), unlike forward Euler which needs dt < 2/a, and is
+exact for a piecewise-constant y. The actual dt_k is used, so irregular sample intervals are fine.
+
+Which u_in: m u_dot_k + d(u_k) u_k balances the force that acted over the interval ending at t_k.
+With a zero-order-hold actuator that is the command issued at t_{k-1}. Input option ``applied``
+(default, DESIGN.md 6.6) uses the previous *applied* command (the safety filter's output, what
+the thrusters really produced); ``nominal`` uses the previous nominal command, the paper's literal
+eq. (7). With ``nominal`` the estimate absorbs the filter's correction u_safe - u_nom as if it
+were a disturbance.
+
+Acceleration source (DESIGN.md 6.8): ``imu`` derives u_dot from the accelerometer with
+:func:`surge_acceleration_from_imu`; ``differentiated_velocity`` uses the backward difference
+(u_k - u_{k-1}) / dt_k of the measured surge velocity (noisier: the velocity noise is divided by
+dt).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from rov_control.kinematics import rotation_body_to_ned
+from rov_control.surge_model import SurgeModelParams, drag_force
+from rov_control.validation import (
+    as_float,
+    check_choice,
+    check_positive,
+    reject_unknown_keys,
+)
+
+SECTION = "control.observer"
+INPUT_OPTIONS = ("applied", "nominal")
+ACCELERATION_SOURCES = ("imu", "differentiated_velocity")
+
+# Observer status values (attribute DisturbanceObserver.status after each update).
+STATUS_OK = "ok"
+STATUS_INVALID_INPUT = "invalid_input"  # NaN/Inf input: estimate held
+STATUS_NON_INCREASING_TIME = "non_increasing_time"  # t_k <= t_{k-1}: estimate held
+STATUS_WARMING_UP = "warming_up"  # first sample with differentiated velocity: no u_dot yet
+
+
+@dataclass(frozen=True)
+class ObserverParams:
+    """eq. (7) gains and options. a = b = 10 1/s: about 0.5 s settling (Fig. 2a, DESIGN.md 6.7)."""
+
+    a_per_s: float = 10.0
+    b_per_s: float = 10.0
+    input: str = "applied"
+    acceleration_source: str = "imu"
+    initial_estimate_n: float = 0.0  # the paper initialises at 0 (Fig. 2b)
+    gravity_m_s2: float = 9.82  # Tab. III; passed from the environment section
+    model: SurgeModelParams = field(default_factory=SurgeModelParams)
+
+    def __post_init__(self) -> None:
+        for key in ("a_per_s", "b_per_s", "gravity_m_s2"):
+            object.__setattr__(self, key, check_positive(f"{SECTION}.{key}", getattr(self, key)))
+        object.__setattr__(
+            self,
+            "initial_estimate_n",
+            as_float(f"{SECTION}.initial_estimate_n", self.initial_estimate_n),
+        )
+        check_choice(f"{SECTION}.input", self.input, INPUT_OPTIONS)
+        check_choice(
+            f"{SECTION}.acceleration_source", self.acceleration_source, ACCELERATION_SOURCES
+        )
+        if not isinstance(self.model, SurgeModelParams):
+            raise ValueError(f"{SECTION}.model = {self.model!r}: must be a SurgeModelParams")
+
+    @classmethod
+    def from_dict(
+        cls,
+        d: Mapping[str, Any],
+        model: SurgeModelParams | None = None,
+        gravity_m_s2: float = 9.82,
+    ) -> ObserverParams:
+        allowed = ("a_per_s", "b_per_s", "input", "acceleration_source", "initial_estimate_n")
+        reject_unknown_keys(SECTION, d, allowed)
+        return cls(
+            **dict(d),
+            gravity_m_s2=gravity_m_s2,
+            model=model if model is not None else SurgeModelParams(),
+        )
+
+
+def surge_acceleration_from_imu(
+    specific_force_body: ArrayLike,
+    angular_rate_body: ArrayLike,
+    velocity_body: ArrayLike,
+    phi: float,
+    theta: float,
+    g: float,
+) -> float:
+    """Surge acceleration u_dot from an accelerometer sample.
+
+    An accelerometer at the body origin reads the specific force (REP-145, docs/CONTRACTS.md
+    sensors): f = v_dot + omega x v - R^T [0, 0, g] (Fossen 2021 section 14.4, the body-frame
+    acceleration v_dot + omega x v minus gravity). Solving for the body-fixed derivative:
+
+        u_dot = f_x + (R^T [0, 0, g])_x - (omega x v)_x = f_x - g sin(theta) - (q w - r v)
+
+    psi drops out since R^T [0, 0, g] only depends on roll and pitch.
+    """
+    f = np.asarray(specific_force_body, dtype=float)
+    omega = np.asarray(angular_rate_body, dtype=float)
+    v = np.asarray(velocity_body, dtype=float)
+    gravity_body = rotation_body_to_ned(phi, theta, 0.0).T @ np.array([0.0, 0.0, g])
+    return float(f[0] + gravity_body[0] - np.cross(omega, v)[0])
+
+
+class DisturbanceObserver:
+    """Exact-ZOH discrete eq. (7); one :meth:`update` per sensor sample."""
+
+    def __init__(self, params: ObserverParams, sample_period_s: float) -> None:
+        self.params = params
+        self.sample_period_s = check_positive("sample_period_s", sample_period_s)
+        self.reset()
+
+    def reset(self) -> None:
+        self.tau_hat_n: float = self.params.initial_estimate_n
+        self.status: str = STATUS_OK
+        self._t_prev: float | None = None
+        self._u_prev: float | None = None
+
+    def update(
+        self,
+        t_s: float,
+        u_m_s: float,
+        u_dot_m_s2: float | None,
+        tau_applied_prev_n: float,
+        tau_nominal_prev_n: float | None = None,
+    ) -> float:
+        """Advance to sample t_k and return tau_hat_k [N].
+
+        u_m_s: measured surge velocity u_k; u_dot_m_s2: surge acceleration (required for the
+        ``imu`` source, ignored for ``differentiated_velocity``); tau_applied_prev_n /
+        tau_nominal_prev_n: the applied / nominal surge command issued at t_{k-1} (the one that
+        acted over (t_{k-1}, t_k]; ``tau_nominal_prev_n`` is required with input ``nominal``).
+        Invalid input (NaN/Inf, time not increasing) leaves the estimate unchanged and sets
+        :attr:`status`; the call never raises for bad *data*.
+        """
+        p = self.params
+        if p.input == "nominal":
+            if tau_nominal_prev_n is None:
+                raise ValueError("observer input 'nominal' needs tau_nominal_prev_n")
+            u_in = tau_nominal_prev_n
+        else:
+            u_in = tau_applied_prev_n
+        uses_imu = p.acceleration_source == "imu"
+        values = [t_s, u_m_s, u_in] + ([u_dot_m_s2] if uses_imu else [])
+        if not all(v is not None and math.isfinite(v) for v in values):
+            self.status = STATUS_INVALID_INPUT
+            return self.tau_hat_n
+        if self._t_prev is None:
+            # First sample: no interval behind it; the nominal period stands in for dt.
+            dt = self.sample_period_s
+        else:
+            dt = t_s - self._t_prev
+            if dt <= 0.0:
+                self.status = STATUS_NON_INCREASING_TIME
+                return self.tau_hat_n
+        if uses_imu:
+            u_dot = float(u_dot_m_s2)  # type: ignore[arg-type]
+        elif self._u_prev is None:
+            self._t_prev, self._u_prev = t_s, u_m_s
+            self.status = STATUS_WARMING_UP
+            return self.tau_hat_n
+        else:
+            u_dot = (u_m_s - self._u_prev) / dt
+        m = p.model.mass_kg
+        y = m * u_dot + float(drag_force(p.model, u_m_s)) - u_in
+        decay = math.exp(-p.a_per_s * dt)
+        self.tau_hat_n = decay * self.tau_hat_n + (p.b_per_s / p.a_per_s) * (1.0 - decay) * y
+        self._t_prev, self._u_prev = t_s, u_m_s
+        self.status = STATUS_OK
+        return self.tau_hat_n

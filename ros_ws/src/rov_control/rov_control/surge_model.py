@@ -1,0 +1,81 @@
+"""Control design model of the surge motion, paper eq. (5)-(6).
+
+    x = [x1, x2] = [eta_1, nu_1]      (structure-relative surge position, surge velocity)
+    x_dot = f(x) + g(x) (u + tau_dis)
+    f(x) = [x2, -d(x2) x2 / m],  g(x) = [0, 1/m],  m = m_RB + m_a,x
+
+The paper prints f and g as matrices; read as vector fields they are the above (eq. 6 with the
+drag term of Tab. IV). d(x2) x2 = (d_lin + d_quad |x2|) x2 is the surge row of D(nu) nu with the
+absolute values restored (DESIGN.md 6.1; Fossen 2021 section 6.4, linear plus quadratic damping).
+The model assumes the vehicle faces the structure (psi = 0), so body surge = NED North = x1.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from rov_control.validation import (
+    check_non_negative,
+    check_positive,
+    reject_unknown_keys,
+    set_checked,
+)
+
+SECTION = "control.surge_model"
+
+
+@dataclass(frozen=True)
+class SurgeModelParams:
+    """m + m_a,x and the Tab. IV surge drag coefficients (paper Tab. III / IV)."""
+
+    mass_kg: float = 257.36  # m + m_a,x = 133.94 + 123.42 kg, Tab. III
+    drag_linear_n_s_m: float = 31.17  # Tab. IV
+    drag_quadratic_n_s2_m2: float = 189.5  # Tab. IV
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "mass_kg", check_positive(f"{SECTION}.mass_kg", self.mass_kg))
+        for key in ("drag_linear_n_s_m", "drag_quadratic_n_s2_m2"):
+            set_checked(self, SECTION, key, check_non_negative)
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> SurgeModelParams:
+        reject_unknown_keys(SECTION, d, cls.__dataclass_fields__)
+        return cls(**dict(d))
+
+
+def drag_coefficient(params: SurgeModelParams, x2: ArrayLike) -> NDArray[np.float64] | float:
+    """d(x2) = d_lin + d_quad |x2| [N s/m], so that the drag force is d(x2) x2 (DESIGN.md 6.1)."""
+    return params.drag_linear_n_s_m + params.drag_quadratic_n_s2_m2 * np.abs(x2)
+
+
+def drag_force(params: SurgeModelParams, x2: ArrayLike) -> NDArray[np.float64] | float:
+    """d(x2) x2 [N]: the drag force opposing the motion (Tab. IV surge row, sign restored)."""
+    return drag_coefficient(params, x2) * np.asarray(x2, dtype=float)
+
+
+def drag_force_derivative(params: SurgeModelParams, x2: ArrayLike) -> NDArray[np.float64] | float:
+    """d/dx2 [d(x2) x2] = d_lin + 2 d_quad |x2|, needed by the Lie derivatives of the CBFs."""
+    return params.drag_linear_n_s_m + 2.0 * params.drag_quadratic_n_s2_m2 * np.abs(x2)
+
+
+def drift(params: SurgeModelParams, x: ArrayLike) -> NDArray[np.float64]:
+    """f(x) of eq. (6): [x2, -d(x2) x2 / m]."""
+    x = np.asarray(x, dtype=float)
+    return np.array([x[1], -drag_force(params, x[1]) / params.mass_kg])
+
+
+def input_vector(params: SurgeModelParams) -> NDArray[np.float64]:
+    """g(x) of eq. (6): [0, 1/m] (state independent)."""
+    return np.array([0.0, 1.0 / params.mass_kg])
+
+
+def dynamics(
+    params: SurgeModelParams, x: ArrayLike, u_n: float, tau_dis_n: float = 0.0
+) -> NDArray[np.float64]:
+    """x_dot of eq. (5) for a surge force u and disturbance tau_dis."""
+    return drift(params, x) + input_vector(params) * (u_n + tau_dis_n)
