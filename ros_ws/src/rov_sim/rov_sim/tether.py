@@ -164,7 +164,8 @@ class TetherParams:
             )
         if self.time_scheme not in TIME_SCHEMES:
             raise ValueError(
-                f"tether.time_scheme = {self.time_scheme!r}: must be one of {', '.join(TIME_SCHEMES)}"
+                f"tether.time_scheme = {self.time_scheme!r}: "
+                f"must be one of {', '.join(TIME_SCHEMES)}"
             )
         top = self.topside_ned_m
         if len(top) != 3 or not all(
@@ -207,7 +208,7 @@ class TetherParams:
         return math.pi * self.diameter_m**2 / 4.0
 
     def dry_mass_per_m_kg(self, rho_kg_m3: float) -> float:
-        """MoorDyn's Mass/m is the dry mass: submerged mass plus the displaced water (Archimedes)."""
+        """MoorDyn's Mass/m is the dry mass: submerged mass plus displaced water (Archimedes)."""
         return self.submerged_mass_per_m_kg + rho_kg_m3 * self.area_m2()
 
     def axial_stiffness_n(self) -> float:
@@ -265,7 +266,7 @@ def _input_file_text(p: TetherParams, env: EnvironmentLike, attachment_md: np.nd
             "ID Attachment X Y Z Mass Volume CdA Ca",
             "(#) (word/ID) (m) (m) (m) (kg) (m^3) (m^2) (-)",
             f"1 Fixed {_f(top[0])} {_f(top[1])} {_f(top[2])} 0 0 0 0",
-            f"2 Coupled {_f(attachment_md[0])} {_f(attachment_md[1])} {_f(attachment_md[2])} 0 0 0 0",
+            f"2 Coupled {' '.join(_f(c) for c in attachment_md)} 0 0 0 0",
             "---------------------- LINES -----------------------------------------------",
             "ID LineType AttachA AttachB UnstrLen NumSegs LineOutputs",
             "(#) (name) (ID) (ID) (m) (-) (-)",
