@@ -1,0 +1,179 @@
+"""Sliding-mode control of sway, heave, roll, pitch and yaw (paper Section IV, refs [26], [28]).
+
+The paper only says the five non-surge DOFs are "stabilized on the reference by a sliding mode
+controller"; it gives no gains. This is the standard first-order sliding surface with a boundary
+layer (Slotine & Li 1991, ch. 7.1-7.2; Fossen 2021 section 16.1, with the per-DOF decoupled form),
+written in the NED / Euler-angle coordinates in which the references are given:
+
+    e = eta_d - eta (angles wrapped),  e_dot = eta_d_dot - J(eta) nu,  s = e_dot + lambda e
+    tau_eta,i = M_ii (eta_d_ddot,i + lambda_i e_dot,i) + K_i sat(s_i / phi_i)
+    tau = J(eta)^T tau_eta + [D(nu) nu + g(eta)]_{non-surge rows}
+
+* M_ii = m + m_a (sway, heave) or I + I_a (roll, pitch, yaw), Tab. III (DESIGN.md 6.2); the
+  NED-coordinate inertia J^-T M J^-1 is taken as its small-angle diagonal.
+* The damping compensation D(nu) nu uses the Tab. IV coefficients on the body velocity (the
+  relative velocity is unknown to the controller; the current is left to the robust term).
+* sat() with boundary layer phi replaces sign() to limit chatter (Slotine & Li 7.2); inside the
+  layer the robust term is a proportional gain K/phi on s.
+* J^T maps the generalized NED forces to the body wrench (power balance tau . nu = tau_eta .
+  eta_dot, Fossen 2021 section 2.2); rov_control keeps its own copy of J (no rov_sim import).
+* Restoring compensation g(eta) (Fossen 2021 eq. 4.6) is optional and on by default.
+
+Combination with the surge chain: the body-x entry of the returned wrench is 0. Surge is the
+Lyapunov law (15)-(17) filtered by the CBF (25); anything the SMC would put on body x (only
+non-zero for non-zero attitude) is reported as ``discarded_body_x_n`` and not applied, so that
+no surge force bypasses the safety filter. The full wrench is [u_safe, tau_smc[1:]].
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from rov_control.kinematics import jacobian, rotation_body_to_ned, wrap_angle
+from rov_control.validation import (
+    check_bool,
+    check_non_negative,
+    check_positive,
+    check_vector,
+    reject_unknown_keys,
+)
+
+SECTION = "control.sliding_mode"
+DOFS = ("sway", "heave", "roll", "pitch", "yaw")
+_IDX = np.arange(1, 6)  # indices of the five DOFs in eta / nu / tau
+
+
+def _vector(name: str, value: Any, positive: bool) -> tuple[float, ...]:
+    items = check_vector(name, value, 5)
+    check = check_positive if positive else check_non_negative
+    return tuple(check(f"{name}[{i}]", v) for i, v in enumerate(items))
+
+
+@dataclass(frozen=True)
+class SlidingModeParams:
+    """Per-DOF tuples ordered sway, heave, roll, pitch, yaw. Gains are this project's choice."""
+
+    # Tab. III: m + m_a,y, m + m_a,z, I_xx + I_a, I_yy + I_a, I_zz + I_a (kg, kg m^2).
+    inertia: tuple[float, ...] = (257.36, 445.74, 153.91, 154.47, 164.02)
+    # Tab. IV (DESIGN.md 6.1): force = (lin + quad |v| + cubic v^2) v.
+    damping_linear: tuple[float, ...] = (31.17, 0.0, 0.0, 0.0, 0.0)
+    damping_quadratic: tuple[float, ...] = (189.5, 371.3, 237.9, 237.9, 237.9)
+    damping_cubic: tuple[float, ...] = (0.0, 900.1, 0.0, 0.0, 0.0)
+    # Sliding-surface slope [1/s]: error time constant 1 s in translation, 0.5 s in attitude.
+    lambda_per_s: tuple[float, ...] = (1.0, 1.0, 2.0, 2.0, 2.0)
+    # Robust gain K [N, N m]: above the slowly varying residual after the observer-free model
+    # (current drag on sway ~ 20 N, tether and wave loads of the order of 100 N near the surface).
+    gain: tuple[float, ...] = (200.0, 300.0, 30.0, 30.0, 30.0)
+    # Boundary layer phi on s [m/s, rad/s]: K/phi is a 15 Hz-stable gain on s (K T / (phi M) < 1).
+    boundary_layer: tuple[float, ...] = (0.1, 0.1, 0.1, 0.1, 0.1)
+    restoring_compensation: bool = True
+    weight_n: float = 1315.2908  # m g = 133.94 * 9.82 (Tab. III)
+    buoyancy_n: float = 1315.88  # rho g V = 1000 * 9.82 * 0.134 (Tab. III)
+    cog_body_m: tuple[float, float, float] = (0.0, 0.0, 0.0)  # body origin at the COM
+    cob_body_m: tuple[float, float, float] = (0.0, 0.0, -0.012)  # r_g^b = 0.012 m above (FSD)
+    # |tau_i| limits for sway..yaw, control.thrust_limits[1:] (DESIGN.md 6.16); None = off.
+    thrust_limits: tuple[float, ...] | None = (500.0, 500.0, 100.0, 100.0, 100.0)
+
+    def __post_init__(self) -> None:
+        s = SECTION
+        for key in ("inertia", "lambda_per_s", "boundary_layer"):
+            object.__setattr__(self, key, _vector(f"{s}.{key}", getattr(self, key), True))
+        for key in ("damping_linear", "damping_quadratic", "damping_cubic", "gain"):
+            object.__setattr__(self, key, _vector(f"{s}.{key}", getattr(self, key), False))
+        check_bool(f"{s}.restoring_compensation", self.restoring_compensation)
+        for key in ("weight_n", "buoyancy_n"):
+            object.__setattr__(self, key, check_non_negative(f"{s}.{key}", getattr(self, key)))
+        for key in ("cog_body_m", "cob_body_m"):
+            object.__setattr__(self, key, check_vector(f"{s}.{key}", getattr(self, key), 3))
+        if self.thrust_limits is not None:
+            lim = _vector("control.thrust_limits[1:]", self.thrust_limits, True)
+            object.__setattr__(self, "thrust_limits", lim)
+
+    @classmethod
+    def from_dict(
+        cls,
+        d: Mapping[str, Any],
+        thrust_limits: tuple[float, ...] | None = (500.0, 500.0, 100.0, 100.0, 100.0),
+    ) -> SlidingModeParams:
+        allowed = [f.name for f in fields(cls) if f.name != "thrust_limits"]
+        reject_unknown_keys(SECTION, d, allowed)
+        return cls(**dict(d), thrust_limits=thrust_limits)
+
+
+@dataclass(frozen=True)
+class SlidingModeOutput:
+    tau_body: NDArray[np.float64]  # (6,), body-x entry 0 (surge belongs to the CBF chain)
+    sliding_variable: NDArray[np.float64]  # (6,) s, entry 0 unused (0)
+    saturated: NDArray[np.bool_]  # (6,), entry 0 False
+    discarded_body_x_n: float
+
+
+def restoring_force(params: SlidingModeParams, eta: ArrayLike) -> NDArray[np.float64]:
+    """g(eta), Fossen 2021 eq. (4.6): weight and buoyancy, body frame, left-hand side of (4.1)."""
+    eta = np.asarray(eta, dtype=float)
+    r_ned_to_body = rotation_body_to_ned(eta[3], eta[4], eta[5]).T
+    f_w = r_ned_to_body @ np.array([0.0, 0.0, params.weight_n])
+    f_b = r_ned_to_body @ np.array([0.0, 0.0, -params.buoyancy_n])
+    force = f_w + f_b
+    moment = np.cross(params.cog_body_m, f_w) + np.cross(params.cob_body_m, f_b)
+    return -np.concatenate([force, moment])
+
+
+def damping_force(params: SlidingModeParams, nu: ArrayLike) -> NDArray[np.float64]:
+    """Diagonal D(nu) nu for sway..yaw (Tab. IV, DESIGN.md 6.1); surge row 0."""
+    v = np.asarray(nu, dtype=float)[_IDX]
+    lin = np.asarray(params.damping_linear)
+    quad = np.asarray(params.damping_quadratic)
+    cub = np.asarray(params.damping_cubic)
+    out = np.zeros(6)
+    out[_IDX] = (lin + quad * np.abs(v) + cub * v * v) * v
+    return out
+
+
+class SlidingModeController:
+    """Stateless 5-DOF SMC; :meth:`compute` once per sample."""
+
+    def __init__(self, params: SlidingModeParams) -> None:
+        self.params = params
+        self._inertia = np.array(params.inertia)
+        self._lam = np.array(params.lambda_per_s)
+        self._gain = np.array(params.gain)
+        self._phi = np.array(params.boundary_layer)
+
+    def compute(
+        self,
+        eta: ArrayLike,
+        nu: ArrayLike,
+        eta_ref: ArrayLike,
+        eta_ref_dot: ArrayLike,
+        eta_ref_ddot: ArrayLike,
+    ) -> SlidingModeOutput:
+        eta = np.asarray(eta, dtype=float)
+        nu = np.asarray(nu, dtype=float)
+        eta_ref = np.asarray(eta_ref, dtype=float)
+        j = jacobian(eta)
+        e = eta_ref - eta
+        e[3:] = wrap_angle(e[3:])
+        e_dot = np.asarray(eta_ref_dot, dtype=float) - j @ nu
+        s = np.zeros(6)
+        s[_IDX] = e_dot[_IDX] + self._lam * e[_IDX]
+        tau_eta = np.zeros(6)  # surge row left at 0: not this controller's axis
+        tau_eta[_IDX] = self._inertia * (
+            np.asarray(eta_ref_ddot, dtype=float)[_IDX] + self._lam * e_dot[_IDX]
+        ) + self._gain * np.clip(s[_IDX] / self._phi, -1.0, 1.0)
+        tau = j.T @ tau_eta + damping_force(self.params, nu)
+        if self.params.restoring_compensation:
+            tau += restoring_force(self.params, eta) * np.r_[0.0, np.ones(5)]
+        discarded = float(tau[0])
+        tau[0] = 0.0
+        saturated = np.zeros(6, dtype=bool)
+        if self.params.thrust_limits is not None:
+            lim = np.array(self.params.thrust_limits)
+            saturated[_IDX] = np.abs(tau[_IDX]) >= lim
+            tau[_IDX] = np.clip(tau[_IDX], -lim, lim)
+        return SlidingModeOutput(tau, s, saturated, discarded)
