@@ -1,0 +1,212 @@
+"""Stamp-keyed input synchronisation for the control nodes (DESIGN.md section 5; no rclpy).
+
+Every output of the graph carries the stamp of the sensor sample it was computed from, so a node
+that combines several inputs must combine the ones that belong to the same sample t_k, not the
+latest of each. This module keeps that bookkeeping out of the node modules and testable without
+ROS:
+
+- the *key* channel (``/rov/odometry``) defines the samples t_k, one per message;
+- *matched* channels must carry exactly the stamp t_k (``/rov/imu``, ``/rov/reference``, ...);
+- *lagged* channels must carry the stamp of the previous key sample t_{k-1}: the zero-order-hold
+  command that acted over (t_{k-1}, t_k] (``/rov/wrench`` for the observer, DESIGN.md 6.6). The
+  first sample uses a given initial value (the vehicle starts with zero thrust).
+
+Samples are released strictly in stamp order. The oldest pending sample is released as soon as
+all its inputs are present; if it has waited longer than the timeout (measured on whatever clock
+the caller passes in, normally the steady wall clock) it is released anyway with the latest value
+seen on each missing channel and the missing channels listed, so the node can log and flag it.
+Stamps are integer nanoseconds, so equality is exact.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+__all__ = ["AddResult", "StampSynchronizer", "SyncedSample"]
+
+# Rejection reasons returned by StampSynchronizer.add (the node logs them, throttled).
+ACCEPTED = "accepted"
+REJECT_UNKNOWN_CHANNEL = "unknown_channel"
+REJECT_OUT_OF_ORDER = "out_of_order"  # stamp not newer than the newest key, or already released
+REJECT_DUPLICATE = "duplicate"  # a second message with the same stamp on the same channel
+
+
+@dataclass(frozen=True)
+class AddResult:
+    """Outcome of :meth:`StampSynchronizer.add`; ``accepted`` is False for a rejected message."""
+
+    accepted: bool
+    reason: str
+
+
+@dataclass(frozen=True)
+class SyncedSample:
+    """One sample t_k with a value per channel.
+
+    ``missing`` lists the channels whose value for t_k never arrived before the timeout; their
+    entry in ``values`` is the latest older value of that channel, or None if there was none.
+    """
+
+    stamp_ns: int
+    values: Mapping[str, Any]
+    missing: tuple[str, ...] = ()
+
+    @property
+    def complete(self) -> bool:
+        return not self.missing
+
+
+@dataclass
+class _Pending:
+    stamp_ns: int
+    prev_key_stamp_ns: int | None  # stamp of the key message before this one (lagged channels)
+    arrival_ns: int
+    key_value: Any
+
+
+@dataclass
+class _Channel:
+    by_stamp: dict[int, Any] = field(default_factory=dict)
+    latest_stamp_ns: int | None = None
+    latest_value: Any = None
+
+
+class StampSynchronizer:
+    """Collect messages on named channels and release one :class:`SyncedSample` per key stamp."""
+
+    def __init__(
+        self,
+        key: str,
+        matched: Sequence[str] = (),
+        lagged: Sequence[str] = (),
+        lagged_initial: Mapping[str, Any] | None = None,
+        timeout_ns: int = 500_000_000,
+        max_pending: int = 64,
+    ) -> None:
+        names = [key, *matched, *lagged]
+        if len(set(names)) != len(names):
+            raise ValueError(f"channel names must be unique, got {names}")
+        if timeout_ns <= 0:
+            raise ValueError(f"timeout_ns = {timeout_ns}: must be > 0")
+        if max_pending < 1:
+            raise ValueError(f"max_pending = {max_pending}: must be >= 1")
+        self.key = key
+        self.matched = tuple(matched)
+        self.lagged = tuple(lagged)
+        initial = dict(lagged_initial or {})
+        unknown = sorted(set(initial) - set(self.lagged))
+        if unknown:
+            raise ValueError(f"lagged_initial has channels that are not lagged: {unknown}")
+        self._lagged_initial = initial
+        self.timeout_ns = int(timeout_ns)
+        self.max_pending = int(max_pending)
+        self._channels: dict[str, _Channel] = {n: _Channel() for n in (*self.matched, *self.lagged)}
+        self._pending: list[_Pending] = []
+        self._last_key_stamp_ns: int | None = None
+        self._last_released_ns: int | None = None
+        self.released_count = 0
+        self.timed_out_count = 0
+
+    @property
+    def last_released_ns(self) -> int | None:
+        return self._last_released_ns
+
+    @property
+    def pending_count(self) -> int:
+        return len(self._pending)
+
+    def add(self, channel: str, stamp_ns: int, value: Any, now_ns: int) -> AddResult:
+        """Offer one message; ``now_ns`` is the arrival time on the timeout clock."""
+        stamp_ns = int(stamp_ns)
+        if channel == self.key:
+            if self._last_key_stamp_ns is not None and stamp_ns <= self._last_key_stamp_ns:
+                reason = REJECT_DUPLICATE if stamp_ns == self._last_key_stamp_ns else None
+                return AddResult(False, reason or REJECT_OUT_OF_ORDER)
+            self._pending.append(_Pending(stamp_ns, self._last_key_stamp_ns, int(now_ns), value))
+            self._last_key_stamp_ns = stamp_ns
+            return AddResult(True, ACCEPTED)
+        ch = self._channels.get(channel)
+        if ch is None:
+            return AddResult(False, REJECT_UNKNOWN_CHANNEL)
+        # A lagged message stamped t_{k-1} is still needed after sample k-1 was released.
+        floor = self._last_released_ns
+        if floor is not None:
+            too_old = stamp_ns < floor if channel in self.lagged else stamp_ns <= floor
+            if too_old:
+                return AddResult(False, REJECT_OUT_OF_ORDER)
+        if stamp_ns in ch.by_stamp:
+            return AddResult(False, REJECT_DUPLICATE)
+        if ch.latest_stamp_ns is not None and stamp_ns < ch.latest_stamp_ns:
+            return AddResult(False, REJECT_OUT_OF_ORDER)
+        ch.by_stamp[stamp_ns] = value
+        ch.latest_stamp_ns = stamp_ns
+        ch.latest_value = value
+        self._prune(ch)
+        return AddResult(True, ACCEPTED)
+
+    def poll(self, now_ns: int) -> list[SyncedSample]:
+        """Release, in stamp order, every sample that is complete or has timed out."""
+        out: list[SyncedSample] = []
+        while self._pending:
+            head = self._pending[0]
+            missing = self._missing(head)
+            overdue = now_ns - head.arrival_ns >= self.timeout_ns
+            overflow = len(self._pending) > self.max_pending
+            if missing and not (overdue or overflow):
+                break
+            self._pending.pop(0)
+            out.append(self._release(head, missing))
+        return out
+
+    def _needed_stamp(self, channel: str, pending: _Pending) -> int | None:
+        if channel in self.lagged:
+            return pending.prev_key_stamp_ns
+        return pending.stamp_ns
+
+    def _missing(self, pending: _Pending) -> tuple[str, ...]:
+        missing = []
+        for name, ch in self._channels.items():
+            stamp = self._needed_stamp(name, pending)
+            if stamp is None:
+                if name not in self._lagged_initial:
+                    missing.append(name)
+            elif stamp not in ch.by_stamp:
+                missing.append(name)
+        return tuple(missing)
+
+    def _release(self, pending: _Pending, missing: tuple[str, ...]) -> SyncedSample:
+        values: dict[str, Any] = {self.key: pending.key_value}
+        for name, ch in self._channels.items():
+            stamp = self._needed_stamp(name, pending)
+            if name not in missing:
+                values[name] = self._lagged_initial[name] if stamp is None else ch.by_stamp[stamp]
+            else:
+                values[name] = self._latest_not_after(ch, pending.stamp_ns)
+        self._last_released_ns = pending.stamp_ns
+        for ch in self._channels.values():
+            self._prune(ch)
+        self.released_count += 1
+        if missing:
+            self.timed_out_count += 1
+        return SyncedSample(pending.stamp_ns, values, missing)
+
+    def _latest_not_after(self, ch: _Channel, stamp_ns: int) -> Any:
+        older = [s for s in ch.by_stamp if s <= stamp_ns]
+        if older:
+            return ch.by_stamp[max(older)]
+        if ch.latest_stamp_ns is not None and ch.latest_stamp_ns <= stamp_ns:
+            return ch.latest_value
+        return None
+
+    def _prune(self, ch: _Channel) -> None:
+        # Keep the newest value at or before the last release (needed by a lagged channel and
+        # as the "latest" fallback), drop everything older, and bound the buffer.
+        floor = self._last_released_ns
+        if floor is not None:
+            old = sorted(s for s in ch.by_stamp if s <= floor)
+            for s in old[:-1]:
+                del ch.by_stamp[s]
+        while len(ch.by_stamp) > 4 * self.max_pending:
+            del ch.by_stamp[min(ch.by_stamp)]

@@ -1,0 +1,215 @@
+"""ROS parameters from the frozen parameter dataclasses of the math modules, and the node runner.
+
+The math modules own validation: each section dataclass has a ``from_dict`` that rejects unknown
+keys and raises ``ValueError("control.cbf.t1_s = -1.0: must be > 0")``. The nodes therefore name
+their ROS parameters exactly like the scenario keys (``control.cbf.t1_s``, nested in a params
+file just as in ``scenarios/*.yaml``), declare one parameter per dataclass field with its default
+(the paper's value) and a descriptor, read the values back and hand them to ``from_dict``. A bad
+value in a params file is reported with the same name the user wrote and the allowed range, and
+the process exits non-zero (:func:`run_node`).
+
+Parameters are declared with ``dynamic_typing`` so that ``10`` for a float parameter or a wrong
+type reaches ``from_dict`` (which names the parameter) instead of an rclpy type exception.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from typing import Any
+
+__all__ = [
+    "ConfigError",
+    "declare_dataclass",
+    "declare_value",
+    "run_node",
+]
+
+EXIT_CONFIG_ERROR = 2
+
+
+class ConfigError(ValueError):
+    """A parameter value was rejected at start-up; the message names the parameter."""
+
+
+def _descriptor(name: str, description: str, read_only: bool = True) -> Any:
+    from rcl_interfaces.msg import ParameterDescriptor
+
+    return ParameterDescriptor(
+        name=name, description=description, dynamic_typing=True, read_only=read_only
+    )
+
+
+def _field_default(f: dataclasses.Field[Any]) -> Any:
+    if f.default is not dataclasses.MISSING:
+        return f.default
+    if f.default_factory is not dataclasses.MISSING:
+        return f.default_factory()
+    return None
+
+
+def _ros_default(value: Any) -> Any:
+    """Map a dataclass default onto a value rclpy can declare (tuples become lists)."""
+    if isinstance(value, tuple | list):
+        items = list(value)
+        if items and all(isinstance(v, int | float) and not isinstance(v, bool) for v in items):
+            if any(isinstance(v, float) for v in items):
+                return [float(v) for v in items]
+        return items
+    return value
+
+
+def _normalise(value: Any, default: Any) -> Any:
+    """Undo the ROS typing of a value read back (array.array, int for a float default, ...)."""
+    if value is None:
+        return None
+    if hasattr(value, "tolist") and not isinstance(value, str | bytes):
+        value = value.tolist()
+    if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if isinstance(default, tuple) and isinstance(value, list):
+        if all(isinstance(v, float) for v in default):
+            return tuple(
+                float(v) if isinstance(v, int) and not isinstance(v, bool) else v for v in value
+            )
+        return tuple(value)
+    return value
+
+
+def declare_value(
+    node: Any,
+    name: str,
+    default: Any,
+    description: str,
+    check: Callable[[Any], Any] | None = None,
+) -> Any:
+    """Declare one parameter and return its value, passed through ``check`` (which may raise).
+
+    ``check`` receives the value and returns the converted value or raises ValueError; the
+    message is re-raised as :class:`ConfigError` prefixed with the parameter name.
+    """
+    node.declare_parameter(name, _ros_default(default), _descriptor(name, description))
+    value = _normalise(node.get_parameter(name).value, default)
+    if check is None:
+        return value
+    try:
+        return check(value)
+    except ValueError as exc:
+        raise ConfigError(f"parameter {name} = {value!r}: {exc}") from None
+
+
+def declare_dataclass(
+    node: Any,
+    prefix: str,
+    cls: type,
+    exclude: Iterable[str] = (),
+    descriptions: Mapping[str, str] | None = None,
+) -> dict[str, Any]:
+    """Declare ``<prefix>.<field>`` for every field of the dataclass ``cls``; return the values.
+
+    Nested dataclass fields and the names in ``exclude`` are skipped (the caller declares those
+    under their own section, e.g. ``control.surge_model``). Unset optional fields (default None and
+    no override) are left out of the result, so ``from_dict`` applies its own default.
+    """
+    skip = set(exclude)
+    descriptions = dict(descriptions or {})
+    out: dict[str, Any] = {}
+    for f in dataclasses.fields(cls):
+        if f.name in skip or f.name.startswith("_"):
+            continue
+        default = _field_default(f)
+        if dataclasses.is_dataclass(default):
+            continue
+        name = f"{prefix}.{f.name}"
+        text = descriptions.get(f.name, f"{prefix}.{f.name} (default {default!r}; see scenario)")
+        node.declare_parameter(name, _ros_default(default), _descriptor(name, text))
+        value = _normalise(node.get_parameter(name).value, default)
+        if value is None and default is None:
+            continue
+        out[f.name] = value
+    return out
+
+
+def build(what: str, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
+    """Call a ``from_dict``-style constructor; turn its ValueError into a :class:`ConfigError`."""
+    try:
+        return fn(*args, **kwargs)
+    except ConfigError:
+        raise
+    except (ValueError, TypeError) as exc:
+        raise ConfigError(f"{what}: {exc}") from None
+
+
+def check_positive(value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ValueError("must be a finite number > 0")
+    if value <= 0:
+        raise ValueError("must be > 0")
+    return float(value)
+
+
+def check_choice(choices: Sequence[str]) -> Callable[[Any], str]:
+    def _check(value: Any) -> str:
+        if not isinstance(value, str) or value not in choices:
+            raise ValueError(f"must be one of {', '.join(choices)}")
+        return value
+
+    return _check
+
+
+def check_int_at_least(lower: int) -> Callable[[Any], int]:
+    def _check(value: Any) -> int:
+        if isinstance(value, bool) or not isinstance(value, int) or value < lower:
+            raise ValueError(f"must be an integer >= {lower}")
+        return int(value)
+
+    return _check
+
+
+def check_string(value: Any) -> str:
+    if not isinstance(value, str):
+        raise ValueError("must be a string")
+    return value
+
+
+def run_node(
+    node_factory: Callable[[], Any], args: Sequence[str] | None = None, name: str = "node"
+) -> int:
+    """Init rclpy, build the node, spin until it is done or interrupted; return the exit code.
+
+    A :class:`ConfigError` (or ValueError) raised while the node is built is logged as an error
+    naming the parameter and gives exit code 2. A node ends the spin by setting ``done = True``
+    and chooses its code with ``exit_code`` (default 0).
+    """
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+    rclpy.init(args=list(args) if args is not None else sys.argv)
+    node = None
+    code = 0
+    try:
+        try:
+            node = node_factory()
+        except ValueError as exc:
+            msg = f"invalid parameter: {exc}"
+            rclpy.logging.get_logger(name).error(msg)
+            print(f"[{name}] ERROR: {msg}", file=sys.stderr, flush=True)
+            return EXIT_CONFIG_ERROR
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while rclpy.ok() and not getattr(node, "done", False):
+            executor.spin_once(timeout_sec=0.05)
+        code = int(getattr(node, "exit_code", 0))
+    except (KeyboardInterrupt, ExternalShutdownException):
+        code = 0
+    finally:
+        if node is not None:
+            close = getattr(node, "close", None)
+            if callable(close):
+                close()
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return code

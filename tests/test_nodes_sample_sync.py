@@ -1,0 +1,120 @@
+"""rov_control.sample_sync: stamp-keyed matching, lagged inputs, ordering, timeouts (no ROS)."""
+
+from __future__ import annotations
+
+import numpy as np
+from rov_control.sample_sync import StampSynchronizer
+from rov_msgs_py.stamps import sample_time_ns
+
+RATE_HZ = 15.0
+TIMEOUT_NS = 500_000_000
+
+
+def t(k: int) -> int:
+    return sample_time_ns(k, RATE_HZ)
+
+
+def observer_sync() -> StampSynchronizer:
+    return StampSynchronizer(
+        key="odom",
+        matched=("imu",),
+        lagged=("wrench",),
+        lagged_initial={"wrench": 0.0},
+        timeout_ns=TIMEOUT_NS,
+    )
+
+
+def test_lockstep_chain_pairs_sample_k_with_wrench_k_minus_1() -> None:
+    sync = observer_sync()
+    released = []
+    for k in range(20):
+        now = k * 10
+        sync.add("odom", t(k), ("odom", k), now)
+        assert sync.poll(now) == []  # imu_k still missing
+        sync.add("imu", t(k), ("imu", k), now)
+        out = sync.poll(now)
+        assert len(out) == 1
+        s = out[0]
+        assert s.stamp_ns == t(k) and s.complete
+        assert s.values["odom"] == ("odom", k) and s.values["imu"] == ("imu", k)
+        # The command that acted over (t_{k-1}, t_k]: zero at k = 0, else the one stamped t_{k-1}.
+        assert s.values["wrench"] == (0.0 if k == 0 else 100.0 + k - 1)
+        released.append(s.stamp_ns)
+        sync.add("wrench", t(k), 100.0 + k, now)  # the filter answers sample k
+    assert released == [t(k) for k in range(20)]
+    assert sync.timed_out_count == 0 and sync.pending_count == 0
+
+
+def test_sample_waits_for_lagged_wrench_then_times_out_with_latest() -> None:
+    sync = observer_sync()
+    sync.add("odom", t(0), 0, 0)
+    sync.add("imu", t(0), 0, 0)
+    assert [s.stamp_ns for s in sync.poll(0)] == [t(0)]
+    sync.add("wrench", t(0), 5.0, 0)
+    sync.add("odom", t(1), 1, 0)
+    sync.add("imu", t(1), 1, 0)
+    assert sync.poll(0)[0].values["wrench"] == 5.0
+    # Wrench for t1 never comes: sample 2 waits until the timeout, then uses the latest (5.0).
+    sync.add("odom", t(2), 2, 1_000)
+    sync.add("imu", t(2), 2, 1_000)
+    assert sync.poll(1_000 + TIMEOUT_NS - 1) == []
+    out = sync.poll(1_000 + TIMEOUT_NS)
+    assert len(out) == 1 and out[0].missing == ("wrench",) and out[0].values["wrench"] == 5.0
+    assert sync.timed_out_count == 1
+
+
+def test_out_of_order_and_duplicates_rejected() -> None:
+    sync = observer_sync()
+    assert sync.add("odom", t(3), 3, 0).accepted
+    r = sync.add("odom", t(2), 2, 0)
+    assert not r.accepted and r.reason == "out_of_order"
+    r = sync.add("odom", t(3), 3, 0)
+    assert not r.accepted and r.reason == "duplicate"
+    assert sync.add("imu", t(3), 3, 0).accepted
+    assert not sync.add("imu", t(3), 3, 0).accepted
+    assert not sync.add("nope", t(3), 3, 0).accepted
+    assert len(sync.poll(0)) == 1
+    # Anything for an already released stamp is late.
+    assert sync.add("imu", t(3), 3, 0).reason in ("out_of_order", "duplicate")
+    assert not sync.add("imu", t(1), 1, 0).accepted
+    # The lagged wrench stamped with the released sample is still wanted.
+    assert sync.add("wrench", t(3), 1.0, 0).accepted
+
+
+def test_release_is_strictly_ordered_even_if_a_newer_sample_completes_first() -> None:
+    sync = StampSynchronizer(key="odom", matched=("nom",), timeout_ns=TIMEOUT_NS)
+    sync.add("odom", t(0), 0, 0)
+    sync.add("odom", t(1), 1, 0)
+    sync.add("nom", t(1), "n1", 0)
+    assert sync.poll(10) == []  # head (t0) incomplete: nothing overtakes it
+    out = sync.poll(TIMEOUT_NS)
+    assert [s.stamp_ns for s in out] == [t(0), t(1)]
+    assert out[0].missing == ("nom",) and out[0].values["nom"] is None  # nothing older exists
+    assert out[1].complete and out[1].values["nom"] == "n1"
+
+
+def test_random_interleaving_gives_the_same_pairs() -> None:
+    # Each channel is in order (DDS keeps per-publisher order), the interleaving is random.
+    rng = np.random.default_rng(7)
+    n = 50
+    channels = np.array(["odom"] * n + ["imu"] * n)
+    rng.shuffle(channels)
+    next_k = {"odom": 0, "imu": 0}
+    sync = StampSynchronizer(key="odom", matched=("imu",), timeout_ns=TIMEOUT_NS)
+    out = []
+    for ch in channels:
+        k = next_k[str(ch)]
+        next_k[str(ch)] += 1
+        assert sync.add(str(ch), t(k), k, 0).accepted
+        out.extend(sync.poll(0))
+    assert [s.values["odom"] for s in out] == list(range(n))
+    assert all(s.complete and s.values["imu"] == s.values["odom"] for s in out)
+
+
+def test_pending_bound_forces_release() -> None:
+    sync = StampSynchronizer(key="odom", matched=("x",), timeout_ns=TIMEOUT_NS, max_pending=3)
+    for k in range(5):
+        sync.add("odom", t(k), k, 0)
+    out = sync.poll(0)
+    assert [s.values["odom"] for s in out] == [0, 1]
+    assert sync.pending_count == 3
