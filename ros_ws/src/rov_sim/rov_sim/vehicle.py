@@ -1,0 +1,315 @@
+"""ACOMAR rigid-body + hydrodynamic model (paper eq. (2), Tab. III/IV; Fossen 2021 ch. 3, 4, 6, 10).
+
+The model is Fossen's relative-velocity form for a vehicle in a moving, accelerating fluid
+(Fossen 2021, Sec. 10.3; DNV-RP-C205 Sec. 6.2, Morison's equation for a body small against the
+wavelength, paper Assumption 5):
+
+    M_RB nu_dot + C_RB(nu) nu + M_A nu_r_dot + C_A(nu_r) nu_r + D(nu_r) nu_r + g(eta)
+        = tau + tau_FK,
+
+    nu_r = nu - [R^T v_w; 0],
+    nu_r_dot = nu_dot - [R^T a_w - S(omega) R^T v_w; 0]   (d/dt of R^T v_w seen in the body),
+    tau_FK = [rho V R^T a_w; 0]                            (Froude-Krylov / pressure gradient),
+
+with v_w, a_w the water velocity and acceleration (current + wave particle motion) in map_ned at
+the body origin. Rearranged, M nu_dot = tau + F_hydro(eta, nu, v_w, a_w), where
+`generalized_hydrodynamic_force` returns F_hydro. The added-mass term on the fluid acceleration plus
+the Froude-Krylov term are Morison's inertia term (C_M = 1 + C_A); drag acts on the relative
+velocity through D(nu_r) only, so the drag of the waves is not counted twice (DESIGN.md 6.11).
+
+Modelling choices (docs/model_vehicle.md):
+- Body origin at the centre of mass (Assumption 3): M_RB = diag(m, m, m, I_x, I_y, I_z).
+- M_A diagonal (Assumption 2), Tab. III; the added inertia "133.94 kg" is read as kg m^2
+  (DESIGN.md 6.2).
+- Drag per DOF f_i = (lin_i + quad_i |v_i| + cubic_i v_i^2) v_i on nu_r (Tab. IV, DESIGN.md 6.1).
+- The wave field's rotational components (vorticity-free but spatially varying flow, i.e.
+  the gradient over the hull) are neglected: the flow is evaluated at the origin only, so it
+  produces no moment through Morison's inertia term; rotational relative velocity is omega.
+- The water acceleration is the local particle acceleration the wave model returns; the convective
+  term (nu . grad) v_w along the vehicle path is neglected (small for slow vehicles).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from rov_sim.kinematics import rotation_body_to_ned, skew
+from rov_sim.scenario import (
+    EnvironmentParams,
+    check_keys,
+    read_float,
+    read_vector,
+)
+
+__all__ = ["InitialState", "VehicleModel", "VehicleParams"]
+
+
+@dataclass(frozen=True)
+class VehicleParams:
+    """The `vehicle` section: ACOMAR, Tab. III/IV (body origin at the COM, FSD axes)."""
+
+    mass_kg: float = 133.94  # m, Tab. III
+    added_mass_kg: tuple[float, float, float] = (123.42, 123.42, 311.80)  # m_a, Tab. III
+    inertia_kg_m2: tuple[float, float, float] = (19.97, 20.53, 30.08)  # I_xx, I_yy, I_zz
+    # Tab. III prints "133.94 kg": a copy of m; kept as kg m^2 and flagged (DESIGN.md 6.2).
+    added_inertia_kg_m2: tuple[float, float, float] = (133.94, 133.94, 133.94)
+    volume_m3: float = 0.134  # V, Tab. III
+    cob_above_com_m: float = 0.012  # |r_g^b|, Tab. III; COB above COM: r_b = [0, 0, -0.012]
+    dimensions_m: tuple[float, float, float] = (0.46, 0.58, 0.38)  # L, W, H
+    # Tab. IV, DESIGN.md 6.1: f_i = (lin_i + quad_i |v_i| + cubic_i v_i^2) v_i
+    damping_linear: tuple[float, ...] = (31.17, 31.17, 0.0, 0.0, 0.0, 0.0)
+    damping_quadratic: tuple[float, ...] = (189.5, 189.5, 371.3, 237.9, 237.9, 237.9)
+    damping_cubic: tuple[float, ...] = (0.0, 0.0, 900.1, 0.0, 0.0, 0.0)
+    tether_attachment_body_m: tuple[float, float, float] = (-0.23, 0.0, -0.19)  # rear top
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any] | None) -> VehicleParams:
+        d = {} if d is None else d
+        s = "vehicle"
+        base = cls()
+        check_keys(s, d, base.__dataclass_fields__)
+
+        def get(key: str) -> Any:
+            return d.get(key, getattr(base, key))
+
+        return cls(
+            mass_kg=read_float(s, "mass_kg", get("mass_kg"), gt=0),
+            added_mass_kg=read_vector(s, "added_mass_kg", get("added_mass_kg"), 3, ge=0),
+            inertia_kg_m2=read_vector(s, "inertia_kg_m2", get("inertia_kg_m2"), 3, gt=0),
+            added_inertia_kg_m2=read_vector(
+                s, "added_inertia_kg_m2", get("added_inertia_kg_m2"), 3, ge=0
+            ),
+            volume_m3=read_float(s, "volume_m3", get("volume_m3"), gt=0),
+            cob_above_com_m=read_float(s, "cob_above_com_m", get("cob_above_com_m"), ge=0),
+            dimensions_m=read_vector(s, "dimensions_m", get("dimensions_m"), 3, gt=0),
+            damping_linear=read_vector(s, "damping_linear", get("damping_linear"), 6, ge=0),
+            damping_quadratic=read_vector(
+                s, "damping_quadratic", get("damping_quadratic"), 6, ge=0
+            ),
+            damping_cubic=read_vector(s, "damping_cubic", get("damping_cubic"), 6, ge=0),
+            tether_attachment_body_m=read_vector(
+                s, "tether_attachment_body_m", get("tether_attachment_body_m"), 3
+            ),
+        )
+
+
+@dataclass(frozen=True)
+class InitialState:
+    """The `initial` section: eta(0), nu(0) (paper Section V)."""
+
+    eta: tuple[float, ...] = (-0.2, 0.0, 20.0, 0.0, 0.0, 0.0)
+    nu: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any] | None) -> InitialState:
+        d = {} if d is None else d
+        s = "initial"
+        base = cls()
+        check_keys(s, d, ("eta", "nu"))
+        eta = read_vector(s, "eta", d.get("eta", base.eta), 6)
+        if not abs(eta[4]) < 0.5 * math.pi:
+            raise ValueError(
+                f"initial.eta = {list(eta)}: must have |theta| < pi/2 (Euler-angle singularity)"
+            )
+        nu = read_vector(s, "nu", d.get("nu", base.nu), 6)
+        return cls(eta=eta, nu=nu)
+
+
+class VehicleModel:
+    """M, C, D, g of paper eq. (2) and the hydrodynamic force in moving water.
+
+    The public methods are the readable numpy form; `state_derivative` is the same model in scalar
+    arithmetic for the integrator (a numpy call on a 3-vector costs about 1 us, the scalar
+    expression a few tens of ns), and the tests hold the two equal to rounding.
+    """
+
+    def __init__(self, params: VehicleParams, env: EnvironmentParams) -> None:
+        self.params = params
+        self.env = env
+        p = params
+        m = p.mass_kg
+        self.m_rb = np.diag([m, m, m, *p.inertia_kg_m2])  # origin at COM (Assumption 3)
+        self.m_a = np.diag([*p.added_mass_kg, *p.added_inertia_kg_m2])  # Tab. III, diagonal
+        self.M = self.m_rb + self.m_a
+        self.M_inv = np.diag(1.0 / np.diag(self.M))
+        self.weight_n = m * env.gravity_m_s2  # W = m g
+        self.buoyancy_n = env.rho_kg_m3 * env.gravity_m_s2 * p.volume_m3  # B = rho g V
+        self.r_b = np.array([0.0, 0.0, -p.cob_above_com_m])  # FSD: "above" is -z
+        self._d_lin = np.array(p.damping_linear)
+        self._d_quad = np.array(p.damping_quadratic)
+        self._d_cub = np.array(p.damping_cubic)
+        # scalar copies for state_derivative
+        self._m = m
+        self._ix, self._iy, self._iz = p.inertia_kg_m2
+        self._xu, self._yv, self._zw = p.added_mass_kg
+        self._kp, self._mq, self._nr = p.added_inertia_kg_m2
+        self._minv = tuple(1.0 / x for x in np.diag(self.M))
+        self._dl = tuple(p.damping_linear)
+        self._dq = tuple(p.damping_quadratic)
+        self._dc = tuple(p.damping_cubic)
+        self._rho_v = env.rho_kg_m3 * p.volume_m3
+        self._zb_b = self.r_b[2] * self.buoyancy_n  # z_b B (z_g = 0: origin at COM)
+
+    # ---------------------------------------------------------------- readable numpy form
+    def coriolis_rigid_body(self, nu: np.ndarray) -> np.ndarray:
+        """C_RB(nu), (6,6), at the COM: [[m S(w), 0], [0, -S(I_g w)]].
+
+        Fossen 2021 Sec. 3.3, the parametrisation independent of the linear velocity (so that it
+        also holds with nu_r for an irrotational current); skew-symmetric.
+        """
+        omega = nu[3:6]
+        c = np.zeros((6, 6))
+        c[:3, :3] = self.params.mass_kg * skew(omega)
+        c[3:, 3:] = -skew(np.array(self.params.inertia_kg_m2) * omega)
+        return c
+
+    def coriolis_added_mass(self, nu_r: np.ndarray) -> np.ndarray:
+        """C_A(nu_r), (6,6), diagonal M_A: [[0, -S(A11 v_r)], [-S(A11 v_r), -S(A22 w)]].
+
+        Fossen 2021 Sec. 6.3 (C_A of a diagonal added-mass matrix); skew-symmetric, includes the
+        Munk moment v_r x (A11 v_r).
+        """
+        a1 = np.array(self.params.added_mass_kg) * nu_r[:3]
+        a2 = np.array(self.params.added_inertia_kg_m2) * nu_r[3:6]
+        c = np.zeros((6, 6))
+        c[:3, 3:] = -skew(a1)
+        c[3:, :3] = -skew(a1)
+        c[3:, 3:] = -skew(a2)
+        return c
+
+    def damping_force(self, nu_r: np.ndarray) -> np.ndarray:
+        """D(nu_r) nu_r, (6,): f_i = (lin_i + quad_i |v_i| + cubic_i v_i^2) v_i (Tab. IV)"""
+        return (self._d_lin + self._d_quad * np.abs(nu_r) + self._d_cub * nu_r**2) * nu_r
+
+    def restoring_force(self, eta: np.ndarray) -> np.ndarray:
+        """g(eta), (6,): W = m g, B = rho g V, r_g = 0, r_b = [0, 0, z_b] (Fossen 2021 eq. 4.6)."""
+        phi, theta = float(eta[3]), float(eta[4])
+        w_b = self.weight_n - self.buoyancy_n
+        zb_b = self._zb_b
+        sphi, cphi, sth, cth = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta)
+        return np.array(
+            [w_b * sth, -w_b * cth * sphi, -w_b * cth * cphi, -zb_b * cth * sphi, -zb_b * sth, 0.0]
+        )
+
+    def generalized_hydrodynamic_force(
+        self,
+        eta: np.ndarray,
+        nu: np.ndarray,
+        v_water_ned: np.ndarray,
+        a_water_ned: np.ndarray,
+    ) -> np.ndarray:
+        """F_hydro, (6,): M nu_dot = tau_thrust + tau_tether + tau_jet + F_hydro (module doc)."""
+        eta = np.asarray(eta, dtype=float)
+        nu = np.asarray(nu, dtype=float)
+        rt = rotation_body_to_ned(eta[3], eta[4], eta[5]).T
+        vb = rt @ np.asarray(v_water_ned, dtype=float)
+        ab = rt @ np.asarray(a_water_ned, dtype=float)
+        nu_r = nu.copy()
+        nu_r[:3] -= vb
+        omega = nu[3:6]
+        # d/dt (R^T v_w) in the rotating body frame (Fossen 2021 Sec. 10.3): R^T a_w - w x R^T v_w
+        c_dot = np.zeros(6)
+        c_dot[:3] = ab - np.cross(omega, vb)
+        tau_fk = np.zeros(6)
+        tau_fk[:3] = self._rho_v * ab  # Froude-Krylov (DNV-RP-C205 Sec. 6.2.3), no moment at origin
+        return (
+            -self.coriolis_rigid_body(nu) @ nu
+            - self.coriolis_added_mass(nu_r) @ nu_r
+            - self.damping_force(nu_r)
+            - self.restoring_force(eta)
+            + tau_fk
+            + self.m_a @ c_dot
+        )
+
+    # ---------------------------------------------------------------- fast scalar form
+    def state_derivative(
+        self,
+        x: list[float],
+        vw: tuple[float, float, float],
+        aw: tuple[float, float, float],
+        tau: list[float],
+    ) -> list[float]:
+        """[eta_dot; nu_dot] for state x = [eta; nu] (Python floats), water velocity/acceleration
+        vw/aw in NED and the total external body wrench tau (thrust + tether + jet).
+
+        Identical model to J(eta) nu (eq. (1)) and M^-1 (tau + F_hydro) (eq. (2)).
+        """
+        _, _, _, phi, th, psi, u, v, w, p, q, r = x
+        cf, sf = math.cos(phi), math.sin(phi)
+        ct, st = math.cos(th), math.sin(th)
+        cp, sp = math.cos(psi), math.sin(psi)
+        # R_b^n, zyx (Fossen 2021 Sec. 2.2.1)
+        r11, r12, r13 = cp * ct, -sp * cf + cp * st * sf, sp * sf + cp * cf * st
+        r21, r22, r23 = sp * ct, cp * cf + sf * st * sp, -cp * sf + st * sp * cf
+        r31, r32, r33 = -st, ct * sf, ct * cf
+        # eq. (1): eta_dot = J(eta) nu
+        n_d = r11 * u + r12 * v + r13 * w
+        e_d = r21 * u + r22 * v + r23 * w
+        d_d = r31 * u + r32 * v + r33 * w
+        qr = sf * q + cf * r
+        phi_d = p + qr * st / ct
+        th_d = cf * q - sf * r
+        psi_d = qr / ct
+        # water velocity and acceleration in the body frame: R^T v_w, R^T a_w
+        vx, vy, vz = vw
+        ax, ay, az = aw
+        cx = r11 * vx + r21 * vy + r31 * vz
+        cy = r12 * vx + r22 * vy + r32 * vz
+        cz = r13 * vx + r23 * vy + r33 * vz
+        bx = r11 * ax + r21 * ay + r31 * az
+        by = r12 * ax + r22 * ay + r32 * az
+        bz = r13 * ax + r23 * ay + r33 * az
+        ur, vr, wr = u - cx, v - cy, w - cz
+        m = self._m
+        xu, yv, zw = self._xu, self._yv, self._zw
+        kp, mq, nr = self._kp, self._mq, self._nr
+        ix, iy, iz = self._ix, self._iy, self._iz
+        dl, dq, dc = self._dl, self._dq, self._dc
+        a1, a2, a3 = xu * ur, yv * vr, zw * wr  # A11 v_r
+        # -C_RB(nu) nu - C_A(nu_r) nu_r (Fossen 2021 Sec. 3.3, 6.3)
+        f1 = -m * (q * w - r * v) - (q * a3 - r * a2)
+        f2 = -m * (r * u - p * w) - (r * a1 - p * a3)
+        f3 = -m * (p * v - q * u) - (p * a2 - q * a1)
+        f4 = -(iz - iy) * q * r - (vr * a3 - wr * a2) - (nr - mq) * q * r
+        f5 = -(ix - iz) * r * p - (wr * a1 - ur * a3) - (kp - nr) * r * p
+        f6 = -(iy - ix) * p * q - (ur * a2 - vr * a1) - (mq - kp) * p * q
+        # -D(nu_r) nu_r (Tab. IV)
+        f1 -= (dl[0] + dq[0] * abs(ur) + dc[0] * ur * ur) * ur
+        f2 -= (dl[1] + dq[1] * abs(vr) + dc[1] * vr * vr) * vr
+        f3 -= (dl[2] + dq[2] * abs(wr) + dc[2] * wr * wr) * wr
+        f4 -= (dl[3] + dq[3] * abs(p) + dc[3] * p * p) * p
+        f5 -= (dl[4] + dq[4] * abs(q) + dc[4] * q * q) * q
+        f6 -= (dl[5] + dq[5] * abs(r) + dc[5] * r * r) * r
+        # -g(eta) (Fossen 2021 eq. (4.6))
+        wmb = self.weight_n - self.buoyancy_n
+        zbb = self._zb_b
+        f1 -= wmb * st
+        f2 += wmb * ct * sf
+        f3 += wmb * ct * cf
+        f4 += zbb * ct * sf
+        f5 += zbb * st
+        # Froude-Krylov + added mass on the water acceleration seen in the body frame
+        rv = self._rho_v
+        f1 += rv * bx + xu * (bx - (q * cz - r * cy))
+        f2 += rv * by + yv * (by - (r * cx - p * cz))
+        f3 += rv * bz + zw * (bz - (p * cy - q * cx))
+        mi = self._minv
+        return [
+            n_d,
+            e_d,
+            d_d,
+            phi_d,
+            th_d,
+            psi_d,
+            (tau[0] + f1) * mi[0],
+            (tau[1] + f2) * mi[1],
+            (tau[2] + f3) * mi[2],
+            (tau[3] + f4) * mi[3],
+            (tau[4] + f5) * mi[4],
+            (tau[5] + f6) * mi[5],
+        ]
