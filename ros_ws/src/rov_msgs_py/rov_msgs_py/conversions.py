@@ -1,0 +1,403 @@
+"""numpy <-> ROS message conversions for every topic of DESIGN.md section 4.
+
+Node modules call these and nothing else to touch message fields, so the frame and field mapping
+lives in one place (docs/interface.md). Inside the graph everything is in `map_ned` /
+`base_link_fsd` (DESIGN.md section 3); the `*_from_msg` readers also accept the REP-103 frames
+(`map` / `base_link`) of a real driver and convert them with `enu_ned`.
+
+Vector fields round-trip bit-exactly (a float64 is copied, never recomputed). Attitude travels as
+a quaternion, so Euler angles round-trip to a few ulp only (Fossen 2021 eq. 2.69 and back).
+Stamps are integer nanoseconds (`stamps`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from numbers import Integral
+from typing import Any
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Quaternion, Transform, Twist, Vector3, WrenchStamped
+from nav_msgs.msg import Odometry
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu
+from std_msgs.msg import Header
+from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
+
+from . import enu_ned, frames, stamps
+
+REFERENCE_JOINT_NAME: str = frames.BASE_LINK_FSD
+
+
+# ---------------------------------------------------------------- stamps
+def time_to_ns(stamp: Time) -> int:
+    """builtin_interfaces/Time -> integer nanoseconds."""
+    return stamps.sec_nanosec_to_ns(stamp.sec, stamp.nanosec)
+
+
+def ns_to_time(t_ns: int) -> Time:
+    """Integer nanoseconds -> builtin_interfaces/Time (exact)."""
+    sec, nanosec = stamps.ns_to_sec_nanosec(t_ns)
+    return Time(sec=sec, nanosec=nanosec)
+
+
+def time_to_seconds(stamp: Time) -> float:
+    """builtin_interfaces/Time -> float seconds (for plotting; compare stamps as ns)."""
+    return stamps.ns_to_seconds(time_to_ns(stamp))
+
+
+def seconds_to_time(t_s: float) -> Time:
+    """Float seconds -> builtin_interfaces/Time, rounded once to the nearest nanosecond."""
+    return ns_to_time(stamps.seconds_to_ns(t_s))
+
+
+def header(t_ns: int, frame_id: str) -> Header:
+    """std_msgs/Header with an exact stamp."""
+    return Header(stamp=ns_to_time(_ns(t_ns)), frame_id=frame_id)
+
+
+def _ns(t_ns: Any) -> int:
+    if not isinstance(t_ns, Integral) or isinstance(t_ns, bool):
+        raise TypeError(
+            f"t_ns = {t_ns!r}: stamps are integer nanoseconds; use stamps.seconds_to_ns(t_s)"
+        )
+    return int(t_ns)
+
+
+def _arr(v: Any, shape: tuple[int, ...], name: str) -> np.ndarray:
+    a = np.asarray(v, dtype=np.float64)
+    if a.shape != shape:
+        raise ValueError(f"{name}: must have shape {shape}, got {a.shape}")
+    return a
+
+
+def _v3(v: np.ndarray) -> Vector3:
+    return Vector3(x=float(v[0]), y=float(v[1]), z=float(v[2]))
+
+
+def _from_v3(v: Any) -> np.ndarray:
+    return np.array([v.x, v.y, v.z], dtype=np.float64)
+
+
+def _quat(q: np.ndarray) -> Quaternion:
+    return Quaternion(x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3]))
+
+
+def _from_quat(q: Any) -> np.ndarray:
+    return np.array([q.x, q.y, q.z, q.w], dtype=np.float64)
+
+
+def _cov(c: Any, n: int, name: str) -> np.ndarray:
+    """Covariance argument: None -> zeros (ROS: 'unknown' is -1 in [0], but zeros = unset)."""
+    if c is None:
+        return np.zeros((n, n))
+    a = np.asarray(c, dtype=np.float64)
+    if a.shape == (n,):
+        return np.diag(a)
+    if a.shape != (n, n):
+        raise ValueError(f"{name}: must be ({n}, {n}) or its diagonal ({n},), got {a.shape}")
+    return a
+
+
+# ---------------------------------------------------------------- odometry
+@dataclass(frozen=True)
+class OdometrySample:
+    """Content of a nav_msgs/Odometry in the marine frames."""
+
+    t_ns: int
+    eta: np.ndarray  # (6,) [N, E, D, phi, theta, psi] in map_ned
+    nu: np.ndarray  # (6,) [u, v, w, p, q, r] in base_link_fsd
+    pose_covariance: np.ndarray  # (6, 6) of [N, E, D, phi, theta, psi]
+    twist_covariance: np.ndarray  # (6, 6) of nu
+    quaternion: np.ndarray  # (4,) x, y, z, w of base_link_fsd in map_ned
+
+    @property
+    def t_s(self) -> float:
+        return stamps.ns_to_seconds(self.t_ns)
+
+
+def odometry_to_msg(
+    t_ns: int,
+    eta: np.ndarray,
+    nu: np.ndarray,
+    pose_covariance: np.ndarray | None = None,
+    twist_covariance: np.ndarray | None = None,
+    frame_id: str = frames.MAP_NED,
+    child_frame_id: str = frames.BASE_LINK_FSD,
+) -> Odometry:
+    """Odometry with pose eta in map_ned and twist nu in base_link_fsd (DESIGN.md section 3).
+
+    The covariance rows/columns follow ROS (x, y, z, rotation about x, y, z); for small angles
+    the Euler-angle variances of the sensor model are used for the rotation block.
+    Covariances may be given as full (6, 6) or as their diagonal (6,).
+    """
+    e = _arr(eta, (6,), "eta")
+    n = _arr(nu, (6,), "nu")
+    msg = Odometry()
+    msg.header = header(t_ns, frame_id)
+    msg.child_frame_id = child_frame_id
+    msg.pose.pose.position.x = float(e[0])
+    msg.pose.pose.position.y = float(e[1])
+    msg.pose.pose.position.z = float(e[2])
+    msg.pose.pose.orientation = _quat(enu_ned.euler_to_quaternion(e[3], e[4], e[5]))
+    msg.pose.covariance = _cov(pose_covariance, 6, "pose_covariance").reshape(36)
+    msg.twist.twist.linear = _v3(n[:3])
+    msg.twist.twist.angular = _v3(n[3:])
+    msg.twist.covariance = _cov(twist_covariance, 6, "twist_covariance").reshape(36)
+    return msg
+
+
+def odometry_from_msg(msg: Odometry) -> OdometrySample:
+    """Marine-frame content of an Odometry; REP-103 `map`/`base_link` input is converted."""
+    pos = np.array(
+        [msg.pose.pose.position.x, msg.pose.pose.position.y, msg.pose.pose.position.z],
+        dtype=np.float64,
+    )
+    q = _from_quat(msg.pose.pose.orientation)
+    lin = _from_v3(msg.twist.twist.linear)
+    ang = _from_v3(msg.twist.twist.angular)
+    pcov = np.array(msg.pose.covariance, dtype=np.float64).reshape(6, 6)
+    tcov = np.array(msg.twist.covariance, dtype=np.float64).reshape(6, 6)
+    world, body = msg.header.frame_id, msg.child_frame_id
+    if world == frames.MAP_ENU:
+        pos = enu_ned.enu_to_ned(pos)
+        pcov = enu_ned.covariance_enu_to_ned(pcov)
+    elif world != frames.MAP_NED:
+        raise ValueError(f"odometry header.frame_id = {world!r}: must be 'map_ned' or 'map'")
+    if body == frames.BASE_LINK_FLU:
+        lin, ang = enu_ned.flu_to_fsd(lin), enu_ned.flu_to_fsd(ang)
+        tcov = enu_ned.covariance_flu_to_fsd(tcov)
+    elif body != frames.BASE_LINK_FSD:
+        raise ValueError(
+            f"odometry child_frame_id = {body!r}: must be 'base_link_fsd' or 'base_link'"
+        )
+    if world == frames.MAP_ENU or body == frames.BASE_LINK_FLU:
+        r = enu_ned.rotation_matrix_body_to_world(q)
+        a = enu_ned.A_NED_ENU if world == frames.MAP_ENU else np.eye(3)
+        b = enu_ned.B_FSD_FLU if body == frames.BASE_LINK_FLU else np.eye(3)
+        from scipy.spatial.transform import Rotation
+
+        q = enu_ned.canonical_quaternion(Rotation.from_matrix(a @ r @ b).as_quat())
+    ang_e = enu_ned.quaternion_to_euler(q)
+    return OdometrySample(
+        t_ns=time_to_ns(msg.header.stamp),
+        eta=np.concatenate([pos, ang_e]),
+        nu=np.concatenate([lin, ang]),
+        pose_covariance=pcov,
+        twist_covariance=tcov,
+        quaternion=q,
+    )
+
+
+# ---------------------------------------------------------------- imu
+@dataclass(frozen=True)
+class ImuSample:
+    """Content of a sensor_msgs/Imu in base_link_fsd."""
+
+    t_ns: int
+    quaternion: np.ndarray  # (4,) x, y, z, w of base_link_fsd in map_ned
+    euler: np.ndarray  # (3,) [phi, theta, psi]
+    angular_rate_body: np.ndarray  # (3,) [p, q, r]
+    specific_force_body: np.ndarray  # (3,) accelerometer reading, REP-145
+    orientation_covariance: np.ndarray  # (3, 3)
+    angular_velocity_covariance: np.ndarray  # (3, 3)
+    linear_acceleration_covariance: np.ndarray  # (3, 3)
+
+    @property
+    def t_s(self) -> float:
+        return stamps.ns_to_seconds(self.t_ns)
+
+
+def imu_to_msg(
+    t_ns: int,
+    euler: np.ndarray,
+    angular_rate_body: np.ndarray,
+    specific_force_body: np.ndarray,
+    orientation_covariance: np.ndarray | None = None,
+    angular_velocity_covariance: np.ndarray | None = None,
+    linear_acceleration_covariance: np.ndarray | None = None,
+    frame_id: str = frames.BASE_LINK_FSD,
+) -> Imu:
+    """Imu in base_link_fsd: orientation relative to map_ned, rates and specific force in body.
+
+    linear_acceleration is the specific force an accelerometer measures (REP-145: gravity
+    included, +g up when level, i.e. -g along body z of FSD).
+    """
+    ang = _arr(euler, (3,), "euler")
+    msg = Imu()
+    msg.header = header(t_ns, frame_id)
+    msg.orientation = _quat(enu_ned.euler_to_quaternion(ang[0], ang[1], ang[2]))
+    msg.angular_velocity = _v3(_arr(angular_rate_body, (3,), "angular_rate_body"))
+    msg.linear_acceleration = _v3(_arr(specific_force_body, (3,), "specific_force_body"))
+    msg.orientation_covariance = _cov(orientation_covariance, 3, "orientation_covariance").reshape(
+        9
+    )
+    msg.angular_velocity_covariance = _cov(
+        angular_velocity_covariance, 3, "angular_velocity_covariance"
+    ).reshape(9)
+    msg.linear_acceleration_covariance = _cov(
+        linear_acceleration_covariance, 3, "linear_acceleration_covariance"
+    ).reshape(9)
+    return msg
+
+
+def imu_from_msg(msg: Imu) -> ImuSample:
+    """Marine-frame content of an Imu; a `base_link` (FLU, attitude in ENU) message is converted."""
+    q = _from_quat(msg.orientation)
+    w = _from_v3(msg.angular_velocity)
+    f = _from_v3(msg.linear_acceleration)
+    oc = np.array(msg.orientation_covariance, dtype=np.float64).reshape(3, 3)
+    wc = np.array(msg.angular_velocity_covariance, dtype=np.float64).reshape(3, 3)
+    fc = np.array(msg.linear_acceleration_covariance, dtype=np.float64).reshape(3, 3)
+    if msg.header.frame_id == frames.BASE_LINK_FLU:
+        q = enu_ned.quaternion_enu_to_ned(q)
+        w, f = enu_ned.flu_to_fsd(w), enu_ned.flu_to_fsd(f)
+        wc, fc = enu_ned.covariance_flu_to_fsd(wc), enu_ned.covariance_flu_to_fsd(fc)
+        oc = enu_ned.covariance_enu_to_ned(oc)
+    elif msg.header.frame_id != frames.BASE_LINK_FSD:
+        raise ValueError(
+            f"imu header.frame_id = {msg.header.frame_id!r}: must be 'base_link_fsd' or 'base_link'"
+        )
+    return ImuSample(
+        t_ns=time_to_ns(msg.header.stamp),
+        quaternion=q,
+        euler=enu_ned.quaternion_to_euler(q),
+        angular_rate_body=w,
+        specific_force_body=f,
+        orientation_covariance=oc,
+        angular_velocity_covariance=wc,
+        linear_acceleration_covariance=fc,
+    )
+
+
+# ---------------------------------------------------------------- wrench
+def wrench_to_msg(
+    t_ns: int, tau: np.ndarray, frame_id: str = frames.BASE_LINK_FSD
+) -> WrenchStamped:
+    """WrenchStamped of a body wrench tau = [X, Y, Z, K, M, N] (SNAME) in base_link_fsd."""
+    t = _arr(tau, (6,), "tau")
+    msg = WrenchStamped()
+    msg.header = header(t_ns, frame_id)
+    msg.wrench.force = _v3(t[:3])
+    msg.wrench.torque = _v3(t[3:])
+    return msg
+
+
+def wrench_from_msg(msg: WrenchStamped) -> tuple[int, np.ndarray]:
+    """(t_ns, tau (6,)) in base_link_fsd; a `base_link` (FLU) wrench is converted."""
+    tau = np.concatenate([_from_v3(msg.wrench.force), _from_v3(msg.wrench.torque)])
+    if msg.header.frame_id == frames.BASE_LINK_FLU:
+        tau = enu_ned.wrench_flu_to_fsd(tau)
+    elif msg.header.frame_id != frames.BASE_LINK_FSD:
+        raise ValueError(
+            f"wrench header.frame_id = {msg.header.frame_id!r}: "
+            "must be 'base_link_fsd' or 'base_link'"
+        )
+    return time_to_ns(msg.header.stamp), tau
+
+
+# ---------------------------------------------------------------- clock
+def clock_to_msg(t_ns: int) -> Clock:
+    """rosgraph_msgs/Clock at an exact time."""
+    return Clock(clock=ns_to_time(_ns(t_ns)))
+
+
+def clock_from_msg(msg: Clock) -> int:
+    """Integer nanoseconds of a Clock message."""
+    return time_to_ns(msg.clock)
+
+
+# ---------------------------------------------------------------- reference
+@dataclass(frozen=True)
+class ReferenceSample:
+    """Content of the /rov/reference message (see `reference_to_msg`)."""
+
+    t_ns: int
+    eta_ref: np.ndarray  # (6,)
+    eta_ref_dot: np.ndarray  # (6,)
+    eta_ref_ddot: np.ndarray  # (6,)
+
+    @property
+    def t_s(self) -> float:
+        return stamps.ns_to_seconds(self.t_ns)
+
+
+def reference_to_msg(
+    t_ns: int, eta_ref: np.ndarray, eta_ref_dot: np.ndarray, eta_ref_ddot: np.ndarray
+) -> MultiDOFJointTrajectory:
+    """The reference as a one-point trajectory_msgs/MultiDOFJointTrajectory in map_ned.
+
+    joint_names = ['base_link_fsd']; header.stamp = the time the reference is valid for;
+    points[0].time_from_start = 0. transforms[0] carries eta_ref (translation [N, E, D],
+    rotation = quaternion of [phi, theta, psi]); velocities[0] and accelerations[0] carry
+    d/dt eta_ref and d^2/dt^2 eta_ref as Twists: linear = NED rates, angular = EULER ANGLE
+    rates (not body rates: the controllers work in eta, eq. (9)-(11)). Velocities and
+    accelerations round-trip bit-exactly.
+    """
+    e = _arr(eta_ref, (6,), "eta_ref")
+    ed = _arr(eta_ref_dot, (6,), "eta_ref_dot")
+    edd = _arr(eta_ref_ddot, (6,), "eta_ref_ddot")
+    msg = MultiDOFJointTrajectory()
+    msg.header = header(t_ns, frames.MAP_NED)
+    msg.joint_names = [REFERENCE_JOINT_NAME]
+    point = MultiDOFJointTrajectoryPoint()
+    point.transforms = [
+        Transform(translation=_v3(e[:3]), rotation=_quat(enu_ned.euler_to_quaternion(*e[3:])))
+    ]
+    point.velocities = [Twist(linear=_v3(ed[:3]), angular=_v3(ed[3:]))]
+    point.accelerations = [Twist(linear=_v3(edd[:3]), angular=_v3(edd[3:]))]
+    msg.points = [point]
+    return msg
+
+
+def reference_from_msg(msg: MultiDOFJointTrajectory) -> ReferenceSample:
+    """Inverse of `reference_to_msg`; raises ValueError on any other layout."""
+    if msg.header.frame_id != frames.MAP_NED:
+        raise ValueError(f"reference header.frame_id = {msg.header.frame_id!r}: must be 'map_ned'")
+    if list(msg.joint_names) != [REFERENCE_JOINT_NAME] or len(msg.points) != 1:
+        raise ValueError("reference: must have joint_names ['base_link_fsd'] and exactly 1 point")
+    p = msg.points[0]
+    if len(p.transforms) != 1 or len(p.velocities) != 1 or len(p.accelerations) != 1:
+        raise ValueError("reference point: must have 1 transform, 1 velocity, 1 acceleration")
+    tr = p.transforms[0]
+    eta = np.concatenate(
+        [_from_v3(tr.translation), enu_ned.quaternion_to_euler(_from_quat(tr.rotation))]
+    )
+    vel = np.concatenate([_from_v3(p.velocities[0].linear), _from_v3(p.velocities[0].angular)])
+    acc = np.concatenate(
+        [_from_v3(p.accelerations[0].linear), _from_v3(p.accelerations[0].angular)]
+    )
+    return ReferenceSample(time_to_ns(msg.header.stamp), eta, vel, acc)
+
+
+# ---------------------------------------------------------------- validation
+def is_finite_message(msg: Any) -> bool:
+    """True when every floating-point field of a ROS message (recursively) is finite."""
+    if isinstance(msg, float):
+        return math.isfinite(msg)
+    if isinstance(msg, np.ndarray):
+        return bool(np.all(np.isfinite(msg))) if msg.dtype.kind == "f" else True
+    if isinstance(msg, (list, tuple)):
+        return all(is_finite_message(m) for m in msg)
+    if hasattr(msg, "get_fields_and_field_types"):
+        return all(is_finite_message(getattr(msg, f)) for f in msg.get_fields_and_field_types())
+    # array.array of float32/float64 sequences
+    if hasattr(msg, "typecode") and msg.typecode in ("f", "d"):
+        return all(math.isfinite(x) for x in msg)
+    return True
+
+
+def stamp_ns(msg: Any) -> int:
+    """Stamp of any message with a header, of a Clock, or the stamp_s of a cbf state array."""
+    if hasattr(msg, "header"):
+        return time_to_ns(msg.header.stamp)
+    if isinstance(msg, Clock):
+        return clock_from_msg(msg)
+    raise TypeError(f"{type(msg).__name__}: message has no header stamp")
+
+
+def check_stamp_order(prev_ns: int | None, msg: Any, *, strict: bool = True) -> bool:
+    """True when the stamp of `msg` follows prev_ns (strictly unless strict=False)."""
+    return stamps.check_stamp_order(prev_ns, stamp_ns(msg), strict=strict)

@@ -1,0 +1,99 @@
+"""Topic names and message types of the graph contract (DESIGN.md section 4).
+
+Names are absolute so that one table is the single source of truth; `namespaced` inserts a
+namespace in front of a name (names may gain a namespace, never lose one). `/clock` stays global
+because ROS 2 time sources only ever listen to the root `/clock`.
+"""
+
+from __future__ import annotations
+
+import re
+
+CLOCK: str = "/clock"
+SIM_GROUND_TRUTH: str = "/sim/ground_truth"
+SIM_DISTURBANCE_PREFIX: str = "/sim/disturbance"
+DISTURBANCE_COMPONENTS: tuple[str, ...] = ("total", "waves", "tether", "current", "jet")
+SIM_DISTURBANCE: dict[str, str] = {
+    c: f"{SIM_DISTURBANCE_PREFIX}/{c}" for c in DISTURBANCE_COMPONENTS
+}
+SIM_DISTURBANCE_TOTAL: str = SIM_DISTURBANCE["total"]
+SIM_DISTURBANCE_WAVES: str = SIM_DISTURBANCE["waves"]
+SIM_DISTURBANCE_TETHER: str = SIM_DISTURBANCE["tether"]
+SIM_DISTURBANCE_CURRENT: str = SIM_DISTURBANCE["current"]
+SIM_DISTURBANCE_JET: str = SIM_DISTURBANCE["jet"]
+ROV_ODOMETRY: str = "/rov/odometry"
+ROV_IMU: str = "/rov/imu"
+ROV_REFERENCE: str = "/rov/reference"
+ROV_DISTURBANCE_ESTIMATE: str = "/rov/disturbance_estimate"
+ROV_WRENCH_NOMINAL: str = "/rov/wrench_nominal"
+ROV_WRENCH: str = "/rov/wrench"
+ROV_CBF_STATE: str = "/rov/cbf/state"
+
+ODOMETRY_TYPE: str = "nav_msgs/msg/Odometry"
+IMU_TYPE: str = "sensor_msgs/msg/Imu"
+WRENCH_TYPE: str = "geometry_msgs/msg/WrenchStamped"
+CLOCK_TYPE: str = "rosgraph_msgs/msg/Clock"
+# A trajectory point carries pose, velocity and acceleration in one common_interfaces message;
+# see docs/interface.md for the field mapping.
+REFERENCE_TYPE: str = "trajectory_msgs/msg/MultiDOFJointTrajectory"
+CBF_STATE_TYPE: str = "std_msgs/msg/Float64MultiArray"
+
+# Every topic of DESIGN.md section 4 with its ROS type name ("pkg/msg/Name"), in table order.
+TOPIC_TYPES: dict[str, str] = {
+    CLOCK: CLOCK_TYPE,
+    SIM_GROUND_TRUTH: ODOMETRY_TYPE,
+    **{name: WRENCH_TYPE for name in SIM_DISTURBANCE.values()},
+    ROV_ODOMETRY: ODOMETRY_TYPE,
+    ROV_IMU: IMU_TYPE,
+    ROV_REFERENCE: REFERENCE_TYPE,
+    ROV_DISTURBANCE_ESTIMATE: WRENCH_TYPE,
+    ROV_WRENCH_NOMINAL: WRENCH_TYPE,
+    ROV_WRENCH: WRENCH_TYPE,
+    ROV_CBF_STATE: CBF_STATE_TYPE,
+}
+ALL_TOPICS: tuple[str, ...] = tuple(TOPIC_TYPES)
+
+# Topics a real vehicle driver replaces the simulator on; nothing in rov_control may use others
+# from /sim (DESIGN.md section 4).
+SIM_ONLY_TOPICS: tuple[str, ...] = tuple(t for t in ALL_TOPICS if t.startswith("/sim/"))
+
+_NAME_TOKEN = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
+
+
+def validate_namespace(namespace: str) -> str:
+    """Return the namespace in canonical form ('' or '/a/b'); raise ValueError when malformed."""
+    if namespace in ("", "/"):
+        return ""
+    tokens = namespace.strip("/").split("/")
+    if not all(_NAME_TOKEN.match(t) for t in tokens):
+        raise ValueError(
+            f"namespace = {namespace!r}: must be '/'-separated tokens of [A-Za-z][A-Za-z0-9_]*"
+        )
+    return "/" + "/".join(tokens)
+
+
+def namespaced(topic: str, namespace: str) -> str:
+    """Put `topic` (absolute) under `namespace`; `/clock` is never namespaced."""
+    if not topic.startswith("/"):
+        raise ValueError(f"topic = {topic!r}: must be absolute (start with '/')")
+    ns = validate_namespace(namespace)
+    if topic == CLOCK or not ns:
+        return topic
+    return ns + topic
+
+
+def strip_namespace(topic: str, namespace: str) -> str:
+    """Inverse of `namespaced`: the contract name of a namespaced topic."""
+    ns = validate_namespace(namespace)
+    if ns and topic.startswith(ns + "/"):
+        return topic[len(ns) :]
+    return topic
+
+
+def topic_type(topic: str, namespace: str = "") -> str:
+    """ROS type name of a (possibly namespaced) contract topic; KeyError names unknown topics."""
+    base = strip_namespace(topic, namespace)
+    try:
+        return TOPIC_TYPES[base]
+    except KeyError:
+        raise KeyError(f"topic {topic!r} is not part of the DESIGN.md section 4 contract") from None
