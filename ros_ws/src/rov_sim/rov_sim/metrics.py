@@ -19,7 +19,13 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["ACTIVE_THRESHOLD_N", "SETTLING_FRACTION", "compute_metrics", "write_summary"]
+__all__ = [
+    "ACTIVE_THRESHOLD_N",
+    "SETTLING_FRACTION",
+    "compute_metrics",
+    "json_safe",
+    "write_summary",
+]
 
 # DESIGN.md 9: a control step counts as "filter active" (the paper's C, Fig. 4c) when the filter
 # moved the nominal input by more than this; below it the difference is solver round-off.
@@ -251,14 +257,14 @@ def compute_metrics(
     return out
 
 
-def _plain(x: Any) -> Any:
+def json_safe(x: Any) -> Any:
     """Recursively turn numpy scalars/arrays into JSON-native values; NaN/inf become None."""
     if isinstance(x, Mapping):
-        return {str(k): _plain(v) for k, v in x.items()}
+        return {str(k): json_safe(v) for k, v in x.items()}
     if isinstance(x, list | tuple):
-        return [_plain(v) for v in x]
+        return [json_safe(v) for v in x]
     if isinstance(x, np.ndarray):
-        return [_plain(v) for v in x.tolist()]
+        return [json_safe(v) for v in x.tolist()]
     if isinstance(x, bool | np.bool_):
         return bool(x)
     if isinstance(x, int | np.integer):
@@ -283,7 +289,7 @@ def write_summary(
         if k in summary:
             raise ValueError(f"write_summary: extra key {k!r} collides with a metric")
         summary[k] = v
-    summary = _plain(summary)
+    summary = json_safe(summary)
     with open(path, "w", encoding="utf-8") as fh:
         json.dump(summary, fh, indent=2, sort_keys=True, allow_nan=False)
         fh.write("\n")
