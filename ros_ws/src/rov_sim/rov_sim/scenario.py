@@ -29,6 +29,7 @@ __all__ = [
     "read_int",
     "read_str",
     "read_vector",
+    "stream_seed",
 ]
 
 
@@ -143,6 +144,22 @@ def read_vector(
         except ValueError:
             raise _fail(section, key, value, must) from None
     return tuple(out)
+
+
+# Independent random streams from the one scenario seed: if waves and sensor noise both called
+# default_rng(seed) they would draw from the same bit stream. Fixed stream ids keep a run
+# reproducible and let a stream be added without changing the others.
+_STREAMS = {"waves": 1, "sensors": 2, "tether": 3, "misc": 4}
+
+
+def stream_seed(seed: int, stream: str) -> int:
+    """A 63-bit seed for `stream` derived from the scenario seed (numpy SeedSequence spawn key)."""
+    import numpy as np
+
+    if stream not in _STREAMS:
+        raise ValueError(f"stream = {stream!r}: must be one of {', '.join(_STREAMS)}")
+    ss = np.random.SeedSequence(int(seed), spawn_key=(_STREAMS[stream],))
+    return int(ss.generate_state(1, dtype=np.uint64)[0] >> np.uint64(1))
 
 
 # --------------------------------------------------------------------------------------------
@@ -269,7 +286,7 @@ class Scenario:
     jet: Any = None  # rov_sim.jet.JetParams
     sensors: Any = None  # rov_sim.sensors.SensorParams
     reference: Any = None  # rov_control.reference.ReferenceParams (or the raw dict)
-    control: Any = None  # dict: validated section objects where rov_control provides them
+    control: Any = None  # rov_control.controller_params.ControlParams (or the raw dict)
     raw: Mapping[str, Any] = field(default_factory=dict)
 
     @classmethod
@@ -292,14 +309,21 @@ class Scenario:
             section = _section(d, key)
             return dict(section) if klass is None else klass.from_dict(section)
 
-        control_raw = dict(_section(d, "control"))
+        environment = EnvironmentParams.from_dict(_section(d, "environment"))
+        control_cls = _try_import("rov_control.controller_params", "ControlParams")
+        control_d = _section(d, "control")
+        control = (
+            dict(control_d)
+            if control_cls is None
+            else control_cls.from_dict(control_d, environment.gravity_m_s2)
+        )
         return cls(
             name=name,
             description=description,
             duration_s=duration,
             seed=seed,
             timing=TimingParams.from_dict(_section(d, "timing")),
-            environment=EnvironmentParams.from_dict(_section(d, "environment")),
+            environment=environment,
             vehicle=VehicleParams.from_dict(_section(d, "vehicle")),
             initial=InitialState.from_dict(_section(d, "initial")),
             waves=parse("rov_sim.waves", "WaveParams", "waves"),
@@ -308,7 +332,7 @@ class Scenario:
             jet=JetParams.from_dict(_section(d, "jet")),
             sensors=parse("rov_sim.sensors", "SensorParams", "sensors"),
             reference=parse("rov_control.reference", "ReferenceParams", "reference"),
-            control=control_raw,
+            control=control,
             raw=dict(d),
         )
 

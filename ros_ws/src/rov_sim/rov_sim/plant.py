@@ -1,0 +1,281 @@
+"""The simulated plant: ACOMAR in waves, current, tether pull and jet reaction (paper eq. (1)-(4)).
+
+State x = [eta; nu] (12), integrated with classical fixed-step RK4 at timing.physics_step_s
+(Fossen 2021 Sec. B.1 / any numerical-analysis text). Thrust is a zero-order hold over each
+`step(tau, duration)` call (DESIGN.md section 5, lockstep).
+
+Coupling choices (docs/model_vehicle.md):
+- Waves: the particle velocity/acceleration of WaveField.kinematics is evaluated at the vehicle
+  origin at the step-start position, at the RK4 stage times t, t + h/2 (stages 2 and 3) and t + h.
+  Over one step the vehicle moves millimetres against wavelengths of tens of metres.
+- Current: constant, added to the wave particle velocity (eq. (4)); both enter the hydrodynamic
+  force only through the relative velocity and the fluid acceleration (vehicle.py).
+- Tether: explicit co-simulation. At the start of each physics step the force the tether exerts
+  NOW (the last MoorDyn result, at t_n) is turned into a body wrench about the origin,
+  [R^T F; r_att x R^T F], and held over the step; then MoorDyn is advanced over the same interval
+  with the attachment point moving at its velocity at t_n. The tether's water kinematics are
+  current + waves at its nodes.
+- Jet: evaluated at each RK4 stage time (a step at on_time_s, jet.py).
+- Disturbance decomposition (PlantOutput): with F(v_w, a_w) the hydrodynamic force at the current
+  state, total = M nu_dot + C_RB(nu) nu + C_A(nu) nu + D(nu) nu + g(eta) - tau_thrust (the residual
+  of the calm-water model: what the observer estimates), waves = F(v_c + v_w, a_w) - F(v_c, 0),
+  current = F(v_c, 0) - F(0, 0), tether and jet their wrenches. They sum exactly to total.
+
+No ROS imports.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from rov_sim.current import current_velocity_ned
+from rov_sim.jet import jet_force_n, jet_wrench_body
+from rov_sim.kinematics import rotation_body_to_ned
+from rov_sim.scenario import Scenario, stream_seed
+from rov_sim.vehicle import VehicleModel
+
+__all__ = ["DISTURBANCE_KEYS", "Plant", "PlantOutput"]
+
+DISTURBANCE_KEYS = ("total", "waves", "tether", "current", "jet")
+_TILING_TOLERANCE_S = 1e-9
+
+
+@dataclass(frozen=True)
+class PlantOutput:
+    """The plant at one instant; all wrenches in base_link_fsd about the body origin (COM).
+
+    nu_dot and the disturbances use the thrust held over the interval that ENDS here (the left
+    limit at a sample instant), the tether force at this instant and the jet at this instant.
+    """
+
+    t_s: float
+    eta: np.ndarray
+    nu: np.ndarray
+    nu_dot: np.ndarray
+    disturbance: Mapping[str, np.ndarray]
+    tau_thrust: np.ndarray
+    tether_force_ned: np.ndarray
+
+
+def _is_enabled(section: Any) -> bool:
+    if section is None:
+        return False
+    if isinstance(section, Mapping):
+        return bool(section.get("enabled", True))
+    return bool(section.enabled)
+
+
+class Plant:
+    """Fixed-step RK4 plant of docs/CONTRACTS.md; bit-identical for the same scenario and seed."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        self.scenario = scenario
+        env = scenario.environment
+        self.model = VehicleModel(scenario.vehicle, env)
+        self._h = float(scenario.timing.physics_step_s)
+        self._n = 0  # physics steps taken; t = n h keeps sample instants exact (no drift)
+        self._x: list[float] = [float(v) for v in (*scenario.initial.eta, *scenario.initial.nu)]
+        self._tau: list[float] = [0.0] * 6
+        self._r_att = np.array(scenario.vehicle.tether_attachment_body_m, dtype=float)
+
+        self._current_ned = current_velocity_ned(scenario.current)
+        self._vc = tuple(self._current_ned.tolist())
+        self._jet = scenario.jet
+
+        self._waves: Any = None
+        if _is_enabled(scenario.waves):
+            from rov_sim.waves import WaveField
+
+            self._waves = WaveField(
+                scenario.waves,
+                env.water_depth_m,
+                env.gravity_m_s2,
+                stream_seed(scenario.seed, "waves"),
+            )
+
+        self._tether: Any = None
+        self._tether_force_ned = np.zeros(3)
+        if _is_enabled(scenario.tether):
+            from rov_sim.tether import Tether
+
+            pos, _ = self._attachment_state()
+            self._tether = Tether(scenario.tether, env, pos, self.water_kinematics, t0_s=0.0)
+            self._tether_force_ned = np.asarray(self._tether.force_on_vehicle_ned, dtype=float)
+
+    # ----------------------------------------------------------------------- state access
+    @property
+    def t_s(self) -> float:
+        return self._n * self._h
+
+    @property
+    def eta(self) -> np.ndarray:
+        return np.array(self._x[:6])
+
+    @property
+    def nu(self) -> np.ndarray:
+        return np.array(self._x[6:])
+
+    @property
+    def physics_step_s(self) -> float:
+        return self._h
+
+    def tether_node_positions_ned(self) -> np.ndarray | None:
+        """(n, 3) tether node positions, or None without a tether."""
+        return None if self._tether is None else self._tether.node_positions_ned()
+
+    # ----------------------------------------------------------------------- environment
+    def water_kinematics(self, points_ned: np.ndarray, t_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """Current + wave particle velocity and acceleration (NED) at points (n, 3)."""
+        pts = np.asarray(points_ned, dtype=float).reshape(-1, 3)
+        if self._waves is None:
+            return np.tile(self._current_ned, (pts.shape[0], 1)), np.zeros_like(pts)
+        vel, acc = self._waves.kinematics(pts, t_s)
+        return vel + self._current_ned, acc
+
+    def _wave_at(
+        self, point: np.ndarray, t_s: float
+    ) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        vel, acc = self._waves.kinematics(point, t_s)
+        v = vel[0].tolist()
+        vc = self._vc
+        return (v[0] + vc[0], v[1] + vc[1], v[2] + vc[2]), tuple(acc[0].tolist())
+
+    def _attachment_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Tether attachment position and velocity in NED: p + R r, R (v + omega x r)."""
+        x = self._x
+        rot = rotation_body_to_ned(x[3], x[4], x[5])
+        nu = np.array(x[6:])
+        pos = np.array(x[:3]) + rot @ self._r_att
+        vel = rot @ (nu[:3] + np.cross(nu[3:], self._r_att))
+        return pos, vel
+
+    def _tether_wrench_body(self, rot: np.ndarray) -> np.ndarray:
+        f_b = rot.T @ self._tether_force_ned
+        return np.concatenate((f_b, np.cross(self._r_att, f_b)))
+
+    # ----------------------------------------------------------------------- integration
+    def step(self, tau_thrust_body: np.ndarray, duration_s: float) -> PlantOutput:
+        """Hold tau_thrust_body (6,) over duration_s (a multiple of the physics step)."""
+        tau = np.asarray(tau_thrust_body, dtype=float).reshape(-1)
+        if tau.shape != (6,) or not np.all(np.isfinite(tau)):
+            raise ValueError(f"tau_thrust_body = {tau_thrust_body!r}: must be 6 finite numbers")
+        n = round(duration_s / self._h)
+        if n < 0 or abs(n * self._h - duration_s) > _TILING_TOLERANCE_S:
+            raise ValueError(
+                f"duration_s = {duration_s}: must be a non-negative multiple of "
+                f"timing.physics_step_s = {self._h}"
+            )
+        self._tau = tau.tolist()
+        for _ in range(n):
+            self._physics_step()
+        return self.output()
+
+    def _physics_step(self) -> None:
+        h = self._h
+        hh = 0.5 * h
+        t = self.t_s
+        x = self._x
+        f = self.model.state_derivative
+        jet = self._jet
+
+        base = list(self._tau)
+        if self._tether is not None:
+            rot = rotation_body_to_ned(x[3], x[4], x[5])
+            w = self._tether_wrench_body(rot).tolist()
+            base = [a + b for a, b in zip(base, w, strict=True)]
+            pos, vel = self._attachment_state()
+            self._tether_force_ned = np.asarray(self._tether.step(pos, vel, t, h), dtype=float)
+
+        if self._waves is not None:
+            p = np.array(x[:3])
+            vw0, aw0 = self._wave_at(p, t)
+            vwm, awm = self._wave_at(p, t + hh)
+            vw1, aw1 = self._wave_at(p, t + h)
+        else:
+            vw0 = vwm = vw1 = self._vc
+            aw0 = awm = aw1 = (0.0, 0.0, 0.0)
+
+        if jet.enabled:
+            tau0, taum, tau1 = list(base), list(base), list(base)
+            tau0[0] -= jet_force_n(jet, t)
+            taum[0] -= jet_force_n(jet, t + hh)
+            tau1[0] -= jet_force_n(jet, t + h)
+        else:
+            tau0 = taum = tau1 = base
+
+        k1 = f(x, vw0, aw0, tau0)
+        k2 = f([a + hh * b for a, b in zip(x, k1, strict=True)], vwm, awm, taum)
+        k3 = f([a + hh * b for a, b in zip(x, k2, strict=True)], vwm, awm, taum)
+        k4 = f([a + h * b for a, b in zip(x, k3, strict=True)], vw1, aw1, tau1)
+        h6 = h / 6.0
+        self._x = [
+            a + h6 * (b1 + 2.0 * (b2 + b3) + b4)
+            for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4, strict=True)
+        ]
+        self._n += 1
+        if not math.isfinite(sum(self._x)):
+            raise FloatingPointError(f"plant state became non-finite at t = {self.t_s} s")
+
+    # ----------------------------------------------------------------------- output
+    def output(self) -> PlantOutput:
+        """PlantOutput at the current instant, with the disturbance decomposition."""
+        t = self.t_s
+        m = self.model
+        eta = self.eta
+        nu = self.nu
+        tau = np.array(self._tau)
+        zero3 = np.zeros(3)
+        v_c = self._current_ned
+        if self._waves is not None:
+            v_w, a_w = self._waves.kinematics(eta[:3], t)
+            v_w, a_w = v_w[0], a_w[0]
+        else:
+            v_w, a_w = zero3, zero3
+        f_full = m.generalized_hydrodynamic_force(eta, nu, v_c + v_w, a_w)
+        f_cur = m.generalized_hydrodynamic_force(eta, nu, v_c, zero3)
+        f_calm = m.generalized_hydrodynamic_force(eta, nu, zero3, zero3)
+        rot = rotation_body_to_ned(eta[3], eta[4], eta[5])
+        tether = self._tether_wrench_body(rot) if self._tether is not None else np.zeros(6)
+        jet = jet_wrench_body(self._jet, t)
+        nu_dot = m.M_inv @ (tau + f_full + tether + jet)
+        # The residual of the calm-water model, term by term as the observer's model reads it.
+        total = (
+            m.M @ nu_dot
+            + m.coriolis_rigid_body(nu) @ nu
+            + m.coriolis_added_mass(nu) @ nu
+            + m.damping_force(nu)
+            + m.restoring_force(eta)
+            - tau
+        )
+        return PlantOutput(
+            t_s=t,
+            eta=eta,
+            nu=nu,
+            nu_dot=nu_dot,
+            disturbance={
+                "total": total,
+                "waves": f_full - f_cur,
+                "tether": tether,
+                "current": f_cur - f_calm,
+                "jet": jet,
+            },
+            tau_thrust=tau,
+            tether_force_ned=self._tether_force_ned.copy(),
+        )
+
+    # ----------------------------------------------------------------------- lifetime
+    def close(self) -> None:
+        if self._tether is not None:
+            self._tether.close()
+            self._tether = None
+
+    def __enter__(self) -> Plant:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
