@@ -1,0 +1,126 @@
+"""The three per-sample stages of the control chain, as the nodes and the in-process runner call them.
+
+Each ROS node (observer, nominal controller, safety filter) owns exactly one stage and calls it
+once per sensor sample; the in-process runner (rov_sim.closed_loop) calls the same three stages in
+the same order. Keeping the glue between the math modules here, and nowhere else, is what makes the
+lockstep graph reproduce the in-process run sample for sample (DESIGN.md section 5).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from rov_control.cbf_filter import CbfDiagnostics, CbfSafetyFilter
+from rov_control.controller_params import ControlParams
+from rov_control.nominal_controller import nominal_surge_force
+from rov_control.observer import DisturbanceObserver, surge_acceleration_from_imu
+from rov_control.sliding_mode import SlidingModeController
+
+
+class ObserverStage:
+    """Disturbance observer, eq. (7), fed by one odometry + IMU sample (DESIGN.md 6.6-6.8)."""
+
+    def __init__(self, params: ControlParams, sample_period_s: float) -> None:
+        self.params = params
+        self.observer = DisturbanceObserver(params.observer, sample_period_s)
+
+    def update(
+        self,
+        t_s: float,
+        eta: ArrayLike,
+        nu: ArrayLike,
+        specific_force_body: ArrayLike,
+        angular_rate_body: ArrayLike,
+        tau_applied_prev_surge_n: float,
+        tau_nominal_prev_surge_n: float | None = None,
+    ) -> float:
+        """tau_hat at t_k [N]; inputs are the measurements of sample k and the surge commands of
+        sample k-1 (the force that acted over the interval ending at t_k)."""
+        eta = np.asarray(eta, dtype=float)
+        nu = np.asarray(nu, dtype=float)
+        u_dot = None
+        if self.params.observer.acceleration_source == "imu":
+            # The IMU's angular rate is the better omega for the omega x v term (DESIGN.md 6.8).
+            u_dot = surge_acceleration_from_imu(
+                specific_force_body,
+                angular_rate_body,
+                nu[:3],
+                float(eta[3]),
+                float(eta[4]),
+                self.params.observer.gravity_m_s2,
+            )
+        return self.observer.update(
+            t_s, float(nu[0]), u_dot, tau_applied_prev_surge_n, tau_nominal_prev_surge_n
+        )
+
+
+class NominalStage:
+    """Nominal wrench: Lyapunov surge law eq. (15)/(17) (DESIGN.md 6.3) in body x, sliding-mode
+    control of the other five DOFs (paper Section IV, refs [26], [28])."""
+
+    def __init__(self, params: ControlParams) -> None:
+        self.params = params
+        self.sliding_mode = SlidingModeController(params.sliding_mode)
+
+    def compute(
+        self,
+        eta: ArrayLike,
+        nu: ArrayLike,
+        eta_ref: ArrayLike,
+        eta_ref_dot: ArrayLike,
+        eta_ref_ddot: ArrayLike,
+        tau_hat_surge_n: float,
+    ) -> NDArray[np.float64]:
+        eta = np.asarray(eta, dtype=float)
+        nu = np.asarray(nu, dtype=float)
+        tau = self.sliding_mode.compute(eta, nu, eta_ref, eta_ref_dot, eta_ref_ddot).tau_body.copy()
+        # Control design model (5): x1 = eta_1 (structure-relative surge position), x2 = nu_1.
+        tau[0] = nominal_surge_force(
+            self.params.nominal,
+            float(eta[0]),
+            float(nu[0]),
+            float(np.asarray(eta_ref)[0]),
+            float(np.asarray(eta_ref_dot)[0]),
+            float(np.asarray(eta_ref_ddot)[0]),
+            tau_hat_surge_n,
+        )
+        return tau
+
+
+@dataclass(frozen=True)
+class FilterOutput:
+    tau_applied: NDArray[np.float64]
+    diagnostics: CbfDiagnostics | None
+
+
+class FilterStage:
+    """Adaptive HOCBF safety filter eq. (18)-(25) on surge, thrust limits on all DOFs
+    (DESIGN.md 6.9, 6.16). In modes without the filter the surge command passes through,
+    clipped to its thrust limit."""
+
+    def __init__(self, params: ControlParams, sample_period_s: float) -> None:
+        self.params = params
+        self.filter = CbfSafetyFilter(params.cbf, sample_period_s)
+        self._limits = np.asarray(params.thrust_limits, dtype=float)
+
+    def step(
+        self, t_s: float, eta: ArrayLike, nu: ArrayLike, tau_nominal: ArrayLike, tau_hat_n: float
+    ) -> FilterOutput:
+        tau = np.array(tau_nominal, dtype=float)
+        # A non-finite nominal entry must never reach the thrusters: zero it (safe fallback).
+        tau[~np.isfinite(tau)] = 0.0
+        if self.params.filter_enabled:
+            u_safe, diag = self.filter.step(
+                t_s,
+                float(np.asarray(eta)[0]),
+                float(np.asarray(nu)[0]),
+                float(np.asarray(tau_nominal, dtype=float)[0]),
+                tau_hat_n,
+            )
+            tau[0] = u_safe
+        else:
+            diag = None
+        return FilterOutput(np.clip(tau, -self._limits, self._limits), diag)

@@ -1,0 +1,210 @@
+"""In-process closed loop: plant, 15 Hz sensors and the control chain in one Python process.
+
+This runner is what batch studies use; the ROS graph in lockstep mode (DESIGN.md section 5) must
+reproduce it sample for sample, so both use :func:`sample_time_ns` for the sample instants and the
+stages of ``rov_control.control_chain`` for the control computation, in this order per sample k:
+
+1. the plant's true state at t_k (acceleration under the thrust held over (t_{k-1}, t_k]);
+2. the sensor sample stamped t_k (the controllers never see the truth);
+3. observer (eq. 7) with the surge commands of sample k-1;
+4. reference at t_k, nominal wrench (eq. 15/17 + sliding mode);
+5. safety filter (eq. 18-25) and thrust limits: the applied wrench;
+6. the plant integrates [t_k, t_{k+1}) with that wrench held (zero-order hold).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rov_control.cbf_filter import CbfDiagnostics
+from rov_control.control_chain import FilterStage, NominalStage, ObserverStage
+from rov_control.controller_params import ControlParams
+from rov_control.reference import reference_at
+from rov_sim.metrics import compute_metrics, write_summary
+from rov_sim.plant import Plant
+from rov_sim.scenario import Scenario, load_scenario
+from rov_sim.sensors import SensorModel
+
+DISTURBANCE_KEYS = ("total", "waves", "tether", "current", "jet")
+DIAGNOSTIC_KEYS = CbfDiagnostics.labels()
+# Seed offsets keep the plant's sea and the sensor noise independent streams of one scenario seed.
+SENSOR_SEED_OFFSET = 1_000_003
+
+
+def sample_time_ns(k: int, rate_hz: float) -> int:
+    """t_k in integer nanoseconds: the one definition of the sample instants (ROS stamps are
+    integer ns, so float accumulation of 1/15 s never drifts between runners)."""
+    return round(k * 1e9 / rate_hz)
+
+
+def sample_count(duration_s: float, rate_hz: float) -> int:
+    """Number of samples k = 0..K-1 with t_k < duration (the last interval ends at duration)."""
+    return math.floor(duration_s * rate_hz + 1e-9)
+
+
+def sensor_seed(scenario: Scenario) -> int:
+    return scenario.seed + SENSOR_SEED_OFFSET
+
+
+def control_params(scenario: Scenario) -> ControlParams:
+    return ControlParams.from_dict(scenario.control or {}, scenario.environment.gravity_m_s2)
+
+
+@dataclass
+class RunResult:
+    series: dict[str, np.ndarray]
+    summary: dict[str, Any]
+    wall_time_s: float
+
+
+def observer_step_for(scenario: Scenario) -> tuple[float | None, float | None, float | None]:
+    """(step time, step size, window) for the observer settling metric (DESIGN.md 9).
+
+    The jet switch-on is the step when the jet is on; otherwise the zero initial estimate against
+    the disturbance at t = 0 is (Fig. 2b). The window bounds the horizon in which "stays within"
+    is judged, since wave forces keep moving the target.
+    """
+    jet = scenario.jet
+    if jet.enabled and jet.on_time_s < scenario.duration_s:
+        return jet.on_time_s, jet.force_n, 2.0
+    return 0.0, None, 2.0
+
+
+def run_closed_loop(
+    scenario: Scenario,
+    progress: Callable[[float, float], None] | None = None,
+) -> RunResult:
+    """Run ``scenario`` to its duration and return the Series (docs/CONTRACTS.md) and metrics."""
+    rate = scenario.timing.sample_rate_hz
+    period = 1.0 / rate
+    params = control_params(scenario)
+    plant = Plant(scenario)
+    sensors = SensorModel(scenario.sensors, scenario.environment.gravity_m_s2, sensor_seed(scenario))
+    observer = ObserverStage(params, period)
+    nominal = NominalStage(params)
+    safety = FilterStage(params, period)
+
+    n = sample_count(scenario.duration_s, rate)
+    series: dict[str, np.ndarray] = {
+        "t_s": np.zeros(n),
+        "eta_true": np.zeros((n, 6)),
+        "nu_true": np.zeros((n, 6)),
+        "eta_meas": np.zeros((n, 6)),
+        "nu_meas": np.zeros((n, 6)),
+        "eta_ref": np.zeros((n, 6)),
+        "tau_nominal": np.zeros((n, 6)),
+        "tau_applied": np.zeros((n, 6)),
+        "tau_hat_surge_n": np.zeros(n),
+    }
+    for key in DISTURBANCE_KEYS:
+        series[f"dist_{key}"] = np.zeros((n, 6))
+    for key in DIAGNOSTIC_KEYS:
+        series[key] = np.full(n, np.nan)
+
+    prev_applied = np.zeros(6)
+    prev_nominal = np.zeros(6)
+    wall0 = time.perf_counter()
+    try:
+        for k in range(n):
+            t_ns = sample_time_ns(k, rate)
+            t = t_ns * 1e-9
+            truth = plant.output()
+            meas = sensors.sample(t, truth.eta, truth.nu, truth.nu_dot)
+            tau_hat = observer.update(
+                t,
+                meas.eta,
+                meas.nu,
+                meas.specific_force_body,
+                meas.angular_rate_body,
+                float(prev_applied[0]),
+                float(prev_nominal[0]),
+            )
+            eta_ref, eta_ref_dot, eta_ref_ddot = reference_at(scenario.reference, t)
+            tau_nom = nominal.compute(meas.eta, meas.nu, eta_ref, eta_ref_dot, eta_ref_ddot, tau_hat)
+            out = safety.step(t, meas.eta, meas.nu, tau_nom, tau_hat)
+
+            series["t_s"][k] = t
+            series["eta_true"][k] = truth.eta
+            series["nu_true"][k] = truth.nu
+            series["eta_meas"][k] = meas.eta
+            series["nu_meas"][k] = meas.nu
+            series["eta_ref"][k] = eta_ref
+            series["tau_nominal"][k] = tau_nom
+            series["tau_applied"][k] = out.tau_applied
+            series["tau_hat_surge_n"][k] = tau_hat
+            for key in DISTURBANCE_KEYS:
+                series[f"dist_{key}"][k] = truth.disturbance[key]
+            if out.diagnostics is not None:
+                for key, value in zip(DIAGNOSTIC_KEYS, out.diagnostics.to_array(), strict=True):
+                    series[key][k] = value
+            else:
+                series["u_nom"][k] = tau_nom[0]
+                series["u_safe"][k] = out.tau_applied[0]
+                series["stamp_s"][k] = t
+
+            prev_applied, prev_nominal = out.tau_applied, tau_nom
+            t_next_ns = sample_time_ns(k + 1, rate)
+            plant.step(out.tau_applied, (t_next_ns - t_ns) * 1e-9)
+            if progress is not None and (k % 15 == 0 or k == n - 1):
+                progress(t, scenario.duration_s)
+    finally:
+        plant.close()
+    wall = time.perf_counter() - wall0
+
+    cbf = params.cbf
+    step_t, step_n, window = observer_step_for(scenario)
+    if step_n is None and n > 0:
+        # Fig. 2b: the "step" is the true disturbance against the zero initial estimate.
+        step_n = float(series["dist_total"][0, 0] - params.observer.initial_estimate_n)
+    metrics = compute_metrics(
+        series,
+        cbf.delta_2_m,
+        cbf.delta_1_m,
+        observer_step_time_s=step_t,
+        observer_step_n=step_n,
+        settling_window_s=window,
+        wall_time_s=wall,
+        missed_deadlines=0,
+    )
+    return RunResult(series, metrics, wall)
+
+
+def write_run(result: RunResult, scenario: Scenario, out_dir: Path, figures: bool = True) -> None:
+    """timeseries.npz, summary.json and (optionally) the Fig. 2/3/4-style PNGs into ``out_dir``."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(out_dir / "timeseries.npz", **result.series)
+    params = control_params(scenario)
+    write_summary(
+        out_dir / "summary.json",
+        result.summary,
+        {
+            "scenario": scenario.name,
+            "seed": scenario.seed,
+            "runner": "in_process",
+            "duration_s": scenario.duration_s,
+            "sample_rate_hz": scenario.timing.sample_rate_hz,
+            "delta_2_m": params.cbf.delta_2_m,
+            "delta_1_m": params.cbf.delta_1_m,
+            "control_mode": params.mode,
+        },
+    )
+    (out_dir / "scenario.json").write_text(json.dumps(dict(scenario.raw), indent=2, default=str))
+    if figures:
+        from rov_sim.figures import write_all_figures
+
+        write_all_figures(result.series, params.cbf.delta_2_m, params.cbf.delta_1_m, out_dir)
+
+
+def run_scenario_file(path: str | Path, out_dir: str | Path, figures: bool = True) -> RunResult:
+    scenario = load_scenario(path)
+    result = run_closed_loop(scenario)
+    write_run(result, scenario, Path(out_dir), figures=figures)
+    return result
