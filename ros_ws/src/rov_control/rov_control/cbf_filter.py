@@ -18,7 +18,7 @@ The input sets are half-lines in the scalar surge force u:
     U_f (eq. 20): L_f B2f + L_g B2f u <= -B2f / T2 - gamma
                   <=>  u <= u_max = m (-B2f/T2 - gamma - x2/T1 - f2)
     U_b (eq. 24): L_f B2b + L_g B2b u <= -B2b / T4
-                  <=>  u >= u_min = m (B2b/T4 + x2/T3 + f2)
+                  <=>  u >= u_min = m (B2b/T4 - x2/T3 - f2)
 
 gamma follows eq. (21) exactly: gamma_dot = k1 min(0, B2f) + k2 max(0, B2f) + k3 max(0, B1f),
 gamma(0) = gamma0. The rate evaluated at sample k is held over [t_k, t_{k+1}) (the same zero-order
@@ -194,7 +194,7 @@ def input_bounds(
     m = params.model.mass_kg
     f2 = -float(drag_force(params.model, x2_m_s)) / m
     u_max = m * (-b2f / params.t2_s - gamma - x2_m_s / params.t1_s - f2)
-    u_min = m * (b2b / params.t4_s + x2_m_s / params.t3_s + f2)
+    u_min = m * (b2b / params.t4_s - x2_m_s / params.t3_s - f2)
     if params.use_disturbance_estimate:
         u_max -= tau_hat_n
         u_min -= tau_hat_n
@@ -249,8 +249,10 @@ class CbfSafetyFilter:
             verbose=False,
             polishing=False,  # polishing prints a line per solve (DESIGN.md 8)
             warm_starting=True,
+            # The bounds reach 1e5 N without a thrust limit; eps_rel * |z| must stay below the
+            # 1e-6 N agreement with the closed form that the tests demand.
             eps_abs=1e-10,
-            eps_rel=1e-10,
+            eps_rel=1e-13,
             max_iter=4000,
         )
         self.reset()
