@@ -23,20 +23,19 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
+import yaml
 from rov_control.cbf_filter import CbfDiagnostics
 from rov_control.control_chain import FilterStage, NominalStage, ObserverStage
 from rov_control.controller_params import ControlParams
 from rov_control.reference import reference_at
+
 from rov_sim.metrics import compute_metrics, write_summary
 from rov_sim.plant import Plant
-from rov_sim.scenario import Scenario, load_scenario
+from rov_sim.scenario import Scenario, load_scenario, stream_seed
 from rov_sim.sensors import SensorModel
 
 DISTURBANCE_KEYS = ("total", "waves", "tether", "current", "jet")
 DIAGNOSTIC_KEYS = CbfDiagnostics.labels()
-# Seed offsets keep the plant's sea and the sensor noise independent streams of one scenario seed.
-SENSOR_SEED_OFFSET = 1_000_003
 
 
 def sample_time_ns(k: int, rate_hz: float) -> int:
@@ -51,10 +50,13 @@ def sample_count(duration_s: float, rate_hz: float) -> int:
 
 
 def sensor_seed(scenario: Scenario) -> int:
-    return scenario.seed + SENSOR_SEED_OFFSET
+    """The sensor-noise stream of the scenario seed (independent of the sea's stream)."""
+    return stream_seed(scenario.seed, "sensors")
 
 
 def control_params(scenario: Scenario) -> ControlParams:
+    if isinstance(scenario.control, ControlParams):
+        return scenario.control
     return ControlParams.from_dict(scenario.control or {}, scenario.environment.gravity_m_s2)
 
 
@@ -87,7 +89,8 @@ def run_closed_loop(
     period = 1.0 / rate
     params = control_params(scenario)
     plant = Plant(scenario)
-    sensors = SensorModel(scenario.sensors, scenario.environment.gravity_m_s2, sensor_seed(scenario))
+    g = scenario.environment.gravity_m_s2
+    sensors = SensorModel(scenario.sensors, g, sensor_seed(scenario))
     observer = ObserverStage(params, period)
     nominal = NominalStage(params)
     safety = FilterStage(params, period)
@@ -128,7 +131,9 @@ def run_closed_loop(
                 float(prev_nominal[0]),
             )
             eta_ref, eta_ref_dot, eta_ref_ddot = reference_at(scenario.reference, t)
-            tau_nom = nominal.compute(meas.eta, meas.nu, eta_ref, eta_ref_dot, eta_ref_ddot, tau_hat)
+            tau_nom = nominal.compute(
+                meas.eta, meas.nu, eta_ref, eta_ref_dot, eta_ref_ddot, tau_hat
+            )
             out = safety.step(t, meas.eta, meas.nu, tau_nom, tau_hat)
 
             series["t_s"][k] = t
@@ -189,14 +194,14 @@ def write_run(result: RunResult, scenario: Scenario, out_dir: Path, figures: boo
             "scenario": scenario.name,
             "seed": scenario.seed,
             "runner": "in_process",
-            "duration_s": scenario.duration_s,
+            "scenario_duration_s": scenario.duration_s,
             "sample_rate_hz": scenario.timing.sample_rate_hz,
-            "delta_2_m": params.cbf.delta_2_m,
-            "delta_1_m": params.cbf.delta_1_m,
             "control_mode": params.mode,
         },
     )
-    (out_dir / "scenario.json").write_text(json.dumps(dict(scenario.raw), indent=2, default=str))
+    # The exact scenario the run used, beside its results (plot_run reads the band from it).
+    with open(out_dir / "scenario.yaml", "w", encoding="utf-8") as fh:
+        yaml.safe_dump(json.loads(json.dumps(dict(scenario.raw), default=str)), fh, sort_keys=False)
     if figures:
         from rov_sim.figures import write_all_figures
 
