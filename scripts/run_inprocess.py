@@ -20,7 +20,7 @@ from rov_sim.scenario import load_scenario
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("scenario", type=Path, help="scenario YAML (see scenarios/)")
-    ap.add_argument("--out", type=Path, default=None, help="output directory (runs/<name>_inprocess)")
+    ap.add_argument("--out", type=Path, default=None, help="output directory")
     ap.add_argument("--seed", type=int, default=None, help="override the scenario seed")
     ap.add_argument("--duration-s", type=float, default=None, help="override the duration [s]")
     ap.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
