@@ -1,0 +1,14 @@
+#!/usr/bin/env bash
+# The project's main job: set-up if needed, then the paper's scenario (DESIGN.md section 7)
+# through the ROS 2 node graph in lockstep mode, recorded to MCAP, with summary.json and figures.
+# Extra arguments go to the launcher (e.g. --out DIR, --mode realtime).
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+bash "$root/scripts/setup_env.sh"
+cd "$root"
+. scripts/ros_env.sh
+if [ -f scripts/run_scenario.py ]; then
+  exec .venv/bin/python scripts/run_scenario.py scenarios/paper.yaml --out runs/paper "$@"
+else
+  exec .venv/bin/python scripts/run_inprocess.py scenarios/paper.yaml --out runs/paper "$@"
+fi
