@@ -1,0 +1,440 @@
+"""Short-crested irregular sea: JONSWAP spectrum, cos^(2s) spreading, Airy finite-depth kinematics.
+
+The paper (Assumption 5, Section II) models the waves as directional short-crested waves from a
+JONSWAP spectrum with the Tab. II constants (gamma = 3.3, d = 50 m, main direction zeta =
+-0.7854 rad, spreading exponent c = 2), Hs = 1.8 m and Tp = 6.75 s (Section V); DESIGN.md 6.11 fixes
+the remaining choices. The sea is a finite sum of regular linear (Airy) components,
+
+    eta_w(N, E, t) = sum_ij a_ij cos(k_i (N cos(beta_j) + E sin(beta_j)) - omega_i t + phi_ij),
+
+with a_ij^2 / 2 the variance of the spectrum in frequency bin i and direction bin j (Fossen 2021
+section 10.2; DNV-RP-C205 (2021) section 3.5), phases phi_ij uniform on [0, 2 pi) and omega_i drawn
+uniformly inside its bin, both from ``numpy.random.default_rng(seed)``.
+
+Conventions (NED world frame ``map_ned``, DESIGN.md section 3):
+- beta is the direction the waves propagate TOWARD, from North, clockwise positive (toward East).
+- D is positive down; the mean free surface is D = 0 and the sea bed is D = depth_m. The vertical
+  velocity/acceleration returned are the D components, i.e. minus the usual z-up Airy values.
+- Points above the mean surface (D < 0) are evaluated at D = 0 (no Wheeler stretching) and points
+  below the sea bed at D = depth_m: linear theory is only defined on 0 <= D <= d.
+
+Numpy in, numpy out: no ROS imports here.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+from scipy import integrate, special
+
+__all__ = [
+    "WaveField",
+    "WaveParams",
+    "jonswap_spectrum",
+    "spreading_function",
+    "wave_number",
+]
+
+_TWO_PI = 2.0 * math.pi
+
+
+@dataclass(frozen=True)
+class WaveParams:
+    """The ``waves`` section of a scenario (DESIGN.md 6.11, paper Tab. II and Section V)."""
+
+    enabled: bool = True
+    hs_m: float = 1.8  # significant wave height Hm0 = 4 sqrt(m0), Section V
+    tp_s: float = 6.75  # peak period, Section V ("wave period of 6.75 sec")
+    gamma: float = 3.3  # JONSWAP peak enhancement, Tab. II
+    main_direction_rad: float = -0.7854  # zeta, Tab. II: propagation toward, from North, cw
+    spreading_s: float = 2.0  # c = s of cos^(2s), Tab. II
+    n_frequencies: int = 40
+    n_directions: int = 9  # 1 gives a long-crested sea along main_direction_rad
+    # Discretised band as multiples of the peak frequency 2 pi / Tp: [0.5, 4] omega_p holds
+    # 99.7 % of the gamma = 3.3 variance (Hs within 0.2 %), and the cut tail carries periods
+    # below 1.8 s that have decayed to < 1e-3 of their surface amplitude 5 m down.
+    omega_min_over_peak: float = 0.5
+    omega_max_over_peak: float = 4.0
+    sigma_a: float = 0.07  # JONSWAP peak width below omega_p (Hasselmann et al. 1973)
+    sigma_b: float = 0.09  # and above omega_p
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.enabled, bool):
+            raise ValueError(f"waves.enabled = {self.enabled!r}: must be true or false")
+        for name in ("n_frequencies", "n_directions"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | np.integer):
+                raise ValueError(f"waves.{name} = {value!r}: must be an integer in [1, 10000]")
+            if not 1 <= value <= 10000:
+                raise ValueError(f"waves.{name} = {value!r}: must be an integer in [1, 10000]")
+        ranges = {
+            # name: (low, high, low_inclusive, text)
+            "hs_m": (0.0, 30.0, True, "in [0, 30] m"),
+            "tp_s": (0.0, 40.0, False, "in (0, 40] s"),
+            "gamma": (1.0, 10.0, True, "in [1, 10] (DNV-RP-C205 3.5.5: 1 <= gamma <= 7 typical)"),
+            "main_direction_rad": (-_TWO_PI, _TWO_PI, True, "in [-2 pi, 2 pi] rad"),
+            "spreading_s": (0.0, 100.0, False, "in (0, 100]"),
+            "omega_min_over_peak": (0.0, 1.0, False, "in (0, 1)"),
+            "omega_max_over_peak": (1.0, 20.0, False, "in (1, 20]"),
+            "sigma_a": (0.0, 1.0, False, "in (0, 1]"),
+            "sigma_b": (0.0, 1.0, False, "in (0, 1]"),
+        }
+        for name, (low, high, low_inclusive, text) in ranges.items():
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | float | np.floating):
+                raise ValueError(f"waves.{name} = {value!r}: must be a real number {text}")
+            ok_low = value >= low if low_inclusive else value > low
+            if not (math.isfinite(value) and ok_low and value <= high):
+                raise ValueError(f"waves.{name} = {value!r}: must be {text}")
+        if self.omega_min_over_peak >= 1.0:
+            raise ValueError(
+                f"waves.omega_min_over_peak = {self.omega_min_over_peak!r}: must be in (0, 1)"
+            )
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any] | None) -> WaveParams:
+        """Build from the ``waves`` section of a scenario; unknown keys are an error."""
+        if d is None:
+            return cls()
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(d) - known)
+        if unknown:
+            raise ValueError(
+                f"waves.{unknown[0]} = {d[unknown[0]]!r}: unknown key "
+                f"(allowed: {', '.join(sorted(known))})"
+            )
+        return cls(**dict(d))
+
+    @property
+    def peak_frequency_rad_s(self) -> float:
+        """omega_p = 2 pi / Tp."""
+        return _TWO_PI / self.tp_s
+
+
+@lru_cache(maxsize=64)
+def _jonswap_shape_integral(gamma: float, sigma_a: float, sigma_b: float) -> float:
+    """I = int_0^inf x^-5 exp(-5/4 x^-4) gamma^r(x) dx with x = omega / omega_p.
+
+    Normalising with the exact integral (not a sum over some frequency grid) makes S independent of
+    where it is sampled; with gamma = 1 the integral is exactly 1/5 (substitute u = 5/4 x^-4).
+    The split at x = 1 is where sigma switches, so both halves are smooth for quad.
+    """
+
+    def shape(x: float) -> float:
+        sigma = sigma_a if x <= 1.0 else sigma_b
+        peak = gamma ** math.exp(-((x - 1.0) ** 2) / (2 * sigma**2))
+        return x**-5 * math.exp(-1.25 * x**-4) * peak
+
+    # exp(-1.25 x^-4) < 1e-300 for x < 0.25: the lower limit loses nothing.
+    low, _ = integrate.quad(shape, 0.25, 1.0, epsabs=0.0, epsrel=1e-13, limit=200)
+    high, _ = integrate.quad(shape, 1.0, np.inf, epsabs=0.0, epsrel=1e-13, limit=200)
+    return low + high
+
+
+def jonswap_spectrum(
+    omega: np.ndarray | float,
+    hs_m: float,
+    tp_s: float,
+    gamma: float,
+    sigma_a: float = 0.07,
+    sigma_b: float = 0.09,
+) -> np.ndarray:
+    """JONSWAP wave spectrum S(omega) in m^2 s / rad, scaled so that 4 sqrt(m0) = Hs.
+
+    Hasselmann et al. (1973) form, as in wavespectra's ``construct.frequency.jonswap`` and
+    DNV-RP-C205 (2021) section 3.5.5 / Fossen (2021) section 10.2.1:
+        S(omega) ~ omega^-5 exp(-5/4 (omega_p / omega)^4) gamma^exp(-(omega - omega_p)^2
+                   / (2 sigma^2 omega_p^2)),   sigma = sigma_a (omega <= omega_p) else sigma_b,
+    with the Phillips constant replaced by the factor that gives m0 = int_0^inf S = Hs^2 / 16.
+    The shape is the same in f and omega (omega = 2 pi f, S(omega) = E(f) / (2 pi)).
+    omega <= 0 gives 0.
+    """
+    w = np.asarray(omega, dtype=np.float64)
+    if not (hs_m >= 0.0 and tp_s > 0.0 and gamma >= 1.0 and sigma_a > 0.0 and sigma_b > 0.0):
+        raise ValueError(
+            f"jonswap_spectrum(hs_m={hs_m}, tp_s={tp_s}, gamma={gamma}, sigma_a={sigma_a}, "
+            f"sigma_b={sigma_b}): need hs_m >= 0, tp_s > 0, gamma >= 1, sigmas > 0"
+        )
+    omega_p = _TWO_PI / tp_s
+    integral = _jonswap_shape_integral(float(gamma), float(sigma_a), float(sigma_b))
+    positive = w > 0.0
+    x = np.where(positive, w / omega_p, 1.0)
+    sigma = np.where(x <= 1.0, sigma_a, sigma_b)
+    shape = x**-5 * np.exp(-1.25 * x**-4) * gamma ** np.exp(-((x - 1.0) ** 2) / (2.0 * sigma**2))
+    # m0 = int S domega = (Hs^2/16) when S = (Hs^2/16) shape(x) / (omega_p I), since domega =
+    # omega_p dx.
+    s = (hs_m**2 / 16.0) / (omega_p * integral) * shape
+    return np.where(positive, s, 0.0)
+
+
+def wave_number(omega: np.ndarray | float, depth_m: float, g: float) -> np.ndarray:
+    """Wave number k (rad/m) of the finite-depth dispersion relation omega^2 = g k tanh(k d).
+
+    DNV-RP-C205 (2021) section 3.2.2 / Fossen (2021) section 10.2. Solved for x = k d from
+    x tanh(x) = omega^2 d / g by Newton's method started at Eckart's (1952) approximation
+    x0 = y / sqrt(tanh(y)), y = omega^2 d / g (within 5 %), which converges to machine precision in
+    at most six steps for every y. depth_m = inf gives the deep-water k = omega^2 / g.
+    """
+    w = np.asarray(omega, dtype=np.float64)
+    if not (depth_m > 0.0 and g > 0.0):
+        raise ValueError(f"wave_number(depth_m={depth_m}, g={g}): need depth_m > 0 and g > 0")
+    k_deep = w * w / g
+    if math.isinf(depth_m):
+        return k_deep
+    y = k_deep * depth_m
+    safe_y = np.where(y > 0.0, y, 1.0)
+    x = safe_y / np.sqrt(np.tanh(safe_y))
+    for _ in range(50):
+        t = np.tanh(x)
+        # F(x) = x tanh x - y,  F'(x) = tanh x + x (1 - tanh^2 x); F' > 0, F convex: monotone.
+        step = (x * t - safe_y) / (t + x * (1.0 - t * t))
+        x = x - step
+        if np.all(np.abs(step) <= 4.0 * np.finfo(np.float64).eps * x):
+            break
+    return np.where(y > 0.0, x / depth_m, 0.0)
+
+
+def spreading_function(
+    theta: np.ndarray | float, main_direction_rad: float, s: float
+) -> np.ndarray:
+    """cos^(2s) directional spreading D(theta) (1/rad), unit integral over |theta - theta0| < pi/2.
+
+    Fossen (2021) section 10.2 (also DNV-RP-C205 (2021) section 3.5.8):
+        D(psi) = 2^(2s-1) s! (s-1)! / (pi (2s-1)!) cos^(2s)(psi - psi0),  |psi - psi0| < pi / 2,
+    with the factorials as gamma functions, n! = Gamma(n + 1), so that non-integer s works.
+    The difference theta - theta0 is wrapped to (-pi, pi] first.
+    """
+    if not s > 0.0:
+        raise ValueError(f"spreading_function(s={s}): need s > 0")
+    th = np.asarray(theta, dtype=np.float64)
+    delta = np.angle(np.exp(1j * (th - main_direction_rad)))
+    log_norm = (
+        (2.0 * s - 1.0) * math.log(2.0)
+        + special.gammaln(s + 1.0)
+        + special.gammaln(s)
+        - math.log(math.pi)
+        - special.gammaln(2.0 * s)
+    )
+    inside = np.abs(delta) < 0.5 * math.pi
+    c = np.where(inside, np.cos(delta), 0.0)
+    return np.where(inside, math.exp(log_norm) * c ** (2.0 * s), 0.0)
+
+
+def _bin_integrals(func: Any, edges: np.ndarray, nodes: int = 33) -> np.ndarray:
+    """Integral of a vectorised func over each [edges[i], edges[i+1]] by composite Simpson."""
+    frac = np.linspace(0.0, 1.0, nodes)
+    x = edges[:-1, None] + (edges[1:] - edges[:-1])[:, None] * frac[None, :]
+    return integrate.simpson(func(x), x=x, axis=1)
+
+
+class WaveField:
+    """A seeded realisation of the short-crested sea with Airy finite-depth kinematics.
+
+    Everything that depends on neither time nor position (frequencies, wave numbers, directions,
+    amplitudes, phases, depth-profile normalisation) is computed once here, so that
+    ``kinematics`` costs a handful of vectorised numpy operations per call.
+
+    Discretisation: n_frequencies equal-width bins on [omega_min, omega_max] (multiples of
+    omega_p from the parameters), one frequency drawn uniformly inside each bin (so the record does
+    not repeat after 2 pi / d_omega), and n_directions equal-width bins spanning the support
+    |beta - beta0| < pi/2 of the spreading function, each represented by its centre. The variance
+    of component (i, j) is the EXACT integral of S(omega) D(beta) over its bin (Simpson on a fine
+    sub-grid), a_ij = sqrt(2 int_bin S domega int_bin D dbeta): this equals the textbook
+    sqrt(2 S(omega_i) d_omega D(beta_j) d_beta) to first order, but keeps the total variance equal
+    to the band's m0 whatever frequency the random draw picks inside a bin.
+    Random numbers: rng = default_rng(seed); first the n_frequencies in-bin offsets, then the
+    (n_frequencies, n_directions) phases.
+
+    trig_precision: the phases are always formed and reduced to one cycle in float64; with
+    "float32" (default) the sines, cosines, depth profiles and the final weighted sum run in
+    float32, because numpy's float32 sin/cos are SIMD-vectorised while its float64 ones are scalar
+    libm (about 6x faster per call with the paper's 360 components and 40 points). The kinematics
+    then carry a relative error of a few 1e-6 of their magnitude (bounded in the tests), three
+    orders below the sensor noise; "float64" gives the reference result.
+    """
+
+    def __init__(
+        self,
+        params: WaveParams,
+        depth_m: float,
+        g: float,
+        seed: int,
+        *,
+        trig_precision: str = "float32",
+    ) -> None:
+        if not (math.isfinite(depth_m) and depth_m > 0.0):
+            raise ValueError(f"environment.water_depth_m = {depth_m!r}: must be finite and > 0")
+        if not (math.isfinite(g) and g > 0.0):
+            raise ValueError(f"environment.gravity_m_s2 = {g!r}: must be finite and > 0")
+        if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+            raise ValueError(f"seed = {seed!r}: must be an integer >= 0")
+        self.params = params
+        self.depth_m = float(depth_m)
+        self.g = float(g)
+        self.seed = int(seed)
+
+        p = params
+        omega_p = p.peak_frequency_rad_s
+        nf, nd = p.n_frequencies, p.n_directions
+        rng = np.random.default_rng(self.seed)
+        omega_edges = omega_p * np.linspace(p.omega_min_over_peak, p.omega_max_over_peak, nf + 1)
+        d_omega = np.diff(omega_edges)
+        omega = omega_edges[:-1] + d_omega * rng.uniform(0.0, 1.0, nf)
+        phases = rng.uniform(0.0, _TWO_PI, (nf, nd))
+
+        def spectrum(w: np.ndarray) -> np.ndarray:
+            return jonswap_spectrum(w, p.hs_m, p.tp_s, p.gamma, p.sigma_a, p.sigma_b)
+
+        variance_f = _bin_integrals(spectrum, omega_edges)
+        if nd == 1:
+            beta = np.array([p.main_direction_rad])
+            weight_d = np.ones(1)
+        else:
+            beta_edges = p.main_direction_rad + np.linspace(-0.5 * math.pi, 0.5 * math.pi, nd + 1)
+            beta = 0.5 * (beta_edges[:-1] + beta_edges[1:])
+
+            def spreading(b: np.ndarray) -> np.ndarray:
+                return spreading_function(b, p.main_direction_rad, p.spreading_s)
+
+            weight_d = _bin_integrals(spreading, beta_edges, nodes=65)
+            # Simpson leaves ~1e-9 of the unit mass out; renormalise so the sea keeps m0 exactly.
+            weight_d = weight_d / weight_d.sum()
+
+        amplitude = np.sqrt(2.0 * variance_f[:, None] * weight_d[None, :])  # (nf, nd)
+        k = wave_number(omega, self.depth_m, self.g)
+
+        # Flattened component arrays, length m = nd * nf, direction-major (index j * nf + i), so
+        # that the per-frequency depth profile broadcasts along the contiguous axis.
+        self.omega_rad_s = np.tile(omega, nd)
+        self.k_rad_m = np.tile(k, nd)
+        self.direction_rad = np.repeat(beta, nf)
+        self.amplitude_m = np.ascontiguousarray(amplitude.T).ravel()
+        self.phase_rad = np.ascontiguousarray(phases.T).ravel()
+        for arr in (
+            self.omega_rad_s,
+            self.k_rad_m,
+            self.direction_rad,
+            self.amplitude_m,
+            self.phase_rad,
+        ):
+            arr.setflags(write=False)
+        if trig_precision not in ("float32", "float64"):
+            raise ValueError(f"trig_precision = {trig_precision!r}: must be 'float32' or 'float64'")
+        self.trig_precision = trig_precision
+        self._enabled = p.enabled and p.hs_m > 0.0
+        self._nf, self._nd = nf, nd
+        m = nf * nd
+
+        # Phases are carried in cycles: reducing x - rint(x) to [-1/2, 1/2] is exact in float64.
+        cb, sb = np.cos(self.direction_rad), np.sin(self.direction_rad)
+        self._k_ne_cyc = np.vstack((self.k_rad_m * cb, self.k_rad_m * sb)) / _TWO_PI  # (2, m)
+        self._phase_cyc = self.phase_rad / _TWO_PI
+        self._omega_cyc = self.omega_rad_s / _TWO_PI
+
+        # cosh(k(d - D)) / sinh(kd) = (e^{-kD} + e^{-k(2d - D)}) / (1 - e^{-2kd}), and the same with
+        # a minus for sinh: this form never overflows, unlike the textbook one once kd > ~700
+        # (DNV-RP-C205 Table 3-1 rewritten). The profile depends on the frequency only, so it is
+        # evaluated per frequency and broadcast over the directions; 1 / (1 - e^{-2kd}) goes into
+        # the weights.
+        self._neg_k_f = -k  # (nf,)
+        self._two_d = 2.0 * self.depth_m
+        inv_norm = np.tile(1.0 / (-np.expm1(-2.0 * k * self.depth_m)), nd)
+        aw = self.amplitude_m * self.omega_rad_s * inv_norm
+        aww = aw * self.omega_rad_s
+        # One weight matrix maps the four products {cosh, sinh profile} x {cos, sin} of every
+        # component to [vN, vE, vD, aN, aE, aD]; the NED sign flip (w_D = -w_up) is folded in.
+        w = np.zeros((2, 2, m, 6))
+        w[0, 0, :, 0], w[0, 0, :, 1] = aw * cb, aw * sb  # cosh * cos: horizontal velocity
+        w[0, 1, :, 3], w[0, 1, :, 4] = aww * cb, aww * sb  # cosh * sin: horizontal acceleration
+        w[1, 0, :, 5] = aww  # sinh * cos: a_D = -a_up = +a omega^2 sinh/sinh cos(chi)
+        w[1, 1, :, 2] = -aw  # sinh * sin: w_D = -w_up = -a omega sinh/sinh sin(chi)
+        self._dtype = np.float32 if trig_precision == "float32" else np.float64
+        self._weights = w.reshape(4 * m, 6).astype(self._dtype)
+
+    @property
+    def n_components(self) -> int:
+        """Number of regular components m = n_frequencies * n_directions."""
+        return int(self.amplitude_m.size)
+
+    @property
+    def variance_m2(self) -> float:
+        """Variance of the synthesised elevation, sum a^2 / 2 (0 when disabled)."""
+        return float(0.5 * np.sum(self.amplitude_m**2)) if self._enabled else 0.0
+
+    def elevation(
+        self, north: np.ndarray | float, east: np.ndarray | float, t: np.ndarray | float
+    ) -> np.ndarray:
+        """Free-surface elevation eta_w (m, positive UP, i.e. toward -D) at broadcast (N, E, t).
+
+        eta_w = sum a cos(k (N cos beta + E sin beta) - omega t + phi) (Fossen 2021 section 10.2).
+        Returns an array of the broadcast shape of the three inputs.
+        """
+        n_b, e_b, t_b = np.broadcast_arrays(
+            np.asarray(north, dtype=np.float64),
+            np.asarray(east, dtype=np.float64),
+            np.asarray(t, dtype=np.float64),
+        )
+        shape = n_b.shape
+        out = np.zeros(n_b.size, dtype=np.float64)
+        if not self._enabled:
+            return out.reshape(shape)
+        n_f, e_f, t_f = n_b.ravel(), e_b.ravel(), t_b.ravel()
+        # Chunks of rows keep the (rows, m) phase matrix to a few MB for long records.
+        chunk = max(1, 2**19 // self.n_components)
+        for start in range(0, out.size, chunk):
+            sl = slice(start, start + chunk)
+            cycles = (
+                np.outer(n_f[sl], self._k_ne_cyc[0])
+                + np.outer(e_f[sl], self._k_ne_cyc[1])
+                - np.outer(t_f[sl], self._omega_cyc)
+                + self._phase_cyc
+            )
+            cycles -= np.rint(cycles)
+            out[sl] = np.cos(_TWO_PI * cycles) @ self.amplitude_m
+        return out.reshape(shape)
+
+    def kinematics(self, points_ned: np.ndarray, t_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """Wave particle velocity and acceleration (NED, m/s and m/s^2) at points (n, 3) at t_s.
+
+        Airy finite-depth theory (DNV-RP-C205 (2021) Table 3-1; Fossen 2021 section 10.2), per
+        component with chi = k (N cos beta + E sin beta) - omega t + phi and D clipped to [0, d]:
+            horizontal speed  a omega cosh(k(d - D)) / sinh(kd) cos(chi), along (cos beta, sin beta)
+            up velocity       a omega sinh(k(d - D)) / sinh(kd) sin(chi)  (= d eta_w / dt at D = 0)
+            accelerations     their partial time derivatives (linear theory: no convective term).
+        The D components returned are minus the up components. A (3,) input is one point and
+        gives (1, 3) outputs.
+        """
+        pts = np.asarray(points_ned, dtype=np.float64)
+        if pts.ndim == 1:
+            pts = pts.reshape(1, -1)
+        if pts.ndim != 2 or pts.shape[1] != 3:
+            raise ValueError(f"points_ned has shape {np.shape(points_ned)}: must be (n, 3)")
+        n = pts.shape[0]
+        if not self._enabled:
+            return np.zeros((n, 3)), np.zeros((n, 3))
+        nf, nd = self._nf, self._nd
+        dtype = self._dtype
+        cycles = pts[:, :2] @ self._k_ne_cyc
+        cycles += self._phase_cyc - self._omega_cyc * t_s
+        cycles -= np.rint(cycles)
+        chi = cycles.astype(dtype)
+        chi *= dtype(_TWO_PI)
+        trig = np.empty((n, 1, 2, nd, nf), dtype=dtype)
+        np.cos(chi, out=trig[:, 0, 0].reshape(n, nd * nf))
+        np.sin(chi, out=trig[:, 0, 1].reshape(n, nd * nf))
+        depth = np.clip(pts[:, 2], 0.0, self.depth_m)
+        arg = np.empty((n, 2, 1))
+        arg[:, 0, 0] = depth
+        arg[:, 1, 0] = self._two_d - depth
+        e = np.exp(arg * self._neg_k_f)  # [e^{-kD}, e^{-k(2d - D)}], (n, 2, nf)
+        profile = np.empty((n, 2, 1, 1, nf), dtype=dtype)
+        profile[:, 0, 0, 0] = e[:, 0] + e[:, 1]  # ~ cosh(k(d - D))
+        profile[:, 1, 0, 0] = e[:, 0] - e[:, 1]  # ~ sinh(k(d - D))
+        products = profile * trig  # (n, 2 profiles, 2 trig, nd, nf)
+        out = (products.reshape(n, 4 * nd * nf) @ self._weights).astype(np.float64)
+        return out[:, :3], out[:, 3:]
