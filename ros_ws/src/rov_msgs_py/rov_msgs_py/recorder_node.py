@@ -1,0 +1,217 @@
+"""rclpy node `recorder`: raw subscriptions to the graph topics, written to a rosbag2 MCAP bag.
+
+Thin node: it holds parameters and subscriptions and hands the CDR bytes rclpy delivers
+(raw=True) to `mcap_io.BagWriter`. Log time = the node clock when the message is taken (sim time
+under use_sim_time, as rosbag2 does); publish time = the publisher's source timestamp.
+
+SIGINT and SIGTERM set a flag; the spin loop then closes the bag (summary, footer, rename,
+metadata.yaml) before the process exits, so a terminated recorder always leaves a readable bag.
+
+Parameters (validated at start; a bad value is a ValueError naming it):
+  output_dir (string, required)  directory that receives the bag directory
+  bag_name (string, '' = rov_<UTC time>)  name of the bag directory
+  topics (string[], default all DESIGN.md section 4 topics)  contract names, or 'name:pkg/msg/Type'
+  namespace (string, '')  namespace the contract topics live under
+  qos_depth (int, 100, >= 1)  subscription queue depth
+  compression (string, 'none' | 'zstd' | 'lz4')  MCAP chunk compression
+  flush_period_s (double, 1.0, > 0)  longest time data stays in the writer's buffer
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+
+from . import mcap_io, qos, topics
+
+
+@dataclass(frozen=True)
+class RecorderParams:
+    """Validated recorder parameters."""
+
+    output_dir: str
+    bag_name: str
+    topics: tuple[tuple[str, str, str], ...]  # (full topic name, type, contract name or '')
+    qos_depth: int = 100
+    compression: str = "none"
+    flush_period_s: float = 1.0
+
+    @classmethod
+    def from_values(
+        cls,
+        output_dir: str,
+        bag_name: str,
+        topic_list: list[str],
+        namespace: str,
+        qos_depth: int,
+        compression: str,
+        flush_period_s: float,
+    ) -> RecorderParams:
+        if not output_dir:
+            raise ValueError("recorder.output_dir = '': must be a non-empty directory path")
+        if bag_name and ("/" in bag_name or bag_name in (".", "..")):
+            raise ValueError(f"recorder.bag_name = {bag_name!r}: must be a plain directory name")
+        if qos_depth < 1:
+            raise ValueError(f"recorder.qos_depth = {qos_depth}: must be >= 1")
+        if compression not in ("none", "zstd", "lz4"):
+            raise ValueError(
+                f"recorder.compression = {compression!r}: must be one of none, zstd, lz4"
+            )
+        if not flush_period_s > 0:
+            raise ValueError(f"recorder.flush_period_s = {flush_period_s}: must be > 0")
+        try:
+            ns = topics.validate_namespace(namespace)
+        except ValueError as e:
+            raise ValueError(f"recorder.{e}") from None
+        resolved: list[tuple[str, str, str]] = []
+        for entry in topic_list or list(topics.ALL_TOPICS):
+            if ":" in entry:
+                name, msg_type = entry.split(":", 1)
+            else:
+                name = entry
+                try:
+                    msg_type = topics.topic_type(name)
+                except KeyError:
+                    raise ValueError(
+                        f"recorder.topics entry {entry!r}: not a DESIGN.md section 4 topic; "
+                        "give it as 'name:pkg/msg/Type'"
+                    ) from None
+            if not name.startswith("/"):
+                raise ValueError(f"recorder.topics entry {entry!r}: topic must be absolute")
+            contract = name if name in topics.TOPIC_TYPES else ""
+            full = topics.namespaced(name, ns) if contract else name
+            resolved.append((full, msg_type, contract))
+        if len({t[0] for t in resolved}) != len(resolved):
+            raise ValueError("recorder.topics: contains duplicates")
+        if not bag_name:
+            bag_name = time.strftime("rov_%Y%m%d_%H%M%S", time.gmtime())
+        return cls(output_dir, bag_name, tuple(resolved), qos_depth, compression, flush_period_s)
+
+
+def _subscription_qos(contract_topic: str, depth: int) -> qos.QosSpec:
+    """Contract reliability, volatile durability (a volatile request matches volatile and
+    transient_local offers), and a queue at least as deep as the contract's."""
+    spec = qos.TOPIC_QOS.get(contract_topic, qos.QosSpec())
+    return qos.QosSpec(reliability=spec.reliability, depth=max(depth, spec.depth))
+
+
+class Recorder(Node):
+    """Subscribes raw to the configured topics and writes every message to the bag."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("recorder", **kwargs)
+
+        def desc(text: str, kind: int) -> ParameterDescriptor:
+            return ParameterDescriptor(description=text, type=kind, read_only=True)
+
+        s, sa = ParameterType.PARAMETER_STRING, ParameterType.PARAMETER_STRING_ARRAY
+        self.declare_parameter("output_dir", "", desc("directory receiving the bag", s))
+        self.declare_parameter("bag_name", "", desc("bag directory name ('' = time)", s))
+        self.declare_parameter(
+            "topics", list(topics.ALL_TOPICS), desc("topics ('name' or 'name:pkg/msg/T')", sa)
+        )
+        self.declare_parameter("namespace", "", desc("namespace of the contract topics", s))
+        self.declare_parameter(
+            "qos_depth", 100, desc("subscription depth, >= 1", ParameterType.PARAMETER_INTEGER)
+        )
+        self.declare_parameter("compression", "none", desc("none | zstd | lz4", s))
+        self.declare_parameter(
+            "flush_period_s", 1.0, desc("max buffering time, > 0", ParameterType.PARAMETER_DOUBLE)
+        )
+        p = self.get_parameters(
+            [
+                "output_dir",
+                "bag_name",
+                "topics",
+                "namespace",
+                "qos_depth",
+                "compression",
+                "flush_period_s",
+            ]
+        )
+        v = [x.value for x in p]
+        self.params = RecorderParams.from_values(
+            v[0], v[1], list(v[2]), v[3], int(v[4]), v[5], float(v[6])
+        )
+        bag_dir = Path(self.params.output_dir) / self.params.bag_name
+        self.writer = mcap_io.BagWriter(
+            bag_dir,
+            compression=self.params.compression,
+            flush_period_s=self.params.flush_period_s,
+        )
+        self._lock = threading.Lock()
+        self._subs = []
+        for topic, msg_type, contract in self.params.topics:
+            spec = _subscription_qos(contract, self.params.qos_depth)
+            self.writer.add_topic(topic, msg_type, spec)
+            self._subs.append(
+                self.create_subscription(
+                    mcap_io.message_class(msg_type),
+                    topic,
+                    self._callback(topic),
+                    qos.to_rclpy(spec),
+                    raw=True,
+                )
+            )
+        self.get_logger().info(f"recording {len(self._subs)} topics to {bag_dir}")
+
+    def _callback(self, topic: str):
+        def cb(data: bytes, info: dict[str, Any]) -> None:
+            log_ns = self.get_clock().now().nanoseconds
+            pub_ns = int(info["source_timestamp"]) if info else log_ns
+            with self._lock:
+                if not self.writer._closed:
+                    self.writer.write_raw(topic, data, max(log_ns, 0), pub_ns)
+
+        return cb
+
+    def close(self) -> None:
+        """Close the bag (idempotent)."""
+        with self._lock:
+            n = self.writer.message_count
+            self.writer.close()
+        self.get_logger().info(f"closed bag {self.writer.bag_dir} with {n} messages")
+
+
+def main(args: list[str] | None = None) -> int:
+    """Console entry point: record until SIGINT/SIGTERM, then close the bag cleanly."""
+    stop = threading.Event()
+
+    def handler(signum: int, frame: object) -> None:
+        stop.set()
+
+    signal.signal(signal.SIGINT, handler)
+    signal.signal(signal.SIGTERM, handler)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    node = None
+    try:
+        node = Recorder()
+        while not stop.is_set() and rclpy.ok():
+            rclpy.spin_once(node, timeout_sec=0.05)
+        # Drain what already arrived before closing.
+        for _ in range(20):
+            rclpy.spin_once(node, timeout_sec=0.0)
+        return 0
+    except ValueError as e:
+        print(f"recorder: {e}", file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

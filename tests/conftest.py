@@ -1,0 +1,70 @@
+"""Test-session environment for every test of the project.
+
+At import time (before any test module imports rclpy) it confines DDS to this machine and to a
+private domain, points ament_index at the venv, and makes matplotlib headless. Values already
+set in the environment win (CI or a developer can pin ROS_DOMAIN_ID).
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+from typing import NamedTuple
+
+import pytest
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+DOMAIN_RANGE = (101, 200)
+
+
+def _venv_prefix() -> str:
+    # Prefer the interpreter that runs the tests when it carries the ROS wheels' share/ tree.
+    for candidate in (Path(sys.prefix), REPO_ROOT / ".venv"):
+        if (candidate / "share" / "ament_index").is_dir():
+            return str(candidate)
+    return str(REPO_ROOT / ".venv")
+
+
+def _configure_environment() -> None:
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    prefix = _venv_prefix()
+    existing = os.environ.get("AMENT_PREFIX_PATH", "")
+    if prefix not in existing.split(os.pathsep):
+        os.environ["AMENT_PREFIX_PATH"] = prefix + (os.pathsep + existing if existing else "")
+    os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+    os.environ["MPLBACKEND"] = "Agg"
+    os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(*DOMAIN_RANGE)))
+
+
+_configure_environment()
+_used_domains: set[int] = {int(os.environ["ROS_DOMAIN_ID"])}
+
+
+class RosDomain(NamedTuple):
+    """A fresh DDS domain for one multi-process test and the environment to run children in."""
+
+    domain_id: int
+    env: dict[str, str]
+
+
+@pytest.fixture
+def ros_domain_id() -> Iterator[RosDomain]:
+    """Fresh ROS_DOMAIN_ID (not used before in this session) plus a matching env dict.
+
+    Use `env` for subprocesses and `rclpy.init(domain_id=domain_id)` (or a Context) in the test
+    process, so parallel tests and parallel sessions do not see each other's traffic.
+    """
+    rng = random.SystemRandom()
+    free = [d for d in range(DOMAIN_RANGE[0], DOMAIN_RANGE[1] + 1) if d not in _used_domains]
+    if not free:
+        _used_domains.clear()
+        free = list(range(DOMAIN_RANGE[0], DOMAIN_RANGE[1] + 1))
+    domain = rng.choice(free)
+    _used_domains.add(domain)
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str(domain)
+    env["PYTHONUNBUFFERED"] = "1"
+    yield RosDomain(domain, env)
