@@ -49,11 +49,11 @@ def jet_force_n(params: JetParams, t_s: float) -> float:
     """Magnitude of the reaction force at t_s (>= 0; it acts along -x_body)."""
     if not params.enabled:
         return 0.0
-    dt = t_s - params.on_time_s + _SWITCH_TOLERANCE_S
-    if dt < 0.0:
+    dt = t_s - params.on_time_s
+    if dt < -_SWITCH_TOLERANCE_S:
         return 0.0
     if params.ramp_s > 0.0 and dt < params.ramp_s:
-        return params.force_n * dt / params.ramp_s
+        return params.force_n * max(dt, 0.0) / params.ramp_s
     return params.force_n
 
 

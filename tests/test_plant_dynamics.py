@@ -1,0 +1,163 @@
+"""Plant (rov_sim.plant): closed-form responses, invariants, decomposition and determinism."""
+
+from __future__ import annotations
+
+import copy
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from rov_sim.kinematics import rotation_body_to_ned
+from rov_sim.plant import DISTURBANCE_KEYS, Plant
+from rov_sim.scenario import Scenario, load_scenario
+
+PAPER = Path(__file__).resolve().parents[1] / "scenarios" / "paper.yaml"
+M_SURGE = 133.94 + 123.42
+NEUTRAL = {"volume_m3": 133.94 / 1000.0}  # W = B (rho = 1000)
+ALL_OFF = {k: {"enabled": False} for k in ("waves", "current", "tether", "jet")}
+
+
+def scenario(**sections: dict[str, Any]) -> Scenario:
+    """The paper case with sections overridden key by key."""
+    raw = copy.deepcopy(dict(load_scenario(PAPER).raw))
+    for name, values in sections.items():
+        raw.setdefault(name, {})
+        raw[name] = {**raw[name], **values}
+    return Scenario.from_dict(raw)
+
+
+def calm(**sections: dict[str, Any]) -> Scenario:
+    return scenario(**{**ALL_OFF, **sections})
+
+
+def test_initial_surge_acceleration_from_rest() -> None:
+    p = Plant(calm())
+    out = p.step(np.array([100.0, 0, 0, 0, 0, 0]), 0.0)
+    assert out.nu_dot[0] == pytest.approx(100.0 / M_SURGE, rel=1e-12)
+    for key in DISTURBANCE_KEYS:
+        if key != "total":
+            np.testing.assert_array_equal(out.disturbance[key], 0.0)
+
+
+def test_terminal_surge_speed_under_100_n() -> None:
+    # (189.5 |u| + 31.17) u = 100 (Tab. IV)
+    u_inf = (-31.17 + math.sqrt(31.17**2 + 4 * 189.5 * 100.0)) / (2 * 189.5)
+    assert u_inf == pytest.approx(0.649, abs=1e-3)
+    p = Plant(calm(vehicle=NEUTRAL))
+    out = p.step(np.array([100.0, 0, 0, 0, 0, 0]), 30.0)
+    assert out.nu[0] == pytest.approx(u_inf, abs=1e-6)
+    np.testing.assert_allclose(out.nu[1:], 0.0, atol=1e-12)
+    assert abs(out.nu_dot[0]) < 1e-6
+
+
+def test_kinetic_energy_never_increases_without_input() -> None:
+    rng = np.random.default_rng(7)
+    nu0 = rng.normal(scale=0.4, size=6).tolist()
+    sc = calm(vehicle={**NEUTRAL, "cob_above_com_m": 0.0}, initial={"nu": nu0})
+    p = Plant(sc)
+    m = p.model.M
+    energy = [0.5 * p.nu @ m @ p.nu]
+    for _ in range(600):
+        out = p.step(np.zeros(6), p.physics_step_s)
+        energy.append(0.5 * out.nu @ m @ out.nu)
+    e = np.array(energy)
+    assert np.all(np.diff(e) <= 1e-12 * e[0])
+    assert e[-1] < 0.5 * e[0]
+
+
+def test_small_angle_roll_period() -> None:
+    # damping off, W = B: (I_x + I_ax) phi'' + W BG phi = 0
+    zero = [0.0] * 6
+    veh = {**NEUTRAL, "damping_linear": zero, "damping_quadratic": zero, "damping_cubic": zero}
+    sc = calm(vehicle=veh, initial={"eta": [0, 0, 20, 0.01, 0, 0]})
+    p = Plant(sc)
+    w_bg = 133.94 * 9.82 * 0.012
+    period = 2 * math.pi * math.sqrt((19.97 + 133.94) / w_bg)
+    t, phi = [0.0], [0.01]
+    while t[-1] < 3.2 * period:
+        out = p.step(np.zeros(6), p.physics_step_s)
+        t.append(out.t_s)
+        phi.append(out.eta[3])
+    t_arr, phi_arr = np.array(t), np.array(phi)
+    idx = np.nonzero((phi_arr[:-1] > 0) & (phi_arr[1:] <= 0))[0]  # downward zero crossings
+    crossings = t_arr[idx] + phi_arr[idx] / (phi_arr[idx] - phi_arr[idx + 1]) * np.diff(t_arr)[idx]
+    measured = np.mean(np.diff(crossings))
+    assert measured == pytest.approx(period, rel=1e-2)
+    assert measured == pytest.approx(period, rel=1e-4)  # RK4 at 60 Hz is far better than 1 %
+
+
+def test_uncontrolled_vehicle_drifts_with_the_current() -> None:
+    sc = calm(vehicle=NEUTRAL, current={"enabled": True})
+    p = Plant(sc)
+    out = p.step(np.zeros(6), 120.0)
+    v_ned = rotation_body_to_ned(*out.eta[3:]) @ out.nu[:3]
+    to = -0.7854 + math.pi
+    np.testing.assert_allclose(v_ned, [0.2 * math.cos(to), 0.2 * math.sin(to), 0.0], atol=1e-3)
+    np.testing.assert_allclose(out.disturbance["current"], out.disturbance["total"], atol=1e-12)
+
+
+def test_jet_step_appears_at_its_time() -> None:
+    sc = calm(jet={"enabled": True, "force_n": 150.0, "on_time_s": 2.0})
+    p = Plant(sc)
+    dt = sc.timing.sample_period_s
+    outs = [p.step(np.zeros(6), dt) for _ in range(45)]  # to 3 s
+    for out in outs:
+        expected = -150.0 if out.t_s >= 2.0 - 1e-9 else 0.0
+        np.testing.assert_array_equal(out.disturbance["jet"], [expected, 0, 0, 0, 0, 0])
+        assert out.disturbance["total"][0] == pytest.approx(expected, abs=1e-9)
+    k_on = next(i for i, o in enumerate(outs) if o.disturbance["jet"][0] != 0.0)
+    assert outs[k_on].t_s == pytest.approx(2.0, abs=1e-9)
+    assert outs[k_on - 1].nu[0] == 0.0 and outs[k_on + 1].nu[0] < 0.0  # pushed away (-x)
+
+
+def test_disturbances_sum_to_total_in_the_full_case() -> None:
+    pytest.importorskip("moordyn")
+    with Plant(scenario(jet={"on_time_s": 0.5})) as p:
+        dt = p.scenario.timing.sample_period_s
+        for _ in range(30):
+            out = p.step(np.array([10.0, -5.0, 3.0, 0.0, 0.0, 1.0]), dt)
+            d = out.disturbance
+            parts = d["waves"] + d["current"] + d["tether"] + d["jet"]
+            np.testing.assert_allclose(parts, d["total"], atol=1e-9)
+            assert np.linalg.norm(d["waves"][:3]) > 0.0
+            assert np.linalg.norm(d["tether"][:3]) > 0.0
+        # tether moment is r_att x F (body), the force the NED tether force seen in the body
+        r = np.array(p.scenario.vehicle.tether_attachment_body_m)
+        np.testing.assert_allclose(d["tether"][3:], np.cross(r, d["tether"][:3]), atol=1e-12)
+        assert np.linalg.norm(d["tether"][:3]) == pytest.approx(
+            np.linalg.norm(out.tether_force_ned), rel=1e-12
+        )
+
+
+def _trajectory(seed: int, tether: bool) -> np.ndarray:
+    sc = scenario(tether={"enabled": tether})
+    raw = dict(sc.raw)
+    raw["seed"] = seed
+    with Plant(Scenario.from_dict(raw)) as p:
+        rows = []
+        for _ in range(30):
+            out = p.step(np.array([5.0, 0, 0, 0, 0, 0]), 1.0 / 15.0)
+            rows.append(np.concatenate((out.eta, out.nu, out.disturbance["total"])))
+    return np.array(rows)
+
+
+def test_same_seed_is_bit_identical_and_seeds_differ() -> None:
+    a = _trajectory(11, tether=True)
+    b = _trajectory(11, tether=True)
+    np.testing.assert_array_equal(a, b)
+    c = _trajectory(12, tether=True)
+    assert np.max(np.abs(a - c)) > 1e-6
+
+
+def test_step_rejects_bad_input() -> None:
+    p = Plant(calm())
+    with pytest.raises(ValueError, match="duration_s"):
+        p.step(np.zeros(6), 0.01)
+    with pytest.raises(ValueError, match="tau_thrust_body"):
+        p.step(np.zeros(5), p.physics_step_s)
+    with pytest.raises(ValueError, match="tau_thrust_body"):
+        p.step(np.array([np.nan, 0, 0, 0, 0, 0]), p.physics_step_s)
+    out = p.step(np.zeros(6), 1.0 / 15.0)
+    assert out.t_s == pytest.approx(1.0 / 15.0, abs=1e-15)
