@@ -1,4 +1,5 @@
-"""The three per-sample stages of the control chain, as the nodes and the in-process runner call them.
+"""The three per-sample stages of the control chain, as both the nodes and the in-process runner
+call them.
 
 Each ROS node (observer, nominal controller, safety filter) owns exactly one stage and calls it
 once per sensor sample; the in-process runner (rov_sim.closed_loop) calls the same three stages in
