@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 import pytest
-
 from rov_control.cbf_filter import (
     CbfDiagnostics,
     CbfParams,
@@ -38,7 +37,7 @@ def test_barriers_and_bounds_closed_form() -> None:
 
 
 def test_bounds_render_barrier_derivative_exact() -> None:
-    """On the design model, u = u_max gives B2f_dot = -B2f/T2 - gamma; u = u_min gives B2b_dot = -B2b/T4."""
+    """Design model: u_max gives B2f_dot = -B2f/T2 - gamma, u_min gives B2b_dot = -B2b/T4."""
     p = CbfParams()
     model = SurgeModelParams()
     rng = np.random.default_rng(3)

@@ -1,0 +1,137 @@
+"""Disturbance observer (eq. 7, exact ZOH) and the IMU surge acceleration."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from rov_control.kinematics import rotation_body_to_ned
+from rov_control.observer import (
+    STATUS_INVALID_INPUT,
+    STATUS_NON_INCREASING_TIME,
+    STATUS_OK,
+    STATUS_WARMING_UP,
+    DisturbanceObserver,
+    ObserverParams,
+    surge_acceleration_from_imu,
+)
+from rov_control.surge_model import SurgeModelParams, drag_force, dynamics
+
+DT = 1.0 / 15.0
+
+
+def test_imu_acceleration_inverts_the_accelerometer_model() -> None:
+    rng = np.random.default_rng(5)
+    g = 9.82
+    for _ in range(100):
+        phi, theta, psi = rng.uniform(-0.5, 0.5, 3)
+        v, omega, v_dot = rng.normal(size=3), rng.normal(size=3), rng.normal(size=3)
+        # Accelerometer reading (docs/CONTRACTS.md sensors): nu_dot + omega x v - R^T g_ned.
+        f = v_dot + np.cross(omega, v) - rotation_body_to_ned(phi, theta, psi).T @ [0, 0, g]
+        u_dot = surge_acceleration_from_imu(f, omega, v, phi, theta, g)
+        assert u_dot == pytest.approx(v_dot[0], abs=1e-12)
+
+
+def test_zoh_update_matches_closed_form() -> None:
+    obs = DisturbanceObserver(ObserverParams(a_per_s=8.0, b_per_s=6.0), DT)
+    m = 257.36
+    u, u_dot, u_in = 0.3, -0.2, 40.0
+    y = m * u_dot + (31.17 + 189.5 * 0.3) * 0.3 - u_in
+    ts = [0.0, 0.05, 0.2, 0.21]
+    expected = 0.0
+    for k, t in enumerate(ts):
+        dt = DT if k == 0 else t - ts[k - 1]
+        expected = math.exp(-8.0 * dt) * expected + 6.0 / 8.0 * (1 - math.exp(-8.0 * dt)) * y
+        assert obs.update(t, u, u_dot, u_in) == pytest.approx(expected, rel=1e-12)
+        assert obs.status == STATUS_OK
+    # Constant y: tau_hat -> (b/a) y exactly.
+    for k in range(200):
+        tau = obs.update(0.21 + (k + 1) * DT, u, u_dot, u_in)
+    assert tau == pytest.approx(6.0 / 8.0 * y, rel=1e-12)
+
+
+def _simulate_step(source: str, step_n: float = 150.0, t_step: float = 1.0, rate: float = 15.0):
+    """Design model with a controller-free constant command and a disturbance step at t_step."""
+    model = SurgeModelParams()
+    obs = DisturbanceObserver(ObserverParams(acceleration_source=source, model=model), 1 / rate)
+    x = np.array([0.0, 0.0])
+    u_cmd, sub = 20.0, 40
+    dt = 1.0 / rate
+    h = dt / sub
+    out = []
+    for k in range(round(4.0 * rate)):
+        t = k * dt
+        tau_dis = step_n if t >= t_step else 0.0
+        x_dot = dynamics(model, x, u_cmd, tau_dis)  # exact acceleration at the sample
+        tau_hat = obs.update(t, x[1], x_dot[1], u_cmd)
+        out.append((t, tau_hat, tau_dis))
+        for j in range(sub):
+            tj = t + j * h
+            d_j = step_n if tj >= t_step else 0.0
+            k1 = dynamics(model, x, u_cmd, d_j)
+            k2 = dynamics(model, x + 0.5 * h * k1, u_cmd, d_j)
+            k3 = dynamics(model, x + 0.5 * h * k2, u_cmd, d_j)
+            k4 = dynamics(model, x + h * k3, u_cmd, d_j)
+            x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return np.array(out)
+
+
+def _settling(out: np.ndarray, t_step: float, step_n: float) -> float:
+    err = np.abs(out[:, 1] - out[:, 2])
+    after = out[:, 0] >= t_step
+    outside = np.nonzero(after & (err > 0.05 * step_n))[0]
+    return out[outside[-1] + 1, 0] - t_step if outside.size else 0.0
+
+
+def test_step_150n_settles_within_half_a_second_imu() -> None:
+    out = _simulate_step("imu")
+    settling = _settling(out, 1.0, 150.0)
+    # First-order lag with a = 10 1/s: 5 % after ln(20)/10 = 0.30 s, quantised to 15 Hz samples.
+    assert settling <= 0.5
+    assert settling == pytest.approx(0.333, abs=0.07)
+    assert out[-1, 1] == pytest.approx(150.0, abs=1e-6)
+
+
+def test_step_settles_with_differentiated_velocity() -> None:
+    out = _simulate_step("differentiated_velocity")
+    assert _settling(out, 1.0, 150.0) <= 0.5
+    # The backward difference of a smooth velocity converges to the same steady state.
+    assert out[-1, 1] == pytest.approx(150.0, abs=0.5)
+
+
+def test_nominal_input_option_and_warm_up() -> None:
+    obs = DisturbanceObserver(ObserverParams(input="nominal"), DT)
+    with pytest.raises(ValueError, match="tau_nominal_prev_n"):
+        obs.update(0.0, 0.0, 0.0, 10.0)
+    tau = obs.update(0.0, 0.0, 0.0, 10.0, tau_nominal_prev_n=30.0)
+    assert tau == pytest.approx((1 - math.exp(-10 * DT)) * -30.0)
+    obs = DisturbanceObserver(ObserverParams(acceleration_source="differentiated_velocity"), DT)
+    assert obs.update(0.0, 0.1, None, 0.0) == 0.0 and obs.status == STATUS_WARMING_UP
+    tau = obs.update(0.1, 0.2, None, 0.0)
+    y = 257.36 * 1.0 + float(drag_force(SurgeModelParams(), 0.2))
+    assert tau == pytest.approx((1 - math.exp(-1.0)) * y, rel=1e-12)
+
+
+def test_bad_inputs_hold_the_estimate() -> None:
+    obs = DisturbanceObserver(ObserverParams(), DT)
+    tau0 = obs.update(0.0, 0.1, 0.0, 5.0)
+    assert obs.update(DT, math.nan, 0.0, 5.0) == tau0 and obs.status == STATUS_INVALID_INPUT
+    assert obs.update(DT, 0.1, math.inf, 5.0) == tau0 and obs.status == STATUS_INVALID_INPUT
+    assert obs.update(0.0, 0.1, 0.0, 5.0) == tau0 and obs.status == STATUS_NON_INCREASING_TIME
+
+
+@pytest.mark.parametrize(
+    ("d", "key"),
+    [
+        ({"a_per_s": 0.0}, "a_per_s"),
+        ({"b_per_s": -1.0}, "b_per_s"),
+        ({"input": "commanded"}, "input"),
+        ({"acceleration_source": "gps"}, "acceleration_source"),
+        ({"a_per_s": math.nan}, "a_per_s"),
+        ({"gain": 1.0}, "unknown key"),
+    ],
+)
+def test_validation(d: dict, key: str) -> None:
+    with pytest.raises(ValueError, match=key):
+        ObserverParams.from_dict(d)
