@@ -1,0 +1,78 @@
+"""Load a recorded bag into numpy series per topic (for plots, metrics and summaries).
+
+Each topic maps to a dict of arrays with one row per message in log-time order. Every topic has
+`log_time_ns`; stamped types add `t_ns` (header stamp, int64) and `t_s` (float):
+  nav_msgs/Odometry            eta (K, 6), nu (K, 6)  [map_ned / base_link_fsd]
+  sensor_msgs/Imu              euler (K, 3), angular_rate_body (K, 3), specific_force_body (K, 3)
+  geometry_msgs/WrenchStamped  tau (K, 6)  [base_link_fsd]
+  rosgraph_msgs/Clock          t_ns, t_s
+  MultiDOFJointTrajectory      eta_ref, eta_ref_dot, eta_ref_ddot (K, 6)
+  /rov/cbf/state               one (K,) array per label of `cbf_state.CBF_STATE_LABELS`
+Other types are skipped. Uses rclpy deserialisation (through `mcap_io.read_bag`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import cbf_state, mcap_io
+from . import conversions as cv
+
+
+def _rows(msg_type: str, msg: Any) -> dict[str, Any] | None:
+    if msg_type == "nav_msgs/msg/Odometry":
+        s = cv.odometry_from_msg(msg)
+        return {"t_ns": s.t_ns, "eta": s.eta, "nu": s.nu}
+    if msg_type == "sensor_msgs/msg/Imu":
+        s = cv.imu_from_msg(msg)
+        return {
+            "t_ns": s.t_ns,
+            "euler": s.euler,
+            "angular_rate_body": s.angular_rate_body,
+            "specific_force_body": s.specific_force_body,
+        }
+    if msg_type == "geometry_msgs/msg/WrenchStamped":
+        t, tau = cv.wrench_from_msg(msg)
+        return {"t_ns": t, "tau": tau}
+    if msg_type == "rosgraph_msgs/msg/Clock":
+        return {"t_ns": cv.clock_from_msg(msg)}
+    if msg_type == "trajectory_msgs/msg/MultiDOFJointTrajectory":
+        r = cv.reference_from_msg(msg)
+        return {
+            "t_ns": r.t_ns,
+            "eta_ref": r.eta_ref,
+            "eta_ref_dot": r.eta_ref_dot,
+            "eta_ref_ddot": r.eta_ref_ddot,
+        }
+    if msg_type == "std_msgs/msg/Float64MultiArray":
+        labels = [d.label for d in msg.layout.dim]
+        if labels and labels[0] == cbf_state.CBF_STATE_LABELS[0]:
+            return dict(cbf_state.from_msg(msg))
+    return None
+
+
+def load_series(
+    path: str | Path, topics: Iterable[str] | None = None
+) -> dict[str, dict[str, np.ndarray]]:
+    """Per-topic numpy series of a bag directory (or .mcap file)."""
+    rows: dict[str, list[dict[str, Any]]] = {}
+    for m in mcap_io.read_bag(path, topics):
+        r = _rows(m.msg_type, m.msg)
+        if r is None:
+            continue
+        r["log_time_ns"] = m.log_time_ns
+        rows.setdefault(m.topic, []).append(r)
+    out: dict[str, dict[str, np.ndarray]] = {}
+    for topic, rs in rows.items():
+        series = {k: np.array([r[k] for r in rs]) for k in rs[0]}
+        for k in ("t_ns", "log_time_ns"):
+            if k in series:
+                series[k] = series[k].astype(np.int64)
+        if "t_ns" in series:
+            series["t_s"] = series["t_ns"] / 1e9
+        out[topic] = series
+    return out
