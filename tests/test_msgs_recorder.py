@@ -1,0 +1,105 @@
+"""Recorder node in a subprocess on a private domain: record, SIGINT/SIGTERM, read the bag."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.duration import Duration
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rov_msgs_py import cbf_state, mcap_io, qos, topics
+from rov_msgs_py import conversions as cv
+
+N = 12
+
+
+def _start_recorder(out: Path, env: dict[str, str]) -> subprocess.Popen:
+    cmd = [
+        sys.executable,
+        "-m",
+        "rov_msgs_py.recorder_node",
+        "--ros-args",
+        "-p",
+        f"output_dir:={out}",
+        "-p",
+        "bag_name:=rec",
+        "-p",
+        "flush_period_s:=0.1",
+    ]
+    return subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_recorder_records_and_closes_on_signal(tmp_path: Path, ros_domain_id, sig) -> None:
+    proc = _start_recorder(tmp_path, ros_domain_id.env)
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=ros_domain_id.domain_id)
+    try:
+        node = Node("recorder_test_pub", context=ctx)
+        ex = SingleThreadedExecutor(context=ctx)
+        ex.add_node(node)
+        from geometry_msgs.msg import WrenchStamped
+        from std_msgs.msg import Float64MultiArray
+
+        pub_w = node.create_publisher(WrenchStamped, topics.ROV_WRENCH, qos.to_rclpy(qos.COMMAND))
+        pub_c = node.create_publisher(
+            Float64MultiArray, topics.ROV_CBF_STATE, qos.to_rclpy(qos.DIAGNOSTIC)
+        )
+        deadline = time.monotonic() + 30.0
+        while (pub_w.get_subscription_count() == 0 or pub_c.get_subscription_count() == 0) and (
+            time.monotonic() < deadline
+        ):
+            ex.spin_once(timeout_sec=0.05)
+            assert proc.poll() is None, proc.stdout.read().decode()
+        assert pub_w.get_subscription_count() == 1 and pub_c.get_subscription_count() == 1
+        # Discovery is asymmetric: the writer can see the reader before the reader has matched the
+        # writer, and a volatile reader drops what arrives in between. Give it a moment.
+        time.sleep(1.0)
+        for k in range(N):
+            pub_w.publish(cv.wrench_to_msg(k * 66_666_667, np.full(6, float(k))))
+            vals = {label: float(k) for label in cbf_state.CBF_STATE_LABELS}
+            pub_c.publish(cbf_state.to_msg(vals))
+        assert pub_w.wait_for_all_acked(Duration(seconds=10.0))
+        assert pub_c.wait_for_all_acked(Duration(seconds=10.0))
+        time.sleep(0.3)  # acked by the reader's DDS layer; let the node take them from its queue
+    finally:
+        proc.send_signal(sig)
+        out, _ = proc.communicate(timeout=30)
+        rclpy.shutdown(context=ctx)
+    assert proc.returncode == 0, out.decode()
+    bag = tmp_path / "rec"
+    assert (bag / "rec_0.mcap").is_file() and not list(bag.glob("*.part"))
+    msgs = list(mcap_io.read_bag(bag, [topics.ROV_WRENCH]))
+    assert [cv.wrench_from_msg(m.msg)[0] for m in msgs] == [k * 66_666_667 for k in range(N)]
+    assert np.array_equal(cv.wrench_from_msg(msgs[-1].msg)[1], np.full(6, N - 1.0))
+    gam = [
+        cbf_state.from_msg(m.msg)["gamma"] for m in mcap_io.read_bag(bag, [topics.ROV_CBF_STATE])
+    ]
+    assert gam == [float(k) for k in range(N)]
+    meta = mcap_io.read_metadata_yaml(bag)
+    assert meta["message_count"] == 2 * N
+    assert len(meta["topics_with_message_count"]) == len(topics.ALL_TOPICS)
+
+
+def test_recorder_rejects_bad_parameters(tmp_path: Path, ros_domain_id) -> None:
+    cmd = [
+        sys.executable,
+        "-m",
+        "rov_msgs_py.recorder_node",
+        "--ros-args",
+        "-p",
+        f"output_dir:={tmp_path}",
+        "-p",
+        "qos_depth:=0",
+    ]
+    res = subprocess.run(cmd, env=ros_domain_id.env, capture_output=True, timeout=60)
+    assert res.returncode == 2
+    assert b"recorder.qos_depth = 0" in res.stderr
