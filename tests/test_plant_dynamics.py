@@ -121,6 +121,22 @@ def test_disturbances_sum_to_total_in_the_full_case() -> None:
             d = out.disturbance
             parts = d["waves"] + d["current"] + d["tether"] + d["jet"]
             np.testing.assert_allclose(parts, d["total"], atol=1e-9)
+            # total is the residual of the calm-water model, term by term (matrix form)
+            m, nu = p.model, out.nu
+            literal = (
+                m.M @ out.nu_dot
+                + m.coriolis_rigid_body(nu) @ nu
+                + m.coriolis_added_mass(nu) @ nu
+                + m.damping_force(nu)
+                + m.restoring_force(out.eta)
+                - out.tau_thrust
+            )
+            np.testing.assert_allclose(d["total"], literal, atol=1e-9)
+            # nu_dot is the matrix-form dynamics with the plant's water kinematics
+            v_w, a_w = p.water_kinematics(out.eta[:3], out.t_s)
+            f = m.generalized_hydrodynamic_force(out.eta, nu, v_w[0], a_w[0])
+            rhs = out.tau_thrust + f + d["tether"] + d["jet"]
+            np.testing.assert_allclose(m.M @ out.nu_dot, rhs, atol=1e-9)
             assert np.linalg.norm(d["waves"][:3]) > 0.0
             assert np.linalg.norm(d["tether"][:3]) > 0.0
         # tether moment is r_att x F (body), the force the NED tether force seen in the body

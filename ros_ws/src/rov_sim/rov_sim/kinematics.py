@@ -18,6 +18,7 @@ __all__ = [
     "J_inverse",
     "attitude_rate_matrix",
     "attitude_rate_matrix_inverse",
+    "cross",
     "rotation_body_to_ned",
     "skew",
 ]
@@ -27,6 +28,13 @@ def skew(v: np.ndarray) -> np.ndarray:
     """S(v) with S(v) a = v x a; skew-symmetric, S = -S^T (Fossen 2021, Sec. 2.1, eq. (2.10))."""
     x, y, z = float(v[0]), float(v[1]), float(v[2])
     return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+
+
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b for 3-vectors; numpy.cross costs ~30 us per call through its axis handling."""
+    a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
+    b0, b1, b2 = float(b[0]), float(b[1]), float(b[2])
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
 def rotation_body_to_ned(phi: float, theta: float, psi: float) -> np.ndarray:

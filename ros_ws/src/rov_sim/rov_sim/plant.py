@@ -35,7 +35,7 @@ import numpy as np
 
 from rov_sim.current import current_velocity_ned
 from rov_sim.jet import jet_force_n, jet_wrench_body
-from rov_sim.kinematics import rotation_body_to_ned
+from rov_sim.kinematics import cross, rotation_body_to_ned
 from rov_sim.scenario import Scenario, stream_seed
 from rov_sim.vehicle import VehicleModel
 
@@ -77,6 +77,7 @@ class Plant:
         self.scenario = scenario
         env = scenario.environment
         self.model = VehicleModel(scenario.vehicle, env)
+        self._m_diag = np.diag(self.model.M).copy()  # M is diagonal (Tab. III, Assumption 2-3)
         self._h = float(scenario.timing.physics_step_s)
         self._n = 0  # physics steps taken; t = n h keeps sample instants exact (no drift)
         self._x: list[float] = [float(v) for v in (*scenario.initial.eta, *scenario.initial.nu)]
@@ -151,12 +152,12 @@ class Plant:
         rot = rotation_body_to_ned(x[3], x[4], x[5])
         nu = np.array(x[6:])
         pos = np.array(x[:3]) + rot @ self._r_att
-        vel = rot @ (nu[:3] + np.cross(nu[3:], self._r_att))
+        vel = rot @ (nu[:3] + cross(nu[3:], self._r_att))
         return pos, vel
 
     def _tether_wrench_body(self, rot: np.ndarray) -> np.ndarray:
         f_b = rot.T @ self._tether_force_ned
-        return np.concatenate((f_b, np.cross(self._r_att, f_b)))
+        return np.concatenate((f_b, cross(self._r_att, f_b)))
 
     # ----------------------------------------------------------------------- integration
     def step(self, tau_thrust_body: np.ndarray, duration_s: float) -> PlantOutput:
@@ -226,32 +227,29 @@ class Plant:
         """PlantOutput at the current instant, with the disturbance decomposition."""
         t = self.t_s
         m = self.model
-        eta = self.eta
-        nu = self.nu
+        x = self._x
+        eta = np.array(x[:6])
+        nu = np.array(x[6:])
         tau = np.array(self._tau)
-        zero3 = np.zeros(3)
-        v_c = self._current_ned
+        zero3 = (0.0, 0.0, 0.0)
         if self._waves is not None:
-            v_w, a_w = self._waves.kinematics(eta[:3], t)
-            v_w, a_w = v_w[0], a_w[0]
+            v_tot, a_w = self._wave_at(eta[:3], t)
         else:
-            v_w, a_w = zero3, zero3
-        f_full = m.generalized_hydrodynamic_force(eta, nu, v_c + v_w, a_w)
-        f_cur = m.generalized_hydrodynamic_force(eta, nu, v_c, zero3)
-        f_calm = m.generalized_hydrodynamic_force(eta, nu, zero3, zero3)
-        rot = rotation_body_to_ned(eta[3], eta[4], eta[5])
+            v_tot, a_w = self._vc, zero3
+        # F_hydro(v_w, a_w) = M (nu_dot with tau = 0): the scalar path, ~10x cheaper than the
+        # matrix form (the tests hold both, and the literal calm-water residual, equal).
+        m_diag = self._m_diag
+        no_tau = [0.0] * 6
+        f_full = m_diag * np.array(m.state_derivative(x, v_tot, a_w, no_tau)[6:])
+        f_cur = m_diag * np.array(m.state_derivative(x, self._vc, zero3, no_tau)[6:])
+        f_calm = m_diag * np.array(m.state_derivative(x, zero3, zero3, no_tau)[6:])
+        rot = rotation_body_to_ned(x[3], x[4], x[5])
         tether = self._tether_wrench_body(rot) if self._tether is not None else np.zeros(6)
         jet = jet_wrench_body(self._jet, t)
-        nu_dot = m.M_inv @ (tau + f_full + tether + jet)
-        # The residual of the calm-water model, term by term as the observer's model reads it.
-        total = (
-            m.M @ nu_dot
-            + m.coriolis_rigid_body(nu) @ nu
-            + m.coriolis_added_mass(nu) @ nu
-            + m.damping_force(nu)
-            + m.restoring_force(eta)
-            - tau
-        )
+        nu_dot = (tau + f_full + tether + jet) / m_diag
+        # The residual of the calm-water model M nu_dot + C_RB(nu) nu + C_A(nu) nu + D(nu) nu
+        # + g(eta) - tau_thrust, with the four model terms summed in f_calm = -(C + D + g).
+        total = m_diag * nu_dot - f_calm - tau
         return PlantOutput(
             t_s=t,
             eta=eta,

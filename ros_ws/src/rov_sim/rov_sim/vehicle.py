@@ -38,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-from rov_sim.kinematics import rotation_body_to_ned, skew
+from rov_sim.kinematics import cross, rotation_body_to_ned, skew
 from rov_sim.scenario import (
     EnvironmentParams,
     check_keys,
@@ -214,7 +214,7 @@ class VehicleModel:
         omega = nu[3:6]
         # d/dt (R^T v_w) in the rotating body frame (Fossen 2021 Sec. 10.3): R^T a_w - w x R^T v_w
         c_dot = np.zeros(6)
-        c_dot[:3] = ab - np.cross(omega, vb)
+        c_dot[:3] = ab - cross(omega, vb)
         tau_fk = np.zeros(6)
         tau_fk[:3] = self._rho_v * ab  # Froude-Krylov (DNV-RP-C205 Sec. 6.2.3), no moment at origin
         return (
