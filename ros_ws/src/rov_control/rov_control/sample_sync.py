@@ -24,7 +24,14 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-__all__ = ["AddResult", "StampSynchronizer", "SyncedSample"]
+__all__ = ["AddResult", "StampSynchronizer", "SyncedSample", "sample_time_s"]
+
+
+def sample_time_s(t_ns: int) -> float:
+    """Seconds of an integer-ns stamp, computed exactly as rov_sim.closed_loop does (t_ns * 1e-9)
+    so that the graph and the in-process runner feed bit-identical times to the math."""
+    return int(t_ns) * 1e-9
+
 
 # Rejection reasons returned by StampSynchronizer.add (the node logs them, throttled).
 ACCEPTED = "accepted"

@@ -22,8 +22,16 @@ from typing import Any
 
 __all__ = [
     "ConfigError",
+    "build",
+    "check_choice",
+    "check_int_at_least",
+    "check_positive",
+    "check_string",
+    "check_unknown_overrides",
     "declare_dataclass",
+    "declare_tree",
     "declare_value",
+    "is_overridden",
     "run_node",
 ]
 
@@ -100,18 +108,26 @@ def declare_value(
         raise ConfigError(f"parameter {name} = {value!r}: {exc}") from None
 
 
+def is_overridden(node: Any, name: str) -> bool:
+    """True when a params file or ``-p`` set ``name`` (rclpy keeps these as overrides)."""
+    return name in getattr(node, "_parameter_overrides", {})
+
+
 def declare_dataclass(
     node: Any,
     prefix: str,
     cls: type,
     exclude: Iterable[str] = (),
     descriptions: Mapping[str, str] | None = None,
+    only_overrides: bool = True,
 ) -> dict[str, Any]:
     """Declare ``<prefix>.<field>`` for every field of the dataclass ``cls``; return the values.
 
     Nested dataclass fields and the names in ``exclude`` are skipped (the caller declares those
-    under their own section, e.g. ``control.surge_model``). Unset optional fields (default None and
-    no override) are left out of the result, so ``from_dict`` applies its own default.
+    under their own section, e.g. ``control.surge_model``). With ``only_overrides`` (default) the
+    result holds only the values the user set, so that ``from_dict`` applies its own defaults and
+    mode-dependent rules (e.g. ``control.mode: observer_open_loop`` switching the disturbance
+    feed-forward off unless it is given) exactly as for a scenario file.
     """
     skip = set(exclude)
     descriptions = dict(descriptions or {})
@@ -123,13 +139,53 @@ def declare_dataclass(
         if dataclasses.is_dataclass(default):
             continue
         name = f"{prefix}.{f.name}"
-        text = descriptions.get(f.name, f"{prefix}.{f.name} (default {default!r}; see scenario)")
+        text = descriptions.get(f.name, f"{name} (default {default!r}); same key as the scenario")
         node.declare_parameter(name, _ros_default(default), _descriptor(name, text))
         value = _normalise(node.get_parameter(name).value, default)
+        if only_overrides and not is_overridden(node, name):
+            continue
         if value is None and default is None:
             continue
         out[f.name] = value
     return out
+
+
+def declare_tree(node: Any, sections: Mapping[str, tuple[type, Iterable[str]]]) -> dict[str, Any]:
+    """Declare several dataclass sections and return the overrides as a nested mapping.
+
+    ``sections`` maps a dotted section (``"control.cbf"``) to ``(dataclass, excluded fields)``;
+    the result nests like the scenario file (``{"control": {"cbf": {...}}}``) so that the math
+    module's section parser (e.g. ``ControlParams.from_dict``) builds the parameters exactly as
+    the in-process runner does. Unknown keys inside the sections are rejected.
+    """
+    tree: dict[str, Any] = {}
+    for section, (cls, exclude) in sections.items():
+        values = declare_dataclass(node, section, cls, exclude)
+        leaf = tree
+        for part in section.split("."):
+            leaf = leaf.setdefault(part, {})
+        leaf.update(values)
+    check_unknown_overrides(node, sections)
+    return tree
+
+
+def check_unknown_overrides(node: Any, sections: Iterable[str]) -> None:
+    """Reject a params-file key inside one of this node's sections that nothing declared.
+
+    ROS silently ignores overrides that are never declared, so a typo such as
+    ``control.cbf.t1`` would otherwise fall back to the default without a word.
+    """
+    owned = set(sections)
+    for name in sorted(getattr(node, "_parameter_overrides", {})):
+        parent = name.rsplit(".", 1)[0] if "." in name else ""
+        if parent in owned and not node.has_parameter(name):
+            allowed = sorted(
+                n for n in node._parameters if (n.rsplit(".", 1)[0] if "." in n else "") == parent
+            )
+            raise ConfigError(
+                f"parameter {name}: unknown key in section {parent or '(root)'} "
+                f"(allowed: {', '.join(allowed)})"
+            )
 
 
 def build(what: str, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:

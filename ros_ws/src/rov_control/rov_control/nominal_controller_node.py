@@ -1,0 +1,155 @@
+"""nominal_controller node: surge law eq. (15)/(17) + 5-DOF sliding mode (DESIGN.md 4, 6.3).
+
+Inputs, paired by stamp t_k (:mod:`rov_control.sample_sync`): ``/rov/odometry``,
+``/rov/reference`` and ``/rov/disturbance_estimate`` (the latter only when the disturbance is fed
+forward: not in ``control.mode: observer_open_loop`` unless
+``control.nominal.disturbance_feedforward`` says so). The computation is
+``rov_control.control_chain.NominalStage.compute``, the same call the in-process runner makes.
+Output: ``/rov/wrench_nominal`` (WrenchStamped, body) stamped t_k.
+
+If a sample's inputs are incomplete after ``sync_timeout_s`` (steady wall clock) the latest
+reference / estimate are used and a warning is logged; without any reference yet the sample is
+skipped (the safety filter then runs on a zero nominal surge force, see cbf_filter_node).
+
+Parameters: ``control.mode``, ``control.thrust_limits``, ``control.nominal.*``,
+``control.surge_model.*``, ``control.sliding_mode.*`` (as in the scenario), ``sync_timeout_s``.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+from geometry_msgs.msg import WrenchStamped
+from nav_msgs.msg import Odometry
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rov_msgs_py import conversions, qos, stamps, topics
+from rov_msgs_py.node_params import build, check_positive, declare_tree, declare_value, run_node
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+from rov_control.control_chain import NominalStage
+from rov_control.controller_params import ControlParams
+from rov_control.nominal_controller import NominalParams
+from rov_control.sample_sync import StampSynchronizer, SyncedSample
+from rov_control.sliding_mode import SlidingModeParams
+from rov_control.surge_model import SurgeModelParams
+
+NODE_NAME = "nominal_controller"
+POLL_PERIOD_S = 0.01
+
+
+class NominalControllerNode(Node):
+    def __init__(self) -> None:
+        super().__init__(NODE_NAME)
+        tree = declare_tree(
+            self,
+            {
+                "control": (ControlParams, ()),
+                "control.nominal": (NominalParams, ("model",)),
+                "control.surge_model": (SurgeModelParams, ()),
+                "control.sliding_mode": (SlidingModeParams, ("thrust_limits",)),
+            },
+        )
+        timeout = declare_value(
+            self,
+            "sync_timeout_s",
+            0.5,
+            "wall-clock wait for a complete sample before using the latest inputs [s]",
+            check_positive,
+        )
+        self.control: ControlParams = build(
+            "control", ControlParams.from_dict, tree.get("control", {})
+        )
+        self.stage = NominalStage(self.control)
+        self.feedforward = self.control.nominal.disturbance_feedforward
+        matched = ("reference", "estimate") if self.feedforward else ("reference",)
+        self.sync = StampSynchronizer(
+            key="odometry", matched=matched, timeout_ns=stamps.seconds_to_ns(timeout)
+        )
+        self._pub = self.create_publisher(
+            WrenchStamped,
+            topics.ROV_WRENCH_NOMINAL,
+            qos.to_rclpy(qos.qos_for(topics.ROV_WRENCH_NOMINAL)),
+        )
+        self._subscribe(Odometry, topics.ROV_ODOMETRY, "odometry", conversions.odometry_from_msg)
+        self._subscribe(
+            MultiDOFJointTrajectory,
+            topics.ROV_REFERENCE,
+            "reference",
+            conversions.reference_from_msg,
+        )
+        if self.feedforward:
+            self._subscribe(
+                WrenchStamped,
+                topics.ROV_DISTURBANCE_ESTIMATE,
+                "estimate",
+                lambda m: conversions.wrench_from_msg(m)[1],
+            )
+        self.create_timer(POLL_PERIOD_S, self._poll, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.get_logger().info(
+            f"nominal_controller ready: mode {self.control.mode}, kp = {self.control.nominal.kp}, "
+            f"kd = {self.control.nominal.kd}, disturbance feed-forward {self.feedforward}"
+        )
+
+    def _subscribe(
+        self, msg_type: type, topic: str, channel: str, convert: Callable[[Any], Any]
+    ) -> None:
+        def callback(msg: Any) -> None:
+            if not conversions.is_finite_message(msg):
+                self.get_logger().warning(
+                    f"{channel}: non-finite message rejected", throttle_duration_sec=1.0
+                )
+                return
+            try:
+                value = convert(msg)
+                t_ns = conversions.stamp_ns(msg)
+            except ValueError as exc:
+                self.get_logger().warning(f"{channel}: {exc}", throttle_duration_sec=1.0)
+                return
+            result = self.sync.add(channel, t_ns, value, time.monotonic_ns())
+            if not result.accepted:
+                self.get_logger().warning(
+                    f"{channel}: stamp {t_ns} ns rejected ({result.reason})",
+                    throttle_duration_sec=1.0,
+                )
+                return
+            self._poll()
+
+        self.create_subscription(msg_type, topic, callback, qos.to_rclpy(qos.qos_for(topic)))
+
+    def _poll(self) -> None:
+        for sample in self.sync.poll(time.monotonic_ns()):
+            self._process(sample)
+
+    def _process(self, sample: SyncedSample) -> None:
+        if sample.missing:
+            self.get_logger().warning(
+                f"sample {sample.stamp_ns} ns: no {', '.join(sample.missing)} within the timeout;"
+                " using the latest",
+                throttle_duration_sec=1.0,
+            )
+        odom = sample.values["odometry"]
+        ref = sample.values["reference"]
+        if ref is None:
+            self.get_logger().warning(
+                f"sample {sample.stamp_ns} ns: no reference yet, no nominal command",
+                throttle_duration_sec=1.0,
+            )
+            return
+        estimate = sample.values.get("estimate")
+        tau_hat = 0.0 if estimate is None else float(estimate[0])
+        tau_nom = self.stage.compute(
+            odom.eta, odom.nu, ref.eta_ref, ref.eta_ref_dot, ref.eta_ref_ddot, tau_hat
+        )
+        self._pub.publish(conversions.wrench_to_msg(sample.stamp_ns, tau_nom))
+
+
+def main(args: Sequence[str] | None = None) -> None:
+    sys.exit(run_node(NominalControllerNode, args, NODE_NAME))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,185 @@
+"""disturbance_observer node: eq. (7) on the sensor samples (DESIGN.md 4, 6.6-6.8).
+
+Inputs, paired by stamp (:mod:`rov_control.sample_sync`): ``/rov/odometry`` and ``/rov/imu``
+stamped t_k, and the surge command that acted over (t_{k-1}, t_k], i.e. the wrench stamped
+t_{k-1} (zero at the first sample): ``/rov/wrench`` (input ``applied``, default, DESIGN.md 6.6) or
+``/rov/wrench_nominal`` (input ``nominal``, the paper's literal eq. 7). A sample whose inputs do
+not all arrive within ``sync_timeout_s`` (steady wall clock) is processed with the latest values
+and logged. Output: ``/rov/disturbance_estimate`` (WrenchStamped, body; surge force = tau_hat,
+other entries 0) stamped t_k.
+
+Parameters: ``control.observer.*``, ``control.surge_model.*``, ``environment.gravity_m_s2``,
+``timing.sample_rate_hz`` (as in the scenario) and ``sync_timeout_s``.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Sequence
+
+import numpy as np
+from geometry_msgs.msg import WrenchStamped
+from nav_msgs.msg import Odometry
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rov_msgs_py import conversions, qos, stamps, topics
+from rov_msgs_py.node_params import (
+    build,
+    check_positive,
+    declare_tree,
+    declare_value,
+    run_node,
+)
+from sensor_msgs.msg import Imu
+
+from rov_control.control_chain import ObserverStage
+from rov_control.controller_params import ControlParams
+from rov_control.observer import ObserverParams
+from rov_control.sample_sync import StampSynchronizer, SyncedSample, sample_time_s
+from rov_control.surge_model import SurgeModelParams
+
+NODE_NAME = "disturbance_observer"
+
+POLL_PERIOD_S = 0.01  # steady-clock check of the synchronisation timeout
+
+
+class ObserverNode(Node):
+    def __init__(self) -> None:
+        super().__init__(NODE_NAME)
+        tree = declare_tree(
+            self,
+            {
+                "control.observer": (ObserverParams, ("gravity_m_s2", "model")),
+                "control.surge_model": (SurgeModelParams, ()),
+            },
+        )
+        g = declare_value(
+            self, "environment.gravity_m_s2", 9.82, "gravity [m/s^2] (Tab. III)", check_positive
+        )
+        rate = declare_value(
+            self, "timing.sample_rate_hz", 15.0, "sensor sample rate [Hz]", check_positive
+        )
+        timeout = declare_value(
+            self,
+            "sync_timeout_s",
+            0.5,
+            "wall-clock wait for a complete sample before using the latest inputs [s]",
+            check_positive,
+        )
+        control = build("control", ControlParams.from_dict, tree.get("control", {}), g)
+        self.params: ObserverParams = control.observer
+        self.stage = ObserverStage(control, 1.0 / rate)
+        self._input_topic = (
+            topics.ROV_WRENCH_NOMINAL if self.params.input == "nominal" else topics.ROV_WRENCH
+        )
+        self.sync = StampSynchronizer(
+            key="odometry",
+            matched=("imu",),
+            lagged=("wrench",),
+            lagged_initial={"wrench": np.zeros(6)},
+            timeout_ns=stamps.seconds_to_ns(timeout),
+        )
+        self._pub = self.create_publisher(
+            WrenchStamped,
+            topics.ROV_DISTURBANCE_ESTIMATE,
+            qos.to_rclpy(qos.qos_for(topics.ROV_DISTURBANCE_ESTIMATE)),
+        )
+        self.create_subscription(
+            Odometry,
+            topics.ROV_ODOMETRY,
+            self._on_odometry,
+            qos.to_rclpy(qos.qos_for(topics.ROV_ODOMETRY)),
+        )
+        self.create_subscription(
+            Imu, topics.ROV_IMU, self._on_imu, qos.to_rclpy(qos.qos_for(topics.ROV_IMU))
+        )
+        self.create_subscription(
+            WrenchStamped,
+            self._input_topic,
+            self._on_wrench,
+            qos.to_rclpy(qos.qos_for(self._input_topic)),
+        )
+        self.create_timer(POLL_PERIOD_S, self._poll, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.get_logger().info(
+            f"disturbance_observer ready: input {self.params.input} from {self._input_topic}, "
+            f"acceleration {self.params.acceleration_source}, a = {self.params.a_per_s} 1/s, "
+            f"b = {self.params.b_per_s} 1/s"
+        )
+
+    # ------------------------------------------------------------------ inputs
+    def _offer(self, channel: str, msg: object, convert: object) -> None:
+        if not conversions.is_finite_message(msg):
+            self.get_logger().warning(
+                f"{channel}: non-finite message rejected", throttle_duration_sec=1.0
+            )
+            return
+        try:
+            t_ns, value = convert(msg)  # type: ignore[operator]
+        except ValueError as exc:
+            self.get_logger().warning(f"{channel}: {exc}", throttle_duration_sec=1.0)
+            return
+        result = self.sync.add(channel, t_ns, value, time.monotonic_ns())
+        if not result.accepted:
+            self.get_logger().warning(
+                f"{channel}: stamp {t_ns} ns rejected ({result.reason})", throttle_duration_sec=1.0
+            )
+            return
+        self._poll()
+
+    def _on_odometry(self, msg: Odometry) -> None:
+        self._offer(
+            "odometry", msg, lambda m: (conversions.stamp_ns(m), conversions.odometry_from_msg(m))
+        )
+
+    def _on_imu(self, msg: Imu) -> None:
+        self._offer("imu", msg, lambda m: (conversions.stamp_ns(m), conversions.imu_from_msg(m)))
+
+    def _on_wrench(self, msg: WrenchStamped) -> None:
+        self._offer("wrench", msg, conversions.wrench_from_msg)
+
+    # ------------------------------------------------------------------ processing
+    def _poll(self) -> None:
+        for sample in self.sync.poll(time.monotonic_ns()):
+            self._process(sample)
+
+    def _process(self, sample: SyncedSample) -> None:
+        if sample.missing:
+            self.get_logger().warning(
+                f"sample {sample.stamp_ns} ns: no {', '.join(sample.missing)} within the timeout;"
+                " using the latest",
+                throttle_duration_sec=1.0,
+            )
+        odom = sample.values["odometry"]
+        imu = sample.values["imu"]
+        wrench = sample.values["wrench"]
+        # The command of sample k-1 on the observer's input topic (applied or nominal; the stage
+        # reads the one its input option names).
+        tau_prev_surge = 0.0 if wrench is None else float(wrench[0])
+        nan3 = np.full(3, np.nan)  # no IMU sample at all: the observer holds its estimate
+        tau_hat = self.stage.update(
+            sample_time_s(sample.stamp_ns),
+            odom.eta,
+            odom.nu,
+            nan3 if imu is None else imu.specific_force_body,
+            nan3 if imu is None else imu.angular_rate_body,
+            tau_prev_surge,
+            tau_prev_surge,
+        )
+        status = self.stage.observer.status
+        if status not in ("ok", "warming_up"):
+            self.get_logger().warning(
+                f"sample {sample.stamp_ns} ns: observer status {status}",
+                throttle_duration_sec=1.0,
+            )
+        tau = np.zeros(6)
+        tau[0] = tau_hat
+        self._pub.publish(conversions.wrench_to_msg(sample.stamp_ns, tau))
+
+
+def main(args: Sequence[str] | None = None) -> None:
+    sys.exit(run_node(ObserverNode, args, NODE_NAME))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,64 @@
+"""reference_source node: /rov/odometry stamps in, /rov/reference out (DESIGN.md 4, 5).
+
+Thin node: it publishes ``rov_control.reference.reference_at`` for the stamp of every odometry
+sample, so that the nominal controller can pair reference and measurement by identical stamp.
+The reference depends on time only; the odometry content is not used.
+
+Parameters: ``reference.*`` exactly as the scenario's ``reference`` section.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Sequence
+
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from rov_msgs_py import conversions, qos, stamps, topics
+from rov_msgs_py.node_params import build, check_unknown_overrides, declare_dataclass, run_node
+
+from rov_control.reference import ReferenceParams, reference_at
+from rov_control.sample_sync import sample_time_s
+
+NODE_NAME = "reference_source"
+
+
+class ReferenceNode(Node):
+    def __init__(self) -> None:
+        super().__init__(NODE_NAME)
+        values = declare_dataclass(self, "reference", ReferenceParams)
+        check_unknown_overrides(self, ("reference",))
+        self.params: ReferenceParams = build("reference", ReferenceParams.from_dict, values)
+        self._last_stamp_ns: int | None = None
+        self._pub = self.create_publisher(
+            conversions.MultiDOFJointTrajectory,
+            topics.ROV_REFERENCE,
+            qos.to_rclpy(qos.qos_for(topics.ROV_REFERENCE)),
+        )
+        self.create_subscription(
+            Odometry,
+            topics.ROV_ODOMETRY,
+            self._on_odometry,
+            qos.to_rclpy(qos.qos_for(topics.ROV_ODOMETRY)),
+        )
+        self.get_logger().info(f"reference_source ready: {self.params}")
+
+    def _on_odometry(self, msg: Odometry) -> None:
+        t_ns = conversions.stamp_ns(msg)
+        if not stamps.check_stamp_order(self._last_stamp_ns, t_ns):
+            self.get_logger().warning(
+                f"odometry stamp {t_ns} ns not after {self._last_stamp_ns} ns: rejected",
+                throttle_duration_sec=1.0,
+            )
+            return
+        self._last_stamp_ns = t_ns
+        eta, eta_dot, eta_ddot = reference_at(self.params, sample_time_s(t_ns))
+        self._pub.publish(conversions.reference_to_msg(t_ns, eta, eta_dot, eta_ddot))
+
+
+def main(args: Sequence[str] | None = None) -> None:
+    sys.exit(run_node(ReferenceNode, args, NODE_NAME))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,178 @@
+"""sensors node: rov_sim.sensors.SensorModel between simulator and controllers (DESIGN.md 4).
+
+Lockstep (default): one sample per ground-truth message; ``/sim/ground_truth`` and
+``/sim/ground_truth/accel`` are paired by identical stamp (:mod:`rov_control.sample_sync`) and
+``SensorModel.sample`` turns them into ``/rov/odometry`` (pose covariance diag(eta_sigma^2) with
+the Euler-angle variances in the rotation block, twist covariance diag(nu_sigma^2)) and
+``/rov/imu`` (specific force, angular rate, orientation, covariances), both stamped with the
+truth stamp. Realtime: a timer at ``sensors.rate_hz`` on the system clock samples the latest
+truth and stamps with the timer's time.
+
+The noise is seeded like the in-process runner (``rov_sim.closed_loop.sensor_seed``): the same
+scenario seed gives the same noise stream, sample for sample.
+
+Parameters: ``scenario_file`` (its ``sensors``, ``environment`` and ``seed``), ``seed`` override
+(-1 = the scenario's), ``time_mode`` (lockstep | realtime), ``sync_timeout_s``.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from geometry_msgs.msg import AccelStamped
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from rov_control.sample_sync import StampSynchronizer, SyncedSample, sample_time_s
+from rov_msgs_py import conversions, qos, stamps, topics
+from rov_msgs_py.node_params import (
+    ConfigError,
+    build,
+    check_choice,
+    check_int_at_least,
+    check_positive,
+    check_string,
+    declare_value,
+    run_node,
+)
+from sensor_msgs.msg import Imu
+
+from rov_sim.closed_loop import sensor_seed
+from rov_sim.sensors import Measurement, SensorModel
+from rov_sim.simulator_node import (
+    SIM_GROUND_TRUTH_ACCEL,
+    TIME_MODES,
+    accel_from_msg,
+    load_scenario_with_seed,
+)
+
+NODE_NAME = "sensors"
+
+
+def odometry_msg(t_ns: int, m: Measurement) -> Odometry:
+    """/rov/odometry of one measurement; covariance = sigma^2 on the diagonal (DESIGN.md 6.15)."""
+    return conversions.odometry_to_msg(
+        t_ns, m.eta, m.nu, pose_covariance=m.eta_sigma**2, twist_covariance=m.nu_sigma**2
+    )
+
+
+def imu_msg(t_ns: int, m: Measurement) -> Imu:
+    """/rov/imu of one measurement: AHRS attitude (measured Euler angles), gyro, accelerometer."""
+    att_sigma = m.eta_sigma[3:]
+    return conversions.imu_to_msg(
+        t_ns,
+        m.eta[3:],
+        m.angular_rate_body,
+        m.specific_force_body,
+        orientation_covariance=att_sigma**2,
+        angular_velocity_covariance=m.angular_rate_sigma**2,
+        linear_acceleration_covariance=m.specific_force_sigma**2,
+    )
+
+
+class SensorsNode(Node):
+    def __init__(self) -> None:
+        super().__init__(NODE_NAME)
+        path = declare_value(
+            self, "scenario_file", "", "scenario YAML (scenarios/*.yaml)", check_string
+        )
+        if not path:
+            raise ConfigError("parameter scenario_file = '': must name a scenario YAML file")
+        self.time_mode = declare_value(
+            self, "time_mode", "lockstep", "lockstep | realtime", check_choice(TIME_MODES)
+        )
+        seed = declare_value(
+            self, "seed", -1, "scenario seed override (-1 = the scenario's)", check_int_at_least(-1)
+        )
+        timeout = declare_value(
+            self,
+            "sync_timeout_s",
+            0.5,
+            "wall-clock wait for the accel matching a ground-truth stamp [s]",
+            check_positive,
+        )
+        scenario = build("scenario_file", load_scenario_with_seed, path, seed)
+        self.model = SensorModel(
+            scenario.sensors, scenario.environment.gravity_m_s2, sensor_seed(scenario)
+        )
+        self.sync = StampSynchronizer(
+            key="truth", matched=("accel",), timeout_ns=stamps.seconds_to_ns(timeout)
+        )
+        self._latest: tuple[Any, np.ndarray] | None = None
+        self._latest_accel: np.ndarray | None = None
+        sensor_qos = qos.to_rclpy(qos.qos_for(topics.ROV_ODOMETRY))
+        self._odom_pub = self.create_publisher(Odometry, topics.ROV_ODOMETRY, sensor_qos)
+        self._imu_pub = self.create_publisher(
+            Imu, topics.ROV_IMU, qos.to_rclpy(qos.qos_for(topics.ROV_IMU))
+        )
+        sim_qos = qos.to_rclpy(qos.qos_for(topics.SIM_GROUND_TRUTH))
+        self.create_subscription(Odometry, topics.SIM_GROUND_TRUTH, self._on_truth, sim_qos)
+        self.create_subscription(AccelStamped, SIM_GROUND_TRUTH_ACCEL, self._on_accel, sim_qos)
+        if self.time_mode == "realtime":
+            self.create_timer(1.0 / scenario.sensors.rate_hz, self._on_realtime_timer)
+        self.get_logger().info(
+            f"sensors ready: {self.time_mode}, seed {scenario.seed} "
+            f"(noise stream {sensor_seed(scenario)}), {scenario.sensors}"
+        )
+
+    def _add(self, channel: str, t_ns: int, value: Any) -> None:
+        result = self.sync.add(channel, t_ns, value, time.monotonic_ns())
+        if not result.accepted:
+            self.get_logger().warning(
+                f"{channel}: stamp {t_ns} ns rejected ({result.reason})", throttle_duration_sec=1.0
+            )
+            return
+        for sample in self.sync.poll(time.monotonic_ns()):
+            self._process(sample)
+
+    def _on_truth(self, msg: Odometry) -> None:
+        if not conversions.is_finite_message(msg):
+            self.get_logger().warning("ground truth: non-finite", throttle_duration_sec=1.0)
+            return
+        odom = conversions.odometry_from_msg(msg)
+        self._latest = (odom, self._latest_accel if self._latest_accel is not None else None)
+        if self.time_mode == "lockstep":
+            self._add("truth", odom.t_ns, odom)
+
+    def _on_accel(self, msg: AccelStamped) -> None:
+        try:
+            t_ns, nu_dot = accel_from_msg(msg)
+        except ValueError as exc:
+            self.get_logger().warning(f"accel: {exc}", throttle_duration_sec=1.0)
+            return
+        self._latest_accel = nu_dot
+        if self.time_mode == "lockstep":
+            self._add("accel", t_ns, nu_dot)
+
+    def _process(self, sample: SyncedSample) -> None:
+        if sample.missing:
+            self.get_logger().warning(
+                f"truth {sample.stamp_ns} ns: no matching accel, using the latest",
+                throttle_duration_sec=1.0,
+            )
+        odom = sample.values["truth"]
+        nu_dot = sample.values["accel"]
+        self._publish(sample.stamp_ns, odom, np.zeros(6) if nu_dot is None else nu_dot)
+
+    def _publish(self, t_ns: int, truth: Any, nu_dot: np.ndarray) -> None:
+        m = self.model.sample(sample_time_s(t_ns), truth.eta, truth.nu, nu_dot)
+        self._odom_pub.publish(odometry_msg(t_ns, m))
+        self._imu_pub.publish(imu_msg(t_ns, m))
+
+    def _on_realtime_timer(self) -> None:
+        if self._latest is None:
+            return
+        truth, _ = self._latest
+        nu_dot = self._latest_accel if self._latest_accel is not None else np.zeros(6)
+        self._publish(self.get_clock().now().nanoseconds, truth, nu_dot)
+
+
+def main(args: Sequence[str] | None = None) -> None:
+    sys.exit(run_node(SensorsNode, args, NODE_NAME))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,350 @@
+"""simulator node: the plant (rov_sim.plant) behind the graph contract (DESIGN.md 4, 5).
+
+Outputs at every sample t_k = round(k 1e9 / rate) ns (``rov_sim.closed_loop.sample_time_ns``):
+``/clock`` (lockstep only), ``/sim/ground_truth`` (Odometry: pose in map_ned, twist in
+base_link_fsd), ``/sim/ground_truth/accel`` (AccelStamped, body nu_dot under the thrust held over
+the interval ending at t_k; the sensor node needs it for the IMU), and
+``/sim/disturbance/{total,waves,tether,current,jet}`` (WrenchStamped, body). At the end
+``/sim/status`` (std_msgs/String, JSON: missed deadlines, realtime factor, ...) and a log line.
+
+Lockstep (default): publish sample k, wait for ``/rov/wrench`` stamped exactly t_k, hold it over
+[t_k, t_{k+1}) with ``Plant.step`` (interval (t_{k+1} - t_k) 1e-9 s), repeat, the same sequence
+as ``rov_sim.closed_loop.run_closed_loop``. A wrench that has not arrived within
+``wrench_timeout_s`` of wall time counts as a missed deadline and the previous wrench is held.
+Before sample 0 the node waits (at most ``startup_timeout_s``) until the graph is there: a
+publisher and a subscriber on each of ``startup_topics`` (default: /sim/ground_truth,
+/rov/odometry, /rov/wrench_nominal, /rov/wrench), then ``startup_settle_s`` more for the DDS
+matches between the other nodes. After ``duration_s`` it publishes the status and exits 0.
+
+Realtime: the plant is integrated against the wall clock in steps of 1 / ``realtime_rate_hz``,
+with the latest ``/rov/wrench`` held; stamps are the system clock; a tick that has to catch up
+more than one step counts as a missed deadline.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import sys
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from geometry_msgs.msg import AccelStamped, WrenchStamped
+from nav_msgs.msg import Odometry
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+from rov_msgs_py import conversions, frames, qos, topics
+from rov_msgs_py.node_params import (
+    ConfigError,
+    build,
+    check_choice,
+    check_int_at_least,
+    check_positive,
+    check_string,
+    declare_value,
+    run_node,
+)
+from std_msgs.msg import String
+
+from rov_sim.closed_loop import sample_count, sample_time_ns
+from rov_sim.plant import DISTURBANCE_KEYS, Plant
+from rov_sim.scenario import Scenario, load_scenario
+
+NODE_NAME = "simulator"
+# Extra simulator topics beside the DESIGN.md 4 table (not yet in rov_msgs_py.topics).
+SIM_GROUND_TRUTH_ACCEL = topics.SIM_GROUND_TRUTH + "/accel"
+SIM_STATUS = "/sim/status"
+TIME_MODES = ("lockstep", "realtime")
+POLL_PERIOD_S = 0.002
+# The lockstep chain: truth -> sensors -> (observer, reference) -> controller -> filter -> here.
+STARTUP_TOPICS = (
+    topics.SIM_GROUND_TRUTH,
+    topics.ROV_ODOMETRY,
+    topics.ROV_WRENCH_NOMINAL,
+    topics.ROV_WRENCH,
+)  # steady-clock check of the wrench deadline / startup
+
+
+def accel_to_msg(t_ns: int, nu_dot: np.ndarray) -> AccelStamped:
+    """AccelStamped of the body acceleration nu_dot = [u_dot, v_dot, w_dot, p_dot, q_dot, r_dot]
+    in base_link_fsd (the body-fixed derivative, not the inertial acceleration)."""
+    a = np.asarray(nu_dot, dtype=float).reshape(6)
+    msg = AccelStamped()
+    msg.header = conversions.header(t_ns, frames.BASE_LINK_FSD)
+    msg.accel.linear.x, msg.accel.linear.y, msg.accel.linear.z = (float(v) for v in a[:3])
+    msg.accel.angular.x, msg.accel.angular.y, msg.accel.angular.z = (float(v) for v in a[3:])
+    return msg
+
+
+def accel_from_msg(msg: AccelStamped) -> tuple[int, np.ndarray]:
+    """(t_ns, nu_dot (6,)) of :func:`accel_to_msg` output; only base_link_fsd is accepted."""
+    if msg.header.frame_id != frames.BASE_LINK_FSD:
+        raise ValueError(f"accel header.frame_id = {msg.header.frame_id!r}: must be base_link_fsd")
+    lin, ang = msg.accel.linear, msg.accel.angular
+    return conversions.stamp_ns(msg), np.array([lin.x, lin.y, lin.z, ang.x, ang.y, ang.z])
+
+
+def load_scenario_with_seed(path: str, seed: int) -> Scenario:
+    """The scenario file, with its seed replaced unless seed is -1 (the scenario's own)."""
+    scenario = load_scenario(path)
+    if seed >= 0:
+        scenario = dataclasses.replace(scenario, seed=int(seed))
+    return scenario
+
+
+class SimulatorNode(Node):
+    def __init__(self) -> None:
+        super().__init__(NODE_NAME)
+        path = declare_value(
+            self, "scenario_file", "", "scenario YAML (scenarios/*.yaml)", check_string
+        )
+        if not path:
+            raise ConfigError("parameter scenario_file = '': must name a scenario YAML file")
+        self.time_mode = declare_value(
+            self, "time_mode", "lockstep", "lockstep | realtime", check_choice(TIME_MODES)
+        )
+        seed = declare_value(
+            self, "seed", -1, "scenario seed override (-1 = the scenario's)", check_int_at_least(-1)
+        )
+        self.wrench_timeout_s = declare_value(
+            self,
+            "wrench_timeout_s",
+            2.0,
+            "lockstep: wall-clock wait for /rov/wrench stamped t_k before a missed deadline [s]",
+            check_positive,
+        )
+        self.startup_timeout_s = declare_value(
+            self,
+            "startup_timeout_s",
+            30.0,
+            "lockstep: longest wall-clock wait for the graph before sample 0 [s]",
+            check_positive,
+        )
+        self.startup_settle_s = declare_value(
+            self,
+            "startup_settle_s",
+            1.0,
+            "lockstep: extra wall-clock wait after discovery for the DDS matches [s]",
+            lambda v: v if isinstance(v, float) and v >= 0 else _raise("must be a number >= 0"),
+        )
+        self.startup_topics = declare_value(
+            self,
+            "startup_topics",
+            list(STARTUP_TOPICS),
+            "lockstep: topics that need a publisher and a subscriber before sample 0",
+            _check_topics,
+        )
+        self.scenario = build("scenario_file", load_scenario_with_seed, path, seed)
+        rate = self.scenario.timing.sample_rate_hz
+        self.realtime_rate_hz = declare_value(
+            self,
+            "realtime_rate_hz",
+            float(rate),
+            "realtime: physics publication rate [Hz] (a divisor of 1/timing.physics_step_s)",
+            check_positive,
+        )
+        self.rate_hz = rate if self.time_mode == "lockstep" else self.realtime_rate_hz
+        self.n_samples = sample_count(self.scenario.duration_s, self.rate_hz)
+        self.plant = Plant(self.scenario)
+
+        self.k = 0
+        self.missed_deadlines = 0
+        self.tau = np.zeros(6)
+        self.done = False
+        self.exit_code = 0
+        self._waiting = False
+        self._deadline_ns = 0
+        self._started = False
+        self._startup_t0 = time.monotonic()
+        self._discovered_at: float | None = None
+        self._wall_t0: float | None = None
+        self._finish_at: float | None = None
+        self._rt_start_ns = 0
+
+        sim_qos = qos.to_rclpy(qos.qos_for(topics.SIM_GROUND_TRUTH))
+        self._clock_pub = self.create_publisher(
+            ClockMsg, topics.CLOCK, qos.to_rclpy(qos.qos_for(topics.CLOCK))
+        )
+        self._truth_pub = self.create_publisher(Odometry, topics.SIM_GROUND_TRUTH, sim_qos)
+        self._accel_pub = self.create_publisher(AccelStamped, SIM_GROUND_TRUTH_ACCEL, sim_qos)
+        self._dist_pubs = {
+            key: self.create_publisher(WrenchStamped, topics.SIM_DISTURBANCE[key], sim_qos)
+            for key in DISTURBANCE_KEYS
+        }
+        self._status_pub = self.create_publisher(String, SIM_STATUS, qos.to_rclpy(qos.DIAGNOSTIC))
+        self.create_subscription(
+            WrenchStamped,
+            topics.ROV_WRENCH,
+            self._on_wrench,
+            qos.to_rclpy(qos.qos_for(topics.ROV_WRENCH)),
+        )
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        period = POLL_PERIOD_S if self.time_mode == "lockstep" else 1.0 / self.realtime_rate_hz
+        self.create_timer(period, self._on_timer, clock=steady)
+        self.get_logger().info(
+            f"simulator ready: scenario {self.scenario.name!r}, seed {self.scenario.seed}, "
+            f"{self.time_mode}, {self.n_samples} samples at {self.rate_hz} Hz"
+        )
+
+    # ------------------------------------------------------------------ outputs
+    def _publish_sample(self, t_ns: int) -> None:
+        out = self.plant.output()
+        if self.time_mode == "lockstep":
+            self._clock_pub.publish(conversions.clock_to_msg(t_ns))
+        self._truth_pub.publish(conversions.odometry_to_msg(t_ns, out.eta, out.nu))
+        self._accel_pub.publish(accel_to_msg(t_ns, out.nu_dot))
+        for key, pub in self._dist_pubs.items():
+            pub.publish(conversions.wrench_to_msg(t_ns, out.disturbance[key]))
+
+    def _step_plant(self, k: int) -> None:
+        dt_s = (sample_time_ns(k + 1, self.rate_hz) - sample_time_ns(k, self.rate_hz)) * 1e-9
+        self.plant.step(self.tau, dt_s)
+
+    # ------------------------------------------------------------------ lockstep
+    def _graph_ready(self) -> bool:
+        return all(
+            self.count_publishers(t) > 0 and self.count_subscribers(t) > 0
+            for t in self.startup_topics
+        )
+
+    def _start(self) -> None:
+        self._started = True
+        self._wall_t0 = time.monotonic()
+        self._rt_start_ns = self.get_clock().now().nanoseconds
+        if self.time_mode == "lockstep":
+            self._emit(0)
+
+    def _emit(self, k: int) -> None:
+        self.k = k
+        self._publish_sample(sample_time_ns(k, self.rate_hz))
+        self._waiting = True
+        self._deadline_ns = time.monotonic_ns() + int(self.wrench_timeout_s * 1e9)
+
+    def _advance(self) -> None:
+        self._waiting = False
+        self._step_plant(self.k)
+        if self.k + 1 >= self.n_samples:
+            self._finish()
+        else:
+            self._emit(self.k + 1)
+
+    def _on_wrench(self, msg: WrenchStamped) -> None:
+        try:
+            t_ns, tau = conversions.wrench_from_msg(msg)
+        except ValueError as exc:
+            self.get_logger().warning(f"/rov/wrench: {exc}", throttle_duration_sec=1.0)
+            return
+        if not np.all(np.isfinite(tau)):
+            self.get_logger().warning(
+                "/rov/wrench: non-finite wrench rejected", throttle_duration_sec=1.0
+            )
+            return
+        if self.time_mode == "realtime":
+            self.tau = tau
+            return
+        if not self._waiting or t_ns != sample_time_ns(self.k, self.rate_hz):
+            return  # a late answer to a sample already advanced past, or a stray stamp
+        self.tau = tau
+        self._advance()
+
+    def _on_timer(self) -> None:
+        if self.done:
+            return
+        if self._finish_at is not None:
+            if time.monotonic() >= self._finish_at:
+                self.done = True
+            return
+        if not self._started:
+            now = time.monotonic()
+            if self.time_mode == "realtime":
+                self._start()
+            elif self._discovered_at is None:
+                if self._graph_ready():
+                    self._discovered_at = now
+                elif now - self._startup_t0 > self.startup_timeout_s:
+                    self.get_logger().warning("graph not discovered in time: starting anyway")
+                    self._discovered_at = now - self.startup_settle_s
+            if (
+                self._discovered_at is not None
+                and now - self._discovered_at >= self.startup_settle_s
+            ):
+                self._start()
+            return
+        if self.time_mode == "lockstep":
+            if self._waiting and time.monotonic_ns() >= self._deadline_ns:
+                self.missed_deadlines += 1
+                self.get_logger().warning(
+                    f"missed deadline at t = {sample_time_ns(self.k, self.rate_hz) * 1e-9:.4f} s:"
+                    " holding the previous wrench",
+                    throttle_duration_sec=1.0,
+                )
+                self._advance()
+            return
+        self._realtime_tick()
+
+    # ------------------------------------------------------------------ realtime
+    def _realtime_tick(self) -> None:
+        assert self._wall_t0 is not None
+        elapsed_ns = int((time.monotonic() - self._wall_t0) * 1e9)
+        start_ns = self._rt_start_ns
+        steps = 0
+        while self.k < self.n_samples and sample_time_ns(self.k, self.rate_hz) <= elapsed_ns:
+            self._publish_sample(start_ns + sample_time_ns(self.k, self.rate_hz))
+            self._step_plant(self.k)
+            self.k += 1
+            steps += 1
+        if steps > 1:
+            self.missed_deadlines += steps - 1
+        if self.k >= self.n_samples:
+            self._finish()
+
+    # ------------------------------------------------------------------ end
+    def status(self) -> dict[str, Any]:
+        wall = time.monotonic() - (self._wall_t0 or time.monotonic())
+        sim = self.plant.t_s
+        return {
+            "time_mode": self.time_mode,
+            "scenario": self.scenario.name,
+            "seed": self.scenario.seed,
+            "samples": self.n_samples,
+            "sim_time_s": sim,
+            "wall_time_s": wall,
+            "missed_deadlines": self.missed_deadlines,
+            "realtime_factor": sim / wall if wall > 0 else math.inf,
+        }
+
+    def _finish(self) -> None:
+        self._waiting = False
+        status = self.status()
+        self._status_pub.publish(String(data=json.dumps(status)))
+        self.get_logger().info(
+            f"simulation finished: {status['sim_time_s']:.3f} s simulated in "
+            f"{status['wall_time_s']:.3f} s wall (realtime factor {status['realtime_factor']:.2f}),"
+            f" {status['missed_deadlines']} missed deadlines"
+        )
+        self._finish_at = time.monotonic() + 0.5  # let the last messages and the status go out
+
+    def close(self) -> None:
+        self.plant.close()
+
+
+def _check_topics(value: Any) -> list[str]:
+    if not isinstance(value, list) or not all(isinstance(t, str) and t for t in value):
+        raise ValueError("must be a list of topic names")
+    return list(value)
+
+
+def _raise(text: str) -> Any:
+    raise ValueError(text)
+
+
+def main(args: Sequence[str] | None = None) -> None:
+    sys.exit(run_node(SimulatorNode, args, NODE_NAME))
+
+
+if __name__ == "__main__":
+    main()
