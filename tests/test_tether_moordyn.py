@@ -236,3 +236,18 @@ def test_lifecycle_cleans_up_and_is_silent(capfd: pytest.CaptureFixture[str]) ->
         th.step(START, np.zeros(3), 0.0, 1 / 60)
     out, err = capfd.readouterr()
     assert out == "" and err == ""
+
+
+def test_cfl_cap_uses_moordyn_axial_period() -> None:
+    # MoorDyn-C logs "dtM = 0.002 s (CFL = 1.41937)" for the full-EA 20-segment line: its axial
+    # period is 2e-3 / 1.41937 s (that file had Mass/m and EA rounded to 0.8983 and 5.47e7, hence
+    # 4e-4 relative).
+    full = TetherParams(ea_scale=1.0, n_segments=20)
+    assert full.axial_period_s(RHO) == pytest.approx(2.0e-3 / 1.41937, rel=1e-3)
+    assert full.integration_step_s(RHO) == pytest.approx(0.03 * 2.0e-3 / 1.41937, rel=1e-3)
+    # Softening EA by 1e-3 lengthens the period by sqrt(1000).
+    soft = TetherParams(ea_scale=1.0e-3, n_segments=20)
+    assert soft.axial_period_s(RHO) == pytest.approx(math.sqrt(1e3) * full.axial_period_s(RHO))
+    p = TetherParams(**{**COARSE, "spinup_s": 0.0})
+    with Tether(p, Env(), START) as th:
+        assert th.moordyn_step_s == pytest.approx(p.integration_step_s(RHO), rel=1e-12)

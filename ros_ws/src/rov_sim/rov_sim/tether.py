@@ -135,8 +135,10 @@ class TetherParams:
     topside_ned_m: tuple[float, float, float] = (-20.0, 0.0, 0.0)  # DESIGN.md 6.13, at the surface
     # Fidelity settings (not in the paper), see docs/model_tether.md.
     n_segments: int = 20
-    moordyn_step_s: float = 5.0e-4  # MoorDyn dtM upper bound
-    cfl: float = 0.25  # MoorDyn CFL upper bound; the smaller of dtM and the CFL step is used
+    moordyn_step_s: float = 2.0e-3  # MoorDyn dtM upper bound
+    # Cap on dtM / (shortest axial natural period); the smaller step is used. Measured with RK2:
+    # full EA is accurate at 0.035 and wrong at 0.05-0.07 (docs/model_tether.md).
+    cfl: float = 0.03
     ea_scale: float = 1.0e-3  # axial softening factor on EA (1 = Tab. II stiffness)
     time_scheme: str = "RK2"
     ic_max_time_s: float = 60.0  # MoorDyn TmaxIC for the dynamic-relaxation initial condition
@@ -218,6 +220,17 @@ class TetherParams:
     def segment_length_m(self) -> float:
         return self.length_m / self.n_segments
 
+    def axial_period_s(self, rho_kg_m3: float) -> float:
+        """Axial natural period of one segment, 2 pi l sqrt(m / EA) with m the dry mass per metre:
+        the period MoorDyn-C uses for its CFL number (checked against its log output)."""
+        m = self.dry_mass_per_m_kg(rho_kg_m3)
+        return 2.0 * math.pi * self.segment_length_m() * math.sqrt(m / self.axial_stiffness_n())
+
+    def integration_step_s(self, rho_kg_m3: float) -> float:
+        """MoorDyn step actually used: dtM capped by the CFL limit (MoorDyn-C 2.7.2 itself only
+        reports the CFL of a given dtM, it does not cap it)."""
+        return min(self.moordyn_step_s, self.cfl * self.axial_period_s(rho_kg_m3))
+
     def internal_damping_n_s(self) -> float:
         """MoorDyn BA (N s): its damping force is BA * strain rate = (BA / l_seg) * d(l_seg)/dt,
         so BA = C_tet * l_seg makes every segment a dashpot of C_tet N s/m, as in [26]."""
@@ -273,8 +286,7 @@ def _input_file_text(p: TetherParams, env: EnvironmentLike, attachment_md: np.nd
             f"1 tether 1 2 {_f(p.length_m)} {p.n_segments:d} -",
             "---------------------- OPTIONS ---------------------------------------------",
             "0 writeLog",
-            f"{_f(p.moordyn_step_s)} dtM",
-            f"{_f(p.cfl)} CFL",
+            f"{_f(p.integration_step_s(rho))} dtM",
             f"{p.time_scheme} tScheme",
             f"{_f(env.gravity_m_s2)} g",
             f"{_f(rho)} rho",
