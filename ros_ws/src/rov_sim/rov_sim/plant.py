@@ -89,6 +89,8 @@ class Plant:
         self._jet = scenario.jet
 
         self._waves: Any = None
+        self._origin_request: tuple[float, np.ndarray] | None = None
+        self._origin_kin: tuple[np.ndarray, np.ndarray] | None = None
         if _is_enabled(scenario.waves):
             from rov_sim.waves import WaveField
 
@@ -135,16 +137,28 @@ class Plant:
         pts = np.asarray(points_ned, dtype=float).reshape(-1, 3)
         if self._waves is None:
             return np.tile(self._current_ned, (pts.shape[0], 1)), np.zeros_like(pts)
-        vel, acc = self._waves.kinematics(pts, t_s)
+        req = self._origin_request
+        if req is not None and req[0] == t_s:
+            # The tether asks at the step start t_n, when the vehicle origin is needed too: one
+            # batched evaluation instead of two (a call costs ~40 us, an extra point ~4 us).
+            self._origin_request = None
+            vel, acc = self._waves.kinematics(np.vstack((pts, req[1])), t_s)
+            self._origin_kin = (vel[-1], acc[-1])
+            vel, acc = vel[:-1], acc[:-1]
+        else:
+            vel, acc = self._waves.kinematics(pts, t_s)
         return vel + self._current_ned, acc
 
     def _wave_at(
         self, point: np.ndarray, t_s: float
     ) -> tuple[tuple[float, ...], tuple[float, ...]]:
         vel, acc = self._waves.kinematics(point, t_s)
-        v = vel[0].tolist()
+        return self._with_current(vel[0], acc[0])
+
+    def _with_current(self, vel: np.ndarray, acc: np.ndarray) -> tuple[tuple[float, ...], ...]:
+        v = vel.tolist()
         vc = self._vc
-        return (v[0] + vc[0], v[1] + vc[1], v[2] + vc[2]), tuple(acc[0].tolist())
+        return (v[0] + vc[0], v[1] + vc[1], v[2] + vc[2]), tuple(acc.tolist())
 
     def _attachment_state(self) -> tuple[np.ndarray, np.ndarray]:
         """Tether attachment position and velocity in NED: p + R r, R (v + omega x r)."""
@@ -185,6 +199,10 @@ class Plant:
         jet = self._jet
 
         base = list(self._tau)
+        p = np.array(x[:3])
+        self._origin_kin = None
+        if self._waves is not None and self._tether is not None:
+            self._origin_request = (t, p.reshape(1, 3))
         if self._tether is not None:
             rot = rotation_body_to_ned(x[3], x[4], x[5])
             w = self._tether_wrench_body(rot).tolist()
@@ -192,9 +210,12 @@ class Plant:
             pos, vel = self._attachment_state()
             self._tether_force_ned = np.asarray(self._tether.step(pos, vel, t, h), dtype=float)
 
+        self._origin_request = None
         if self._waves is not None:
-            p = np.array(x[:3])
-            vw0, aw0 = self._wave_at(p, t)
+            if self._origin_kin is not None:
+                vw0, aw0 = self._with_current(*self._origin_kin)
+            else:
+                vw0, aw0 = self._wave_at(p, t)
             vwm, awm = self._wave_at(p, t + hh)
             vw1, aw1 = self._wave_at(p, t + h)
         else:
