@@ -251,3 +251,12 @@ def test_cfl_cap_uses_moordyn_axial_period() -> None:
     p = TetherParams(**{**COARSE, "spinup_s": 0.0})
     with Tether(p, Env(), START) as th:
         assert th.moordyn_step_s == pytest.approx(p.integration_step_s(RHO), rel=1e-12)
+
+
+def test_paper_scenario_tether_section_is_the_default() -> None:
+    import yaml
+
+    path = os.path.join(os.path.dirname(__file__), "..", "scenarios", "paper.yaml")
+    with open(path, encoding="utf-8") as fh:
+        section = yaml.safe_load(fh)["tether"]
+    assert TetherParams.from_dict(section) == TetherParams()

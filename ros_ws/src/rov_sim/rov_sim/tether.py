@@ -202,6 +202,10 @@ class TetherParams:
                 v = int(v)
             elif k in _FLOAT_LIMITS and isinstance(v, int) and not isinstance(v, bool):
                 v = float(v)
+            elif k in _FLOAT_LIMITS and isinstance(v, str):
+                # PyYAML (YAML 1.1) reads "6.4e10" (no exponent sign) as a string.
+                with contextlib.suppress(ValueError):
+                    v = float(v)
             kw[k] = v
         return cls(**kw)
 
