@@ -23,6 +23,7 @@ Numpy in, numpy out: no ROS imports here.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
@@ -225,11 +226,20 @@ def spreading_function(
     return np.where(inside, math.exp(log_norm) * c ** (2.0 * s), 0.0)
 
 
-def _bin_integrals(func: Any, edges: np.ndarray, nodes: int = 33) -> np.ndarray:
-    """Integral of a vectorised func over each [edges[i], edges[i+1]] by composite Simpson."""
-    frac = np.linspace(0.0, 1.0, nodes)
-    x = edges[:-1, None] + (edges[1:] - edges[:-1])[:, None] * frac[None, :]
-    return integrate.simpson(func(x), x=x, axis=1)
+def _bin_integrals(func: Any, edges: np.ndarray, kink: float | None = None) -> np.ndarray:
+    """Integral of func over each [edges[i], edges[i+1]] by adaptive quadrature (QUADPACK).
+
+    ``kink`` is a point where func is not smooth (the JONSWAP sigma switch at omega_p); a bin
+    that contains it is split there so quad sees smooth pieces.
+    """
+    out = np.empty(edges.size - 1)
+    for i, (lo, hi) in enumerate(itertools.pairwise(edges)):
+        pieces = [lo, kink, hi] if kink is not None and lo < kink < hi else [lo, hi]
+        out[i] = sum(
+            integrate.quad(lambda x: float(func(x)), a, b, epsabs=0.0, epsrel=1e-12, limit=100)[0]
+            for a, b in itertools.pairwise(pieces)
+        )
+    return out
 
 
 class WaveField:
@@ -240,15 +250,17 @@ class WaveField:
     ``kinematics`` costs a handful of vectorised numpy operations per call.
 
     Discretisation: n_frequencies equal-width bins on [omega_min, omega_max] (multiples of
-    omega_p from the parameters), one frequency drawn uniformly inside each bin (so the record does
-    not repeat after 2 pi / d_omega), and n_directions equal-width bins spanning the support
-    |beta - beta0| < pi/2 of the spreading function, each represented by its centre. The variance
-    of component (i, j) is the EXACT integral of S(omega) D(beta) over its bin (Simpson on a fine
-    sub-grid), a_ij = sqrt(2 int_bin S domega int_bin D dbeta): this equals the textbook
+    omega_p from the parameters), and n_directions equal-width bins spanning the support
+    |beta - beta0| < pi/2 of the spreading function, each represented by its centre. Component
+    (i, j) gets its own frequency drawn uniformly inside frequency bin i (so the record does not
+    repeat after 2 pi / d_omega and components sharing a bin do not lock into one sinusoid at a
+    point), and its own wave number from the dispersion relation. The variance
+    of component (i, j) is the integral of S(omega) D(beta) over its bin (scipy quad per bin),
+    a_ij = sqrt(2 int_bin S domega int_bin D dbeta): this equals the textbook
     sqrt(2 S(omega_i) d_omega D(beta_j) d_beta) to first order, but keeps the total variance equal
     to the band's m0 whatever frequency the random draw picks inside a bin.
-    Random numbers: rng = default_rng(seed); first the n_frequencies in-bin offsets, then the
-    (n_frequencies, n_directions) phases.
+    Random numbers: rng = default_rng(seed); first the (n_frequencies, n_directions) in-bin
+    offsets, then the (n_frequencies, n_directions) phases.
 
     trig_precision: the phases are always formed and reduced to one cycle in float64; with
     "float32" (default) the sines, cosines, depth profiles and the final weighted sum run in
@@ -284,13 +296,17 @@ class WaveField:
         rng = np.random.default_rng(self.seed)
         omega_edges = omega_p * np.linspace(p.omega_min_over_peak, p.omega_max_over_peak, nf + 1)
         d_omega = np.diff(omega_edges)
-        omega = omega_edges[:-1] + d_omega * rng.uniform(0.0, 1.0, nf)
+        # Every component gets its own frequency inside its bin: with one frequency shared by all
+        # directions of a bin, those components add up at any fixed point to a single sinusoid of
+        # random amplitude, and a 3 h record at one point then shows Hs off by up to +-15 % from
+        # seed to seed (measured); distinct frequencies make the point statistics ergodic.
+        omega = omega_edges[:-1, None] + d_omega[:, None] * rng.uniform(0.0, 1.0, (nf, nd))
         phases = rng.uniform(0.0, _TWO_PI, (nf, nd))
 
         def spectrum(w: np.ndarray) -> np.ndarray:
             return jonswap_spectrum(w, p.hs_m, p.tp_s, p.gamma, p.sigma_a, p.sigma_b)
 
-        variance_f = _bin_integrals(spectrum, omega_edges)
+        variance_f = _bin_integrals(spectrum, omega_edges, kink=omega_p)
         if nd == 1:
             beta = np.array([p.main_direction_rad])
             weight_d = np.ones(1)
@@ -301,20 +317,18 @@ class WaveField:
             def spreading(b: np.ndarray) -> np.ndarray:
                 return spreading_function(b, p.main_direction_rad, p.spreading_s)
 
-            weight_d = _bin_integrals(spreading, beta_edges, nodes=65)
-            # Simpson leaves ~1e-9 of the unit mass out; renormalise so the sea keeps m0 exactly.
+            weight_d = _bin_integrals(spreading, beta_edges)
+            # Renormalise the ~1e-12 quadrature residue so the sea keeps the band's m0 exactly.
             weight_d = weight_d / weight_d.sum()
 
         amplitude = np.sqrt(2.0 * variance_f[:, None] * weight_d[None, :])  # (nf, nd)
-        k = wave_number(omega, self.depth_m, self.g)
 
-        # Flattened component arrays, length m = nd * nf, direction-major (index j * nf + i), so
-        # that the per-frequency depth profile broadcasts along the contiguous axis.
-        self.omega_rad_s = np.tile(omega, nd)
-        self.k_rad_m = np.tile(k, nd)
-        self.direction_rad = np.repeat(beta, nf)
-        self.amplitude_m = np.ascontiguousarray(amplitude.T).ravel()
-        self.phase_rad = np.ascontiguousarray(phases.T).ravel()
+        # Flattened component arrays, length m = nf * nd, frequency-major (index i * nd + j).
+        self.omega_rad_s = omega.ravel()
+        self.k_rad_m = wave_number(self.omega_rad_s, self.depth_m, self.g)
+        self.direction_rad = np.tile(beta, nf)
+        self.amplitude_m = amplitude.ravel()
+        self.phase_rad = phases.ravel()
         for arr in (
             self.omega_rad_s,
             self.k_rad_m,
@@ -327,7 +341,6 @@ class WaveField:
             raise ValueError(f"trig_precision = {trig_precision!r}: must be 'float32' or 'float64'")
         self.trig_precision = trig_precision
         self._enabled = p.enabled and p.hs_m > 0.0
-        self._nf, self._nd = nf, nd
         m = nf * nd
 
         # Phases are carried in cycles: reducing x - rint(x) to [-1/2, 1/2] is exact in float64.
@@ -338,12 +351,9 @@ class WaveField:
 
         # cosh(k(d - D)) / sinh(kd) = (e^{-kD} + e^{-k(2d - D)}) / (1 - e^{-2kd}), and the same with
         # a minus for sinh: this form never overflows, unlike the textbook one once kd > ~700
-        # (DNV-RP-C205 Table 3-1 rewritten). The profile depends on the frequency only, so it is
-        # evaluated per frequency and broadcast over the directions; 1 / (1 - e^{-2kd}) goes into
-        # the weights.
-        self._neg_k_f = -k  # (nf,)
+        # (DNV-RP-C205 Table 3-1 rewritten); 1 / (1 - e^{-2kd}) goes into the weights.
         self._two_d = 2.0 * self.depth_m
-        inv_norm = np.tile(1.0 / (-np.expm1(-2.0 * k * self.depth_m)), nd)
+        inv_norm = 1.0 / (-np.expm1(-2.0 * self.k_rad_m * self.depth_m))
         aw = self.amplitude_m * self.omega_rad_s * inv_norm
         aww = aw * self.omega_rad_s
         # One weight matrix maps the four products {cosh, sinh profile} x {cos, sin} of every
@@ -355,6 +365,7 @@ class WaveField:
         w[1, 1, :, 2] = -aw  # sinh * sin: w_D = -w_up = -a omega sinh/sinh sin(chi)
         self._dtype = np.float32 if trig_precision == "float32" else np.float64
         self._weights = w.reshape(4 * m, 6).astype(self._dtype)
+        self._neg_k = (-self.k_rad_m).astype(self._dtype)
 
     @property
     def n_components(self) -> int:
@@ -417,24 +428,24 @@ class WaveField:
         n = pts.shape[0]
         if not self._enabled:
             return np.zeros((n, 3)), np.zeros((n, 3))
-        nf, nd = self._nf, self._nd
         dtype = self._dtype
+        m = self.omega_rad_s.size
         cycles = pts[:, :2] @ self._k_ne_cyc
         cycles += self._phase_cyc - self._omega_cyc * t_s
         cycles -= np.rint(cycles)
         chi = cycles.astype(dtype)
         chi *= dtype(_TWO_PI)
-        trig = np.empty((n, 1, 2, nd, nf), dtype=dtype)
-        np.cos(chi, out=trig[:, 0, 0].reshape(n, nd * nf))
-        np.sin(chi, out=trig[:, 0, 1].reshape(n, nd * nf))
+        trig = np.empty((n, 1, 2, m), dtype=dtype)
+        np.cos(chi, out=trig[:, 0, 0])
+        np.sin(chi, out=trig[:, 0, 1])
         depth = np.clip(pts[:, 2], 0.0, self.depth_m)
-        arg = np.empty((n, 2, 1))
+        arg = np.empty((n, 2, 1), dtype=dtype)
         arg[:, 0, 0] = depth
         arg[:, 1, 0] = self._two_d - depth
-        e = np.exp(arg * self._neg_k_f)  # [e^{-kD}, e^{-k(2d - D)}], (n, 2, nf)
-        profile = np.empty((n, 2, 1, 1, nf), dtype=dtype)
-        profile[:, 0, 0, 0] = e[:, 0] + e[:, 1]  # ~ cosh(k(d - D))
-        profile[:, 1, 0, 0] = e[:, 0] - e[:, 1]  # ~ sinh(k(d - D))
-        products = profile * trig  # (n, 2 profiles, 2 trig, nd, nf)
-        out = (products.reshape(n, 4 * nd * nf) @ self._weights).astype(np.float64)
+        e = np.exp(arg * self._neg_k)  # [e^{-kD}, e^{-k(2d - D)}], (n, 2, m)
+        profile = np.empty((n, 2, 1, m), dtype=dtype)
+        np.add(e[:, 0], e[:, 1], out=profile[:, 0, 0])  # ~ cosh(k(d - D))
+        np.subtract(e[:, 0], e[:, 1], out=profile[:, 1, 0])  # ~ sinh(k(d - D))
+        products = profile * trig  # (n, 2 profiles, 2 trig, m)
+        out = (products.reshape(n, 4 * m) @ self._weights).astype(np.float64)
         return out[:, :3], out[:, 3:]
