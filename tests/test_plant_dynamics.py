@@ -177,3 +177,19 @@ def test_step_rejects_bad_input() -> None:
         p.step(np.array([np.nan, 0, 0, 0, 0, 0]), p.physics_step_s)
     out = p.step(np.zeros(6), 1.0 / 15.0)
     assert out.t_s == pytest.approx(1.0 / 15.0, abs=1e-15)
+
+
+def test_hermite_midpoint_matches_the_wave_field() -> None:
+    from rov_sim.plant import _hermite_midpoint
+    from rov_sim.waves import WaveField, WaveParams
+
+    wf = WaveField(WaveParams(), 50.0, 9.82, 3)
+    point, h = np.array([0.0, 0.0, 6.0]), 1.0 / 60.0
+    worst = 0.0
+    for t in np.linspace(0.0, 30.0, 40):
+        v0, a0 = wf.kinematics(point, t)
+        v1, a1 = wf.kinematics(point, t + h)
+        vm, am = wf.kinematics(point, t + h / 2)
+        v_i, a_i = _hermite_midpoint(tuple(v0[0]), tuple(a0[0]), tuple(v1[0]), tuple(a1[0]), h)
+        worst = max(worst, np.max(np.abs(np.array(v_i) - vm[0])), np.max(np.abs(a_i - am[0])))
+    assert worst < 1e-5  # m/s and m/s^2, against amplitudes of order 0.5

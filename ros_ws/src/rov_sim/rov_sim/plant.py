@@ -6,8 +6,9 @@ State x = [eta; nu] (12), integrated with classical fixed-step RK4 at timing.phy
 
 Coupling choices (docs/model_vehicle.md):
 - Waves: the particle velocity/acceleration of WaveField.kinematics is evaluated at the vehicle
-  origin at the step-start position, at the RK4 stage times t, t + h/2 (stages 2 and 3) and t + h.
-  Over one step the vehicle moves millimetres against wavelengths of tens of metres.
+  origin at the step-start position, at t and t + h; the stage-2/3 values at t + h/2 come from
+  the cubic Hermite interpolant (v with dv/dt = a). Over one step the vehicle moves millimetres
+  against wavelengths of tens of metres.
 - Current: constant, added to the wave particle velocity (eq. (4)); both enter the hydrodynamic
   force only through the relative velocity and the fluid acceleration (vehicle.py).
 - Tether: explicit co-simulation. At the start of each physics step the force the tether exerts
@@ -60,6 +61,22 @@ class PlantOutput:
     disturbance: Mapping[str, np.ndarray]
     tau_thrust: np.ndarray
     tether_force_ned: np.ndarray
+
+
+Vec = tuple[float, ...]
+
+
+def _hermite_midpoint(v0: Vec, a0: Vec, v1: Vec, a1: Vec, h: float) -> tuple[Vec, Vec]:
+    """Water velocity and acceleration at t + h/2 from the cubic Hermite interpolant of v with
+    dv/dt = a (exact at a fixed point in linear wave theory) at t and t + h.
+
+    Saves one wave-field evaluation per step; the error is O((omega h)^4): 4e-8 of the amplitude
+    for the highest component of the paper's sea (omega = 3.7 rad/s, h = 1/60 s).
+    """
+    rows = tuple(zip(v0, v1, a0, a1, strict=True))
+    vm = tuple(0.5 * (x0 + x1) + 0.125 * h * (y0 - y1) for x0, x1, y0, y1 in rows)
+    am = tuple(1.5 / h * (x1 - x0) - 0.25 * (y0 + y1) for x0, x1, y0, y1 in rows)
+    return vm, am
 
 
 def _is_enabled(section: Any) -> bool:
@@ -216,8 +233,8 @@ class Plant:
                 vw0, aw0 = self._with_current(*self._origin_kin)
             else:
                 vw0, aw0 = self._wave_at(p, t)
-            vwm, awm = self._wave_at(p, t + hh)
             vw1, aw1 = self._wave_at(p, t + h)
+            vwm, awm = _hermite_midpoint(vw0, aw0, vw1, aw1, h)
         else:
             vw0 = vwm = vw1 = self._vc
             aw0 = awm = aw1 = (0.0, 0.0, 0.0)
