@@ -183,7 +183,7 @@ def test_hermite_midpoint_matches_the_wave_field() -> None:
     from rov_sim.plant import _hermite_midpoint
     from rov_sim.waves import WaveField, WaveParams
 
-    wf = WaveField(WaveParams(), 50.0, 9.82, 3)
+    wf = WaveField(WaveParams(), 50.0, 9.82, 3, trig_precision="float64")
     point, h = np.array([0.0, 0.0, 6.0]), 1.0 / 60.0
     worst = 0.0
     for t in np.linspace(0.0, 30.0, 40):
@@ -192,4 +192,6 @@ def test_hermite_midpoint_matches_the_wave_field() -> None:
         vm, am = wf.kinematics(point, t + h / 2)
         v_i, a_i = _hermite_midpoint(tuple(v0[0]), tuple(a0[0]), tuple(v1[0]), tuple(a1[0]), h)
         worst = max(worst, np.max(np.abs(np.array(v_i) - vm[0])), np.max(np.abs(a_i - am[0])))
-    assert worst < 1e-5  # m/s and m/s^2, against amplitudes of order 0.5
+    # m/s and m/s^2, against amplitudes of order 0.5 (float64 trig: the float32 default adds
+    # ~1e-5 m/s^2 to the interpolated acceleration, its 3e-7 rounding divided by h)
+    assert worst < 1e-7
