@@ -58,7 +58,7 @@ class WaveParams:
     n_directions: int = 9  # 1 gives a long-crested sea along main_direction_rad
     # Discretised band as multiples of the peak frequency 2 pi / Tp: [0.5, 4] omega_p holds
     # 99.7 % of the gamma = 3.3 variance (Hs within 0.2 %), and the cut tail carries periods
-    # below 1.8 s that have decayed to < 1e-3 of their surface amplitude 5 m down.
+    # below 1.7 s that have decayed to < 1e-3 of their surface amplitude 5 m down.
     omega_min_over_peak: float = 0.5
     omega_max_over_peak: float = 4.0
     sigma_a: float = 0.07  # JONSWAP peak width below omega_p (Hasselmann et al. 1973)
