@@ -359,10 +359,45 @@ def _yaml_loader() -> type:
     return _Loader
 
 
-def load_scenario(path: str | Path) -> Scenario:
-    """Read and validate a scenario YAML file (floats per YAML 1.2, e.g. 6.4e10)."""
+def merge_sections(base: Mapping[str, Any], override: Mapping[str, Any]) -> dict[str, Any]:
+    """Deep merge: mappings merge key by key, every other value (lists included) replaces."""
+    out = dict(base)
+    for key, value in override.items():
+        if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
+            out[key] = merge_sections(out[key], value)
+        else:
+            out[key] = value
+    return out
+
+
+def read_scenario_dict(path: str | Path, _chain: tuple[Path, ...] = ()) -> dict[str, Any]:
+    """The scenario file as one mapping, with ``base: other.yaml`` resolved.
+
+    A study is usually "the paper's case but ...": ``base`` names a scenario file (relative to
+    this one) whose sections this file's sections override key by key, so a variant states only
+    what it changes and picks up every later correction of the base.
+    """
     import yaml
 
+    path = Path(path).resolve()
+    if path in _chain:
+        raise ValueError(f"scenario.base: circular chain {' -> '.join(map(str, (*_chain, path)))}")
     with open(path, encoding="utf-8") as f:
         d = yaml.load(f, Loader=_yaml_loader())
-    return Scenario.from_dict({} if d is None else d)
+    d = {} if d is None else d
+    if not isinstance(d, Mapping):
+        raise ValueError(f"scenario file {path}: must hold a mapping, got {type(d).__name__}")
+    d = dict(d)
+    base = d.pop("base", None)
+    if base is None:
+        return d
+    if not isinstance(base, str) or not base:
+        raise ValueError(f"scenario.base = {base!r}: must be a scenario file name")
+    base_d = read_scenario_dict(path.parent / base, (*_chain, path))
+    return merge_sections(base_d, d)
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario YAML file (floats per YAML 1.2, e.g. 6.4e10; ``base`` files
+    resolved by :func:`read_scenario_dict`)."""
+    return Scenario.from_dict(read_scenario_dict(path))
