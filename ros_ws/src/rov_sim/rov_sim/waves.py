@@ -356,13 +356,16 @@ class WaveField:
         inv_norm = 1.0 / (-np.expm1(-2.0 * self.k_rad_m * self.depth_m))
         aw = self.amplitude_m * self.omega_rad_s * inv_norm
         aww = aw * self.omega_rad_s
-        # One weight matrix maps the four products {cosh, sinh profile} x {cos, sin} of every
-        # component to [vN, vE, vD, aN, aE, aD]; the NED sign flip (w_D = -w_up) is folded in.
+        # One weight matrix maps the four products {e^{-kD}, e^{-k(2d-D)}} x {cos chi, sin chi} of
+        # every component to [vN, vE, vD, aN, aE, aD]. cosh-type terms (horizontal) take both
+        # exponentials with +, sinh-type terms (vertical) the second one with -; the NED sign flip
+        # (w_D = -w_up, a_D = -a_up) is folded in as well.
         w = np.zeros((2, 2, m, 6))
-        w[0, 0, :, 0], w[0, 0, :, 1] = aw * cb, aw * sb  # cosh * cos: horizontal velocity
-        w[0, 1, :, 3], w[0, 1, :, 4] = aww * cb, aww * sb  # cosh * sin: horizontal acceleration
-        w[1, 0, :, 5] = aww  # sinh * cos: a_D = -a_up = +a omega^2 sinh/sinh cos(chi)
-        w[1, 1, :, 2] = -aw  # sinh * sin: w_D = -w_up = -a omega sinh/sinh sin(chi)
+        for i, sign in enumerate((1.0, -1.0)):
+            w[i, 0, :, 0], w[i, 0, :, 1] = aw * cb, aw * sb  # cos: horizontal velocity
+            w[i, 1, :, 3], w[i, 1, :, 4] = aww * cb, aww * sb  # sin: horizontal acceleration
+            w[i, 0, :, 5] = sign * aww  # cos: a_D = -a_up = +a omega^2 sinh/sinh cos(chi)
+            w[i, 1, :, 2] = -sign * aw  # sin: w_D = -w_up = -a omega sinh/sinh sin(chi)
         self._dtype = np.float32 if trig_precision == "float32" else np.float64
         self._weights = w.reshape(4 * m, 6).astype(self._dtype)
         self._neg_k = (-self.k_rad_m).astype(self._dtype)
@@ -443,9 +446,6 @@ class WaveField:
         arg[:, 0, 0] = depth
         arg[:, 1, 0] = self._two_d - depth
         e = np.exp(arg * self._neg_k)  # [e^{-kD}, e^{-k(2d - D)}], (n, 2, m)
-        profile = np.empty((n, 2, 1, m), dtype=dtype)
-        np.add(e[:, 0], e[:, 1], out=profile[:, 0, 0])  # ~ cosh(k(d - D))
-        np.subtract(e[:, 0], e[:, 1], out=profile[:, 1, 0])  # ~ sinh(k(d - D))
-        products = profile * trig  # (n, 2 profiles, 2 trig, m)
+        products = e[:, :, None, :] * trig  # (n, 2 exponentials, 2 trig, m)
         out = (products.reshape(n, 4 * m) @ self._weights).astype(np.float64)
         return out[:, :3], out[:, 3:]
