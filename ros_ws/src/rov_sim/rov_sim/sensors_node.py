@@ -103,6 +103,7 @@ class SensorsNode(Node):
         )
         self._latest: tuple[Any, np.ndarray] | None = None
         self._latest_accel: np.ndarray | None = None
+        self._last_out: tuple[int, Odometry, Imu] | None = None
         sensor_qos = qos.to_rclpy(qos.qos_for(topics.ROV_ODOMETRY))
         self._odom_pub = self.create_publisher(Odometry, topics.ROV_ODOMETRY, sensor_qos)
         self._imu_pub = self.create_publisher(
@@ -120,6 +121,13 @@ class SensorsNode(Node):
 
     def _add(self, channel: str, t_ns: int, value: Any) -> None:
         result = self.sync.add(channel, t_ns, value, time.monotonic_ns())
+        if channel == "truth" and result.reason == "duplicate" and self._last_out is not None:
+            if self._last_out[0] == t_ns:
+                # The simulator resends a sample nobody answered: resend the same measurement
+                # (no new noise draw) so that a message lost downstream is recovered too.
+                self._odom_pub.publish(self._last_out[1])
+                self._imu_pub.publish(self._last_out[2])
+            return
         if not result.accepted:
             self.get_logger().warning(
                 f"{channel}: stamp {t_ns} ns rejected ({result.reason})", throttle_duration_sec=1.0
@@ -159,8 +167,10 @@ class SensorsNode(Node):
 
     def _publish(self, t_ns: int, truth: Any, nu_dot: np.ndarray) -> None:
         m = self.model.sample(sample_time_s(t_ns), truth.eta, truth.nu, nu_dot)
-        self._odom_pub.publish(odometry_msg(t_ns, m))
-        self._imu_pub.publish(imu_msg(t_ns, m))
+        odom, imu = odometry_msg(t_ns, m), imu_msg(t_ns, m)
+        self._last_out = (t_ns, odom, imu)
+        self._odom_pub.publish(odom)
+        self._imu_pub.publish(imu)
 
     def _on_realtime_timer(self) -> None:
         if self._latest is None:

@@ -10,7 +10,9 @@ the interval ending at t_k; the sensor node needs it for the IMU), and
 Lockstep (default): publish sample k, wait for ``/rov/wrench`` stamped exactly t_k, hold it over
 [t_k, t_{k+1}) with ``Plant.step`` (interval (t_{k+1} - t_k) 1e-9 s), repeat, the same sequence
 as ``rov_sim.closed_loop.run_closed_loop``. A wrench that has not arrived within
-``wrench_timeout_s`` of wall time counts as a missed deadline and the previous wrench is held.
+``wrench_timeout_s`` of wall time counts as a missed deadline and the previous wrench is held;
+every ``resend_period_s`` before that the sample is published again with the same stamp (a
+message lost while DDS was still matching is recovered; nodes reject duplicates).
 Before sample 0 the node waits (at most ``startup_timeout_s``) until the graph is there: a
 publisher and a subscriber on each of ``startup_topics`` (default: /sim/ground_truth,
 /rov/odometry, /rov/wrench_nominal, /rov/wrench), then ``startup_settle_s`` more for the DDS
@@ -124,10 +126,17 @@ class SimulatorNode(Node):
             "lockstep: longest wall-clock wait for the graph before sample 0 [s]",
             check_positive,
         )
+        self.resend_period_s = declare_value(
+            self,
+            "resend_period_s",
+            0.25,
+            "lockstep: republish sample k (same stamp) when no wrench came within this [s]",
+            check_positive,
+        )
         self.startup_settle_s = declare_value(
             self,
             "startup_settle_s",
-            1.0,
+            2.0,
             "lockstep: extra wall-clock wait after discovery for the DDS matches [s]",
             lambda v: v if isinstance(v, float) and v >= 0 else _raise("must be a number >= 0"),
         )
@@ -164,6 +173,7 @@ class SimulatorNode(Node):
         self._wall_t0: float | None = None
         self._finish_at: float | None = None
         self._rt_start_ns = 0
+        self._resend_ns = 0
 
         sim_qos = qos.to_rclpy(qos.qos_for(topics.SIM_GROUND_TRUTH))
         self._clock_pub = self.create_publisher(
@@ -222,7 +232,9 @@ class SimulatorNode(Node):
         self.k = k
         self._publish_sample(sample_time_ns(k, self.rate_hz))
         self._waiting = True
-        self._deadline_ns = time.monotonic_ns() + int(self.wrench_timeout_s * 1e9)
+        now = time.monotonic_ns()
+        self._deadline_ns = now + int(self.wrench_timeout_s * 1e9)
+        self._resend_ns = now + int(self.resend_period_s * 1e9)
 
     def _advance(self) -> None:
         self._waiting = False
@@ -275,7 +287,13 @@ class SimulatorNode(Node):
                 self._start()
             return
         if self.time_mode == "lockstep":
-            if self._waiting and time.monotonic_ns() >= self._deadline_ns:
+            now_ns = time.monotonic_ns()
+            if self._waiting and now_ns >= self._resend_ns and now_ns < self._deadline_ns:
+                # A sample lost before the DDS matches completed: publish it again. Nodes that
+                # already have this stamp reject the duplicate, so nothing is computed twice.
+                self._publish_sample(sample_time_ns(self.k, self.rate_hz))
+                self._resend_ns = now_ns + int(self.resend_period_s * 1e9)
+            if self._waiting and now_ns >= self._deadline_ns:
                 self.missed_deadlines += 1
                 self.get_logger().warning(
                     f"missed deadline at t = {sample_time_ns(self.k, self.rate_hz) * 1e-9:.4f} s:"
