@@ -42,7 +42,7 @@ waves:                        # DESIGN.md 6.11
   spreading_s: 2.0
   n_frequencies: 40
   n_directions: 9
-  omega_min_over_peak: 0.5    # discretised band [0.5, 4] x 2 pi / Tp: 99.7 % of m0 (docs/model_waves.md)
+  omega_min_over_peak: 0.5    # band [0.5, 4] x 2 pi / Tp holds 99.7 % of m0 (docs/model_waves.md)
   omega_max_over_peak: 4.0
   sigma_a: 0.07               # JONSWAP peak widths (Hasselmann et al. 1973)
   sigma_b: 0.09
