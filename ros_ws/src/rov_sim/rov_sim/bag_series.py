@@ -15,6 +15,7 @@ those entries are then NaN, and the metrics that need them come out None.
 from __future__ import annotations
 
 import json
+import sys
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -165,5 +166,8 @@ def write_outputs(
     if figures:
         from rov_sim.figures import write_all_figures
 
-        write_all_figures(series, params.cbf.delta_2_m, params.cbf.delta_1_m, out)
+        try:
+            write_all_figures(series, params.cbf.delta_2_m, params.cbf.delta_1_m, out)
+        except ValueError as exc:  # a plotting limit must not lose the run's numbers
+            print(f"figures not written: {exc}", file=sys.stderr)
     return summary

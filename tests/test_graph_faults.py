@@ -1,0 +1,192 @@
+"""Faults at the graph's interface: corrupt inputs, a dead controller, a dead sensor driver.
+
+G's node tests cover each node alone; here the whole graph runs (lockstep, one process per node,
+own ROS_DOMAIN_ID in 160-179) and the assertions are on the recorded bag and the ground truth.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from rov_msgs_py import bag_series as topic_series
+from rov_msgs_py import conversions, frames, topics
+from rov_sim import graph_launch as gl
+
+REPO = Path(__file__).resolve().parents[1]
+PAPER = REPO / "scenarios" / "paper.yaml"
+DELTA_1_M = -0.08
+_domains = itertools.cycle(range(179, 159, -1))
+
+
+def _domain() -> int:
+    for _ in range(20):
+        d = next(_domains)
+        if not gl.domain_in_use(d):
+            return d
+    return gl.pick_domain_id(160, 179)
+
+
+def _x1_after_entry(per: dict[str, Any]) -> np.ndarray:
+    x1 = per[topics.SIM_GROUND_TRUTH]["eta"][:, 0]
+    inside = np.nonzero((x1 >= -0.15) & (x1 <= DELTA_1_M))[0]
+    assert inside.size > 0, "the vehicle never entered the band"
+    return x1[inside[0] :]
+
+
+class _Injector:
+    """Publishes non-finite and out-of-order messages on the control nodes' inputs from the
+    launcher's monitor node while the graph runs (sim time window [t0, t1))."""
+
+    def __init__(self, t0_s: float, t1_s: float) -> None:
+        self.t0_ns, self.t1_ns = int(t0_s * 1e9), int(t1_s * 1e9)
+        self.pubs: dict[str, Any] | None = None
+        self.sent = 0
+
+    def __call__(self, group: gl.ProcessGroup, monitor: gl.GraphMonitor) -> None:
+        from geometry_msgs.msg import WrenchStamped
+        from nav_msgs.msg import Odometry
+        from rov_msgs_py import qos
+        from sensor_msgs.msg import Imu
+
+        if self.pubs is None:
+            self.pubs = {
+                t: monitor.node.create_publisher(m, t, qos.to_rclpy(qos.qos_for(t)))
+                for t, m in (
+                    (topics.ROV_ODOMETRY, Odometry),
+                    (topics.ROV_IMU, Imu),
+                    (topics.ROV_DISTURBANCE_ESTIMATE, WrenchStamped),
+                    (topics.ROV_WRENCH_NOMINAL, WrenchStamped),
+                )
+            }
+        now = monitor.snapshot().clock_ns
+        if not self.t0_ns <= now < self.t1_ns:
+            return
+        bad = (math.nan, math.inf, -math.inf)[self.sent % 3]
+        odom = conversions.odometry_to_msg(now, np.zeros(6), np.zeros(6))
+        odom.pose.pose.position.x = bad
+        self.pubs[topics.ROV_ODOMETRY].publish(odom)
+        old = conversions.odometry_to_msg(now - 1_000_000_000, np.full(6, 0.01), np.zeros(6))
+        self.pubs[topics.ROV_ODOMETRY].publish(old)  # finite, out of order
+        imu = Imu()
+        imu.header = conversions.header(now, frames.BASE_LINK_FSD)
+        imu.orientation.w = 1.0
+        imu.linear_acceleration.x = bad
+        self.pubs[topics.ROV_IMU].publish(imu)
+        for t in (topics.ROV_DISTURBANCE_ESTIMATE, topics.ROV_WRENCH_NOMINAL):
+            w = np.zeros(6)
+            w[0] = bad
+            self.pubs[t].publish(conversions.wrench_to_msg(now, w))
+            self.pubs[t].publish(conversions.wrench_to_msg(now - 1_000_000_000, np.ones(6)))
+        self.sent += 1
+
+
+def test_corrupt_inputs_never_reach_the_wrench(tmp_path: Path) -> None:
+    inject = _Injector(3.0, 8.0)
+    result = gl.run_graph(
+        PAPER,
+        tmp_path / "run",
+        duration_s=10.0,
+        domain_id=_domain(),
+        hooks=gl.RunHooks(while_running=inject),
+    )
+    assert result.ok, result.failures
+    assert inject.sent >= 10
+    per = topic_series.load_series(result.bag_dir)
+    odom_ns = per[topics.ROV_ODOMETRY]["t_ns"]
+    wrench = per[topics.ROV_WRENCH]
+    assert np.all(np.isfinite(wrench["tau"]))
+    # One command per genuine sensor sample, nothing answering an injected stamp.
+    n = math.floor(10.0 * 15.0 + 1e-9)
+    assert odom_ns.size >= n
+    genuine = np.array([round(k * 1e9 / 15.0) for k in range(n)])
+    np.testing.assert_array_equal(wrench["t_ns"], genuine)
+    # (The bag also holds the injected messages themselves on the estimate / nominal topics.)
+    assert np.all(np.isfinite(per[topics.ROV_CBF_STATE]["u_safe"]))
+    assert np.all(_x1_after_entry(per) <= DELTA_1_M)
+    for node in ("observer", "controller", "filter"):
+        log = (result.out_dir / "logs" / f"{node}.log").read_text()
+        assert "rejected" in log, node
+
+
+def test_filter_keeps_vehicle_safe_without_nominal_controller(tmp_path: Path) -> None:
+    kill_at_s = 5.0
+    result = gl.run_graph(
+        PAPER,
+        tmp_path / "run",
+        duration_s=12.0,
+        domain_id=_domain(),
+        overrides={"filter": {"nominal_timeout_s": 0.05}},
+        hooks=gl.RunHooks(at_sim_time=[(kill_at_s, lambda g, m: g.kill("controller"))]),
+        allowed_exits=["controller"],
+    )
+    assert result.ok, result.failures
+    assert result.exit_codes["controller"] == -9
+    assert result.exit_codes["filter"] == 0
+    per = topic_series.load_series(result.bag_dir)
+    n = math.floor(12.0 * 15.0 + 1e-9)
+    wrench = per[topics.ROV_WRENCH]
+    np.testing.assert_array_equal(wrench["t_ns"], [round(k * 1e9 / 15.0) for k in range(n)])
+    assert np.all(np.isfinite(wrench["tau"]))
+    state = per[topics.ROV_CBF_STATE]
+    late = state["stamp_s"] > kill_at_s + 0.5
+    assert late.sum() > 80
+    assert np.all(state["input_stale"][late] == 1.0)
+    assert np.all(state["u_nom"][late] == 0.0)
+    assert np.all(_x1_after_entry(per) <= DELTA_1_M)
+
+
+def test_stale_odometry_gives_safe_command_and_flag(tmp_path: Path) -> None:
+    kill_at_s = 4.0
+    result = gl.run_graph(
+        PAPER,
+        tmp_path / "run",
+        duration_s=7.0,
+        domain_id=_domain(),
+        overrides={"simulator": {"wrench_timeout_s": 0.2}},
+        hooks=gl.RunHooks(at_sim_time=[(kill_at_s, lambda g, m: g.kill("sensors"))]),
+        allowed_exits=["sensors"],
+    )
+    assert result.ok, result.failures
+    assert result.exit_codes["filter"] == 0
+    per = topic_series.load_series(result.bag_dir)
+    last_odom_s = per[topics.ROV_ODOMETRY]["t_ns"].max() * 1e-9
+    assert last_odom_s < 6.0
+    state = per[topics.ROV_CBF_STATE]
+    stale = state["stamp_s"] > last_odom_s + 0.5 + 0.2
+    assert stale.sum() >= 5
+    assert np.all(state["input_stale"][stale] == 1.0)
+    assert np.all(state["u_safe"][stale] == 0.0)
+    wrench = per[topics.ROV_WRENCH]
+    after = wrench["t_ns"] * 1e-9 > last_odom_s
+    assert after.sum() >= 5
+    np.testing.assert_array_equal(wrench["tau"][after], 0.0)
+    log = (result.out_dir / "logs" / "filter.log").read_text()
+    assert "odometry stale" in log
+
+
+@pytest.mark.parametrize("mode", ["lockstep"])
+def test_run_scenario_cli_writes_outputs_from_the_bag(tmp_path: Path, mode: str) -> None:
+    import json
+    import subprocess
+    import sys
+
+    out = tmp_path / "cli"
+    cmd = [sys.executable, str(REPO / "scripts" / "run_scenario.py"), str(PAPER)]
+    cmd += ["--out", str(out), "--duration-s", "6", "--mode", mode, "--quiet"]
+    cmd += ["--domain-id", str(_domain())]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-3000:]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["runner"] == "graph_lockstep" and summary["graph_ok"] is True
+    assert summary["bag_message_counts"][topics.ROV_WRENCH] == 90
+    assert summary["missed_deadlines"] == 0 and summary["realtime_factor"] > 0
+    for name in ("fig2_observer.png", "fig3_surge.png", "fig4_input.png", "timeseries.npz"):
+        assert (out / name).stat().st_size > 0
+    for node in gl.GRAPH_NODES:
+        assert (out / "logs" / f"{node}.log").is_file()
+        assert (out / "params" / f"{node}.yaml").is_file()
