@@ -14,7 +14,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-import pytest
 import yaml
 
 REPO = Path(__file__).resolve().parents[1]
@@ -136,16 +135,18 @@ def test_lockstep_graph_matches_in_process_runner(tmp_path: Path, ros_domain_id)
     assert len(stamps) == k_count == round(DURATION_S * 15)
     assert sorted(truth) == stamps  # one applied wrench per ground-truth sample, same stamps
     np.testing.assert_array_equal(np.array(stamps) * 1e-9, ref["t_s"])
-    assert all(state[t]["input_stale"] == 0.0 and state[t]["input_fault"] == 0.0 for t in stamps)
+    flagged = {
+        t: (state[t]["input_stale"], state[t]["input_fault"])
+        for t in stamps
+        if state[t]["input_stale"] != 0.0 or state[t]["input_fault"] != 0.0
+    }
+    assert not flagged, f"stale/fault flags (stamp_ns: (stale, fault)): {flagged}"
     eta_graph = np.array([truth[t] for t in stamps])
     tau_graph = np.array([wrench[t] for t in stamps])
     # Sample 0 only depends on the initial state and the first noise draw: equal to rounding.
     np.testing.assert_allclose(tau_graph[0], ref["tau_applied"][0], rtol=0, atol=1e-6)
-    eta_err = float(np.max(np.abs(eta_graph - ref["eta_true"])))
-    tau_err = float(np.max(np.abs(tau_graph - ref["tau_applied"])))
-    if eta_err >= 1e-6 or tau_err >= 1e-6:
-        # Open problem (see docs/nodes.md): from k = 1 the graph's wrench differs from the
-        # in-process runner by ~1e-4 N, which grows to mm in eta over 2 s.
-        pytest.xfail(f"graph vs in-process: max |eta| diff {eta_err:.3g} m, |tau| {tau_err:.3g} N")
+    # Same seed, same inputs: the graph reproduces the in-process runner (DESIGN.md 5).
+    np.testing.assert_allclose(eta_graph, ref["eta_true"], rtol=0, atol=1e-6)
+    np.testing.assert_allclose(tau_graph, ref["tau_applied"], rtol=0, atol=1e-6)
     gamma = np.array([state[t]["gamma"] for t in stamps])
     np.testing.assert_allclose(gamma, ref["gamma"], rtol=0, atol=1e-9)
