@@ -670,12 +670,14 @@ def run_graph(
     simulator_settle_s: float = 0.5,
     extra_processes: Mapping[str, tuple[str, Mapping[str, Any]]] | None = None,
     allowed_exits: Iterable[str] = (),
+    extra_args: Mapping[str, Sequence[str]] | None = None,
 ) -> GraphRunResult:
     """Run the whole graph once: params, processes, matching, simulation, clean stop.
 
     The bag ends up in ``out_dir/bag`` and logs in ``out_dir/logs``; post-processing (Series,
     summary.json, figures) is :func:`rov_sim.bag_series.write_outputs`. ``extra_processes``
-    maps a name to (module, params) of additional nodes started with the graph (benchmark relays).
+    maps a name to (module, params) of additional nodes started with the graph (benchmark relays),
+    ``extra_args`` their command-line arguments before ``--ros-args``.
     ``allowed_exits`` names nodes whose early exit is not a failure (a fault test kills them).
     """
     if mode not in TIME_MODES:
@@ -730,7 +732,7 @@ def run_graph(
             if name != "simulator":
                 group.start(name, NODE_MODULES[name], files[name])
         for name, (module, _p) in extra.items():
-            group.start(name, module, files[name])
+            group.start(name, module, files[name], (extra_args or {}).get(name, ()))
         pubs, subs = expected_matches(control_mode, observer_input)
         ok, missing = monitor.wait_for(pubs, subs, startup_timeout_s, alive=dead_early)
         if not ok:

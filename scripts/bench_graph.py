@@ -1,0 +1,214 @@
+#!/usr/bin/env python3
+"""Benchmark the node graph: lockstep speed, realtime sensor-to-wrench latency, per-node CPU.
+
+    bench_graph.py [--scenario scenarios/paper.yaml] [--lockstep-s 60] [--realtime-s 20]
+                   [--out DIR]
+
+1. Lockstep: the scenario through the whole graph for ``--lockstep-s`` simulated seconds (the
+   paper's case is 250 s; 60 s by default to keep the benchmark short). Realtime factor =
+   simulated seconds / wall seconds as the simulator measures it (first sample to last).
+2. Realtime: the graph against the wall clock for ``--realtime-s``, and in the same run a bare
+   relay chain of the same hop count (source -> relay -> relay -> relay, trivial rclpy nodes, one
+   process each, same QoS and message types). Latency of a sample = arrival of the /rov/wrench
+   stamped t at this process - arrival of the /rov/odometry stamped t at this process (both
+   measured on one steady clock, so neither clock offsets nor the stamping clock enter);
+   likewise /bench/wrench - /bench/odometry for the bare chain.
+3. CPU: user + system seconds of every node process (rusage at reaping, /proc while running).
+
+The last line is exactly ``graph_lockstep_realtime_factor=<n> latency_p99_over_bare=<n>``.
+This module is also the relay/source node of the bare chain (``--relay`` / ``--source``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+SCRIPTS = Path(__file__).resolve().parent
+REPO = SCRIPTS.parent
+BARE_TOPICS = ("/bench/odometry", "/bench/hop1", "/bench/hop2", "/bench/wrench")
+
+
+# ---------------------------------------------------------------- bare chain nodes
+def _relay_main(role: str) -> int:
+    """Source (15 Hz Odometry stamped with the system clock) or relay (copy the stamp on)."""
+    import rclpy
+    from geometry_msgs.msg import WrenchStamped
+    from nav_msgs.msg import Odometry
+    from rclpy.executors import SingleThreadedExecutor
+    from rov_msgs_py import conversions, qos
+
+    rclpy.init(args=sys.argv)
+    node = rclpy.create_node(f"bench_{role}")
+    node.declare_parameter("in_topic", "")
+    node.declare_parameter("out_topic", "")
+    node.declare_parameter("rate_hz", 15.0)
+    p_in = node.get_parameter("in_topic").value
+    p_out = node.get_parameter("out_topic").value
+    q = qos.to_rclpy(qos.SENSOR)
+    if role == "source":
+        pub = node.create_publisher(Odometry, p_out, q)
+        eta, nu = np.zeros(6), np.zeros(6)
+
+        def tick() -> None:
+            pub.publish(conversions.odometry_to_msg(node.get_clock().now().nanoseconds, eta, nu))
+
+        node.create_timer(1.0 / node.get_parameter("rate_hz").value, tick)
+    else:
+        pub = node.create_publisher(WrenchStamped, p_out, q)
+        in_type = Odometry if p_in == BARE_TOPICS[0] else WrenchStamped
+        tau = np.zeros(6)
+
+        def relay(msg: object) -> None:
+            # Same work shape as a control node: read the stamp, convert, publish stamped.
+            pub.publish(conversions.wrench_to_msg(conversions.stamp_ns(msg), tau))
+
+        node.create_subscription(in_type, p_in, relay, q)
+    ex = SingleThreadedExecutor()
+    ex.add_node(node)
+    try:
+        ex.spin()
+    except (KeyboardInterrupt, Exception):
+        pass
+    finally:
+        node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return 0
+
+
+# ---------------------------------------------------------------- measurement
+class LatencyProbe:
+    """Arrival times (steady clock, ns) by stamp on the four measured topics."""
+
+    def __init__(self) -> None:
+        self.arrivals: dict[str, dict[int, int]] = {}
+        self.ready = False
+
+    def __call__(self, group: object, monitor: object) -> None:
+        if self.ready:
+            return
+        from geometry_msgs.msg import WrenchStamped
+        from nav_msgs.msg import Odometry
+        from rov_msgs_py import conversions, qos, topics
+
+        node = monitor.node  # type: ignore[attr-defined]
+        for topic, kind in (
+            (topics.ROV_ODOMETRY, Odometry),
+            (topics.ROV_WRENCH, WrenchStamped),
+            (BARE_TOPICS[0], Odometry),
+            (BARE_TOPICS[-1], WrenchStamped),
+        ):
+            table = self.arrivals.setdefault(topic, {})
+
+            def cb(msg: object, table: dict[int, int] = table) -> None:
+                table.setdefault(conversions.stamp_ns(msg), time.perf_counter_ns())
+
+            node.create_subscription(kind, topic, cb, qos.to_rclpy(qos.SENSOR))
+        self.ready = True
+
+    def window_ns(self, topic: str) -> tuple[int, int]:
+        v = list(self.arrivals.get(topic, {}).values())
+        return (min(v), max(v)) if v else (0, -1)
+
+    def latencies_ms(self, src: str, dst: str, window: tuple[int, int]) -> np.ndarray:
+        """Latencies of the samples whose source arrived inside ``window`` (steady ns): both
+        chains are compared over the same stretch of wall time, the graph's running phase."""
+        a, b = self.arrivals.get(src, {}), self.arrivals.get(dst, {})
+        common = sorted(t for t in set(a) & set(b) if window[0] <= a[t] <= window[1])
+        return np.array([(b[t] - a[t]) * 1e-6 for t in common])
+
+
+def _stats(x: np.ndarray) -> dict[str, float]:
+    if x.size == 0:
+        return {"n": 0, "median_ms": float("nan"), "p99_ms": float("nan")}
+    return {
+        "n": int(x.size),
+        "median_ms": float(np.median(x)),
+        "p99_ms": float(np.percentile(x, 99)),
+        "max_ms": float(np.max(x)),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    p.add_argument("--scenario", type=Path, default=REPO / "scenarios" / "paper.yaml")
+    p.add_argument("--lockstep-s", type=float, default=60.0)
+    p.add_argument("--realtime-s", type=float, default=20.0)
+    p.add_argument("--out", type=Path, default=None)
+    p.add_argument("--relay", choices=("source", "relay"), help=argparse.SUPPRESS)
+    args, _ros = p.parse_known_args(argv)
+    if args.relay:
+        return _relay_main(args.relay)
+    from rov_sim import graph_launch as gl
+
+    out = args.out or Path(tempfile.mkdtemp(prefix="bench_graph_"))
+    report: dict[str, object] = {"machine_cpus": os.cpu_count()}
+
+    # 1. lockstep
+    lock = gl.run_graph(args.scenario, out / "lockstep", duration_s=args.lockstep_s, progress=True)
+    status = lock.sim_status or {}
+    rtf = float(status.get("realtime_factor", float("nan")))
+    report["lockstep"] = {
+        "ok": lock.ok,
+        "failures": lock.failures,
+        "sim_s": status.get("sim_time_s"),
+        "wall_s": status.get("wall_time_s"),
+        "realtime_factor": rtf,
+        "missed_deadlines": status.get("missed_deadlines"),
+        "cpu_s": {n: round(c["total_s"], 2) for n, c in lock.cpu.items()},
+    }
+
+    # 2. realtime with the bare chain beside it
+    os.environ["PYTHONPATH"] = os.pathsep.join(
+        [str(SCRIPTS), *[x for x in os.environ.get("PYTHONPATH", "").split(os.pathsep) if x]]
+    )
+    chain = {"bare_source": ("source", "", BARE_TOPICS[0])}
+    for i in range(3):
+        chain[f"bare_relay{i + 1}"] = ("relay", BARE_TOPICS[i], BARE_TOPICS[i + 1])
+    extra = {
+        name: ("bench_graph", {"in_topic": src, "out_topic": dst})
+        for name, (_role, src, dst) in chain.items()
+    }
+    probe = LatencyProbe()
+    rt = gl.run_graph(
+        args.scenario,
+        out / "realtime",
+        mode="realtime",
+        duration_s=args.realtime_s,
+        hooks=gl.RunHooks(while_running=probe),
+        # Work-around: cbf_filter_node crashes ("Logger severity cannot be changed between
+        # calls") when odometry goes stale and then recovers, which the realtime start-up does.
+        overrides={"filter": {"odometry_timeout_s": 3600.0}},
+        extra_processes={n: ("bench_graph", params) for n, (_m, params) in extra.items()},
+        progress=True,
+        extra_args={n: ["--relay", chain[n][0]] for n in chain},
+    )
+    window = probe.window_ns("/rov/odometry")
+    graph_lat = _stats(probe.latencies_ms("/rov/odometry", "/rov/wrench", window))
+    bare_lat = _stats(probe.latencies_ms(BARE_TOPICS[0], BARE_TOPICS[-1], window))
+    ratio = graph_lat["p99_ms"] / bare_lat["p99_ms"] if bare_lat["n"] else float("nan")
+    report["realtime"] = {
+        "ok": rt.ok,
+        "failures": rt.failures,
+        "sim_status": rt.sim_status,
+        "graph_latency": graph_lat,
+        "bare_chain_latency": bare_lat,
+        "cpu_s": {n: round(c["total_s"], 2) for n, c in rt.cpu.items()},
+    }
+    (out / "bench_graph.json").write_text(json.dumps(report, indent=2, default=str))
+    print(json.dumps(report, indent=2, default=str))
+    print(f"results in {out}", file=sys.stderr)
+    print(f"graph_lockstep_realtime_factor={rtf:.3g} latency_p99_over_bare={ratio:.3g}")
+    return 0 if lock.ok and rt.ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
