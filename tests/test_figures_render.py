@@ -121,3 +121,17 @@ def test_moving_fraction() -> None:
 def test_too_short_series_rejected(tmp_path) -> None:
     with pytest.raises(ValueError, match="2 samples"):
         figure_4({"t_s": np.zeros(1)}, tmp_path / "x.png")
+
+
+def test_moving_fraction_on_records_shorter_than_the_window() -> None:
+    """A 2 s run with a 5 s window keeps its length; the window is the whole record."""
+    from rov_sim.figures import moving_fraction
+
+    t = np.arange(30) / 15.0
+    a = (t >= 1.0).astype(float)  # 15 of 30 samples active
+    frac = moving_fraction(a, t, 5.0)
+    assert frac.shape == (30,)
+    assert np.all((frac >= 0.0) & (frac <= 1.0))
+    # Full-width kernel: the centre sample sees every sample, so the mean of the record.
+    assert frac[15] == pytest.approx(0.5)
+    assert np.array_equal(moving_fraction(np.ones(1), t[:1], 5.0), np.ones(1))

@@ -129,11 +129,16 @@ def test_stamps_exact() -> None:
 
 
 def test_topics_contract_and_namespace() -> None:
-    assert len(topics.ALL_TOPICS) == 14
+    # The 14 topics of DESIGN.md 4 plus /sim/ground_truth/accel and /sim/status.
+    assert len(topics.ALL_TOPICS) == 16
+    assert topics.TOPIC_TYPES["/sim/ground_truth/accel"] == "geometry_msgs/msg/AccelStamped"
+    assert topics.TOPIC_TYPES["/sim/status"] == "std_msgs/msg/String"
     assert topics.TOPIC_TYPES["/rov/cbf/state"] == "std_msgs/msg/Float64MultiArray"
-    assert set(topics.SIM_ONLY_TOPICS) == {"/sim/ground_truth"} | {
-        f"/sim/disturbance/{c}" for c in ("total", "waves", "tether", "current", "jet")
-    }
+    assert set(topics.SIM_ONLY_TOPICS) == {
+        "/sim/ground_truth",
+        "/sim/ground_truth/accel",
+        "/sim/status",
+    } | {f"/sim/disturbance/{c}" for c in ("total", "waves", "tether", "current", "jet")}
     assert topics.namespaced("/rov/wrench", "rov1") == "/rov1/rov/wrench"
     assert topics.namespaced("/rov/wrench", "/a/b/") == "/a/b/rov/wrench"
     assert topics.namespaced("/clock", "rov1") == "/clock"

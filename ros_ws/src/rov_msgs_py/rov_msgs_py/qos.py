@@ -150,7 +150,9 @@ CLOCK: QosSpec = QosSpec(depth=10)
 TOPIC_QOS: dict[str, QosSpec] = {
     topics.CLOCK: CLOCK,
     topics.SIM_GROUND_TRUTH: SIM_OUTPUT,
+    topics.SIM_GROUND_TRUTH_ACCEL: SIM_OUTPUT,
     **{name: SIM_OUTPUT for name in topics.SIM_DISTURBANCE.values()},
+    topics.SIM_STATUS: DIAGNOSTIC,
     topics.ROV_ODOMETRY: SENSOR,
     topics.ROV_IMU: SENSOR,
     topics.ROV_REFERENCE: REFERENCE,

@@ -11,6 +11,10 @@ import re
 
 CLOCK: str = "/clock"
 SIM_GROUND_TRUTH: str = "/sim/ground_truth"
+# Additions to the DESIGN.md 4 table (names may be added, never removed): the body acceleration
+# the sensors node needs for the IMU, and the simulator's end-of-run status (JSON).
+SIM_GROUND_TRUTH_ACCEL: str = "/sim/ground_truth/accel"
+SIM_STATUS: str = "/sim/status"
 SIM_DISTURBANCE_PREFIX: str = "/sim/disturbance"
 DISTURBANCE_COMPONENTS: tuple[str, ...] = ("total", "waves", "tether", "current", "jet")
 SIM_DISTURBANCE: dict[str, str] = {
@@ -37,12 +41,17 @@ CLOCK_TYPE: str = "rosgraph_msgs/msg/Clock"
 # see docs/interface.md for the field mapping.
 REFERENCE_TYPE: str = "trajectory_msgs/msg/MultiDOFJointTrajectory"
 CBF_STATE_TYPE: str = "std_msgs/msg/Float64MultiArray"
+ACCEL_TYPE: str = "geometry_msgs/msg/AccelStamped"
+STATUS_TYPE: str = "std_msgs/msg/String"
 
-# Every topic of DESIGN.md section 4 with its ROS type name ("pkg/msg/Name"), in table order.
+# Every topic of the graph (DESIGN.md section 4 plus the two additions above) with its ROS type
+# name ("pkg/msg/Name"), in table order.
 TOPIC_TYPES: dict[str, str] = {
     CLOCK: CLOCK_TYPE,
     SIM_GROUND_TRUTH: ODOMETRY_TYPE,
+    SIM_GROUND_TRUTH_ACCEL: ACCEL_TYPE,
     **{name: WRENCH_TYPE for name in SIM_DISTURBANCE.values()},
+    SIM_STATUS: STATUS_TYPE,
     ROV_ODOMETRY: ODOMETRY_TYPE,
     ROV_IMU: IMU_TYPE,
     ROV_REFERENCE: REFERENCE_TYPE,

@@ -187,8 +187,11 @@ def moving_fraction(active: np.ndarray, t: np.ndarray, window_s: float) -> np.nd
     if window_s <= 0.0:
         raise ValueError(f"window_s = {window_s!r}: must be > 0")
     a = np.asarray(active, dtype=float)
+    if a.size < 2:
+        return a.copy()
     dt = float(np.median(np.diff(t)))
-    n = max(1, round(window_s / dt))
+    # Never wider than the record: np.convolve(mode="same") returns the longer input's length.
+    n = max(1, min(round(window_s / dt), a.size))
     kernel = np.ones(n)
     num = np.convolve(a, kernel, mode="same")
     den = np.convolve(np.ones_like(a), kernel, mode="same")
