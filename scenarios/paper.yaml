@@ -73,6 +73,7 @@ tether:                       # Tab. II, DESIGN.md 6.13
   ic_max_time_s: 60.0
   ic_threshold: 1.0e-3
   spinup_s: 20.0
+  water_kinematics_period_s: 0.06666666666666667   # node wave kinematics re-evaluated at 15 Hz
 
 jet:                          # DESIGN.md 6.14
   enabled: true

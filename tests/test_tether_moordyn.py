@@ -224,6 +224,25 @@ def test_water_kinematics_called_at_node_positions_in_ned() -> None:
     assert seg.sum() == pytest.approx(p.length_m, rel=1e-3)  # slack line: stretch tiny
 
 
+@pytest.mark.parametrize(("period_s", "expected_calls"), [(0.0, 12), (1 / 15, 3), (0.1, 2)])
+def test_node_kinematics_reevaluated_once_per_period(period_s: float, expected_calls: int) -> None:
+    """12 steps of 1/60 s = 0.2 s: every step, every 4th step (t = 0, 1/15, 2/15), every 6th."""
+    times: list[float] = []
+
+    def spy(points_ned: np.ndarray, t_s: float) -> tuple[np.ndarray, np.ndarray]:
+        times.append(t_s)
+        return still_water(points_ned, t_s)
+
+    p = TetherParams(**{**COARSE, "spinup_s": 0.0, "water_kinematics_period_s": period_s})
+    with Tether(p, Env(), START, spy) as th:
+        times.clear()  # initial-condition calls
+        for k in range(12):
+            th.step(START, np.zeros(3), k / 60, 1 / 60)
+    assert len(times) == expected_calls
+    assert times[0] == 0.0
+    assert np.all(np.diff(times) >= period_s - 1e-9)
+
+
 def test_lifecycle_cleans_up_and_is_silent(capfd: pytest.CaptureFixture[str]) -> None:
     th = Tether(TetherParams(**{**COARSE, "spinup_s": 0.0}), Env(), START)
     tmp = th._dir

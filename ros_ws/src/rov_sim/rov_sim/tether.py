@@ -108,6 +108,7 @@ _FLOAT_LIMITS: dict[str, tuple[float, float, bool]] = {
     "ic_max_time_s": (0.0, 3600.0, False),
     "ic_threshold": (0.0, 1.0, False),
     "spinup_s": (0.0, 3600.0, True),
+    "water_kinematics_period_s": (0.0, 1.0, True),
 }
 
 
@@ -144,6 +145,11 @@ class TetherParams:
     ic_max_time_s: float = 60.0  # MoorDyn TmaxIC for the dynamic-relaxation initial condition
     ic_threshold: float = 1.0e-3  # MoorDyn threshIC (relative tension change)
     spinup_s: float = 20.0  # vehicle held, water kinematics frozen at t0, before the first step
+    # How often the wave + current kinematics at the nodes are re-evaluated (held in between; 0 =
+    # every step). The shortest wave period in the spectrum band is ~1.7 s, so 1/15 s still
+    # samples it 25 times, and the node query is the plant's largest single cost
+    # (docs/model_tether.md, scripts/bench_plant.py).
+    water_kinematics_period_s: float = 1.0 / 15.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.enabled, bool):
@@ -329,6 +335,7 @@ class Tether:
             water_kinematics if water_kinematics is not None else still_water
         )
         self._system: Any = None
+        self._kin_t_s: float | None = None  # time of the last node-kinematics evaluation
         self._dir = tempfile.mkdtemp(prefix="rov_tether_")
         try:
             self._open(np.asarray(attachment_ned_m, dtype=float).reshape(3), float(t0_s))
@@ -395,8 +402,8 @@ class Tether:
 
         MoorDyn moves the coupled end from ``attachment_pos_ned`` at constant
         ``attachment_vel_ned`` over the interval; the water kinematics are evaluated once at the
-        node positions at t_s and held over the interval (zero-order hold). The returned force is
-        the one at t_s + dt_s.
+        node positions at t_s and held (zero-order hold), re-evaluated only once
+        ``water_kinematics_period_s`` has passed. The returned force is the one at t_s + dt_s.
         """
         if self._system is None:
             raise RuntimeError("Tether.step() after close()")
@@ -404,7 +411,10 @@ class Tether:
             raise ValueError(f"dt_s = {dt_s!r}: must be > 0")
         x_md = ned_to_moordyn(np.asarray(attachment_pos_ned, dtype=float).reshape(3))
         v_md = ned_to_moordyn(np.asarray(attachment_vel_ned, dtype=float).reshape(3))
-        self._set_kinematics(float(t_s), self._kin)
+        period = self.params.water_kinematics_period_s
+        if self._kin_t_s is None or t_s - self._kin_t_s >= period - 1e-9:
+            self._set_kinematics(float(t_s), self._kin)
+            self._kin_t_s = float(t_s)
         raw = cmoordyn.step(self._system, x_md.tolist(), v_md.tolist(), float(t_s), float(dt_s))
         force = moordyn_to_ned(np.asarray(raw, dtype=float))
         if not np.all(np.isfinite(force)):
