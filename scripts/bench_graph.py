@@ -143,6 +143,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--lockstep-s", type=float, default=60.0)
     p.add_argument("--realtime-s", type=float, default=20.0)
     p.add_argument("--out", type=Path, default=None)
+    p.add_argument(
+        "--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: a free one)"
+    )
     p.add_argument("--relay", choices=("source", "relay"), help=argparse.SUPPRESS)
     args, _ros = p.parse_known_args(argv)
     if args.relay:
@@ -153,7 +156,13 @@ def main(argv: list[str] | None = None) -> int:
     report: dict[str, object] = {"machine_cpus": os.cpu_count()}
 
     # 1. lockstep
-    lock = gl.run_graph(args.scenario, out / "lockstep", duration_s=args.lockstep_s, progress=True)
+    lock = gl.run_graph(
+        args.scenario,
+        out / "lockstep",
+        duration_s=args.lockstep_s,
+        progress=True,
+        domain_id=args.domain_id,
+    )
     status = lock.sim_status or {}
     rtf = float(status.get("realtime_factor", float("nan")))
     report["lockstep"] = {
@@ -183,6 +192,7 @@ def main(argv: list[str] | None = None) -> int:
         out / "realtime",
         mode="realtime",
         duration_s=args.realtime_s,
+        domain_id=args.domain_id,
         hooks=gl.RunHooks(while_running=probe),
         # Work-around: cbf_filter_node crashes ("Logger severity cannot be changed between
         # calls") when odometry goes stale and then recovers, which the realtime start-up does.

@@ -1,7 +1,7 @@
 """The node graph end to end: one OS process per node, lockstep, recorded to MCAP.
 
 Runs are short (the paper's case for 20 s) and shared between tests through module fixtures;
-each run has its own ROS_DOMAIN_ID (160-179), loopback-only discovery, and every process is
+each run has its own ROS_DOMAIN_ID (180-189), loopback-only discovery, and every process is
 stopped in the launcher's ``finally``.
 """
 
@@ -25,7 +25,7 @@ PAPER = REPO / "scenarios" / "paper.yaml"
 DURATION_S = 20.0
 RATE_HZ = 15.0
 DELTA_1_M, DELTA_2_M = -0.08, -0.15
-_domains = itertools.cycle(range(160, 180))
+_domains = itertools.cycle(range(180, 190))
 
 
 def _domain() -> int:
@@ -33,7 +33,7 @@ def _domain() -> int:
         d = next(_domains)
         if not gl.domain_in_use(d):
             return d
-    return gl.pick_domain_id(160, 179)
+    return gl.pick_domain_id(180, 189)
 
 
 def _run(out: Path, duration_s: float = DURATION_S, **kw: object) -> gl.GraphRunResult:
@@ -145,43 +145,47 @@ def test_two_lockstep_runs_record_identical_wrench(
 
 
 # ---------------------------------------------------------------- replay
+# The control graph as the lockstep replay must see it before sample 0 ('topic:P:S', the replay's
+# own endpoints included): reference, observer, controller, filter and their internal links.
+REPLAY_EXPECT = (
+    f"{topics.ROV_ODOMETRY}:1:4",
+    f"{topics.ROV_IMU}:1:1",
+    f"{topics.ROV_REFERENCE}:1:1",
+    f"{topics.ROV_DISTURBANCE_ESTIMATE}:1:1",
+    f"{topics.ROV_WRENCH_NOMINAL}:1:1",
+    f"{topics.ROV_WRENCH}:1:2",
+    f"{topics.CLOCK}:1:4",
+)
+
+
 def test_replay_reproduces_recorded_wrench(run_a: gl.GraphRunResult, tmp_path: Path) -> None:
+    """Fresh control nodes fed the recorded sensor stream sample by sample (replay_bag.py
+    --lockstep, acknowledged by /rov/wrench) give back the recorded wrench at every stamp."""
     domain = _domain()
     env = gl.ros_env(domain)
     raw, scenario_file = gl.prepare_scenario(run_a.scenario_file, tmp_path)
     params = gl.node_parameters(raw, scenario_file, "lockstep", tmp_path / "bag")
-    params["recorder"]["topics"] = [topics.ROV_WRENCH, topics.ROV_CBF_STATE]
     group = gl.ProcessGroup(tmp_path / "logs", env)
+    acks = tmp_path / "acks.npz"
     try:
-        for name in ("recorder", *gl.CONTROL_NODES):
+        for name in gl.CONTROL_NODES:
             group.start(
                 name,
                 gl.NODE_MODULES[name],
                 gl.write_params_file(tmp_path / "params" / f"{name}.yaml", params[name]),
             )
-        cmd = [
-            sys.executable,
-            str(REPO / "scripts" / "replay_bag.py"),
-            str(run_a.bag_dir),
-            "--topics",
-            topics.ROV_ODOMETRY,
-            topics.ROV_IMU,
-            "--rate",
-            "1.0",
-            "--wait-matched-s",
-            "60",
-            "--domain-id",
-            str(domain),
-        ]
+        cmd = [sys.executable, str(REPO / "scripts" / "replay_bag.py"), str(run_a.bag_dir)]
+        cmd += ["--topics", topics.ROV_ODOMETRY, topics.ROV_IMU, "--lockstep"]
+        cmd += ["--min-subscribers", "1", "--expect", *REPLAY_EXPECT]
+        cmd += ["--wait-matched-s", "60", "--ack-out", str(acks), "--domain-id", str(domain)]
         done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=180)
         assert done.returncode == 0, done.stderr
-        import time
-
-        time.sleep(1.0)
-        assert group.alive() == ["recorder", *gl.CONTROL_NODES]
+        assert group.alive() == list(gl.CONTROL_NODES)
     finally:
         group.stop()
-    recorded, replayed = _wrench_by_stamp(run_a.bag_dir), _wrench_by_stamp(tmp_path / "bag")
-    assert list(replayed) == list(recorded)
+    recorded = _wrench_by_stamp(run_a.bag_dir)
+    data = np.load(acks)
+    replayed = {int(t): w for t, w in zip(data["t_ns"], data["wrench"], strict=True)}
+    assert list(replayed) == list(recorded) and len(recorded) == 300
     err = max(float(np.max(np.abs(replayed[t] - recorded[t]))) for t in recorded)
     assert err <= 1e-9

@@ -33,7 +33,8 @@ def test_node_parameters_carry_the_scenario_sections(tmp_path: Path) -> None:
     assert reread["seed"] == 7 and reread["control"]["cbf"]["t1_s"] == 0.01
     p = gl.node_parameters(raw, path, "lockstep", tmp_path / "bag")
     assert set(p) == set(gl.GRAPH_NODES)
-    assert all(v["use_sim_time"] is True for v in p.values())
+    assert all(v["use_sim_time"] is True for n, v in p.items() if n != "simulator")
+    assert "use_sim_time" not in p["simulator"]  # the clock source runs on its own clock
     assert p["filter"]["control"]["cbf"] == raw["control"]["cbf"]
     assert p["filter"]["timing"] == {"sample_rate_hz": 15.0}
     assert p["observer"]["environment"] == {"gravity_m_s2": 9.82}

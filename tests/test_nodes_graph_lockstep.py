@@ -35,7 +35,9 @@ def _write_inputs(tmp_path: Path) -> tuple[Path, Path]:
     scenario_file.write_text(yaml.safe_dump(scenario))
     params = {
         "/**": {"ros__parameters": {"use_sim_time": True}},
-        "simulator": {"ros__parameters": {"scenario_file": str(scenario_file)}},
+        "simulator": {
+            "ros__parameters": {"scenario_file": str(scenario_file), "use_sim_time": False}
+        },
         "sensors": {"ros__parameters": {"scenario_file": str(scenario_file)}},
     }
     params_file = tmp_path / "params.yaml"

@@ -118,3 +118,40 @@ def test_pending_bound_forces_release() -> None:
     out = sync.poll(0)
     assert [s.values["odom"] for s in out] == [0, 1]
     assert sync.pending_count == 3
+
+
+def test_future_stamp_on_matched_channel_waits_expires_and_blocks_nothing() -> None:
+    sync = StampSynchronizer(key="odom", matched=("nom",), timeout_ns=TIMEOUT_NS, max_pending=4)
+    bogus = t(100_000)
+    assert sync.add("nom", bogus, "bogus", 0).accepted  # waits for a key that never comes
+    for k in range(10):
+        now = k * 1_000
+        assert sync.add("odom", t(k), k, now).accepted
+        assert sync.add("nom", t(k), f"n{k}", now).accepted  # older than the bogus one: fine
+        out = sync.poll(now)
+        assert [(s.stamp_ns, s.values["nom"], s.complete) for s in out] == [(t(k), f"n{k}", True)]
+    assert sync.buffered_count("nom") == 2  # the fallback value and the waiting bogus stamp
+    assert sync.next_deadline_ns() == TIMEOUT_NS  # the bogus entry's expiry
+    sync.poll(TIMEOUT_NS)
+    assert sync.expired_count == 1 and sync.buffered_count("nom") == 1
+    assert sync.next_deadline_ns() is None
+
+
+def test_waiting_set_is_bounded_dropping_the_farthest_future_first() -> None:
+    sync = StampSynchronizer(key="odom", matched=("nom",), timeout_ns=TIMEOUT_NS, max_pending=3)
+    for j in (50, 40, 30, 20, 1):
+        sync.add("nom", t(j), j, 0)
+    assert sync.buffered_count("nom") == 3 and sync.expired_count == 2
+    sync.add("odom", t(1), 1, 0)
+    assert sync.poll(0)[0].values["nom"] == 1  # the genuine next one survived the bound
+
+
+def test_future_stamp_on_lagged_channel_does_not_block() -> None:
+    sync = observer_sync()
+    assert sync.add("wrench", t(5000), 9.9, 0).accepted
+    for k in range(6):
+        sync.add("odom", t(k), k, 0)
+        sync.add("imu", t(k), k, 0)
+        (s,) = sync.poll(0)
+        assert s.complete and s.values["wrench"] == (0.0 if k == 0 else float(k - 1))
+        assert sync.add("wrench", t(k), float(k), 0).accepted

@@ -10,11 +10,13 @@ labeled layout of ``rov_msgs_py.cbf_state``, ``stamp_s`` first).
 
 Faults (logged, throttled):
 
-* non-finite or out-of-order inputs never enter the computation. A non-finite nominal wrench
-  with a valid stamp answers its sample at once with a zero nominal (the CBF constraints still
-  apply) and ``input_fault = 1``;
+* non-finite or out-of-order inputs never enter the computation: a non-finite message is
+  rejected before it reaches the synchroniser (so its stamp moves nothing). A sample whose
+  nominal wrench was rejected as non-finite waits like one whose nominal never came, and is
+  flagged ``input_fault = 1`` besides ``input_stale = 1`` when it times out;
 * no nominal wrench for the current odometry stamp within ``nominal_timeout_s`` (steady wall
-  clock): the nominal surge force is taken as 0 N, the filtered command is still published and
+  clock; 5 s on sim time, where the simulator is the deadline authority, 0.5 s otherwise): the
+  nominal surge force is taken as 0 N, the filtered command is still published and
   ``input_stale = 1``;
 * no odometry for longer than ``odometry_timeout_s`` on the node clock (sim time in lockstep):
   every ``staleness_check_period_s`` the documented safe command, a zero wrench (thrusters idle,
@@ -37,7 +39,18 @@ from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rov_msgs_py import cbf_state, conversions, qos, stamps, topics
-from rov_msgs_py.node_params import build, check_positive, declare_tree, declare_value, run_node
+from rov_msgs_py.node_params import (
+    build,
+    check_period_s,
+    check_positive,
+    declare_sync_timeout,
+    declare_tree,
+    declare_value,
+    lean_publisher,
+    lean_subscription,
+    node_options,
+    run_node,
+)
 from std_msgs.msg import Float64MultiArray
 
 from rov_control.cbf_filter import QP_NOT_SOLVED, CbfDiagnostics, CbfParams
@@ -47,8 +60,7 @@ from rov_control.sample_sync import StampSynchronizer, SyncedSample, sample_time
 from rov_control.surge_model import SurgeModelParams
 
 NODE_NAME = "cbf_safety_filter"
-POLL_PERIOD_S = 0.01
-INVALID = object()  # placeholder for a rejected (non-finite) nominal wrench of a known stamp
+MAX_FAULT_STAMPS = 64  # stamps of rejected non-finite nominals remembered for input_fault
 
 
 def state_values(
@@ -87,8 +99,8 @@ def state_values(
 
 
 class CbfFilterNode(Node):
-    def __init__(self) -> None:
-        super().__init__(NODE_NAME)
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(NODE_NAME, **node_options(**kwargs))
         tree = declare_tree(
             self,
             {
@@ -100,13 +112,11 @@ class CbfFilterNode(Node):
         rate = declare_value(
             self, "timing.sample_rate_hz", 15.0, "sensor sample rate [Hz]", check_positive
         )
-        nominal_timeout = declare_value(
+        nominal_timeout = declare_sync_timeout(
             self,
             "nominal_timeout_s",
-            0.5,
             "wall-clock wait for /rov/wrench_nominal of an odometry sample before filtering a "
             "zero nominal surge force [s]",
-            check_positive,
         )
         self.odometry_timeout_s = declare_value(
             self,
@@ -133,14 +143,18 @@ class CbfFilterNode(Node):
         self.sync = StampSynchronizer(
             key="odometry", matched=matched, timeout_ns=stamps.seconds_to_ns(nominal_timeout)
         )
+        self._faulted_nominal: set[int] = set()
         self._last_odometry_ns: int | None = None
         self._watch_start_ns: int | None = None
         self.stale = False
-        self._wrench_pub = self.create_publisher(
-            WrenchStamped, topics.ROV_WRENCH, qos.to_rclpy(qos.qos_for(topics.ROV_WRENCH))
+        self._wrench_pub = lean_publisher(
+            self, WrenchStamped, topics.ROV_WRENCH, qos.to_rclpy(qos.qos_for(topics.ROV_WRENCH))
         )
-        self._state_pub = self.create_publisher(
-            Float64MultiArray, topics.ROV_CBF_STATE, qos.to_rclpy(qos.qos_for(topics.ROV_CBF_STATE))
+        self._state_pub = lean_publisher(
+            self,
+            Float64MultiArray,
+            topics.ROV_CBF_STATE,
+            qos.to_rclpy(qos.qos_for(topics.ROV_CBF_STATE)),
         )
         self._subscribe(Odometry, topics.ROV_ODOMETRY, "odometry", conversions.odometry_from_msg)
         self._subscribe(
@@ -156,7 +170,12 @@ class CbfFilterNode(Node):
                 "estimate",
                 lambda m: conversions.wrench_from_msg(m)[1],
             )
-        self.create_timer(POLL_PERIOD_S, self._poll, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        # Samples are processed in the callbacks; this timer only releases timed-out samples.
+        self.create_timer(
+            check_period_s(nominal_timeout),
+            self._poll,
+            clock=Clock(clock_type=ClockType.STEADY_TIME),
+        )
         self.create_timer(check_period, self._check_staleness)
         self.get_logger().info(
             f"cbf_safety_filter ready: mode {self.control.mode} (filter "
@@ -172,18 +191,15 @@ class CbfFilterNode(Node):
         def callback(msg: Any) -> None:
             try:
                 t_ns = conversions.stamp_ns(msg)
-                finite = conversions.is_finite_message(msg)
-                value = convert(msg) if finite else INVALID
+                # Checked before the synchroniser sees the stamp: a non-finite message with a
+                # bogus (e.g. far-future) stamp must not move any stamp floor.
+                if not conversions.is_finite_message(msg):
+                    self._reject_non_finite(channel, t_ns)
+                    return
+                value = convert(msg)
             except ValueError as exc:
                 self.get_logger().warning(f"{channel}: {exc}", throttle_duration_sec=1.0)
                 return
-            if not finite:
-                self.get_logger().warning(
-                    f"{channel}: non-finite message stamped {t_ns} ns rejected",
-                    throttle_duration_sec=1.0,
-                )
-                if channel == "odometry":
-                    return  # no state, no filter step: staleness handling takes over
             result = self.sync.add(channel, t_ns, value, time.monotonic_ns())
             if not result.accepted:
                 self.get_logger().warning(
@@ -195,7 +211,18 @@ class CbfFilterNode(Node):
                 self._last_odometry_ns = t_ns
             self._poll()
 
-        self.create_subscription(msg_type, topic, callback, qos.to_rclpy(qos.qos_for(topic)))
+        lean_subscription(self, msg_type, topic, callback, qos.to_rclpy(qos.qos_for(topic)))
+
+    def _reject_non_finite(self, channel: str, t_ns: int) -> None:
+        self.get_logger().warning(
+            f"{channel}: non-finite message stamped {t_ns} ns rejected",
+            throttle_duration_sec=1.0,
+        )
+        if channel == "nominal":
+            # Remembered (bounded) so that the sample, if it then times out, says why.
+            self._faulted_nominal.add(t_ns)
+            while len(self._faulted_nominal) > MAX_FAULT_STAMPS:
+                self._faulted_nominal.discard(min(self._faulted_nominal))
 
     # ------------------------------------------------------------------ processing
     def _poll(self) -> None:
@@ -206,7 +233,8 @@ class CbfFilterNode(Node):
         odom = sample.values["odometry"]
         nominal = sample.values["nominal"]
         stale = "nominal" in sample.missing
-        fault = nominal is INVALID
+        fault = stale and sample.stamp_ns in self._faulted_nominal
+        self._faulted_nominal = {t for t in self._faulted_nominal if t > sample.stamp_ns}
         if stale:
             self.get_logger().warning(
                 f"sample {sample.stamp_ns} ns: no nominal wrench within the timeout; "
@@ -214,26 +242,20 @@ class CbfFilterNode(Node):
                 throttle_duration_sec=1.0,
             )
             tau_nom = np.zeros(6)
-        elif fault:
-            # All-NaN: FilterStage zeroes every entry and the CBF reports invalid_input.
-            tau_nom = np.full(6, np.nan)
         else:
             tau_nom = np.asarray(nominal, dtype=float)
         estimate = sample.values.get("estimate")
-        tau_hat = 0.0
-        if estimate is not None and estimate is not INVALID:
-            tau_hat = float(estimate[0])
+        tau_hat = 0.0 if estimate is None else float(estimate[0])
         t_s = sample_time_s(sample.stamp_ns)
         out = self.stage.step(t_s, odom.eta, odom.nu, tau_nom, tau_hat)
         tau = np.asarray(out.tau_applied, dtype=float)
         if not np.all(np.isfinite(tau)):  # defensive: nothing non-finite reaches the thrusters
             tau = np.zeros(6)
             fault = True
-        u_nom = 0.0 if not math.isfinite(tau_nom[0]) else float(tau_nom[0])
         self._publish(
             sample.stamp_ns,
             tau,
-            state_values(t_s, out.diagnostics, u_nom, float(tau[0]), stale, fault),
+            state_values(t_s, out.diagnostics, float(tau_nom[0]), float(tau[0]), stale, fault),
         )
 
     def _publish(self, t_ns: int, tau: np.ndarray, values: dict[str, float]) -> None:
@@ -249,12 +271,12 @@ class CbfFilterNode(Node):
         )
         stale = now_ns - last > stamps.seconds_to_ns(self.odometry_timeout_s)
         if stale != self.stale:
-            log = self.get_logger().error if stale else self.get_logger().info
-            log(
-                "odometry stale: publishing the safe command (zero wrench)"
-                if stale
-                else "odometry back: filtering resumed"
-            )
+            # One call site per severity: rclpy fixes a call site's severity at its first call
+            # ("Logger severity cannot be changed between calls").
+            if stale:
+                self.get_logger().error("odometry stale: publishing the safe command (zero wrench)")
+            else:
+                self.get_logger().info("odometry back: filtering resumed")
         self.stale = stale
         if stale:
             t_s = sample_time_s(now_ns)

@@ -27,7 +27,16 @@ from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rov_msgs_py import conversions, qos, stamps, topics
-from rov_msgs_py.node_params import build, check_positive, declare_tree, declare_value, run_node
+from rov_msgs_py.node_params import (
+    build,
+    check_period_s,
+    declare_sync_timeout,
+    declare_tree,
+    lean_publisher,
+    lean_subscription,
+    node_options,
+    run_node,
+)
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from rov_control.control_chain import NominalStage
@@ -38,12 +47,11 @@ from rov_control.sliding_mode import SlidingModeParams
 from rov_control.surge_model import SurgeModelParams
 
 NODE_NAME = "nominal_controller"
-POLL_PERIOD_S = 0.01
 
 
 class NominalControllerNode(Node):
-    def __init__(self) -> None:
-        super().__init__(NODE_NAME)
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(NODE_NAME, **node_options(**kwargs))
         tree = declare_tree(
             self,
             {
@@ -53,12 +61,10 @@ class NominalControllerNode(Node):
                 "control.sliding_mode": (SlidingModeParams, ("thrust_limits",)),
             },
         )
-        timeout = declare_value(
+        timeout = declare_sync_timeout(
             self,
             "sync_timeout_s",
-            0.5,
             "wall-clock wait for a complete sample before using the latest inputs [s]",
-            check_positive,
         )
         self.control: ControlParams = build(
             "control", ControlParams.from_dict, tree.get("control", {})
@@ -69,7 +75,8 @@ class NominalControllerNode(Node):
         self.sync = StampSynchronizer(
             key="odometry", matched=matched, timeout_ns=stamps.seconds_to_ns(timeout)
         )
-        self._pub = self.create_publisher(
+        self._pub = lean_publisher(
+            self,
             WrenchStamped,
             topics.ROV_WRENCH_NOMINAL,
             qos.to_rclpy(qos.qos_for(topics.ROV_WRENCH_NOMINAL)),
@@ -88,7 +95,10 @@ class NominalControllerNode(Node):
                 "estimate",
                 lambda m: conversions.wrench_from_msg(m)[1],
             )
-        self.create_timer(POLL_PERIOD_S, self._poll, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        # Samples are processed in the callbacks; this timer only releases timed-out samples.
+        self.create_timer(
+            check_period_s(timeout), self._poll, clock=Clock(clock_type=ClockType.STEADY_TIME)
+        )
         self.get_logger().info(
             f"nominal_controller ready: mode {self.control.mode}, kp = {self.control.nominal.kp}, "
             f"kd = {self.control.nominal.kd}, disturbance feed-forward {self.feedforward}"
@@ -118,7 +128,7 @@ class NominalControllerNode(Node):
                 return
             self._poll()
 
-        self.create_subscription(msg_type, topic, callback, qos.to_rclpy(qos.qos_for(topic)))
+        lean_subscription(self, msg_type, topic, callback, qos.to_rclpy(qos.qos_for(topic)))
 
     def _poll(self) -> None:
         for sample in self.sync.poll(time.monotonic_ns()):

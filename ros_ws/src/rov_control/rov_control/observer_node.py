@@ -17,6 +17,7 @@ from __future__ import annotations
 import sys
 import time
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from geometry_msgs.msg import WrenchStamped
@@ -26,9 +27,14 @@ from rclpy.node import Node
 from rov_msgs_py import conversions, qos, stamps, topics
 from rov_msgs_py.node_params import (
     build,
+    check_period_s,
     check_positive,
+    declare_sync_timeout,
     declare_tree,
     declare_value,
+    lean_publisher,
+    lean_subscription,
+    node_options,
     run_node,
 )
 from sensor_msgs.msg import Imu
@@ -41,12 +47,10 @@ from rov_control.surge_model import SurgeModelParams
 
 NODE_NAME = "disturbance_observer"
 
-POLL_PERIOD_S = 0.01  # steady-clock check of the synchronisation timeout
-
 
 class ObserverNode(Node):
-    def __init__(self) -> None:
-        super().__init__(NODE_NAME)
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(NODE_NAME, **node_options(**kwargs))
         tree = declare_tree(
             self,
             {
@@ -60,12 +64,10 @@ class ObserverNode(Node):
         rate = declare_value(
             self, "timing.sample_rate_hz", 15.0, "sensor sample rate [Hz]", check_positive
         )
-        timeout = declare_value(
+        timeout = declare_sync_timeout(
             self,
             "sync_timeout_s",
-            0.5,
             "wall-clock wait for a complete sample before using the latest inputs [s]",
-            check_positive,
         )
         control = build("control", ControlParams.from_dict, tree.get("control", {}), g)
         self.params: ObserverParams = control.observer
@@ -80,27 +82,33 @@ class ObserverNode(Node):
             lagged_initial={"wrench": np.zeros(6)},
             timeout_ns=stamps.seconds_to_ns(timeout),
         )
-        self._pub = self.create_publisher(
+        self._pub = lean_publisher(
+            self,
             WrenchStamped,
             topics.ROV_DISTURBANCE_ESTIMATE,
             qos.to_rclpy(qos.qos_for(topics.ROV_DISTURBANCE_ESTIMATE)),
         )
-        self.create_subscription(
+        lean_subscription(
+            self,
             Odometry,
             topics.ROV_ODOMETRY,
             self._on_odometry,
             qos.to_rclpy(qos.qos_for(topics.ROV_ODOMETRY)),
         )
-        self.create_subscription(
-            Imu, topics.ROV_IMU, self._on_imu, qos.to_rclpy(qos.qos_for(topics.ROV_IMU))
+        lean_subscription(
+            self, Imu, topics.ROV_IMU, self._on_imu, qos.to_rclpy(qos.qos_for(topics.ROV_IMU))
         )
-        self.create_subscription(
+        lean_subscription(
+            self,
             WrenchStamped,
             self._input_topic,
             self._on_wrench,
             qos.to_rclpy(qos.qos_for(self._input_topic)),
         )
-        self.create_timer(POLL_PERIOD_S, self._poll, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        # Samples are processed in the callbacks; this timer only releases timed-out samples.
+        self.create_timer(
+            check_period_s(timeout), self._poll, clock=Clock(clock_type=ClockType.STEADY_TIME)
+        )
         self.get_logger().info(
             f"disturbance_observer ready: input {self.params.input} from {self._input_topic}, "
             f"acceleration {self.params.acceleration_source}, a = {self.params.a_per_s} 1/s, "

@@ -75,13 +75,22 @@ class _Pending:
 
 @dataclass
 class _Channel:
-    by_stamp: dict[int, Any] = field(default_factory=dict)
-    latest_stamp_ns: int | None = None
-    latest_value: Any = None
+    # stamp -> (value, arrival_ns on the timeout clock)
+    by_stamp: dict[int, tuple[Any, int]] = field(default_factory=dict)
 
 
 class StampSynchronizer:
-    """Collect messages on named channels and release one :class:`SyncedSample` per key stamp."""
+    """Collect messages on named channels and release one :class:`SyncedSample` per key stamp.
+
+    Robustness rules (a single bogus message must not stall the node):
+
+    - only the key channel and released samples move the stamp floors: a non-key message is
+      rejected only if it is older than the last *released* sample, never because another
+      message on its channel carried a newer (possibly bogus, far-future) stamp;
+    - a non-key message stamped after the newest key stamp waits for its key in a pending set
+      bounded to ``max_pending`` per channel (the farthest-future entry goes first) and expires
+      after ``timeout_ns`` if no key message with its stamp arrived.
+    """
 
     def __init__(
         self,
@@ -110,11 +119,13 @@ class StampSynchronizer:
         self.timeout_ns = int(timeout_ns)
         self.max_pending = int(max_pending)
         self._channels: dict[str, _Channel] = {n: _Channel() for n in (*self.matched, *self.lagged)}
+        self._lagged_set = frozenset(self.lagged)
         self._pending: list[_Pending] = []
         self._last_key_stamp_ns: int | None = None
         self._last_released_ns: int | None = None
         self.released_count = 0
         self.timed_out_count = 0
+        self.expired_count = 0
 
     @property
     def last_released_ns(self) -> int | None:
@@ -123,6 +134,20 @@ class StampSynchronizer:
     @property
     def pending_count(self) -> int:
         return len(self._pending)
+
+    def buffered_count(self, channel: str) -> int:
+        """Messages held on a non-key channel (matched, waiting, or kept as the fallback)."""
+        return len(self._channels[channel].by_stamp)
+
+    def next_deadline_ns(self) -> int | None:
+        """Timeout-clock instant at which :meth:`poll` has work without new input (the oldest
+        pending sample times out or a waiting message expires); None when nothing waits."""
+        deadlines = [p.arrival_ns + self.timeout_ns for p in self._pending[:1]]
+        for ch in self._channels.values():
+            for stamp, (_v, arrival) in ch.by_stamp.items():
+                if self._ahead_of_key(stamp):
+                    deadlines.append(arrival + self.timeout_ns)
+        return min(deadlines) if deadlines else None
 
     def add(self, channel: str, stamp_ns: int, value: Any, now_ns: int) -> AddResult:
         """Offer one message; ``now_ns`` is the arrival time on the timeout clock."""
@@ -140,17 +165,13 @@ class StampSynchronizer:
         # A lagged message stamped t_{k-1} is still needed after sample k-1 was released.
         floor = self._last_released_ns
         if floor is not None:
-            too_old = stamp_ns < floor if channel in self.lagged else stamp_ns <= floor
+            too_old = stamp_ns < floor if channel in self._lagged_set else stamp_ns <= floor
             if too_old:
                 return AddResult(False, REJECT_OUT_OF_ORDER)
         if stamp_ns in ch.by_stamp:
             return AddResult(False, REJECT_DUPLICATE)
-        if ch.latest_stamp_ns is not None and stamp_ns < ch.latest_stamp_ns:
-            return AddResult(False, REJECT_OUT_OF_ORDER)
-        ch.by_stamp[stamp_ns] = value
-        ch.latest_stamp_ns = stamp_ns
-        ch.latest_value = value
-        self._prune(ch)
+        ch.by_stamp[stamp_ns] = (value, int(now_ns))
+        self._bound(ch)
         return AddResult(True, ACCEPTED)
 
     def poll(self, now_ns: int) -> list[SyncedSample]:
@@ -165,10 +186,14 @@ class StampSynchronizer:
                 break
             self._pending.pop(0)
             out.append(self._release(head, missing))
+        self._expire(now_ns)
         return out
 
+    def _ahead_of_key(self, stamp_ns: int) -> bool:
+        return self._last_key_stamp_ns is None or stamp_ns > self._last_key_stamp_ns
+
     def _needed_stamp(self, channel: str, pending: _Pending) -> int | None:
-        if channel in self.lagged:
+        if channel in self._lagged_set:
             return pending.prev_key_stamp_ns
         return pending.stamp_ns
 
@@ -187,10 +212,12 @@ class StampSynchronizer:
         values: dict[str, Any] = {self.key: pending.key_value}
         for name, ch in self._channels.items():
             stamp = self._needed_stamp(name, pending)
-            if name not in missing:
-                values[name] = self._lagged_initial[name] if stamp is None else ch.by_stamp[stamp]
-            else:
+            if name in missing:
                 values[name] = self._latest_not_after(ch, pending.stamp_ns)
+            elif stamp is None:
+                values[name] = self._lagged_initial[name]
+            else:
+                values[name] = ch.by_stamp[stamp][0]
         self._last_released_ns = pending.stamp_ns
         for ch in self._channels.values():
             self._prune(ch)
@@ -199,21 +226,38 @@ class StampSynchronizer:
             self.timed_out_count += 1
         return SyncedSample(pending.stamp_ns, values, missing)
 
-    def _latest_not_after(self, ch: _Channel, stamp_ns: int) -> Any:
+    @staticmethod
+    def _latest_not_after(ch: _Channel, stamp_ns: int) -> Any:
         older = [s for s in ch.by_stamp if s <= stamp_ns]
-        if older:
-            return ch.by_stamp[max(older)]
-        if ch.latest_stamp_ns is not None and ch.latest_stamp_ns <= stamp_ns:
-            return ch.latest_value
-        return None
+        return ch.by_stamp[max(older)][0] if older else None
 
     def _prune(self, ch: _Channel) -> None:
         # Keep the newest value at or before the last release (needed by a lagged channel and
-        # as the "latest" fallback), drop everything older, and bound the buffer.
+        # as the "latest" fallback of a timed-out sample), drop everything older.
         floor = self._last_released_ns
-        if floor is not None:
-            old = sorted(s for s in ch.by_stamp if s <= floor)
-            for s in old[:-1]:
+        if floor is None:
+            return
+        old = sorted(s for s in ch.by_stamp if s <= floor)
+        for s in old[:-1]:
+            del ch.by_stamp[s]
+
+    def _bound(self, ch: _Channel) -> None:
+        # Messages waiting for a key that has not come: at most max_pending per channel, and
+        # the farthest-future one is the first to go (a bogus stamp, not the next genuine one).
+        ahead = [s for s in ch.by_stamp if self._ahead_of_key(s)]
+        while len(ahead) > self.max_pending:
+            drop = max(ahead)
+            ahead.remove(drop)
+            del ch.by_stamp[drop]
+            self.expired_count += 1
+
+    def _expire(self, now_ns: int) -> None:
+        for ch in self._channels.values():
+            stale = [
+                s
+                for s, (_v, arrival) in ch.by_stamp.items()
+                if self._ahead_of_key(s) and now_ns - arrival >= self.timeout_ns
+            ]
+            for s in stale:
                 del ch.by_stamp[s]
-        while len(ch.by_stamp) > 4 * self.max_pending:
-            del ch.by_stamp[min(ch.by_stamp)]
+                self.expired_count += 1

@@ -21,21 +21,41 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Any
 
 __all__ = [
+    "LOCKSTEP_SYNC_TIMEOUT_S",
+    "REALTIME_SYNC_TIMEOUT_S",
     "ConfigError",
     "build",
     "check_choice",
     "check_int_at_least",
+    "check_period_s",
     "check_positive",
     "check_string",
     "check_unknown_overrides",
     "declare_dataclass",
+    "declare_sync_timeout",
     "declare_tree",
     "declare_value",
     "is_overridden",
+    "lean_publisher",
+    "lean_subscription",
+    "node_options",
     "run_node",
 ]
 
 EXIT_CONFIG_ERROR = 2
+
+# Synchronisation timeouts (steady wall clock). In lockstep (the node runs on sim time) the
+# simulator is the deadline authority: sim time stands still until it has the wrench, so a
+# control node that gives up early only turns a slow hop into a wrong sample. The chain's
+# timeouts are therefore long there, and the simulator's wrench_timeout_s (its own default
+# LOCKSTEP_WRENCH_TIMEOUT_S) exceeds the sum over the four synchronising stages (sensors,
+# observer, controller, filter). Against the wall clock a late sample is worthless: short.
+LOCKSTEP_SYNC_TIMEOUT_S = 5.0
+REALTIME_SYNC_TIMEOUT_S = 0.5
+LOCKSTEP_WRENCH_TIMEOUT_S = 30.0
+# Environment switch for rclpy's parameter services (off by default: the parameters are
+# read-only and fixed at start, and six services per node are six more entities in every wait).
+PARAMETER_SERVICES_ENV = "ROV_PARAMETER_SERVICES"
 
 
 class ConfigError(ValueError):
@@ -106,6 +126,70 @@ def declare_value(
         return check(value)
     except ValueError as exc:
         raise ConfigError(f"parameter {name} = {value!r}: {exc}") from None
+
+
+def node_options(**kwargs: Any) -> dict[str, Any]:
+    """Keyword arguments for ``rclpy.node.Node.__init__`` of a graph node: ``kwargs`` (e.g. a
+    test's ``context`` / ``parameter_overrides``) plus the lean defaults."""
+    import os
+
+    options: dict[str, Any] = {
+        "start_parameter_services": os.environ.get(PARAMETER_SERVICES_ENV, "0") == "1"
+    }
+    options.update(kwargs)
+    return options
+
+
+def uses_sim_time(node: Any) -> bool:
+    return bool(node.get_parameter("use_sim_time").value)
+
+
+def declare_sync_timeout(node: Any, name: str, description: str) -> float:
+    """A synchronisation timeout [s, steady wall clock] whose default depends on the time mode:
+    LOCKSTEP_SYNC_TIMEOUT_S on sim time, REALTIME_SYNC_TIMEOUT_S otherwise."""
+    default = LOCKSTEP_SYNC_TIMEOUT_S if uses_sim_time(node) else REALTIME_SYNC_TIMEOUT_S
+    return declare_value(
+        node,
+        name,
+        default,
+        f"{description} (default {default} s on sim time: lockstep)",
+        check_positive,
+    )
+
+
+def check_period_s(timeout_s: float) -> float:
+    """Period of the timer that only looks for expired timeouts: a tenth of the timeout, within
+    [0.02, 0.5] s. Samples are processed in the message callbacks, never by polling."""
+    return min(max(timeout_s / 10.0, 0.02), 0.5)
+
+
+def lean_publisher(node: Any, msg_type: Any, topic: str, qos_profile: Any) -> Any:
+    """A publisher without rclpy's default QoS event handlers (incompatible QoS / type); the
+    graph's QoS comes from one table (rov_msgs_py.qos), and each handler is one more waitable
+    the executor walks through in Python on every wake-up."""
+    from rclpy.event_handler import PublisherEventCallbacks
+
+    return node.create_publisher(
+        msg_type,
+        topic,
+        qos_profile,
+        event_callbacks=PublisherEventCallbacks(use_default_callbacks=False),
+    )
+
+
+def lean_subscription(
+    node: Any, msg_type: Any, topic: str, callback: Callable[[Any], None], qos_profile: Any
+) -> Any:
+    """A subscription without the default QoS event handlers (see :func:`lean_publisher`)."""
+    from rclpy.event_handler import SubscriptionEventCallbacks
+
+    return node.create_subscription(
+        msg_type,
+        topic,
+        callback,
+        qos_profile,
+        event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False),
+    )
 
 
 def is_overridden(node: Any, name: str) -> bool:
@@ -230,14 +314,42 @@ def check_string(value: Any) -> str:
     return value
 
 
+PROFILE_ENV = "ROV_PROFILE_DIR"
+
+
+def _start_profiler() -> Any:
+    """cProfile of the spin loop when ``$ROV_PROFILE_DIR`` names a directory (benchmarks)."""
+    import os
+
+    if not os.environ.get(PROFILE_ENV):
+        return None
+    import cProfile
+
+    profiler = cProfile.Profile()
+    profiler.enable()
+    return profiler
+
+
+def _stop_profiler(profiler: Any, name: str) -> None:
+    if profiler is None:
+        return
+    import os
+
+    profiler.disable()
+    out = os.path.join(os.environ[PROFILE_ENV], f"{name}.prof")
+    os.makedirs(os.path.dirname(out), exist_ok=True)
+    profiler.dump_stats(out)
+
+
 def run_node(
     node_factory: Callable[[], Any], args: Sequence[str] | None = None, name: str = "node"
 ) -> int:
     """Init rclpy, build the node, spin until it is done or interrupted; return the exit code.
 
     A :class:`ConfigError` (or ValueError) raised while the node is built is logged as an error
-    naming the parameter and gives exit code 2. A node ends the spin by setting ``done = True``
-    and chooses its code with ``exit_code`` (default 0).
+    naming the parameter and gives exit code 2. A node ends the spin by completing its
+    ``done_future`` (an ``rclpy.task.Future``) and chooses its code with ``exit_code`` (default
+    0); without one it spins until shutdown (SIGINT / SIGTERM).
     """
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -255,8 +367,17 @@ def run_node(
             return EXIT_CONFIG_ERROR
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        while rclpy.ok() and not getattr(node, "done", False):
-            executor.spin_once(timeout_sec=0.05)
+        profiler = _start_profiler()
+        try:
+            # Block in the wait until work arrives (no periodic wake-ups of our own); a node that
+            # ends by itself completes its ``done_future``.
+            done = getattr(node, "done_future", None)
+            if done is None:
+                executor.spin()
+            else:
+                executor.spin_until_future_complete(done)
+        finally:
+            _stop_profiler(profiler, name)
         code = int(getattr(node, "exit_code", 0))
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 0

@@ -202,7 +202,7 @@ def node_parameters(
         "recorder": {
             "output_dir": str(bag_dir.parent),
             "bag_name": bag_dir.name,
-            "topics": [*_all_contract_topics(), *EXTRA_RECORDED_TOPICS],
+            "topics": _recorded_topics(),
             "qos_depth": 1000,
         },
     }
@@ -220,8 +220,15 @@ def node_parameters(
             if not per_node[node].get(section):
                 per_node[node].pop(section, None)
     if mode == "lockstep":
+        # Everyone but the clock's source runs on sim time.
         for node in per_node:
-            per_node[node]["use_sim_time"] = True
+            if node != "simulator":
+                per_node[node]["use_sim_time"] = True
+    # The simulator waits for the whole graph, recorder included, before sample 0.
+    per_node["simulator"]["startup_topics"] = simulator_startup_topics(
+        str(control.get("mode", "cbf")),
+        str((control.get("observer") or {}).get("input", "applied")),
+    )
     for node, extra in (overrides or {}).items():
         if node not in per_node:
             raise ValueError(f"overrides: unknown node {node!r}; nodes: {sorted(per_node)}")
@@ -241,6 +248,14 @@ def _all_contract_topics() -> list[str]:
     from rov_msgs_py import topics
 
     return list(topics.ALL_TOPICS)
+
+
+def _recorded_topics() -> list[str]:
+    """Contract topics plus the simulator extras the contract table does not (yet) list; the
+    recorder rejects a topic named twice."""
+    contract = _all_contract_topics()
+    extras = [e for e in EXTRA_RECORDED_TOPICS if e.split(":", 1)[0] not in contract]
+    return [*contract, *extras]
 
 
 def prepare_scenario(
@@ -608,6 +623,21 @@ def expected_matches(
         t.ROV_CBF_STATE: 1,
     }
     return pubs, subs
+
+
+def simulator_startup_topics(control_mode: str, observer_input: str) -> list[str]:
+    """The simulator's ``startup_topics`` (``topic:P:S``) for the launcher's full graph:
+    :func:`expected_matches` plus the simulator's own endpoints (it counts itself)."""
+    from rov_msgs_py import topics as t
+
+    pubs, subs = expected_matches(control_mode, observer_input)
+    own_pubs = {t.SIM_GROUND_TRUTH, SIM_GROUND_TRUTH_ACCEL_TOPIC, SIM_STATUS_TOPIC}
+    entries = []
+    for topic in dict.fromkeys([*subs, *pubs]):
+        p = pubs.get(topic, 0) + int(topic in own_pubs)
+        n = subs.get(topic, 0) + int(topic == t.ROV_WRENCH)
+        entries.append(f"{topic}:{p}:{n}")
+    return entries
 
 
 def format_progress(t_s: float, total_s: float, wall_s: float, width: int = 30) -> str:

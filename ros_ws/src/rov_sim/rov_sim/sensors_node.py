@@ -29,6 +29,8 @@ from rclpy.node import Node
 from rov_control.sample_sync import StampSynchronizer, SyncedSample, sample_time_s
 from rov_msgs_py import conversions, qos, stamps, topics
 from rov_msgs_py.node_params import (
+    LOCKSTEP_SYNC_TIMEOUT_S,
+    REALTIME_SYNC_TIMEOUT_S,
     ConfigError,
     build,
     check_choice,
@@ -36,6 +38,9 @@ from rov_msgs_py.node_params import (
     check_positive,
     check_string,
     declare_value,
+    lean_publisher,
+    lean_subscription,
+    node_options,
     run_node,
 )
 from sensor_msgs.msg import Imu
@@ -74,8 +79,8 @@ def imu_msg(t_ns: int, m: Measurement) -> Imu:
 
 
 class SensorsNode(Node):
-    def __init__(self) -> None:
-        super().__init__(NODE_NAME)
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(NODE_NAME, **node_options(**kwargs))
         path = declare_value(
             self, "scenario_file", "", "scenario YAML (scenarios/*.yaml)", check_string
         )
@@ -87,11 +92,15 @@ class SensorsNode(Node):
         seed = declare_value(
             self, "seed", -1, "scenario seed override (-1 = the scenario's)", check_int_at_least(-1)
         )
+        default_timeout = (
+            LOCKSTEP_SYNC_TIMEOUT_S if self.time_mode == "lockstep" else REALTIME_SYNC_TIMEOUT_S
+        )
         timeout = declare_value(
             self,
             "sync_timeout_s",
-            0.5,
-            "wall-clock wait for the accel matching a ground-truth stamp [s]",
+            default_timeout,
+            "wall-clock wait for the accel matching a ground-truth stamp [s] (lockstep 5, "
+            "realtime 0.5 by default)",
             check_positive,
         )
         scenario = build("scenario_file", load_scenario_with_seed, path, seed)
@@ -105,13 +114,13 @@ class SensorsNode(Node):
         self._latest_accel: np.ndarray | None = None
         self._last_out: tuple[int, Odometry, Imu] | None = None
         sensor_qos = qos.to_rclpy(qos.qos_for(topics.ROV_ODOMETRY))
-        self._odom_pub = self.create_publisher(Odometry, topics.ROV_ODOMETRY, sensor_qos)
-        self._imu_pub = self.create_publisher(
-            Imu, topics.ROV_IMU, qos.to_rclpy(qos.qos_for(topics.ROV_IMU))
+        self._odom_pub = lean_publisher(self, Odometry, topics.ROV_ODOMETRY, sensor_qos)
+        self._imu_pub = lean_publisher(
+            self, Imu, topics.ROV_IMU, qos.to_rclpy(qos.qos_for(topics.ROV_IMU))
         )
         sim_qos = qos.to_rclpy(qos.qos_for(topics.SIM_GROUND_TRUTH))
-        self.create_subscription(Odometry, topics.SIM_GROUND_TRUTH, self._on_truth, sim_qos)
-        self.create_subscription(AccelStamped, SIM_GROUND_TRUTH_ACCEL, self._on_accel, sim_qos)
+        lean_subscription(self, Odometry, topics.SIM_GROUND_TRUTH, self._on_truth, sim_qos)
+        lean_subscription(self, AccelStamped, SIM_GROUND_TRUTH_ACCEL, self._on_accel, sim_qos)
         if self.time_mode == "realtime":
             self.create_timer(1.0 / scenario.sensors.rate_hz, self._on_realtime_timer)
         self.get_logger().info(
@@ -146,6 +155,9 @@ class SensorsNode(Node):
             self._add("truth", odom.t_ns, odom)
 
     def _on_accel(self, msg: AccelStamped) -> None:
+        if not conversions.is_finite_message(msg):
+            self.get_logger().warning("accel: non-finite", throttle_duration_sec=1.0)
+            return
         try:
             t_ns, nu_dot = accel_from_msg(msg)
         except ValueError as exc:

@@ -13,10 +13,19 @@ as ``rov_sim.closed_loop.run_closed_loop``. A wrench that has not arrived within
 ``wrench_timeout_s`` of wall time counts as a missed deadline and the previous wrench is held;
 every ``resend_period_s`` before that the sample is published again with the same stamp (a
 message lost while DDS was still matching is recovered; nodes reject duplicates).
-Before sample 0 the node waits (at most ``startup_timeout_s``) until the graph is there: a
-publisher and a subscriber on each of ``startup_topics`` (default: /sim/ground_truth,
-/rov/odometry, /rov/wrench_nominal, /rov/wrench), then ``startup_settle_s`` more for the DDS
-matches between the other nodes. After ``duration_s`` it publishes the status and exits 0.
+Before sample 0 the node waits (at most ``startup_timeout_s``) until the graph is there: every
+entry ``topic:P:S`` of ``startup_topics`` has at least P publishers and S subscribers in the
+graph as this node sees it (its own endpoints included). The default is the control chain the
+scenario's control mode needs (:func:`default_startup_topics`: e.g. 4 subscribers on
+/rov/odometry, the observer on /rov/wrench beside the simulator); the launcher passes the full
+graph including the recorder. Then ``startup_settle_s`` more for the DDS matches between the
+other nodes (discovery of an endpoint by this node does not prove that the other nodes have
+matched each other). After ``duration_s`` it publishes the status and exits 0.
+
+The lockstep deadline rule (docs/nodes.md): the simulator is the deadline authority; its
+``wrench_timeout_s`` (30 s by default in lockstep) exceeds the sum of the chain's
+synchronisation timeouts (4 stages x 5 s on sim time), so a slow hop under load delays a sample
+but never changes it.
 
 Realtime: the plant is integrated against the wall clock in steps of 1 / ``realtime_rate_hz``,
 with the latest ``/rov/wrench`` held; stamps are the system clock; a tick that has to catch up
@@ -38,9 +47,12 @@ from geometry_msgs.msg import AccelStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
 from rov_msgs_py import conversions, frames, qos, topics
 from rov_msgs_py.node_params import (
+    LOCKSTEP_WRENCH_TIMEOUT_S,
     ConfigError,
     build,
     check_choice,
@@ -48,6 +60,9 @@ from rov_msgs_py.node_params import (
     check_positive,
     check_string,
     declare_value,
+    lean_publisher,
+    lean_subscription,
+    node_options,
     run_node,
 )
 from std_msgs.msg import String
@@ -61,14 +76,48 @@ NODE_NAME = "simulator"
 SIM_GROUND_TRUTH_ACCEL = topics.SIM_GROUND_TRUTH + "/accel"
 SIM_STATUS = "/sim/status"
 TIME_MODES = ("lockstep", "realtime")
-POLL_PERIOD_S = 0.002
-# The lockstep chain: truth -> sensors -> (observer, reference) -> controller -> filter -> here.
-STARTUP_TOPICS = (
-    topics.SIM_GROUND_TRUTH,
-    topics.ROV_ODOMETRY,
-    topics.ROV_WRENCH_NOMINAL,
-    topics.ROV_WRENCH,
-)  # steady-clock check of the wrench deadline / startup
+# Lockstep: samples advance in the /rov/wrench callback; this timer only drives the start-up
+# wait, the resend and the deadline, so it can be coarse.
+TIMER_PERIOD_S = 0.05
+
+
+def default_startup_topics(control: Any) -> list[str]:
+    """``topic:P:S`` entries of the control chain that ``control`` (ControlParams) needs, counted
+    as the simulator sees the graph (its own publishers / subscription included)."""
+    mode = getattr(control, "mode", "cbf")
+    observer_input = getattr(getattr(control, "observer", None), "input", "applied")
+    feedforward = bool(getattr(getattr(control, "nominal", None), "disturbance_feedforward", True))
+    filter_on = bool(getattr(control, "filter_enabled", mode == "cbf"))
+    estimate_to_filter = filter_on and bool(
+        getattr(getattr(control, "cbf", None), "use_disturbance_estimate", False)
+    )
+    entries = {
+        topics.SIM_GROUND_TRUTH: (1, 1),  # sensors
+        SIM_GROUND_TRUTH_ACCEL: (1, 1),  # sensors
+        topics.ROV_ODOMETRY: (1, 4),  # reference, observer, controller, filter
+        topics.ROV_IMU: (1, 1),  # observer
+        topics.ROV_REFERENCE: (1, 1),  # controller
+        topics.ROV_DISTURBANCE_ESTIMATE: (1, int(feedforward) + int(estimate_to_filter)),
+        topics.ROV_WRENCH_NOMINAL: (1, 1 + int(observer_input == "nominal")),
+        topics.ROV_WRENCH: (1, 1 + int(observer_input == "applied")),  # simulator (+ observer)
+    }
+    return [f"{t}:{p}:{n}" for t, (p, n) in entries.items()]
+
+
+def parse_startup_topic(entry: str) -> tuple[str, int, int]:
+    """``topic`` (= ``topic:1:1``) or ``topic:P:S`` -> (topic, publishers, subscribers)."""
+    parts = entry.split(":")
+    if len(parts) == 1:
+        return entry, 1, 1
+    if len(parts) != 3 or not parts[0]:
+        raise ValueError(f"startup_topics entry {entry!r}: must be 'topic' or 'topic:P:S'")
+    try:
+        pubs, subs = int(parts[1]), int(parts[2])
+    except ValueError:
+        raise ValueError(f"startup_topics entry {entry!r}: P and S must be integers") from None
+    if pubs < 0 or subs < 0:
+        raise ValueError(f"startup_topics entry {entry!r}: P and S must be >= 0")
+    return parts[0], pubs, subs
 
 
 def accel_to_msg(t_ns: int, nu_dot: np.ndarray) -> AccelStamped:
@@ -99,8 +148,12 @@ def load_scenario_with_seed(path: str, seed: int) -> Scenario:
 
 
 class SimulatorNode(Node):
-    def __init__(self) -> None:
-        super().__init__(NODE_NAME)
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(NODE_NAME, **node_options(**kwargs))
+        if self.get_parameter("use_sim_time").value:
+            # The simulator is the clock; on sim time it would wait on its own /clock.
+            self.set_parameters([Parameter("use_sim_time", Parameter.Type.BOOL, False)])
+            self.get_logger().info("use_sim_time ignored: the simulator publishes /clock")
         path = declare_value(
             self, "scenario_file", "", "scenario YAML (scenarios/*.yaml)", check_string
         )
@@ -115,8 +168,9 @@ class SimulatorNode(Node):
         self.wrench_timeout_s = declare_value(
             self,
             "wrench_timeout_s",
-            2.0,
-            "lockstep: wall-clock wait for /rov/wrench stamped t_k before a missed deadline [s]",
+            LOCKSTEP_WRENCH_TIMEOUT_S,
+            "lockstep: wall-clock wait for /rov/wrench stamped t_k before a missed deadline [s];"
+            " must exceed the control chain's synchronisation timeouts added up",
             check_positive,
         )
         self.startup_timeout_s = declare_value(
@@ -140,14 +194,15 @@ class SimulatorNode(Node):
             "lockstep: extra wall-clock wait after discovery for the DDS matches [s]",
             lambda v: v if isinstance(v, float) and v >= 0 else _raise("must be a number >= 0"),
         )
+        self.scenario = build("scenario_file", load_scenario_with_seed, path, seed)
         self.startup_topics = declare_value(
             self,
             "startup_topics",
-            list(STARTUP_TOPICS),
-            "lockstep: topics that need a publisher and a subscriber before sample 0",
+            default_startup_topics(self.scenario.control),
+            "lockstep: 'topic:P:S' entries (at least P publishers, S subscribers) before sample 0",
             _check_topics,
         )
-        self.scenario = build("scenario_file", load_scenario_with_seed, path, seed)
+        self._startup_expect = [parse_startup_topic(e) for e in self.startup_topics]
         rate = self.scenario.timing.sample_rate_hz
         self.realtime_rate_hz = declare_value(
             self,
@@ -164,6 +219,7 @@ class SimulatorNode(Node):
         self.missed_deadlines = 0
         self.tau = np.zeros(6)
         self.done = False
+        self.done_future = Future()
         self.exit_code = 0
         self._waiting = False
         self._deadline_ns = 0
@@ -176,24 +232,25 @@ class SimulatorNode(Node):
         self._resend_ns = 0
 
         sim_qos = qos.to_rclpy(qos.qos_for(topics.SIM_GROUND_TRUTH))
-        self._clock_pub = self.create_publisher(
-            ClockMsg, topics.CLOCK, qos.to_rclpy(qos.qos_for(topics.CLOCK))
+        self._clock_pub = lean_publisher(
+            self, ClockMsg, topics.CLOCK, qos.to_rclpy(qos.qos_for(topics.CLOCK))
         )
-        self._truth_pub = self.create_publisher(Odometry, topics.SIM_GROUND_TRUTH, sim_qos)
-        self._accel_pub = self.create_publisher(AccelStamped, SIM_GROUND_TRUTH_ACCEL, sim_qos)
+        self._truth_pub = lean_publisher(self, Odometry, topics.SIM_GROUND_TRUTH, sim_qos)
+        self._accel_pub = lean_publisher(self, AccelStamped, SIM_GROUND_TRUTH_ACCEL, sim_qos)
         self._dist_pubs = {
-            key: self.create_publisher(WrenchStamped, topics.SIM_DISTURBANCE[key], sim_qos)
+            key: lean_publisher(self, WrenchStamped, topics.SIM_DISTURBANCE[key], sim_qos)
             for key in DISTURBANCE_KEYS
         }
-        self._status_pub = self.create_publisher(String, SIM_STATUS, qos.to_rclpy(qos.DIAGNOSTIC))
-        self.create_subscription(
+        self._status_pub = lean_publisher(self, String, SIM_STATUS, qos.to_rclpy(qos.DIAGNOSTIC))
+        lean_subscription(
+            self,
             WrenchStamped,
             topics.ROV_WRENCH,
             self._on_wrench,
             qos.to_rclpy(qos.qos_for(topics.ROV_WRENCH)),
         )
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        period = POLL_PERIOD_S if self.time_mode == "lockstep" else 1.0 / self.realtime_rate_hz
+        period = TIMER_PERIOD_S if self.time_mode == "lockstep" else 1.0 / self.realtime_rate_hz
         self.create_timer(period, self._on_timer, clock=steady)
         self.get_logger().info(
             f"simulator ready: scenario {self.scenario.name!r}, seed {self.scenario.seed}, "
@@ -205,6 +262,8 @@ class SimulatorNode(Node):
         out = self.plant.output()
         if self.time_mode == "lockstep":
             self._clock_pub.publish(conversions.clock_to_msg(t_ns))
+        # The sensor chain's inputs first: the disturbance records are off the critical path and
+        # go out while the other processes already work on the sample.
         self._truth_pub.publish(conversions.odometry_to_msg(t_ns, out.eta, out.nu))
         self._accel_pub.publish(accel_to_msg(t_ns, out.nu_dot))
         for key, pub in self._dist_pubs.items():
@@ -216,10 +275,15 @@ class SimulatorNode(Node):
 
     # ------------------------------------------------------------------ lockstep
     def _graph_ready(self) -> bool:
-        return all(
-            self.count_publishers(t) > 0 and self.count_subscribers(t) > 0
-            for t in self.startup_topics
-        )
+        return not self._graph_missing()
+
+    def _graph_missing(self) -> list[str]:
+        missing = []
+        for topic, pubs, subs in self._startup_expect:
+            have_p, have_s = self.count_publishers(topic), self.count_subscribers(topic)
+            if have_p < pubs or have_s < subs:
+                missing.append(f"{topic} {have_p}/{pubs} publishers {have_s}/{subs} subscribers")
+        return missing
 
     def _start(self) -> None:
         self._started = True
@@ -269,6 +333,7 @@ class SimulatorNode(Node):
         if self._finish_at is not None:
             if time.monotonic() >= self._finish_at:
                 self.done = True
+                self.done_future.set_result(True)
             return
         if not self._started:
             now = time.monotonic()
@@ -278,7 +343,10 @@ class SimulatorNode(Node):
                 if self._graph_ready():
                     self._discovered_at = now
                 elif now - self._startup_t0 > self.startup_timeout_s:
-                    self.get_logger().warning("graph not discovered in time: starting anyway")
+                    self.get_logger().warning(
+                        "graph not discovered in time, starting anyway; missing: "
+                        + "; ".join(self._graph_missing())
+                    )
                     self._discovered_at = now - self.startup_settle_s
             if (
                 self._discovered_at is not None
@@ -352,7 +420,9 @@ class SimulatorNode(Node):
 
 def _check_topics(value: Any) -> list[str]:
     if not isinstance(value, list) or not all(isinstance(t, str) and t for t in value):
-        raise ValueError("must be a list of topic names")
+        raise ValueError("must be a list of 'topic' or 'topic:P:S' entries")
+    for entry in value:
+        parse_startup_topic(entry)
     return list(value)
 
 

@@ -1,0 +1,224 @@
+"""Control nodes driven in-process through their own subscription callbacks (no DDS traffic).
+
+Each node is built in a private rclpy Context; the test calls the callbacks rclpy would call
+(``/clock`` included, so the node clock is sim time) and captures what the node publishes. This
+makes the fault sequences exact and fast: stale odometry that comes back (the filter must stay
+alive and filter exactly as CbfSafetyFilter does), non-finite messages with bogus future stamps
+(they must not move any stamp floor), a finite far-future stamp on a matched channel.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+from typing import Any
+
+import numpy as np
+import pytest
+
+RATE_HZ = 15.0
+FAR_FUTURE_NS = 10_000 * 1_000_000_000  # 10 000 s: a bogus stamp far beyond any run
+
+
+def t_ns(k: int) -> int:
+    return round(k * 1e9 / RATE_HZ)
+
+
+class _Capture:
+    """Stands in for a node's publisher: keeps every message published."""
+
+    def __init__(self) -> None:
+        self.msgs: list[Any] = []
+
+    def publish(self, msg: Any) -> None:
+        self.msgs.append(msg)
+
+
+@pytest.fixture
+def context() -> Iterator[Any]:
+    import rclpy
+    from rclpy.context import Context
+
+    ctx = Context()
+    # Domain in engineer I's range; nothing is published on it (publishers are captured).
+    rclpy.init(context=ctx, domain_id=197)
+    yield ctx
+    rclpy.shutdown(context=ctx)
+
+
+def _callbacks(node: Any) -> dict[str, Any]:
+    return {s.topic_name: s.callback for s in node.subscriptions}
+
+
+def _odom(k_ns: int, x1: float, u: float) -> Any:
+    from rov_msgs_py import conversions
+
+    eta = np.array([x1, 0.0, 20.0, 0.0, 0.0, 0.0])
+    nu = np.array([u, 0.0, 0.0, 0.0, 0.0, 0.0])
+    return conversions.odometry_to_msg(k_ns, eta, nu)
+
+
+def _wrench(k_ns: int, fx: float) -> Any:
+    from rov_msgs_py import conversions
+
+    tau = np.zeros(6)
+    tau[0] = fx
+    return conversions.wrench_to_msg(k_ns, tau)
+
+
+def _filter_node(context: Any, extra: list[Any] | None = None) -> tuple[Any, _Capture, _Capture]:
+    from rclpy.parameter import Parameter
+    from rov_control.cbf_filter_node import CbfFilterNode
+
+    overrides = [Parameter("use_sim_time", Parameter.Type.BOOL, True), *(extra or [])]
+    node = CbfFilterNode(context=context, parameter_overrides=overrides)
+    wrench, state = _Capture(), _Capture()
+    node._wrench_pub, node._state_pub = wrench, state
+    return node, wrench, state
+
+
+def _set_clock(cbs: dict[str, Any], k_ns: int) -> None:
+    from rov_msgs_py import conversions
+
+    cbs["/clock"](conversions.clock_to_msg(k_ns))
+
+
+def test_filter_survives_stale_odometry_and_resumes_exact_filtering(context: Any) -> None:
+    from rov_control.cbf_filter import CbfSafetyFilter
+    from rov_control.controller_params import ControlParams
+    from rov_msgs_py import cbf_state, conversions
+
+    node, wrench, state = _filter_node(context)
+    cbs = _callbacks(node)
+    reference = CbfSafetyFilter(ControlParams.from_dict({}).cbf, 1.0 / RATE_HZ)
+    rng = np.random.default_rng(11)
+    expected: dict[int, float] = {}
+
+    def sample(k: int) -> None:
+        x1, u, u_nom = -0.12 + 0.02 * rng.standard_normal(), 0.01 * rng.standard_normal(), 40.0
+        u_nom += 30.0 * rng.standard_normal()
+        _set_clock(cbs, t_ns(k))
+        cbs["/rov/odometry"](_odom(t_ns(k), x1, u))
+        cbs["/rov/wrench_nominal"](_wrench(t_ns(k), u_nom))
+        expected[t_ns(k)] = reference.step(t_ns(k) * 1e-9, x1, u, u_nom, 0.0)[0]
+        node._check_staleness()
+
+    for k in range(10):
+        sample(k)
+    assert not node.stale
+    # Odometry stops; sim time goes on for 1.5 s (odometry_timeout_s = 0.5 s).
+    for k in range(10, 33):
+        _set_clock(cbs, t_ns(k))
+        node._check_staleness()
+    assert node.stale
+    n_stale = len(wrench.msgs) - 10
+    assert n_stale >= 10
+    # Odometry comes back: the node used to die here ("Logger severity cannot be changed").
+    for k in range(33, 48):
+        sample(k)
+    assert not node.stale
+    got = {
+        conversions.wrench_from_msg(m)[0]: conversions.wrench_from_msg(m)[1] for m in wrench.msgs
+    }
+    for stamp, u_safe in expected.items():
+        assert got[stamp][0] == pytest.approx(u_safe, abs=1e-12), stamp
+        np.testing.assert_array_equal(got[stamp][1:], 0.0)
+    safe = [conversions.wrench_from_msg(m) for m in wrench.msgs[10 : 10 + n_stale]]
+    assert all(s not in expected and np.all(tau == 0.0) for s, tau in safe)
+    flags = [cbf_state.from_msg(m) for m in state.msgs]
+    assert [f["input_stale"] for f in flags] == [0.0] * 10 + [1.0] * n_stale + [0.0] * 15
+    node.destroy_node()
+
+
+def test_filter_rejects_non_finite_before_the_synchroniser(context: Any) -> None:
+    from rclpy.parameter import Parameter
+    from rov_msgs_py import cbf_state, conversions
+
+    node, wrench, state = _filter_node(
+        context, [Parameter("control.cbf.use_disturbance_estimate", Parameter.Type.BOOL, True)]
+    )
+    cbs = _callbacks(node)
+    for k in range(20):
+        _set_clock(cbs, t_ns(k))
+        for bad in (math.nan, math.inf, -math.inf):
+            for stamp in (t_ns(k + 3), FAR_FUTURE_NS, t_ns(k)):
+                cbs["/rov/wrench_nominal"](_wrench(stamp, bad))
+                cbs["/rov/disturbance_estimate"](_wrench(stamp, bad))
+                cbs["/rov/odometry"](_odom(stamp, bad, 0.0))
+        cbs["/rov/odometry"](_odom(t_ns(k), -0.1, 0.0))
+        cbs["/rov/disturbance_estimate"](_wrench(t_ns(k), 5.0))
+        cbs["/rov/wrench_nominal"](_wrench(t_ns(k), 20.0))
+    # Every genuine sample answered at once (nothing waited for a timeout), nothing else.
+    stamps = [conversions.wrench_from_msg(m)[0] for m in wrench.msgs]
+    assert stamps == [t_ns(k) for k in range(20)]
+    assert all(np.all(np.isfinite(conversions.wrench_from_msg(m)[1])) for m in wrench.msgs)
+    flags = [cbf_state.from_msg(m) for m in state.msgs]
+    assert all(f["input_stale"] == 0.0 and f["input_fault"] == 0.0 for f in flags)
+    assert all(f["u_nom"] == 20.0 for f in flags)
+    assert node.sync.pending_count == 0
+    node.destroy_node()
+
+
+def test_filter_non_finite_nominal_times_out_flagged_as_fault(context: Any) -> None:
+    from rclpy.parameter import Parameter
+    from rov_msgs_py import cbf_state
+
+    node, _wrench_out, state = _filter_node(
+        context, [Parameter("nominal_timeout_s", Parameter.Type.DOUBLE, 1e-6)]
+    )
+    cbs = _callbacks(node)
+    cbs["/rov/wrench_nominal"](_wrench(t_ns(0), math.nan))
+    cbs["/rov/odometry"](_odom(t_ns(0), -0.1, 0.0))
+    node._poll()
+    cbs["/rov/odometry"](_odom(t_ns(1), -0.1, 0.0))
+    node._poll()
+    flags = [cbf_state.from_msg(m) for m in state.msgs]
+    assert [(f["input_stale"], f["input_fault"]) for f in flags] == [(1.0, 1.0), (1.0, 0.0)]
+    assert [f["u_nom"] for f in flags] == [0.0, 0.0]
+    node.destroy_node()
+
+
+def test_reference_rejects_non_finite_odometry_with_future_stamp(context: Any) -> None:
+    from rov_control.reference import ReferenceParams, reference_at
+    from rov_control.reference_node import ReferenceNode
+    from rov_msgs_py import conversions
+
+    node = ReferenceNode(context=context)
+    out = _Capture()
+    node._pub = out
+    cbs = _callbacks(node)
+    for k in range(10):
+        cbs["/rov/odometry"](_odom(t_ns(k + 5), math.nan, 0.0))
+        cbs["/rov/odometry"](_odom(FAR_FUTURE_NS, 0.0, math.inf))
+        cbs["/rov/odometry"](_odom(t_ns(k), -0.1, 0.0))
+    refs = [conversions.reference_from_msg(m) for m in out.msgs]
+    assert [r.t_ns for r in refs] == [t_ns(k) for k in range(10)]
+    params = ReferenceParams.from_dict({})
+    for r in refs:
+        eta, _, _ = reference_at(params, r.t_ns * 1e-9)
+        np.testing.assert_array_equal(r.eta_ref, eta)
+    node.destroy_node()
+
+
+def test_controller_not_blocked_by_future_reference(context: Any) -> None:
+    from rov_control.nominal_controller_node import NominalControllerNode
+    from rov_control.reference import ReferenceParams, reference_at
+    from rov_msgs_py import conversions
+
+    node = NominalControllerNode(context=context)
+    out = _Capture()
+    node._pub = out
+    cbs = _callbacks(node)
+    params = ReferenceParams.from_dict({})
+
+    def ref_msg(stamp: int, t_s: float) -> Any:
+        return conversions.reference_to_msg(stamp, *reference_at(params, t_s))
+
+    # A finite reference with a bogus far-future stamp first: it must wait, not block.
+    cbs["/rov/reference"](ref_msg(FAR_FUTURE_NS, 0.0))
+    for k in range(10):
+        cbs["/rov/odometry"](_odom(t_ns(k), -0.1, 0.0))
+        cbs["/rov/disturbance_estimate"](_wrench(t_ns(k), 0.0))
+        cbs["/rov/reference"](ref_msg(t_ns(k), t_ns(k) * 1e-9))
+    assert [conversions.wrench_from_msg(m)[0] for m in out.msgs] == [t_ns(k) for k in range(10)]
+    node.destroy_node()
