@@ -20,6 +20,8 @@ from typing import Any
 
 import numpy as np
 
+from rov_sim.kinematics import rotation_body_to_ned
+
 __all__ = [
     "Measurement",
     "SensorModel",
@@ -114,28 +116,6 @@ def wrap_angle(angle_rad: float | np.ndarray) -> float | np.ndarray:
     wrapped = np.arctan2(np.sin(angle_rad), np.cos(angle_rad))
     wrapped = np.where(wrapped <= -np.pi, np.pi, wrapped)
     return float(wrapped) if np.ndim(wrapped) == 0 else wrapped
-
-
-def rotation_body_to_ned(phi: float, theta: float, psi: float) -> np.ndarray:
-    """R(Theta_nb), zyx convention (Fossen 2021, eq. 2.18); local copy so sensors stand alone."""
-    cphi, sphi = math.cos(phi), math.sin(phi)
-    cth, sth = math.cos(theta), math.sin(theta)
-    cpsi, spsi = math.cos(psi), math.sin(psi)
-    return np.array(
-        [
-            [
-                cpsi * cth,
-                -spsi * cphi + cpsi * sth * sphi,
-                spsi * sphi + cpsi * cphi * sth,
-            ],
-            [
-                spsi * cth,
-                cpsi * cphi + sphi * sth * spsi,
-                -cpsi * sphi + sth * spsi * cphi,
-            ],
-            [-sth, cth * sphi, cth * cphi],
-        ]
-    )
 
 
 def specific_force_body(
