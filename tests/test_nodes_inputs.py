@@ -222,3 +222,48 @@ def test_controller_not_blocked_by_future_reference(context: Any) -> None:
         cbs["/rov/reference"](ref_msg(t_ns(k), t_ns(k) * 1e-9))
     assert [conversions.wrench_from_msg(m)[0] for m in out.msgs] == [t_ns(k) for k in range(10)]
     node.destroy_node()
+
+
+@pytest.mark.parametrize("sim_time", [True, False])
+def test_chain_timeouts_long_on_sim_time_and_below_the_simulator_deadline(
+    context: Any, sim_time: bool
+) -> None:
+    from rclpy.parameter import Parameter
+    from rov_control.cbf_filter_node import CbfFilterNode
+    from rov_control.nominal_controller_node import NominalControllerNode
+    from rov_control.observer_node import ObserverNode
+    from rov_msgs_py import node_params
+
+    overrides = [Parameter("use_sim_time", Parameter.Type.BOOL, sim_time)]
+    timeouts = []
+    for cls in (ObserverNode, NominalControllerNode, CbfFilterNode):
+        node = cls(context=context, parameter_overrides=overrides)
+        timeouts.append(node.sync.timeout_ns * 1e-9)
+        node.destroy_node()
+    assert timeouts == [5.0] * 3 if sim_time else [0.5] * 3
+    # Lockstep: the simulator's deadline exceeds the four synchronising stages added up.
+    assert node_params.LOCKSTEP_WRENCH_TIMEOUT_S > 4 * node_params.LOCKSTEP_SYNC_TIMEOUT_S
+
+
+def test_simulator_startup_counts() -> None:
+    from rov_control.controller_params import ControlParams
+    from rov_sim import graph_launch as gl
+    from rov_sim.simulator_node import default_startup_topics, parse_startup_topic
+
+    def table(entries: list[str]) -> dict[str, tuple[int, int]]:
+        return {t: (p, s) for t, p, s in map(parse_startup_topic, entries)}
+
+    chain = table(default_startup_topics(ControlParams.from_dict({})))
+    assert chain["/rov/odometry"] == (1, 4)  # reference, observer, controller, filter
+    assert chain["/rov/wrench"] == (1, 2)  # simulator + observer (input applied)
+    assert chain["/rov/disturbance_estimate"] == (1, 1)  # controller (feed-forward)
+    literal = table(
+        default_startup_topics(ControlParams.from_dict({"observer": {"input": "nominal"}}))
+    )
+    assert literal["/rov/wrench"] == (1, 1) and literal["/rov/wrench_nominal"] == (1, 2)
+    full = table(gl.simulator_startup_topics("cbf", "applied"))
+    assert full["/rov/odometry"] == (1, 5) and full["/rov/wrench"] == (1, 3)  # + recorder
+    assert full["/sim/ground_truth"] == (1, 2) and full["/sim/status"] == (1, 1)
+    assert parse_startup_topic("/x") == ("/x", 1, 1)
+    with pytest.raises(ValueError, match="topic:P:S"):
+        parse_startup_topic("/x:1")
