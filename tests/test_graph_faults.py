@@ -1,7 +1,7 @@
 """Faults at the graph's interface: corrupt inputs, a dead controller, a dead sensor driver.
 
 G's node tests cover each node alone; here the whole graph runs (lockstep, one process per node,
-own ROS_DOMAIN_ID in 160-179) and the assertions are on the recorded bag and the ground truth.
+own ROS_DOMAIN_ID in 190-199) and the assertions are on the recorded bag and the ground truth.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from rov_sim import graph_launch as gl
 REPO = Path(__file__).resolve().parents[1]
 PAPER = REPO / "scenarios" / "paper.yaml"
 DELTA_1_M = -0.08
-_domains = itertools.cycle(range(179, 159, -1))
+_domains = itertools.cycle(range(199, 189, -1))
 
 
 def _domain() -> int:
@@ -28,7 +28,7 @@ def _domain() -> int:
         d = next(_domains)
         if not gl.domain_in_use(d):
             return d
-    return gl.pick_domain_id(160, 179)
+    return gl.pick_domain_id(190, 199)
 
 
 def _x1_after_entry(per: dict[str, Any]) -> np.ndarray:
@@ -111,6 +111,81 @@ def test_corrupt_inputs_never_reach_the_wrench(tmp_path: Path) -> None:
     for node in ("observer", "controller", "filter"):
         log = (result.out_dir / "logs" / f"{node}.log").read_text()
         assert "rejected" in log, node
+
+
+class _FutureInjector(_Injector):
+    """NaN / Inf messages stamped in the future (on the sample grid, 1-5 samples ahead, and far
+    beyond the run) on every control-node input: rejected before any synchroniser, they must
+    change nothing at all."""
+
+    def __call__(self, group: gl.ProcessGroup, monitor: gl.GraphMonitor) -> None:
+        from geometry_msgs.msg import WrenchStamped
+        from nav_msgs.msg import Odometry
+        from rov_msgs_py import qos
+        from sensor_msgs.msg import Imu
+
+        if self.pubs is None:
+            self.pubs = {
+                t: monitor.node.create_publisher(m, t, qos.to_rclpy(qos.qos_for(t)))
+                for t, m in (
+                    (topics.ROV_ODOMETRY, Odometry),
+                    (topics.ROV_IMU, Imu),
+                    (topics.ROV_DISTURBANCE_ESTIMATE, WrenchStamped),
+                    (topics.ROV_WRENCH_NOMINAL, WrenchStamped),
+                )
+            }
+        now = monitor.snapshot().clock_ns
+        if not self.t0_ns <= now < self.t1_ns:
+            return
+        bad = (math.nan, math.inf, -math.inf)[self.sent % 3]
+        k = round(now * 15.0 / 1e9)
+        ahead = 1 + self.sent % 5
+        for stamp in (round((k + ahead) * 1e9 / 15.0), 10_000 * 1_000_000_000):
+            odom = conversions.odometry_to_msg(stamp, np.zeros(6), np.zeros(6))
+            odom.pose.pose.position.x = bad
+            self.pubs[topics.ROV_ODOMETRY].publish(odom)
+            imu = Imu()
+            imu.header = conversions.header(stamp, frames.BASE_LINK_FSD)
+            imu.orientation.w = 1.0
+            imu.linear_acceleration.x = bad
+            self.pubs[topics.ROV_IMU].publish(imu)
+            w = np.zeros(6)
+            w[0] = bad
+            for t in (topics.ROV_DISTURBANCE_ESTIMATE, topics.ROV_WRENCH_NOMINAL):
+                self.pubs[t].publish(conversions.wrench_to_msg(stamp, w))
+        self.sent += 1
+
+
+def test_non_finite_future_stamps_change_nothing(tmp_path: Path) -> None:
+    duration_s = 6.0
+    inject = _FutureInjector(1.0, 5.0)
+    runs = {}
+    for name, hooks in (("clean", None), ("injected", gl.RunHooks(while_running=inject))):
+        runs[name] = gl.run_graph(
+            PAPER, tmp_path / name, duration_s=duration_s, domain_id=_domain(), hooks=hooks
+        )
+        assert runs[name].ok, runs[name].failures
+    result = runs["injected"]
+    assert inject.sent >= 10
+    assert result.sim_status is not None and result.sim_status["missed_deadlines"] == 0
+    per = topic_series.load_series(result.bag_dir)
+    n = math.floor(duration_s * 15.0 + 1e-9)
+    genuine = [round(k * 1e9 / 15.0) for k in range(n)]
+    wrench = per[topics.ROV_WRENCH]
+    # Exactly one command per genuine sample: nothing stalled, nothing answered a bogus stamp.
+    np.testing.assert_array_equal(wrench["t_ns"], genuine)
+    state = per[topics.ROV_CBF_STATE]
+    np.testing.assert_array_equal(state["input_stale"], 0.0)
+    np.testing.assert_array_equal(state["input_fault"], 0.0)
+    # And the run is the clean run, bit for bit (lockstep determinism, DESIGN.md 5).
+    clean = topic_series.load_series(runs["clean"].bag_dir)
+    np.testing.assert_array_equal(wrench["tau"], clean[topics.ROV_WRENCH]["tau"])
+    np.testing.assert_array_equal(
+        per[topics.SIM_GROUND_TRUTH]["eta"], clean[topics.SIM_GROUND_TRUTH]["eta"]
+    )
+    for node in ("reference", "observer", "controller", "filter"):
+        log = (result.out_dir / "logs" / f"{node}.log").read_text()
+        assert "non-finite" in log, node
 
 
 def test_filter_keeps_vehicle_safe_without_nominal_controller(tmp_path: Path) -> None:
