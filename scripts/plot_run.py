@@ -55,16 +55,14 @@ def _is_bag(path: Path) -> bool:
 
 
 def load_bag(path: Path) -> Mapping[str, np.ndarray]:
-    """Series from an MCAP bag via rov_msgs_py.mcap_io (engineer E's loader)."""
-    try:
-        mcap_io = importlib.import_module("rov_msgs_py.mcap_io")
-    except ImportError as exc:  # pragma: no cover - depends on the installed packages
-        raise RuntimeError("reading a bag needs rov_msgs_py.mcap_io") from exc
-    for name in ("load_series", "read_series", "bag_to_series"):
-        fn = getattr(mcap_io, name, None)
-        if callable(fn):
-            return fn(path)
-    raise RuntimeError("rov_msgs_py.mcap_io has no load_series(path) function")
+    """Series from an MCAP bag (a bag directory, a run directory holding ``bag/``, or the file)."""
+    from rov_sim.bag_series import series_from_bag
+
+    if path.is_file():
+        path = path.parent
+    if path.is_dir() and not any(path.glob("*.mcap")) and (path / "bag").is_dir():
+        path = path / "bag"
+    return series_from_bag(path)
 
 
 # Tried in order; the first whose predicate accepts the path loads it.
