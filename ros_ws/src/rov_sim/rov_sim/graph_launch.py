@@ -128,6 +128,9 @@ def ros_env(domain_id: int, base: Mapping[str, str] | None = None) -> dict[str, 
         existing.insert(0, prefix)
     env["AMENT_PREFIX_PATH"] = os.pathsep.join(existing)
     env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+    # Fast DDS writes in the publishing thread instead of handing each sample to its async
+    # writer thread: one thread hand-off less per hop (4.9x vs 4.7x lockstep here, 60 s case).
+    env.setdefault("RMW_FASTRTPS_PUBLICATION_MODE", "SYNCHRONOUS")
     env["PYTHONUNBUFFERED"] = "1"
     env["MPLBACKEND"] = "Agg"
     # Log lines carry the node name and the wall time so that the per-node logs line up.
