@@ -194,9 +194,6 @@ def main(argv: list[str] | None = None) -> int:
         duration_s=args.realtime_s,
         domain_id=args.domain_id,
         hooks=gl.RunHooks(while_running=probe),
-        # Work-around: cbf_filter_node crashes ("Logger severity cannot be changed between
-        # calls") when odometry goes stale and then recovers, which the realtime start-up does.
-        overrides={"filter": {"odometry_timeout_s": 3600.0}},
         extra_processes={n: ("bench_graph", params) for n, (_m, params) in extra.items()},
         progress=True,
         extra_args={n: ["--relay", chain[n][0]] for n in chain},
