@@ -127,7 +127,13 @@ def test_lockstep_graph_matches_in_process_runner(run_a: gl.GraphRunResult, seri
     ref = run_closed_loop(load_scenario(run_a.scenario_file)).series
     assert ref["t_s"].size == series_a["t_s"].size
     np.testing.assert_array_equal(series_a["t_s"], ref["t_s"])
+    # DESIGN.md 5 / the issue: surge position within 1e-6 m at every sample. The whole pose agrees
+    # to round-off (the recorded truth passes through the Odometry quaternion), and since the
+    # in-process runner feeds every stage what the node reads from its message, the applied
+    # wrench is bit-identical.
     np.testing.assert_allclose(series_a["eta_true"][:, 0], ref["eta_true"][:, 0], rtol=0, atol=1e-6)
+    np.testing.assert_allclose(series_a["eta_true"], ref["eta_true"], rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(series_a["tau_applied"], ref["tau_applied"])
     np.testing.assert_array_equal(series_a["active"], ref["active"])
     np.testing.assert_array_equal(series_a["bounds_crossed"], ref["bounds_crossed"])
 

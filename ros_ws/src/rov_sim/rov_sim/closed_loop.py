@@ -28,6 +28,7 @@ from rov_control.cbf_filter import CbfDiagnostics
 from rov_control.control_chain import FilterStage, NominalStage, ObserverStage
 from rov_control.controller_params import ControlParams
 from rov_control.reference import reference_at
+from rov_msgs_py.enu_ned import euler_to_quaternion, quaternion_to_euler
 
 from rov_sim.metrics import compute_metrics, write_summary
 from rov_sim.plant import Plant
@@ -47,6 +48,19 @@ def sample_time_ns(k: int, rate_hz: float) -> int:
 def sample_count(duration_s: float, rate_hz: float) -> int:
     """Number of samples k = 0..K-1 with t_k < duration (the last interval ends at duration)."""
     return math.floor(duration_s * rate_hz + 1e-9)
+
+
+def as_published(eta: np.ndarray) -> np.ndarray:
+    """eta as a subscriber reads it from nav_msgs/Odometry or the reference message.
+
+    The messages carry the attitude as a quaternion, and zyx Euler angles -> quaternion -> Euler
+    angles is exact only to ~1e-16 rad. The graph's nodes see that round trip, so the in-process
+    runner applies the same conversion wherever a node would read a message; otherwise the two
+    runners drift apart from round-off through the chaotic tether snap dynamics.
+    """
+    out = np.array(eta, dtype=float)
+    out[3:6] = quaternion_to_euler(euler_to_quaternion(out[3], out[4], out[5]))
+    return out
 
 
 def sensor_seed(scenario: Scenario) -> int:
@@ -120,10 +134,12 @@ def run_closed_loop(
             t_ns = sample_time_ns(k, rate)
             t = t_ns * 1e-9
             truth = plant.output()
-            meas = sensors.sample(t, truth.eta, truth.nu, truth.nu_dot)
+            # Each input below is what the corresponding node reads from its message.
+            meas = sensors.sample(t, as_published(truth.eta), truth.nu, truth.nu_dot)
+            meas_eta = as_published(meas.eta)
             tau_hat = observer.update(
                 t,
-                meas.eta,
+                meas_eta,
                 meas.nu,
                 meas.specific_force_body,
                 meas.angular_rate_body,
@@ -131,15 +147,16 @@ def run_closed_loop(
                 float(prev_nominal[0]),
             )
             eta_ref, eta_ref_dot, eta_ref_ddot = reference_at(scenario.reference, t)
+            eta_ref = as_published(eta_ref)
             tau_nom = nominal.compute(
-                meas.eta, meas.nu, eta_ref, eta_ref_dot, eta_ref_ddot, tau_hat
+                meas_eta, meas.nu, eta_ref, eta_ref_dot, eta_ref_ddot, tau_hat
             )
-            out = safety.step(t, meas.eta, meas.nu, tau_nom, tau_hat)
+            out = safety.step(t, meas_eta, meas.nu, tau_nom, tau_hat)
 
             series["t_s"][k] = t
             series["eta_true"][k] = truth.eta
             series["nu_true"][k] = truth.nu
-            series["eta_meas"][k] = meas.eta
+            series["eta_meas"][k] = meas_eta
             series["nu_meas"][k] = meas.nu
             series["eta_ref"][k] = eta_ref
             series["tau_nominal"][k] = tau_nom
