@@ -16,7 +16,7 @@ setup(
     zip_safe=True,
     maintainer="ROV adaptive-CBF maintainers",
     maintainer_email="rov-cbf@example.org",
-    description="Interface contract of the ROV graph in Python: topic names, QoS, frame ids, message <->",
+    description="Interface contract of the ROV graph: topics, QoS, frames, conversions, MCAP",
     license="Apache-2.0",
     entry_points={
         "console_scripts": [

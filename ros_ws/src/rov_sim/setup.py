@@ -16,7 +16,7 @@ setup(
     zip_safe=True,
     maintainer="ROV adaptive-CBF maintainers",
     maintainer_email="rov-cbf@example.org",
-    description="6-DOF Fossen ROV plant with JONSWAP short-crested waves (Morison), current, MoorDyn",
+    description="6-DOF Fossen ROV plant, JONSWAP waves, current, MoorDyn tether, jet, sensors",
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
