@@ -16,7 +16,7 @@ setup(
     zip_safe=True,
     maintainer="ROV adaptive-CBF maintainers",
     maintainer_email="rov-cbf@example.org",
-    description="Disturbance observer (eq. 7), Lyapunov nominal surge controller (eq. 15, 17),",
+    description="Disturbance observer, Lyapunov surge control, sliding mode, adaptive CBF filter",
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
