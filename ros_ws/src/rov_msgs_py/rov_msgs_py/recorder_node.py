@@ -29,10 +29,13 @@ from typing import Any
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from . import mcap_io, qos, topics
+from .node_params import node_options
 
 
 @dataclass(frozen=True)
@@ -109,7 +112,7 @@ class Recorder(Node):
     """Subscribes raw to the configured topics and writes every message to the bag."""
 
     def __init__(self, **kwargs: Any) -> None:
-        super().__init__("recorder", **kwargs)
+        super().__init__("recorder", **node_options(**kwargs))
 
         def desc(text: str, kind: int) -> ParameterDescriptor:
             return ParameterDescriptor(description=text, type=kind, read_only=True)
@@ -161,6 +164,8 @@ class Recorder(Node):
                     self._callback(topic),
                     qos.to_rclpy(spec),
                     raw=True,
+                    # No default QoS event handlers: each is one more waitable per wake-up.
+                    event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False),
                 )
             )
         self.get_logger().info(f"recording {len(self._subs)} topics to {bag_dir}")
@@ -196,11 +201,16 @@ def main(args: list[str] | None = None) -> int:
     node = None
     try:
         node = Recorder()
+        # One executor for the node's lifetime: rclpy.spin_once(node) adds and removes the node on
+        # the global executor at every call, rebuilding its wait set per message (that was most
+        # of the recorder's CPU). The 50 ms timeout only bounds the reaction to a stop signal.
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
         while not stop.is_set() and rclpy.ok():
-            rclpy.spin_once(node, timeout_sec=0.05)
+            executor.spin_once(timeout_sec=0.05)
         # Drain what already arrived before closing.
         for _ in range(20):
-            rclpy.spin_once(node, timeout_sec=0.0)
+            executor.spin_once(timeout_sec=0.0)
         return 0
     except ValueError as e:
         print(f"recorder: {e}", file=sys.stderr)
