@@ -44,6 +44,39 @@ def _join(grid_ns: np.ndarray, t_ns: np.ndarray, values: np.ndarray) -> np.ndarr
     return out
 
 
+def _join_truth(grid_ns: np.ndarray, t_ns: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """Simulator output at each sample: the message with the sample's stamp (lockstep), else the
+    latest one at or before it (realtime: the simulator publishes every physics step on its own
+    clock and the sensors sample the latest truth they hold, so this is the state they saw to
+    within one physics step). NaN before the first message."""
+    out = _join(grid_ns, t_ns, values)
+    missing = np.isnan(out.reshape(grid_ns.size, -1)).any(axis=1)
+    if t_ns.size == 0 or not missing.any():
+        return out
+    order = np.argsort(t_ns, kind="stable")
+    ts, vs = np.asarray(t_ns)[order], values[order]
+    idx = np.searchsorted(ts, grid_ns[missing], side="right") - 1
+    fill = np.full((idx.size, *values.shape[1:]), np.nan)
+    ok = idx >= 0
+    fill[ok] = vs[idx[ok]]
+    out[missing] = fill
+    return out
+
+
+def _snap_to_grid(grid_ns: np.ndarray, stamp_s: np.ndarray, tol_ns: int = 1000) -> np.ndarray:
+    """Integer-ns stamps of /rov/cbf/state's float ``stamp_s``: a float64 of seconds since the
+    epoch (realtime, system clock) resolves only ~0.2 us, so each is snapped to the nearest
+    sample stamp within ``tol_ns``; stamps farther from every sample stay as rounded."""
+    st_ns = np.round(stamp_s * 1e9).astype(np.int64)
+    if grid_ns.size == 0 or st_ns.size == 0:
+        return st_ns
+    j = np.searchsorted(grid_ns, st_ns)
+    lo = grid_ns[np.clip(j - 1, 0, grid_ns.size - 1)]
+    hi = grid_ns[np.clip(j, 0, grid_ns.size - 1)]
+    nearest = np.where(np.abs(st_ns - lo) <= np.abs(st_ns - hi), lo, hi)
+    return np.where(np.abs(st_ns - nearest) <= tol_ns, nearest, st_ns)
+
+
 def sim_status(bag: str | Path) -> dict[str, Any] | None:
     """The simulator's JSON end-of-run status, if it was recorded."""
     status = None
@@ -71,9 +104,15 @@ def series_from_bag(bag: str | Path) -> dict[str, np.ndarray]:
             return empty6
         return s["t_ns"], np.asarray(s[key], dtype=float)
 
-    series: dict[str, np.ndarray] = {"t_s": grid * 1e-9, "t_ns": grid.astype(np.int64)}
-    series["eta_true"] = _join(grid, *get(topics.SIM_GROUND_TRUTH, "eta"))
-    series["nu_true"] = _join(grid, *get(topics.SIM_GROUND_TRUTH, "nu"))
+    # t_s counts from the first sample (0 in lockstep, where stamps are sim time; the system
+    # clock's epoch in realtime), so that scenario times (jet switch-on, metrics) line up in both
+    # modes; t_ns keeps the stamps themselves.
+    series: dict[str, np.ndarray] = {
+        "t_s": (grid - grid[0]) * 1e-9,
+        "t_ns": grid.astype(np.int64),
+    }
+    series["eta_true"] = _join_truth(grid, *get(topics.SIM_GROUND_TRUTH, "eta"))
+    series["nu_true"] = _join_truth(grid, *get(topics.SIM_GROUND_TRUTH, "nu"))
     series["eta_meas"] = _join(grid, *get(topics.ROV_ODOMETRY, "eta"))
     series["nu_meas"] = _join(grid, *get(topics.ROV_ODOMETRY, "nu"))
     series["eta_ref"] = _join(grid, *get(topics.ROV_REFERENCE, "eta_ref"))
@@ -81,12 +120,12 @@ def series_from_bag(bag: str | Path) -> dict[str, np.ndarray]:
     series["tau_applied"] = _join(grid, *get(topics.ROV_WRENCH, "tau"))
     series["tau_hat_surge_n"] = _join(grid, *get(topics.ROV_DISTURBANCE_ESTIMATE, "tau"))[:, 0]
     for key in DISTURBANCE_KEYS:
-        series[f"dist_{key}"] = _join(grid, *get(topics.SIM_DISTURBANCE[key], "tau"))
+        series[f"dist_{key}"] = _join_truth(grid, *get(topics.SIM_DISTURBANCE[key], "tau"))
 
     state = per_topic.get(topics.ROV_CBF_STATE)
     labels = cbf_state.CBF_STATE_LABELS
     if state is not None and "stamp_s" in state:
-        st_ns = np.round(np.asarray(state["stamp_s"]) * 1e9).astype(np.int64)
+        st_ns = _snap_to_grid(grid, np.asarray(state["stamp_s"], dtype=float))
         on_grid = np.isin(st_ns, grid)
         for key in labels:
             series[key] = _join(grid, st_ns, np.asarray(state[key], dtype=float))

@@ -204,10 +204,13 @@ class SimulatorNode(Node):
         )
         self._startup_expect = [parse_startup_topic(e) for e in self.startup_topics]
         rate = self.scenario.timing.sample_rate_hz
+        # Realtime default: every physics step, so that a command arriving a few ms after its
+        # sample acts from the next 1/60 s step instead of being held back a whole 1/15 s sample
+        # (a sample of delay destabilises the paper's T1 = 0.01 s CBF loop: docs/nodes.md).
         self.realtime_rate_hz = declare_value(
             self,
             "realtime_rate_hz",
-            float(rate),
+            1.0 / self.scenario.timing.physics_step_s,
             "realtime: physics publication rate [Hz] (a divisor of 1/timing.physics_step_s)",
             check_positive,
         )
@@ -337,9 +340,9 @@ class SimulatorNode(Node):
             return
         if not self._started:
             now = time.monotonic()
-            if self.time_mode == "realtime":
-                self._start()
-            elif self._discovered_at is None:
+            # Both modes wait for the graph: in realtime the wall clock starts only once the
+            # consumers are matched, so no simulated second passes unobserved.
+            if self._discovered_at is None:
                 if self._graph_ready():
                     self._discovered_at = now
                 elif now - self._startup_t0 > self.startup_timeout_s:
