@@ -47,9 +47,9 @@ from rov_msgs_py.node_params import (
     declare_tree,
     declare_value,
     lean_publisher,
-    lean_subscription,
     node_options,
     run_node,
+    synced_subscription,
 )
 from std_msgs.msg import Float64MultiArray
 
@@ -188,30 +188,21 @@ class CbfFilterNode(Node):
     def _subscribe(
         self, msg_type: type, topic: str, channel: str, convert: Callable[[Any], Any]
     ) -> None:
-        def callback(msg: Any) -> None:
-            try:
-                t_ns = conversions.stamp_ns(msg)
-                # Checked before the synchroniser sees the stamp: a non-finite message with a
-                # bogus (e.g. far-future) stamp must not move any stamp floor.
-                if not conversions.is_finite_message(msg):
-                    self._reject_non_finite(channel, t_ns)
-                    return
-                value = convert(msg)
-            except ValueError as exc:
-                self.get_logger().warning(f"{channel}: {exc}", throttle_duration_sec=1.0)
-                return
-            result = self.sync.add(channel, t_ns, value, time.monotonic_ns())
-            if not result.accepted:
-                self.get_logger().warning(
-                    f"{channel}: stamp {t_ns} ns rejected ({result.reason})",
-                    throttle_duration_sec=1.0,
-                )
-                return
-            if channel == "odometry":
-                self._last_odometry_ns = t_ns
-            self._poll()
+        synced_subscription(
+            self,
+            self.sync,
+            msg_type,
+            topic,
+            channel,
+            convert,
+            self._on_accepted,
+            on_non_finite=self._reject_non_finite,
+        )
 
-        lean_subscription(self, msg_type, topic, callback, qos.to_rclpy(qos.qos_for(topic)))
+    def _on_accepted(self, channel: str, t_ns: int) -> None:
+        if channel == "odometry":
+            self._last_odometry_ns = t_ns
+        self._poll()
 
     def _reject_non_finite(self, channel: str, t_ns: int) -> None:
         self.get_logger().warning(

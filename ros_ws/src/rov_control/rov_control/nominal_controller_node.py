@@ -33,9 +33,9 @@ from rov_msgs_py.node_params import (
     declare_sync_timeout,
     declare_tree,
     lean_publisher,
-    lean_subscription,
     node_options,
     run_node,
+    synced_subscription,
 )
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
@@ -107,28 +107,9 @@ class NominalControllerNode(Node):
     def _subscribe(
         self, msg_type: type, topic: str, channel: str, convert: Callable[[Any], Any]
     ) -> None:
-        def callback(msg: Any) -> None:
-            if not conversions.is_finite_message(msg):
-                self.get_logger().warning(
-                    f"{channel}: non-finite message rejected", throttle_duration_sec=1.0
-                )
-                return
-            try:
-                value = convert(msg)
-                t_ns = conversions.stamp_ns(msg)
-            except ValueError as exc:
-                self.get_logger().warning(f"{channel}: {exc}", throttle_duration_sec=1.0)
-                return
-            result = self.sync.add(channel, t_ns, value, time.monotonic_ns())
-            if not result.accepted:
-                self.get_logger().warning(
-                    f"{channel}: stamp {t_ns} ns rejected ({result.reason})",
-                    throttle_duration_sec=1.0,
-                )
-                return
-            self._poll()
-
-        lean_subscription(self, msg_type, topic, callback, qos.to_rclpy(qos.qos_for(topic)))
+        synced_subscription(
+            self, self.sync, msg_type, topic, channel, convert, lambda _c, _t: self._poll()
+        )
 
     def _poll(self) -> None:
         for sample in self.sync.poll(time.monotonic_ns()):
