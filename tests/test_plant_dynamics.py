@@ -113,7 +113,6 @@ def test_jet_step_appears_at_its_time() -> None:
 
 
 def test_disturbances_sum_to_total_in_the_full_case() -> None:
-    pytest.importorskip("moordyn")
     with Plant(scenario(jet={"on_time_s": 0.5})) as p:
         dt = p.scenario.timing.sample_period_s
         for _ in range(30):

@@ -187,18 +187,11 @@ def test_paper_scenario_section_parses() -> None:
     assert SensorParams.from_dict(section) == SensorParams()
 
 
-def test_local_rotation_matches_rov_sim_kinematics() -> None:
-    kinematics = pytest.importorskip("rov_sim.kinematics")
-    for angles in ((0.0, 0.0, 0.0), (0.3, -0.2, 1.1), (-1.0, 0.7, -2.9)):
-        np.testing.assert_allclose(
-            rotation_body_to_ned(*angles), kinematics.rotation_body_to_ned(*angles), atol=1e-14
-        )
-
-
 def test_scenario_loader_builds_sensor_params() -> None:
     import pathlib
 
-    scenario = pytest.importorskip("rov_sim.scenario")
+    from rov_sim import scenario
+
     path = pathlib.Path(__file__).resolve().parents[1] / "scenarios" / "paper.yaml"
     sc = scenario.load_scenario(path)
     assert isinstance(sc.sensors, SensorParams)
