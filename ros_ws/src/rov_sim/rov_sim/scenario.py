@@ -54,6 +54,20 @@ def check_keys(section: str, d: Mapping[str, Any], allowed: Iterable[str]) -> No
             raise _fail(section, str(key), d[key], f"one of the known keys ({', '.join(allowed)})")
 
 
+def reject_unknown_fields(section: str, d: Mapping[str, Any], params_cls: type) -> None:
+    """Reject keys of ``d`` that are not fields of the frozen params dataclass ``params_cls``
+    (``"<section>.<key> = <value>: unknown key (allowed: ...)"``)."""
+    from dataclasses import fields
+
+    known = {f.name for f in fields(params_cls)}
+    unknown = sorted(set(d) - known)
+    if unknown:
+        raise ValueError(
+            f"{section}.{unknown[0]} = {d[unknown[0]]!r}: unknown key "
+            f"(allowed: {', '.join(sorted(known))})"
+        )
+
+
 def _bounds_text(gt: float | None, ge: float | None, lt: float | None, le: float | None) -> str:
     parts = []
     if gt is not None:

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from rov_sim.kinematics import rotation_body_to_ned
+from rov_sim.scenario import reject_unknown_fields
 
 __all__ = [
     "Measurement",
@@ -63,13 +64,7 @@ class SensorParams:
         """Build from the ``sensors`` section of a scenario; unknown keys are an error."""
         if d is None:
             return cls()
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(d) - known)
-        if unknown:
-            raise ValueError(
-                f"sensors.{unknown[0]} = {d[unknown[0]]!r}: unknown key "
-                f"(allowed: {', '.join(sorted(known))})"
-            )
+        reject_unknown_fields("sensors", d, cls)
         return cls(**{k: float(v) if _is_real(v) else v for k, v in d.items()})
 
     @property

@@ -30,12 +30,14 @@ import shutil
 import sys
 import tempfile
 from collections.abc import Callable, Iterator, Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any, Protocol
 
 import cmoordyn
 import moordyn
 import numpy as np
+
+from rov_sim.scenario import reject_unknown_fields
 
 __all__ = [
     "TIME_SCHEMES",
@@ -190,13 +192,7 @@ class TetherParams:
         """Build from the ``tether`` section of a scenario; unknown keys are an error."""
         if d is None:
             return cls()
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(d) - known)
-        if unknown:
-            raise ValueError(
-                f"tether.{unknown[0]} = {d[unknown[0]]!r}: unknown key "
-                f"(allowed: {', '.join(sorted(known))})"
-            )
+        reject_unknown_fields("tether", d, cls)
         kw: dict[str, Any] = {}
         for k, v in d.items():
             if k == "topside_ned_m":

@@ -26,12 +26,14 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any
 
 import numpy as np
 from scipy import integrate, special
+
+from rov_sim.scenario import reject_unknown_fields
 
 __all__ = [
     "WaveField",
@@ -102,13 +104,7 @@ class WaveParams:
         """Build from the ``waves`` section of a scenario; unknown keys are an error."""
         if d is None:
             return cls()
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(d) - known)
-        if unknown:
-            raise ValueError(
-                f"waves.{unknown[0]} = {d[unknown[0]]!r}: unknown key "
-                f"(allowed: {', '.join(sorted(known))})"
-            )
+        reject_unknown_fields("waves", d, cls)
         return cls(**dict(d))
 
     @property
