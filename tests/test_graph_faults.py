@@ -67,22 +67,31 @@ class _Injector:
         if not self.t0_ns <= now < self.t1_ns:
             return
         bad = (math.nan, math.inf, -math.inf)[self.sent % 3]
+        self.inject(now, bad)
+        self.sent += 1
+
+    @staticmethod
+    def bad_imu(stamp_ns: int, bad: float) -> Any:
+        from sensor_msgs.msg import Imu
+
+        imu = Imu()
+        imu.header = conversions.header(stamp_ns, frames.BASE_LINK_FSD)
+        imu.orientation.w = 1.0
+        imu.linear_acceleration.x = bad
+        return imu
+
+    def inject(self, now: int, bad: float) -> None:
         odom = conversions.odometry_to_msg(now, np.zeros(6), np.zeros(6))
         odom.pose.pose.position.x = bad
         self.pubs[topics.ROV_ODOMETRY].publish(odom)
         old = conversions.odometry_to_msg(now - 1_000_000_000, np.full(6, 0.01), np.zeros(6))
         self.pubs[topics.ROV_ODOMETRY].publish(old)  # finite, out of order
-        imu = Imu()
-        imu.header = conversions.header(now, frames.BASE_LINK_FSD)
-        imu.orientation.w = 1.0
-        imu.linear_acceleration.x = bad
-        self.pubs[topics.ROV_IMU].publish(imu)
+        self.pubs[topics.ROV_IMU].publish(self.bad_imu(now, bad))
         for t in (topics.ROV_DISTURBANCE_ESTIMATE, topics.ROV_WRENCH_NOMINAL):
             w = np.zeros(6)
             w[0] = bad
             self.pubs[t].publish(conversions.wrench_to_msg(now, w))
             self.pubs[t].publish(conversions.wrench_to_msg(now - 1_000_000_000, np.ones(6)))
-        self.sent += 1
 
 
 def test_corrupt_inputs_never_reach_the_wrench(tmp_path: Path) -> None:
@@ -118,42 +127,18 @@ class _FutureInjector(_Injector):
     beyond the run) on every control-node input: rejected before any synchroniser, they must
     change nothing at all."""
 
-    def __call__(self, group: gl.ProcessGroup, monitor: gl.GraphMonitor) -> None:
-        from geometry_msgs.msg import WrenchStamped
-        from nav_msgs.msg import Odometry
-        from rov_msgs_py import qos
-        from sensor_msgs.msg import Imu
-
-        if self.pubs is None:
-            self.pubs = {
-                t: monitor.node.create_publisher(m, t, qos.to_rclpy(qos.qos_for(t)))
-                for t, m in (
-                    (topics.ROV_ODOMETRY, Odometry),
-                    (topics.ROV_IMU, Imu),
-                    (topics.ROV_DISTURBANCE_ESTIMATE, WrenchStamped),
-                    (topics.ROV_WRENCH_NOMINAL, WrenchStamped),
-                )
-            }
-        now = monitor.snapshot().clock_ns
-        if not self.t0_ns <= now < self.t1_ns:
-            return
-        bad = (math.nan, math.inf, -math.inf)[self.sent % 3]
+    def inject(self, now: int, bad: float) -> None:
         k = round(now * 15.0 / 1e9)
         ahead = 1 + self.sent % 5
         for stamp in (round((k + ahead) * 1e9 / 15.0), 10_000 * 1_000_000_000):
             odom = conversions.odometry_to_msg(stamp, np.zeros(6), np.zeros(6))
             odom.pose.pose.position.x = bad
             self.pubs[topics.ROV_ODOMETRY].publish(odom)
-            imu = Imu()
-            imu.header = conversions.header(stamp, frames.BASE_LINK_FSD)
-            imu.orientation.w = 1.0
-            imu.linear_acceleration.x = bad
-            self.pubs[topics.ROV_IMU].publish(imu)
+            self.pubs[topics.ROV_IMU].publish(self.bad_imu(stamp, bad))
             w = np.zeros(6)
             w[0] = bad
             for t in (topics.ROV_DISTURBANCE_ESTIMATE, topics.ROV_WRENCH_NOMINAL):
                 self.pubs[t].publish(conversions.wrench_to_msg(stamp, w))
-        self.sent += 1
 
 
 def test_non_finite_future_stamps_change_nothing(tmp_path: Path) -> None:
