@@ -76,8 +76,8 @@ def cvxpy_times_us(n: int, seed: int) -> np.ndarray:
 def inprocess_realtime_factor(duration_s: float = 10.0) -> float:
     """Simulated / wall seconds of rov_sim.closed_loop on the paper scenario; nan if unavailable."""
     try:
-        from rov_sim.closed_loop import run_closed_loop
-        from rov_sim.scenario import load_scenario
+        from rov_bringup.closed_loop import run_closed_loop
+        from rov_bringup.scenario import load_scenario
     except ImportError:
         return math.nan
     scenario = load_scenario(REPO / "scenarios" / "paper.yaml")

@@ -150,13 +150,13 @@ def main(argv: list[str] | None = None) -> int:
     args, _ros = p.parse_known_args(argv)
     if args.relay:
         return _relay_main(args.relay)
-    from rov_sim import graph_launch as gl
+    from rov_bringup import graph_run
 
     out = args.out or Path(tempfile.mkdtemp(prefix="bench_graph_"))
     report: dict[str, object] = {"machine_cpus": os.cpu_count()}
 
     # 1. lockstep
-    lock = gl.run_graph(
+    lock = graph_run.run_graph(
         args.scenario,
         out / "lockstep",
         duration_s=args.lockstep_s,
@@ -187,13 +187,13 @@ def main(argv: list[str] | None = None) -> int:
         for name, (_role, src, dst) in chain.items()
     }
     probe = LatencyProbe()
-    rt = gl.run_graph(
+    rt = graph_run.run_graph(
         args.scenario,
         out / "realtime",
         mode="realtime",
         duration_s=args.realtime_s,
         domain_id=args.domain_id,
-        hooks=gl.RunHooks(while_running=probe),
+        hooks=graph_run.RunHooks(while_running=probe),
         extra_processes={n: ("bench_graph", params) for n, (_m, params) in extra.items()},
         progress=True,
         extra_args={n: ["--relay", chain[n][0]] for n in chain},

@@ -21,8 +21,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from rov_bringup.scenario import Scenario, load_scenario, scenario_from_dict
 from rov_sim.plant import Plant
-from rov_sim.scenario import Scenario, load_scenario
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -38,7 +38,7 @@ def build(base: dict[str, Any], toggles: dict[str, bool]) -> Scenario:
     raw = copy.deepcopy(base)
     for section, enabled in toggles.items():
         raw[section] = {**raw.get(section, {}), "enabled": enabled}
-    return Scenario.from_dict(raw)
+    return scenario_from_dict(raw)
 
 
 def run(scenario: Scenario, duration_s: float) -> tuple[float, float]:

@@ -25,8 +25,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from rov_sim.figures import write_all_figures
-from rov_sim.metrics import compute_metrics, json_safe, write_summary
+from rov_bringup.figures import write_all_figures
+from rov_bringup.metrics import compute_metrics, json_safe, write_summary
 
 SeriesLoader = Callable[[Path], Mapping[str, np.ndarray]]
 PAPER_DELTA_2_M, PAPER_DELTA_1_M = -0.15, -0.08
@@ -56,7 +56,7 @@ def _is_bag(path: Path) -> bool:
 
 def load_bag(path: Path) -> Mapping[str, np.ndarray]:
     """Series from an MCAP bag (a bag directory, a run directory holding ``bag/``, or the file)."""
-    from rov_sim.bag_series import series_from_bag
+    from rov_bringup.bag_series import series_from_bag
 
     if path.is_file():
         path = path.parent

@@ -13,8 +13,8 @@ import json
 import sys
 from pathlib import Path
 
-from rov_sim.closed_loop import run_closed_loop, write_run
-from rov_sim.scenario import load_scenario
+from rov_bringup.closed_loop import run_closed_loop, write_run
+from rov_bringup.scenario import load_scenario
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -19,14 +19,14 @@ import sys
 import time
 from pathlib import Path
 
-from rov_sim import graph_launch
-from rov_sim.bag_series import write_outputs
+from rov_bringup import graph_run, params_files
+from rov_bringup.bag_series import write_outputs
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("scenario", type=Path, help="scenario YAML (scenarios/*.yaml)")
-    p.add_argument("--mode", choices=graph_launch.TIME_MODES, default="lockstep")
+    p.add_argument("--mode", choices=params_files.TIME_MODES, default="lockstep")
     p.add_argument(
         "--out", type=Path, default=None, help="output directory (default runs/<name>_<time>)"
     )
@@ -48,7 +48,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     out = args.out or Path("runs") / f"{args.scenario.stem}_{time.strftime('%Y%m%d_%H%M%S')}"
-    result = graph_launch.run_graph(
+    result = graph_run.run_graph(
         args.scenario,
         out,
         mode=args.mode,

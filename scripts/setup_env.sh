@@ -17,7 +17,7 @@ if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
   echo "[setup] installing pinned dependencies (first run takes a few minutes)"
   .venv/bin/python -m pip install --quiet --upgrade pip
   .venv/bin/python -m pip install --quiet -r requirements.txt
-  for pkg in rov_msgs_py rov_control rov_sim; do
+  for pkg in rov_msgs_py rov_control rov_sim rov_bringup; do
     .venv/bin/python -m pip install --quiet --no-deps --no-build-isolation -e "ros_ws/src/$pkg"
   done
   echo "$want" > "$stamp"

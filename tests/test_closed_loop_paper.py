@@ -15,13 +15,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from rov_sim.closed_loop import (
+from rov_bringup.closed_loop import (
     run_closed_loop,
     sample_count,
     sample_time_ns,
     write_run,
 )
-from rov_sim.scenario import load_scenario
+from rov_bringup.scenario import load_scenario
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 
@@ -120,9 +120,9 @@ def test_fig2b_initial_estimate_transient_settles_within_0_3_s() -> None:
     assert abs(tau0) > 20.0  # a real step to converge from (about 51 N in the paper)
     raw = dict(scenario.raw)
     raw["control"] = {**raw["control"], "observer": {"initial_estimate_n": tau0}}
-    from rov_sim.scenario import Scenario
+    from rov_bringup.scenario import scenario_from_dict
 
-    from_truth = run_closed_loop(Scenario.from_dict(raw)).series
+    from_truth = run_closed_loop(scenario_from_dict(raw)).series
     assert np.array_equal(from_zero["eta_true"], from_truth["eta_true"])  # open loop indeed
     transient = from_zero["tau_hat_surge_n"] - from_truth["tau_hat_surge_n"]
     t = from_zero["t_s"]

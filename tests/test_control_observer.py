@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 import pytest
-from rov_control.kinematics import rotation_body_to_ned
 from rov_control.observer import (
     STATUS_INVALID_INPUT,
     STATUS_NON_INCREASING_TIME,
@@ -17,6 +16,7 @@ from rov_control.observer import (
     surge_acceleration_from_imu,
 )
 from rov_control.surge_model import SurgeModelParams, drag_force, dynamics
+from rov_msgs_py.kinematics import rotation_body_to_ned
 
 DT = 1.0 / 15.0
 

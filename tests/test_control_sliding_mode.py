@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 import yaml
 from rov_control.controller_params import ControlParams
-from rov_control.kinematics import attitude_rate_matrix, jacobian, rotation_body_to_ned
 from rov_control.reference import ReferenceParams, reference_at
 from rov_control.sliding_mode import (
     SlidingModeController,
@@ -17,11 +16,12 @@ from rov_control.sliding_mode import (
     damping_force,
     restoring_force,
 )
+from rov_msgs_py.kinematics import J, attitude_rate_matrix, rotation_body_to_ned
 
 SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "paper.yaml"
 
 
-def test_rotation_and_jacobian() -> None:
+def test_rotation_and_J() -> None:
     r = rotation_body_to_ned(0.1, -0.2, 0.3)
     assert np.allclose(r.T @ r, np.eye(3), atol=1e-14)
     assert np.linalg.det(r) == pytest.approx(1.0)
@@ -29,7 +29,7 @@ def test_rotation_and_jacobian() -> None:
     assert np.allclose(rotation_body_to_ned(0, 0, math.pi / 2) @ [1, 0, 0], [0, 1, 0], atol=1e-15)
     # T_Theta maps body rates to Euler rates: a pure yaw rate at zero attitude is psi_dot.
     assert np.allclose(attitude_rate_matrix(0, 0) @ [0, 0, 0.5], [0, 0, 0.5])
-    assert jacobian(np.zeros(6)) == pytest.approx(np.eye(6))
+    assert J(np.zeros(6)) == pytest.approx(np.eye(6))
 
 
 def _closed_loop(params: SlidingModeParams, eta0: np.ndarray, duration: float):
@@ -48,7 +48,7 @@ def _closed_loop(params: SlidingModeParams, eta0: np.ndarray, duration: float):
                 out.tau_body - damping_force(params, nu) - restoring_force(params, eta)
             ) / inertia
             nu = nu + dt / sub * nu_dot
-            eta = eta + dt / sub * (jacobian(eta) @ nu)
+            eta = eta + dt / sub * (J(eta) @ nu)
     return eta, out
 
 

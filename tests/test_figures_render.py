@@ -7,7 +7,7 @@ import sys
 import matplotlib.image as mpimg
 import numpy as np
 import pytest
-from rov_sim.figures import (
+from rov_bringup.figures import (
     DPI,
     figure_3,
     figure_4,
@@ -125,7 +125,7 @@ def test_too_short_series_rejected(tmp_path) -> None:
 
 def test_moving_fraction_on_records_shorter_than_the_window() -> None:
     """A 2 s run with a 5 s window keeps its length; the window is the whole record."""
-    from rov_sim.figures import moving_fraction
+    from rov_bringup.figures import moving_fraction
 
     t = np.arange(30) / 15.0
     a = (t >= 1.0).astype(float)  # 15 of 30 samples active

@@ -15,10 +15,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from rov_msgs_py import bag_series as topic_series
-from rov_msgs_py import mcap_io, topics
-from rov_sim import graph_launch as gl
-from rov_sim.bag_series import series_from_bag
+from rov_bringup import graph_run, params_files, processes, ros_environment
+from rov_bringup.bag_series import series_from_bag
+from rov_msgs_py import mcap_io, topic_series, topics, wiring
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER = REPO / "scenarios" / "paper.yaml"
@@ -31,24 +30,24 @@ _domains = itertools.cycle(range(180, 190))
 def _domain() -> int:
     for _ in range(20):
         d = next(_domains)
-        if not gl.domain_in_use(d):
+        if not ros_environment.domain_in_use(d):
             return d
-    return gl.pick_domain_id(180, 189)
+    return ros_environment.pick_domain_id(180, 189)
 
 
-def _run(out: Path, duration_s: float = DURATION_S, **kw: object) -> gl.GraphRunResult:
-    result = gl.run_graph(PAPER, out, duration_s=duration_s, domain_id=_domain(), **kw)
+def _run(out: Path, duration_s: float = DURATION_S, **kw: object) -> graph_run.GraphRunResult:
+    result = graph_run.run_graph(PAPER, out, duration_s=duration_s, domain_id=_domain(), **kw)
     assert result.bag_dir.joinpath("metadata.yaml").is_file(), result.failures
     return result
 
 
 @pytest.fixture(scope="module")
-def run_a(tmp_path_factory: pytest.TempPathFactory) -> gl.GraphRunResult:
+def run_a(tmp_path_factory: pytest.TempPathFactory) -> graph_run.GraphRunResult:
     return _run(tmp_path_factory.mktemp("graph") / "a")
 
 
 @pytest.fixture(scope="module")
-def series_a(run_a: gl.GraphRunResult) -> dict[str, np.ndarray]:
+def series_a(run_a: graph_run.GraphRunResult) -> dict[str, np.ndarray]:
     return series_from_bag(run_a.bag_dir)
 
 
@@ -58,7 +57,7 @@ def _wrench_by_stamp(bag: Path) -> dict[int, np.ndarray]:
 
 
 # ---------------------------------------------------------------- graph
-def test_every_node_alive_to_the_end(run_a: gl.GraphRunResult) -> None:
+def test_every_node_alive_to_the_end(run_a: graph_run.GraphRunResult) -> None:
     assert run_a.ok, run_a.failures
     assert run_a.exit_codes["simulator"] == 0
     assert run_a.sim_status is not None and run_a.sim_status["missed_deadlines"] == 0
@@ -74,7 +73,7 @@ def test_odometry_at_15_hz(series_a: dict[str, np.ndarray]) -> None:
     assert spacing.min() >= 66_666_666 and spacing.max() <= 66_666_667
 
 
-def test_each_stage_stamped_with_its_input(run_a: gl.GraphRunResult) -> None:
+def test_each_stage_stamped_with_its_input(run_a: graph_run.GraphRunResult) -> None:
     per = topic_series.load_series(run_a.bag_dir)
     odom = per[topics.ROV_ODOMETRY]["t_ns"]
     for topic in (
@@ -94,7 +93,7 @@ def test_each_stage_stamped_with_its_input(run_a: gl.GraphRunResult) -> None:
     )
 
 
-def test_bag_read_by_three_readers(run_a: gl.GraphRunResult) -> None:
+def test_bag_read_by_three_readers(run_a: graph_run.GraphRunResult) -> None:
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
     from rosbags.highlevel import AnyReader
@@ -120,9 +119,11 @@ def test_bag_read_by_three_readers(run_a: gl.GraphRunResult) -> None:
 
 
 # ---------------------------------------------------------------- equivalence
-def test_lockstep_graph_matches_in_process_runner(run_a: gl.GraphRunResult, series_a) -> None:
-    from rov_sim.closed_loop import run_closed_loop
-    from rov_sim.scenario import load_scenario
+def test_lockstep_graph_matches_in_process_runner(
+    run_a: graph_run.GraphRunResult, series_a
+) -> None:
+    from rov_bringup.closed_loop import run_closed_loop
+    from rov_bringup.scenario import load_scenario
 
     ref = run_closed_loop(load_scenario(run_a.scenario_file)).series
     assert ref["t_s"].size == series_a["t_s"].size
@@ -140,7 +141,7 @@ def test_lockstep_graph_matches_in_process_runner(run_a: gl.GraphRunResult, seri
 
 # ---------------------------------------------------------------- determinism
 def test_two_lockstep_runs_record_identical_wrench(
-    run_a: gl.GraphRunResult, tmp_path: Path
+    run_a: graph_run.GraphRunResult, tmp_path: Path
 ) -> None:
     run_b = _run(tmp_path / "b")
     assert run_b.ok, run_b.failures
@@ -164,21 +165,21 @@ REPLAY_EXPECT = (
 )
 
 
-def test_replay_reproduces_recorded_wrench(run_a: gl.GraphRunResult, tmp_path: Path) -> None:
+def test_replay_reproduces_recorded_wrench(run_a: graph_run.GraphRunResult, tmp_path: Path) -> None:
     """Fresh control nodes fed the recorded sensor stream sample by sample (replay_bag.py
     --lockstep, acknowledged by /rov/wrench) give back the recorded wrench at every stamp."""
     domain = _domain()
-    env = gl.ros_env(domain)
-    raw, scenario_file = gl.prepare_scenario(run_a.scenario_file, tmp_path)
-    params = gl.node_parameters(raw, scenario_file, "lockstep", tmp_path / "bag")
-    group = gl.ProcessGroup(tmp_path / "logs", env)
+    env = ros_environment.ros_env(domain)
+    raw, scenario_file = params_files.prepare_scenario(run_a.scenario_file, tmp_path)
+    params = params_files.node_parameters(raw, scenario_file, "lockstep", tmp_path / "bag")
+    group = processes.ProcessGroup(tmp_path / "logs", env)
     acks = tmp_path / "acks.npz"
     try:
-        for name in gl.CONTROL_NODES:
+        for name in wiring.CONTROL_NODES:
             group.start(
                 name,
-                gl.NODE_MODULES[name],
-                gl.write_params_file(tmp_path / "params" / f"{name}.yaml", params[name]),
+                wiring.NODE_MODULES[name],
+                params_files.write_params_file(tmp_path / "params" / f"{name}.yaml", params[name]),
             )
         cmd = [sys.executable, str(REPO / "scripts" / "replay_bag.py"), str(run_a.bag_dir)]
         cmd += ["--topics", topics.ROV_ODOMETRY, topics.ROV_IMU, "--lockstep"]
@@ -186,7 +187,7 @@ def test_replay_reproduces_recorded_wrench(run_a: gl.GraphRunResult, tmp_path: P
         cmd += ["--wait-matched-s", "60", "--ack-out", str(acks), "--domain-id", str(domain)]
         done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=180)
         assert done.returncode == 0, done.stderr
-        assert group.alive() == list(gl.CONTROL_NODES)
+        assert group.alive() == list(wiring.CONTROL_NODES)
     finally:
         group.stop()
     recorded = _wrench_by_stamp(run_a.bag_dir)

@@ -13,9 +13,8 @@ from typing import Any
 
 import numpy as np
 import pytest
-from rov_msgs_py import bag_series as topic_series
-from rov_msgs_py import conversions, frames, topics
-from rov_sim import graph_launch as gl
+from rov_bringup import graph_run, monitor, processes, ros_environment
+from rov_msgs_py import conversions, frames, topic_series, topics, wiring
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER = REPO / "scenarios" / "paper.yaml"
@@ -26,9 +25,9 @@ _domains = itertools.cycle(range(199, 189, -1))
 def _domain() -> int:
     for _ in range(20):
         d = next(_domains)
-        if not gl.domain_in_use(d):
+        if not ros_environment.domain_in_use(d):
             return d
-    return gl.pick_domain_id(190, 199)
+    return ros_environment.pick_domain_id(190, 199)
 
 
 def _x1_after_entry(per: dict[str, Any]) -> np.ndarray:
@@ -47,7 +46,7 @@ class _Injector:
         self.pubs: dict[str, Any] | None = None
         self.sent = 0
 
-    def __call__(self, group: gl.ProcessGroup, monitor: gl.GraphMonitor) -> None:
+    def __call__(self, group: processes.ProcessGroup, monitor: monitor.GraphMonitor) -> None:
         from geometry_msgs.msg import WrenchStamped
         from nav_msgs.msg import Odometry
         from rov_msgs_py import qos
@@ -96,12 +95,12 @@ class _Injector:
 
 def test_corrupt_inputs_never_reach_the_wrench(tmp_path: Path) -> None:
     inject = _Injector(3.0, 8.0)
-    result = gl.run_graph(
+    result = graph_run.run_graph(
         PAPER,
         tmp_path / "run",
         duration_s=10.0,
         domain_id=_domain(),
-        hooks=gl.RunHooks(while_running=inject),
+        hooks=graph_run.RunHooks(while_running=inject),
     )
     assert result.ok, result.failures
     assert inject.sent >= 10
@@ -117,7 +116,7 @@ def test_corrupt_inputs_never_reach_the_wrench(tmp_path: Path) -> None:
     # (The bag also holds the injected messages themselves on the estimate / nominal topics.)
     assert np.all(np.isfinite(per[topics.ROV_CBF_STATE]["u_safe"]))
     assert np.all(_x1_after_entry(per) <= DELTA_1_M)
-    for node in ("observer", "controller", "filter"):
+    for node in ("disturbance_observer", "nominal_controller", "cbf_safety_filter"):
         log = (result.out_dir / "logs" / f"{node}.log").read_text()
         assert "rejected" in log, node
 
@@ -145,8 +144,8 @@ def test_non_finite_future_stamps_change_nothing(tmp_path: Path) -> None:
     duration_s = 6.0
     inject = _FutureInjector(1.0, 5.0)
     runs = {}
-    for name, hooks in (("clean", None), ("injected", gl.RunHooks(while_running=inject))):
-        runs[name] = gl.run_graph(
+    for name, hooks in (("clean", None), ("injected", graph_run.RunHooks(while_running=inject))):
+        runs[name] = graph_run.run_graph(
             PAPER, tmp_path / name, duration_s=duration_s, domain_id=_domain(), hooks=hooks
         )
         assert runs[name].ok, runs[name].failures
@@ -168,25 +167,32 @@ def test_non_finite_future_stamps_change_nothing(tmp_path: Path) -> None:
     np.testing.assert_array_equal(
         per[topics.SIM_GROUND_TRUTH]["eta"], clean[topics.SIM_GROUND_TRUTH]["eta"]
     )
-    for node in ("reference", "observer", "controller", "filter"):
+    for node in (
+        "reference_source",
+        "disturbance_observer",
+        "nominal_controller",
+        "cbf_safety_filter",
+    ):
         log = (result.out_dir / "logs" / f"{node}.log").read_text()
         assert "non-finite" in log, node
 
 
 def test_filter_keeps_vehicle_safe_without_nominal_controller(tmp_path: Path) -> None:
     kill_at_s = 5.0
-    result = gl.run_graph(
+    result = graph_run.run_graph(
         PAPER,
         tmp_path / "run",
         duration_s=12.0,
         domain_id=_domain(),
-        overrides={"filter": {"nominal_timeout_s": 0.05}},
-        hooks=gl.RunHooks(at_sim_time=[(kill_at_s, lambda g, m: g.kill("controller"))]),
-        allowed_exits=["controller"],
+        overrides={"cbf_safety_filter": {"nominal_timeout_s": 0.05}},
+        hooks=graph_run.RunHooks(
+            at_sim_time=[(kill_at_s, lambda g, m: g.kill("nominal_controller"))]
+        ),
+        allowed_exits=["nominal_controller"],
     )
     assert result.ok, result.failures
-    assert result.exit_codes["controller"] == -9
-    assert result.exit_codes["filter"] == 0
+    assert result.exit_codes["nominal_controller"] == -9
+    assert result.exit_codes["cbf_safety_filter"] == 0
     per = topic_series.load_series(result.bag_dir)
     n = math.floor(12.0 * 15.0 + 1e-9)
     wrench = per[topics.ROV_WRENCH]
@@ -202,17 +208,17 @@ def test_filter_keeps_vehicle_safe_without_nominal_controller(tmp_path: Path) ->
 
 def test_stale_odometry_gives_safe_command_and_flag(tmp_path: Path) -> None:
     kill_at_s = 4.0
-    result = gl.run_graph(
+    result = graph_run.run_graph(
         PAPER,
         tmp_path / "run",
         duration_s=7.0,
         domain_id=_domain(),
         overrides={"simulator": {"wrench_timeout_s": 0.2}},
-        hooks=gl.RunHooks(at_sim_time=[(kill_at_s, lambda g, m: g.kill("sensors"))]),
+        hooks=graph_run.RunHooks(at_sim_time=[(kill_at_s, lambda g, m: g.kill("sensors"))]),
         allowed_exits=["sensors"],
     )
     assert result.ok, result.failures
-    assert result.exit_codes["filter"] == 0
+    assert result.exit_codes["cbf_safety_filter"] == 0
     per = topic_series.load_series(result.bag_dir)
     last_odom_s = per[topics.ROV_ODOMETRY]["t_ns"].max() * 1e-9
     assert last_odom_s < 6.0
@@ -247,6 +253,6 @@ def test_run_scenario_cli_writes_outputs_from_the_bag(tmp_path: Path, mode: str)
     assert summary["missed_deadlines"] == 0 and summary["realtime_factor"] > 0
     for name in ("fig2_observer.png", "fig3_surge.png", "fig4_input.png", "timeseries.npz"):
         assert (out / name).stat().st_size > 0
-    for node in gl.GRAPH_NODES:
+    for node in wiring.GRAPH_NODES:
         assert (out / "logs" / f"{node}.log").is_file()
         assert (out / "params" / f"{node}.yaml").is_file()

@@ -10,14 +10,15 @@ from pathlib import Path
 
 import pytest
 import yaml
-from rov_sim import graph_launch as gl
+from rov_bringup import graph_run, params_files, processes, ros_environment
+from rov_msgs_py import wiring
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER = REPO / "scenarios" / "paper.yaml"
 
 
 def test_params_document_is_rcl_form_with_homogeneous_lists() -> None:
-    doc = gl.params_document(
+    doc = params_files.params_document(
         {"control": {"thrust_limits": [500, 500.0], "mode": "cbf"}, "x": [1, 2]}
     )
     params = doc["/**"]["ros__parameters"]
@@ -27,52 +28,57 @@ def test_params_document_is_rcl_form_with_homogeneous_lists() -> None:
 
 
 def test_node_parameters_carry_the_scenario_sections(tmp_path: Path) -> None:
-    raw, path = gl.prepare_scenario(PAPER, tmp_path, seed=7, duration_s=3.0)
-    assert raw["seed"] == 7 and raw["duration_s"] == 3.0
+    scenario, path = params_files.prepare_scenario(PAPER, tmp_path, seed=7, duration_s=3.0)
+    raw = scenario.raw
+    assert scenario.seed == 7 and scenario.duration_s == 3.0
     reread = yaml.safe_load(path.read_text())
     assert reread["seed"] == 7 and reread["control"]["cbf"]["t1_s"] == 0.01
-    p = gl.node_parameters(raw, path, "lockstep", tmp_path / "bag")
-    assert set(p) == set(gl.GRAPH_NODES)
+    p = params_files.node_parameters(scenario, path, "lockstep", tmp_path / "bag")
+    assert set(p) == set(wiring.GRAPH_NODES)
     assert all(v["use_sim_time"] is True for n, v in p.items() if n != "simulator")
     assert "use_sim_time" not in p["simulator"]  # the clock source runs on its own clock
-    assert p["filter"]["control"]["cbf"] == raw["control"]["cbf"]
-    assert p["filter"]["timing"] == {"sample_rate_hz": 15.0}
-    assert p["observer"]["environment"] == {"gravity_m_s2": 9.82}
-    assert p["controller"]["control"]["nominal"] == {"kp": 10.0, "kd": 3.17}
-    assert p["reference"]["reference"]["heave_speed_m_s"] == 0.06
+    assert p["cbf_safety_filter"]["control"]["cbf"] == raw["control"]["cbf"]
+    assert p["cbf_safety_filter"]["timing"] == {"sample_rate_hz": 15.0}
+    assert p["disturbance_observer"]["environment"] == {"gravity_m_s2": 9.82}
+    assert p["nominal_controller"]["control"]["nominal"] == {"kp": 10.0, "kd": 3.17}
+    assert p["reference_source"]["reference"]["heave_speed_m_s"] == 0.06
     assert p["simulator"]["scenario_file"] == str(path)
     assert p["recorder"]["bag_name"] == "bag"
-    rt = gl.node_parameters(raw, path, "realtime", tmp_path / "bag", {"filter": {"x": 1}})
-    assert "use_sim_time" not in rt["filter"] and rt["filter"]["x"] == 1
+    rt = params_files.node_parameters(
+        scenario, path, "realtime", tmp_path / "bag", {"cbf_safety_filter": {"x": 1}}
+    )
+    assert "use_sim_time" not in rt["cbf_safety_filter"] and rt["cbf_safety_filter"]["x"] == 1
     with pytest.raises(ValueError, match="unknown node"):
-        gl.node_parameters(raw, path, "lockstep", tmp_path / "bag", {"nobody": {}})
+        params_files.node_parameters(scenario, path, "lockstep", tmp_path / "bag", {"nobody": {}})
     with pytest.raises(ValueError, match="mode"):
-        gl.node_parameters(raw, path, "fast", tmp_path / "bag")
+        params_files.node_parameters(scenario, path, "fast", tmp_path / "bag")
 
 
 def test_prepare_scenario_rejects_bad_override(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="duration_s"):
-        gl.prepare_scenario(PAPER, tmp_path, duration_s=-1.0)
+        params_files.prepare_scenario(PAPER, tmp_path, duration_s=-1.0)
 
 
 def test_ros_env_confines_dds() -> None:
-    env = gl.ros_env(171, {"AMENT_PREFIX_PATH": "/opt/x", "ROS_STATIC_PEERS": "10.0.0.1"})
+    env = ros_environment.ros_env(
+        171, {"AMENT_PREFIX_PATH": "/opt/x", "ROS_STATIC_PEERS": "10.0.0.1"}
+    )
     assert env["ROS_DOMAIN_ID"] == "171"
     assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
     assert "ROS_STATIC_PEERS" not in env
     assert env["AMENT_PREFIX_PATH"].split(":")[0] == sys.prefix
     with pytest.raises(ValueError, match="ROS_DOMAIN_ID"):
-        gl.ros_env(233)
+        ros_environment.ros_env(233)
 
 
 def test_domain_port_mapping_and_pick() -> None:
     # RTPS: domain d owns UDP ports [7400 + 250 d, 7400 + 250 d + 250).
-    assert gl.domain_in_use(3, {7400 + 750 + 11})
-    assert not gl.domain_in_use(3, {7400 + 750 + 250})
-    d = gl.pick_domain_id(160, 179, random.Random(1))
+    assert ros_environment.domain_in_use(3, {7400 + 750 + 11})
+    assert not ros_environment.domain_in_use(3, {7400 + 750 + 250})
+    d = ros_environment.pick_domain_id(160, 179, random.Random(1))
     assert 160 <= d <= 179
     with pytest.raises(ValueError):
-        gl.pick_domain_id(200, 240)
+        ros_environment.pick_domain_id(200, 240)
 
 
 def test_process_group_reaps_cpu_and_escalates(tmp_path: Path) -> None:
@@ -87,9 +93,9 @@ def test_process_group_reaps_cpu_and_escalates(tmp_path: Path) -> None:
         "print('burned', flush=True)\n"
         "time.sleep(60)\n"
     )
-    env = gl.ros_env(165)
+    env = ros_environment.ros_env(165)
     env["PYTHONPATH"] = str(tmp_path)
-    group = gl.ProcessGroup(tmp_path / "logs", env)
+    group = processes.ProcessGroup(tmp_path / "logs", env)
     proc = group.start("burn", "burn")
     for _ in range(200):
         if "burned" in proc.log_path.read_text():
@@ -108,5 +114,5 @@ def test_process_group_reaps_cpu_and_escalates(tmp_path: Path) -> None:
 
 
 def test_format_progress() -> None:
-    line = gl.format_progress(5.0, 10.0, 2.0, width=10)
+    line = graph_run.format_progress(5.0, 10.0, 2.0, width=10)
     assert line.startswith("[#####.....]") and "x 2.50" in line

@@ -10,10 +10,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from rov_msgs_py import bag_series as topic_series
-from rov_msgs_py import topics
-from rov_sim import graph_launch as gl
-from rov_sim.bag_series import series_from_bag
+from rov_bringup import graph_run, ros_environment
+from rov_bringup.bag_series import series_from_bag
+from rov_msgs_py import topic_series, topics
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER = REPO / "scenarios" / "paper.yaml"
@@ -21,8 +20,10 @@ DELTA_1_M, DELTA_2_M = -0.08, -0.15
 
 
 def test_realtime_graph_runs_at_the_sensor_rate_and_answers_every_sample(tmp_path: Path) -> None:
-    domain = gl.pick_domain_id(190, 199)
-    result = gl.run_graph(PAPER, tmp_path / "rt", mode="realtime", duration_s=8.0, domain_id=domain)
+    domain = ros_environment.pick_domain_id(190, 199)
+    result = graph_run.run_graph(
+        PAPER, tmp_path / "rt", mode="realtime", duration_s=8.0, domain_id=domain
+    )
     assert result.ok, result.failures
     per_topic = topic_series.load_series(result.bag_dir, [topics.ROV_ODOMETRY, topics.ROV_WRENCH])
     odom_t = per_topic[topics.ROV_ODOMETRY]["t_ns"]

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from rov_sim.metrics import compute_metrics, write_summary
+from rov_bringup.metrics import compute_metrics, write_summary
 
 D2, D1 = -0.15, -0.08
 MID, HALF = 0.5 * (D1 + D2), 0.5 * (D1 - D2)

@@ -11,7 +11,7 @@ from mcap_ros2.decoder import DecoderFactory
 from rclpy.serialization import serialize_message
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
-from rov_msgs_py import bag_series, cbf_state, mcap_io, msgdef, qos, stamps, topics
+from rov_msgs_py import cbf_state, mcap_io, msgdef, qos, stamps, topic_series, topics
 from rov_msgs_py import conversions as cv
 
 K = 40
@@ -86,7 +86,7 @@ def test_own_reader_and_series(bag: tuple[Path, dict]) -> None:
     assert np.array_equal(np.array([cv.wrench_from_msg(m.msg)[1] for m in msgs]), ref["tau"])
     info = mcap_io.bag_info(bag_dir)
     assert info.message_count == 4 * K and set(info.counts.values()) == {K}
-    series = bag_series.load_series(bag_dir)
+    series = topic_series.load_series(bag_dir)
     assert np.array_equal(series[topics.ROV_ODOMETRY]["nu"], ref["nu"])
     assert np.array_equal(series[topics.ROV_ODOMETRY]["eta"][:, :3], ref["eta"][:, :3])
     assert np.allclose(series[topics.ROV_ODOMETRY]["eta"][:, 3:], ref["eta"][:, 3:], atol=1e-14)

@@ -20,10 +20,10 @@ REPO = Path(__file__).resolve().parents[1]
 DURATION_S = 2.0
 NODES = (
     "rov_sim.sensors_node",
-    "rov_control.reference_node",
-    "rov_control.observer_node",
+    "rov_control.reference_source_node",
+    "rov_control.disturbance_observer_node",
     "rov_control.nominal_controller_node",
-    "rov_control.cbf_filter_node",
+    "rov_control.cbf_safety_filter_node",
 )
 
 
@@ -52,9 +52,9 @@ def test_lockstep_graph_matches_in_process_runner(tmp_path: Path, ros_domain_id)
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
+    from rov_bringup.closed_loop import run_closed_loop
+    from rov_bringup.scenario import load_scenario
     from rov_msgs_py import cbf_state, conversions, qos, topics
-    from rov_sim.closed_loop import run_closed_loop
-    from rov_sim.scenario import load_scenario
     from std_msgs.msg import Float64MultiArray, String
 
     scenario_file, params_file = _write_inputs(tmp_path)

@@ -68,10 +68,10 @@ def _wrench(k_ns: int, fx: float) -> Any:
 
 def _filter_node(context: Any, extra: list[Any] | None = None) -> tuple[Any, _Capture, _Capture]:
     from rclpy.parameter import Parameter
-    from rov_control.cbf_filter_node import CbfFilterNode
+    from rov_control.cbf_safety_filter_node import CbfSafetyFilterNode
 
     overrides = [Parameter("use_sim_time", Parameter.Type.BOOL, True), *(extra or [])]
-    node = CbfFilterNode(context=context, parameter_overrides=overrides)
+    node = CbfSafetyFilterNode(context=context, parameter_overrides=overrides)
     wrench, state = _Capture(), _Capture()
     node._wrench_pub, node._state_pub = wrench, state
     return node, wrench, state
@@ -180,10 +180,10 @@ def test_filter_non_finite_nominal_times_out_flagged_as_fault(context: Any) -> N
 
 def test_reference_rejects_non_finite_odometry_with_future_stamp(context: Any) -> None:
     from rov_control.reference import ReferenceParams, reference_at
-    from rov_control.reference_node import ReferenceNode
+    from rov_control.reference_source_node import ReferenceSourceNode
     from rov_msgs_py import conversions
 
-    node = ReferenceNode(context=context)
+    node = ReferenceSourceNode(context=context)
     out = _Capture()
     node._pub = out
     cbs = _callbacks(node)
@@ -229,14 +229,14 @@ def test_chain_timeouts_long_on_sim_time_and_below_the_simulator_deadline(
     context: Any, sim_time: bool
 ) -> None:
     from rclpy.parameter import Parameter
-    from rov_control.cbf_filter_node import CbfFilterNode
+    from rov_control.cbf_safety_filter_node import CbfSafetyFilterNode
+    from rov_control.disturbance_observer_node import DisturbanceObserverNode
     from rov_control.nominal_controller_node import NominalControllerNode
-    from rov_control.observer_node import ObserverNode
-    from rov_msgs_py import node_params
+    from rov_msgs_py import node_parameters as node_params
 
     overrides = [Parameter("use_sim_time", Parameter.Type.BOOL, sim_time)]
     timeouts = []
-    for cls in (ObserverNode, NominalControllerNode, CbfFilterNode):
+    for cls in (DisturbanceObserverNode, NominalControllerNode, CbfSafetyFilterNode):
         node = cls(context=context, parameter_overrides=overrides)
         timeouts.append(node.sync.timeout_ns * 1e-9)
         node.destroy_node()
@@ -245,25 +245,32 @@ def test_chain_timeouts_long_on_sim_time_and_below_the_simulator_deadline(
     assert node_params.LOCKSTEP_WRENCH_TIMEOUT_S > 4 * node_params.LOCKSTEP_SYNC_TIMEOUT_S
 
 
-def test_simulator_startup_counts() -> None:
-    from rov_control.controller_params import ControlParams
-    from rov_sim import graph_launch as gl
-    from rov_sim.simulator_node import default_startup_topics, parse_startup_topic
+def test_wiring_counts_follow_the_control_configuration() -> None:
+    """One wiring description: launcher wait, simulator start-up and this test agree, including
+    the configurations that drop a subscription (no feed-forward, literal observer input)."""
+    from rov_control.controller_params import ControlParams, wiring_options
+    from rov_msgs_py import wiring
+    from rov_sim.simulator_node import parse_startup_topic
 
-    def table(entries: list[str]) -> dict[str, tuple[int, int]]:
+    def table(control: dict) -> dict[str, tuple[int, int]]:
+        entries = wiring.startup_entries(wiring_options(ControlParams.from_dict(control)))
         return {t: (p, s) for t, p, s in map(parse_startup_topic, entries)}
 
-    chain = table(default_startup_topics(ControlParams.from_dict({})))
-    assert chain["/rov/odometry"] == (1, 4)  # reference, observer, controller, filter
-    assert chain["/rov/wrench"] == (1, 2)  # simulator + observer (input applied)
-    assert chain["/rov/disturbance_estimate"] == (1, 1)  # controller (feed-forward)
-    literal = table(
-        default_startup_topics(ControlParams.from_dict({"observer": {"input": "nominal"}}))
-    )
-    assert literal["/rov/wrench"] == (1, 1) and literal["/rov/wrench_nominal"] == (1, 2)
-    full = table(gl.simulator_startup_topics("cbf", "applied"))
-    assert full["/rov/odometry"] == (1, 5) and full["/rov/wrench"] == (1, 3)  # + recorder
+    full = table({})
+    assert full["/rov/odometry"] == (1, 5)  # 4 control nodes + recorder
+    assert full["/rov/wrench"] == (1, 3)  # simulator, observer (input applied), recorder
+    assert full["/rov/disturbance_estimate"] == (1, 2)  # controller (feed-forward), recorder
     assert full["/sim/ground_truth"] == (1, 2) and full["/sim/status"] == (1, 1)
+    literal = table({"observer": {"input": "nominal"}})
+    assert literal["/rov/wrench"] == (1, 2) and literal["/rov/wrench_nominal"] == (1, 3)
+    no_ff = table({"nominal": {"disturbance_feedforward": False}})
+    assert no_ff["/rov/disturbance_estimate"] == (1, 1)  # only the recorder listens
+    open_loop = table({"mode": "observer_open_loop"})
+    assert open_loop["/rov/disturbance_estimate"] == (1, 1)
+    aware = table({"cbf": {"use_disturbance_estimate": True}})
+    assert aware["/rov/disturbance_estimate"] == (1, 3)  # controller, filter, recorder
+    before_sim = wiring.endpoint_counts(wiring.WiringOptions(), without=("simulator",))
+    assert before_sim["/rov/wrench"] == (1, 2) and "/sim/status" in before_sim
     assert parse_startup_topic("/x") == ("/x", 1, 1)
     with pytest.raises(ValueError, match="topic:P:S"):
         parse_startup_topic("/x:1")

@@ -8,11 +8,15 @@ import sys
 import pytest
 
 CASES = [
-    ("rov_control.cbf_filter_node", "control.cbf.t1_s:=-1.0", "control.cbf.t1_s"),
-    ("rov_control.cbf_filter_node", "control.mode:=bogus", "control.mode"),
-    ("rov_control.observer_node", "control.observer.a_per_s:=0.0", "control.observer.a_per_s"),
+    ("rov_control.cbf_safety_filter_node", "control.cbf.t1_s:=-1.0", "control.cbf.t1_s"),
+    ("rov_control.cbf_safety_filter_node", "control.mode:=bogus", "control.mode"),
+    (
+        "rov_control.disturbance_observer_node",
+        "control.observer.a_per_s:=0.0",
+        "control.observer.a_per_s",
+    ),
     ("rov_control.nominal_controller_node", "control.cbf_typo:=1.0", "control.cbf_typo"),
-    ("rov_control.reference_node", "reference.heave_speed_m_s:=-0.06", "heave_speed_m_s"),
+    ("rov_control.reference_source_node", "reference.heave_speed_m_s:=-0.06", "heave_speed_m_s"),
     ("rov_sim.simulator_node", "time_mode:=lockstep", "scenario_file"),  # no scenario given
     ("rov_sim.sensors_node", "seed:=-5", "scenario_file"),
 ]

@@ -9,9 +9,9 @@ from typing import Any
 
 import numpy as np
 import pytest
-from rov_sim.kinematics import rotation_body_to_ned
+from rov_bringup.scenario import Scenario, load_scenario, scenario_from_dict
+from rov_msgs_py.kinematics import rotation_body_to_ned
 from rov_sim.plant import DISTURBANCE_KEYS, Plant
-from rov_sim.scenario import Scenario, load_scenario
 
 PAPER = Path(__file__).resolve().parents[1] / "scenarios" / "paper.yaml"
 M_SURGE = 133.94 + 123.42
@@ -25,7 +25,7 @@ def scenario(**sections: dict[str, Any]) -> Scenario:
     for name, values in sections.items():
         raw.setdefault(name, {})
         raw[name] = {**raw[name], **values}
-    return Scenario.from_dict(raw)
+    return scenario_from_dict(raw)
 
 
 def calm(**sections: dict[str, Any]) -> Scenario:
@@ -150,7 +150,7 @@ def _trajectory(seed: int, tether: bool) -> np.ndarray:
     sc = scenario(tether={"enabled": tether})
     raw = dict(sc.raw)
     raw["seed"] = seed
-    with Plant(Scenario.from_dict(raw)) as p:
+    with Plant(scenario_from_dict(raw)) as p:
         rows = []
         for _ in range(30):
             out = p.step(np.array([5.0, 0, 0, 0, 0, 0]), 1.0 / 15.0)

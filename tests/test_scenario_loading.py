@@ -9,9 +9,11 @@ from typing import Any
 
 import numpy as np
 import pytest
+from rov_bringup.scenario import load_scenario, scenario_from_dict
 from rov_sim.current import CurrentParams, current_velocity_ned
 from rov_sim.jet import JetParams, jet_wrench_body
-from rov_sim.scenario import Scenario, TimingParams, load_scenario, stream_seed
+from rov_sim.plant_config import TimingParams
+from rov_sim.random_streams import stream_seed
 
 PAPER = Path(__file__).resolve().parents[1] / "scenarios" / "paper.yaml"
 
@@ -62,7 +64,7 @@ def test_jet_wrench_is_a_step_against_body_x() -> None:
         ("current", "enabled", "yes", r"current\.enabled = 'yes': must be true or false"),
         ("current", "speed_m_s", -0.1, r"current\.speed_m_s = -0\.1: must be"),
         ("jet", "force_n", float("nan"), r"jet\.force_n = nan: must be"),
-        ("jet", "on_time", 1.0, r"jet\.on_time = 1\.0: must be one of the known keys"),
+        ("jet", "on_time", 1.0, r"jet\.on_time = 1\.0: unknown key; must be one of the known keys"),
         ("initial", "nu", [0, 0], r"initial\.nu = \[0, 0\]: must be a list of 6"),
     ],
 )
@@ -72,18 +74,18 @@ def test_validation_errors_name_the_parameter(
     raw = _raw()
     raw[section] = {**raw[section], key: value}
     with pytest.raises(ValueError, match=pattern):
-        Scenario.from_dict(raw)
+        scenario_from_dict(raw)
 
 
 def test_top_level_validation() -> None:
     raw = _raw()
     raw["durations_s"] = 1.0
     with pytest.raises(ValueError, match=r"scenario\.durations_s"):
-        Scenario.from_dict(raw)
+        scenario_from_dict(raw)
     raw = _raw()
     raw["seed"] = 1.5
     with pytest.raises(ValueError, match=r"scenario\.seed = 1\.5: must be an integer"):
-        Scenario.from_dict(raw)
+        scenario_from_dict(raw)
 
 
 def test_timing_tiles_the_sample_period() -> None:

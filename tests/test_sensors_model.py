@@ -163,9 +163,9 @@ def test_same_seed_identical_different_seed_different() -> None:
 def test_from_dict_validation() -> None:
     assert SensorParams.from_dict({"depth_sigma_m": 0.01}).depth_sigma_m == 0.01
     assert SensorParams.from_dict(None) == SensorParams()
-    with pytest.raises(ValueError, match=r"sensors\.depth_sigma_m = -1\.0: must be >= 0"):
+    with pytest.raises(ValueError, match=r"sensors\.depth_sigma_m = -1\.0: must be a finite number >= 0"):
         SensorParams.from_dict({"depth_sigma_m": -1.0})
-    with pytest.raises(ValueError, match=r"sensors\.rate_hz = 0\.0: must be > 0"):
+    with pytest.raises(ValueError, match=r"sensors\.rate_hz = 0(\.0)?: must be a finite number > 0"):
         SensorParams.from_dict({"rate_hz": 0})
     with pytest.raises(ValueError, match=r"sensors\.depth_sigma: .*unknown key|depth_sigma ="):
         SensorParams.from_dict({"depth_sigma": 0.01})
@@ -190,10 +190,10 @@ def test_paper_scenario_section_parses() -> None:
 def test_scenario_loader_builds_sensor_params() -> None:
     import pathlib
 
-    from rov_sim import scenario
+    from rov_sim.plant_config import load_plant_config
 
     path = pathlib.Path(__file__).resolve().parents[1] / "scenarios" / "paper.yaml"
-    sc = scenario.load_scenario(path)
+    sc = load_plant_config(path)
     assert isinstance(sc.sensors, SensorParams)
     model = SensorModel(sc.sensors, sc.environment.gravity_m_s2, seed=sc.seed)
     m = model.sample(0.0, np.zeros(6), np.zeros(6), np.zeros(6))

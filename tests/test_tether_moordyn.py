@@ -92,12 +92,17 @@ def test_params_defaults_and_derived_line_properties() -> None:
 
 
 def test_params_from_dict_validates() -> None:
-    p = TetherParams.from_dict({"length_m": 30, "topside_ned_m": [-10, 1, 0], "n_segments": 8.0})
+    p = TetherParams.from_dict({"length_m": 30, "topside_ned_m": [-10, 1, 0], "n_segments": 8})
     assert p.length_m == 30.0 and p.topside_ned_m == (-10.0, 1.0, 0.0) and p.n_segments == 8
+    # A number written as a string or a count written as a float is a typo, never coerced.
+    with pytest.raises(ValueError, match=r"tether\.n_segments = 8\.0: must be an integer"):
+        TetherParams.from_dict({"n_segments": 8.0})
+    with pytest.raises(ValueError, match=r"tether\.youngs_modulus_pa = '6\.4e10': must be a finite"):
+        TetherParams.from_dict({"youngs_modulus_pa": "6.4e10"})
     assert TetherParams.from_dict(None) == TetherParams()
     with pytest.raises(ValueError, match=r"tether\.lenght_m .*unknown key"):
         TetherParams.from_dict({"lenght_m": 35.0})
-    with pytest.raises(ValueError, match=r"tether\.diameter_m = -0\.1: must be in \(0\.0, 1\.0\]"):
+    with pytest.raises(ValueError, match=r"tether\.diameter_m = -0\.1: must be a finite number > 0 and <= 1"):
         TetherParams.from_dict({"diameter_m": -0.1})
     with pytest.raises(ValueError, match=r"tether\.n_segments"):
         TetherParams.from_dict({"n_segments": 0})
@@ -273,9 +278,8 @@ def test_cfl_cap_uses_moordyn_axial_period() -> None:
 
 
 def test_paper_scenario_tether_section_is_the_default() -> None:
-    import yaml
+    from rov_msgs_py.scenario_file import read_scenario_dict
 
     path = os.path.join(os.path.dirname(__file__), "..", "scenarios", "paper.yaml")
-    with open(path, encoding="utf-8") as fh:
-        section = yaml.safe_load(fh)["tether"]
+    section = read_scenario_dict(path)["tether"]  # YAML 1.2: 6.4e10 is a number
     assert TetherParams.from_dict(section) == TetherParams()

@@ -7,7 +7,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from rov_sim.kinematics import (
+from rov_msgs_py.kinematics import (
     J,
     J_inverse,
     attitude_rate_matrix,
@@ -15,7 +15,7 @@ from rov_sim.kinematics import (
     rotation_body_to_ned,
     skew,
 )
-from rov_sim.scenario import EnvironmentParams
+from rov_sim.environment import EnvironmentParams
 from rov_sim.vehicle import InitialState, VehicleModel, VehicleParams
 
 ENV = EnvironmentParams()

@@ -154,7 +154,7 @@ def test_paper_yaml_section_gives_the_defaults() -> None:
 @pytest.mark.parametrize(
     ("key", "value", "message"),
     [
-        ("hs_m", -1.0, "waves.hs_m = -1.0: must be in [0, 30] m"),
+        ("hs_m", -1.0, "waves.hs_m = -1.0: must be a finite number >= 0 and <= 30"),
         ("tp_s", 0.0, "waves.tp_s = 0.0"),
         ("gamma", 0.5, "waves.gamma = 0.5"),
         ("spreading_s", 0.0, "waves.spreading_s = 0.0"),

@@ -20,10 +20,10 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "disturbance_observer = rov_control.observer_node:main",
+            "disturbance_observer = rov_control.disturbance_observer_node:main",
             "nominal_controller = rov_control.nominal_controller_node:main",
-            "cbf_safety_filter = rov_control.cbf_filter_node:main",
-            "reference_source = rov_control.reference_node:main",
+            "cbf_safety_filter = rov_control.cbf_safety_filter_node:main",
+            "reference_source = rov_control.reference_source_node:main",
         ],
     },
 )

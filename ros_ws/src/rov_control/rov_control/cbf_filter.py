@@ -48,24 +48,18 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Mapping
-from dataclasses import astuple, dataclass, field, fields
-from typing import Any
+from dataclasses import astuple, dataclass, fields
+from typing import ClassVar
 
 import numpy as np
 import osqp
 import scipy.sparse as sp
+from rov_msgs_py.param_schema import Section, param, subsection
 
 from rov_control.surge_model import SurgeModelParams, drag_force
-from rov_control.validation import (
-    as_float,
-    check_bool,
-    check_non_negative,
-    check_positive,
-    reject_unknown_keys,
-)
 
 SECTION = "control.cbf"
+FORMULATIONS = ("paper", "sampled")
 OSQP_INFINITY = 1e30  # OSQP treats |bound| >= 1e30 as unbounded
 ACTIVE_TOLERANCE_N = 1e-6  # DESIGN.md 9, filter_active_fraction
 SATURATION_TOLERANCE_N = 1e-6
@@ -74,42 +68,43 @@ QP_SOLVED = int(osqp.SolverStatus.OSQP_SOLVED)
 
 
 @dataclass(frozen=True)
-class CbfParams:
-    """Tab. V values; thrust limit from control.thrust_limits[0] (DESIGN.md 6.16)."""
+class CbfParams(Section):
+    """Tab. V values; thrust limit from control.thrust_limits[0] (docs/decisions.md, limits)."""
 
-    delta_1_m: float = -0.08
-    delta_2_m: float = -0.15
-    t1_s: float = 0.01
-    t2_s: float = 0.4
-    t3_s: float = 0.01
-    t4_s: float = 0.4
-    k1: float = 0.01
-    k2: float = 25.0
-    k3: float = 100.0
-    gamma0: float = 1.0
-    gamma_min: float | None = None
-    gamma_max: float | None = None
+    SECTION: ClassVar[str] = "control.cbf"
+    formulation: str = param(
+        "paper", "paper: eq. (18)-(25) as published; sampled: the sampled-data variant",
+        choices=FORMULATIONS,
+    )  # fmt: skip
+    delta_1_m: float = param(-0.08, "forward (structure-side) band edge delta_1", "m",
+                             runtime=True)  # fmt: skip
+    delta_2_m: float = param(-0.15, "backward band edge delta_2", "m", runtime=True)
+    t1_s: float = param(0.01, "T1 of eq. (19) (Tab. V)", "s", gt=0, runtime=True)
+    t2_s: float = param(0.4, "T2 of eq. (20) (Tab. V)", "s", gt=0, runtime=True)
+    t3_s: float = param(0.01, "T3 of eq. (23) (Tab. V)", "s", gt=0, runtime=True)
+    t4_s: float = param(0.4, "T4 of eq. (24) (Tab. V)", "s", gt=0, runtime=True)
+    k1: float = param(0.01, "k1 of eq. (21) (Tab. V)", "m/s^2 per m/s", ge=0, runtime=True)
+    k2: float = param(25.0, "k2 of eq. (21) (Tab. V)", "m/s^2 per m/s", ge=0, runtime=True)
+    k3: float = param(100.0, "k3 of eq. (21) (Tab. V)", "m/s^2 per m", ge=0, runtime=True)
+    gamma0: float = param(1.0, "gamma(0) (Tab. V)", "m/s^2")
+    gamma_min: float | None = param(None, "lower clamp on gamma (the paper: none)", "m/s^2")
+    gamma_max: float | None = param(None, "upper clamp on gamma (the paper: none)", "m/s^2")
     # Add the observer estimate to the constraints (u + tau_hat in eq. 20, 24). Off: the paper
     # leaves tau_dis out of the CBF and relies on gamma for robustness.
-    use_disturbance_estimate: bool = False
-    thrust_limit_n: float | None = 500.0  # None: no limit
-    model: SurgeModelParams = field(default_factory=SurgeModelParams)
+    use_disturbance_estimate: bool = param(
+        False, "put the observer's estimate into the constraints (the paper: off)"
+    )
+    thrust_limit_n: float | None = param(
+        500.0, "from control.thrust_limits[0]", "N", gt=0, derived=True
+    )
+    model: SurgeModelParams = subsection(SurgeModelParams, derived=True)
 
-    def __post_init__(self) -> None:
+    def check(self) -> None:
         s = SECTION
-        for key in ("delta_1_m", "delta_2_m", "gamma0"):
-            object.__setattr__(self, key, as_float(f"{s}.{key}", getattr(self, key)))
-        for key in ("t1_s", "t2_s", "t3_s", "t4_s"):
-            object.__setattr__(self, key, check_positive(f"{s}.{key}", getattr(self, key)))
-        for key in ("k1", "k2", "k3"):
-            object.__setattr__(self, key, check_non_negative(f"{s}.{key}", getattr(self, key)))
         if self.delta_2_m >= self.delta_1_m:
             raise ValueError(
                 f"{s}.delta_2_m = {self.delta_2_m!r}: must be < {s}.delta_1_m = {self.delta_1_m!r}"
             )
-        for key in ("gamma_min", "gamma_max"):
-            if getattr(self, key) is not None:
-                object.__setattr__(self, key, as_float(f"{s}.{key}", getattr(self, key)))
         if self.gamma_min is not None and self.gamma_max is not None:
             if self.gamma_min > self.gamma_max:
                 raise ValueError(
@@ -120,27 +115,11 @@ class CbfParams:
             raise ValueError(f"{s}.gamma0 = {self.gamma0!r}: must be >= {self.gamma_min!r}")
         if self.gamma_max is not None and self.gamma0 > self.gamma_max:
             raise ValueError(f"{s}.gamma0 = {self.gamma0!r}: must be <= {self.gamma_max!r}")
-        check_bool(f"{s}.use_disturbance_estimate", self.use_disturbance_estimate)
-        if self.thrust_limit_n is not None:
-            lim = check_positive("control.thrust_limits[0]", self.thrust_limit_n)
-            object.__setattr__(self, "thrust_limit_n", lim)
-        if not isinstance(self.model, SurgeModelParams):
-            raise ValueError(f"{s}.model = {self.model!r}: must be a SurgeModelParams")
-
-    @classmethod
-    def from_dict(
-        cls,
-        d: Mapping[str, Any],
-        model: SurgeModelParams | None = None,
-        thrust_limit_n: float | None = 500.0,
-    ) -> CbfParams:
-        allowed = [f.name for f in fields(cls) if f.name not in ("model", "thrust_limit_n")]
-        reject_unknown_keys(SECTION, d, allowed)
-        return cls(
-            **dict(d),
-            thrust_limit_n=thrust_limit_n,
-            model=model if model is not None else SurgeModelParams(),
-        )
+        lim = self.thrust_limit_n
+        if lim is not None:
+            if not (isinstance(lim, int | float) and math.isfinite(lim) and lim > 0):
+                raise ValueError(f"control.thrust_limits[0] = {lim!r}: must be > 0")
+            object.__setattr__(self, "thrust_limit_n", float(lim))
 
 
 @dataclass(frozen=True)
@@ -237,7 +216,9 @@ class CbfSafetyFilter:
 
     def __init__(self, params: CbfParams, sample_period_s: float) -> None:
         self.params = params
-        self.sample_period_s = check_positive("sample_period_s", sample_period_s)
+        if not (math.isfinite(sample_period_s) and sample_period_s > 0):
+            raise ValueError(f"sample_period_s = {sample_period_s!r}: must be > 0")
+        self.sample_period_s = float(sample_period_s)
         self._qp = osqp.OSQP()
         # min 0.5 P u^2 + q u with P = 2, q = -2 u_nom  ==  min (u - u_nom)^2 up to a constant.
         self._qp.setup(

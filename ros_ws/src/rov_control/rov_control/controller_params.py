@@ -1,66 +1,89 @@
-"""The scenario's ``control`` section (docs/CONTRACTS.md, scenarios/paper.yaml)."""
+"""The scenario's ``control`` section: mode, thrust limits and the controllers' subsections."""
 
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+from rov_msgs_py.param_schema import Section, param, subsection
+from rov_msgs_py.wiring import WiringOptions
 
 from rov_control.cbf_filter import CbfParams
 from rov_control.nominal_controller import NominalParams
 from rov_control.observer import ObserverParams
 from rov_control.sliding_mode import SlidingModeParams
 from rov_control.surge_model import SurgeModelParams
-from rov_control.validation import check_choice, check_vector, reject_unknown_keys
 
 SECTION = "control"
 MODES = ("cbf", "nominal", "observer_open_loop")
-DEFAULT_THRUST_LIMITS = (500.0, 500.0, 500.0, 100.0, 100.0, 100.0)  # DESIGN.md 6.16
+# Not published in the paper (docs/decisions.md, thrust limits): four vectored horizontal
+# thrusters of about 180 N give 500 N in surge and sway.
+DEFAULT_THRUST_LIMITS = (500.0, 500.0, 500.0, 100.0, 100.0, 100.0)
+_SUBSECTIONS = ("surge_model", "observer", "nominal", "sliding_mode", "cbf")
 
 
 @dataclass(frozen=True)
-class ControlParams:
+class ControlParams(Section):
     """mode cbf: nominal + filter; nominal: no filter; observer_open_loop: no disturbance
     feed-forward (Fig. 2) unless control.nominal.disturbance_feedforward says otherwise."""
 
-    mode: str = "cbf"
-    surge_model: SurgeModelParams = field(default_factory=SurgeModelParams)
-    observer: ObserverParams = field(default_factory=ObserverParams)
-    nominal: NominalParams = field(default_factory=NominalParams)
-    sliding_mode: SlidingModeParams = field(default_factory=SlidingModeParams)
-    cbf: CbfParams = field(default_factory=CbfParams)
-    thrust_limits: tuple[float, ...] = DEFAULT_THRUST_LIMITS
-
-    def __post_init__(self) -> None:
-        check_choice(f"{SECTION}.mode", self.mode, MODES)
-        lim = check_vector(f"{SECTION}.thrust_limits", self.thrust_limits, 6, positive=True)
-        object.__setattr__(self, "thrust_limits", lim)
+    SECTION: ClassVar[str] = "control"
+    mode: str = param("cbf", "cbf: nominal + safety filter; nominal: no filter; "
+                      "observer_open_loop: no feed-forward (Fig. 2)", choices=MODES)  # fmt: skip
+    surge_model: SurgeModelParams = subsection(SurgeModelParams)
+    observer: ObserverParams = subsection(ObserverParams)
+    nominal: NominalParams = subsection(NominalParams)
+    sliding_mode: SlidingModeParams = subsection(SlidingModeParams)
+    cbf: CbfParams = subsection(CbfParams)
+    thrust_limits: tuple[float, ...] = param(
+        DEFAULT_THRUST_LIMITS, "|tau_i| limits per DOF, applied by the filter", "N, N m",
+        gt=0, length=6, runtime=True,
+    )  # fmt: skip
 
     @property
     def filter_enabled(self) -> bool:
         return self.mode == "cbf"
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any], gravity_m_s2: float = 9.82) -> ControlParams:
-        reject_unknown_keys(
-            SECTION,
-            d,
-            ("mode", "surge_model", "observer", "nominal", "sliding_mode", "cbf", "thrust_limits"),
-        )
-        mode = check_choice(f"{SECTION}.mode", d.get("mode", "cbf"), MODES)
-        limits = check_vector(
-            f"{SECTION}.thrust_limits", d.get("thrust_limits", DEFAULT_THRUST_LIMITS), 6, True
-        )
-        model = SurgeModelParams.from_dict(d.get("surge_model") or {})
+    def from_dict(cls, d: Mapping[str, Any] | None = None, gravity_m_s2: float = 9.82) -> Any:
+        """Parse the section; the subsections get the shared surge model, the gravity of the
+        environment and their share of the thrust limits."""
+        d = {} if d is None else d
+        if not isinstance(d, Mapping):
+            raise ValueError(f"control = {d!r}: must be a mapping")
+        for key in _SUBSECTIONS:
+            if d.get(key) is not None and not isinstance(d[key], Mapping):
+                raise ValueError(f"control.{key} = {d[key]!r}: must be a mapping")
+        top = {k: v for k, v in d.items() if k not in _SUBSECTIONS}
+        base = Section.from_dict.__func__(cls, top)  # validates mode, thrust_limits, unknown keys
+        model = SurgeModelParams.from_dict(d.get("surge_model"))
+        limits = base.thrust_limits
         nominal_d = dict(d.get("nominal") or {})
-        if mode == "observer_open_loop":
+        if base.mode == "observer_open_loop":
             nominal_d.setdefault("disturbance_feedforward", False)
         return cls(
-            mode=mode,
+            mode=base.mode,
             surge_model=model,
-            observer=ObserverParams.from_dict(d.get("observer") or {}, model, gravity_m_s2),
-            nominal=NominalParams.from_dict(nominal_d, model),
-            sliding_mode=SlidingModeParams.from_dict(d.get("sliding_mode") or {}, limits[1:]),
-            cbf=CbfParams.from_dict(d.get("cbf") or {}, model, limits[0]),
+            observer=ObserverParams.from_dict(
+                d.get("observer"), model=model, gravity_m_s2=gravity_m_s2
+            ),
+            nominal=NominalParams.from_dict(nominal_d, model=model),
+            sliding_mode=SlidingModeParams.from_dict(
+                d.get("sliding_mode"), thrust_limits=limits[1:]
+            ),
+            cbf=CbfParams.from_dict(d.get("cbf"), model=model, thrust_limit_n=limits[0]),
             thrust_limits=limits,
         )
+
+
+def wiring_options(control: ControlParams) -> WiringOptions:
+    """The subscriptions this control configuration makes (``rov_msgs_py.wiring``)."""
+    return WiringOptions(
+        observer_input=control.observer.input,
+        disturbance_feedforward=control.nominal.disturbance_feedforward,
+        filter_uses_estimate=control.filter_enabled and control.cbf.use_disturbance_estimate,
+    )
+
+
+__all__ = ["DEFAULT_THRUST_LIMITS", "MODES", "ControlParams", "wiring_options"]

@@ -25,42 +25,26 @@ give this pair through k_d = c0 + alpha/sqrt 2, k_p = alpha c0 / sqrt 2 (DESIGN.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass
+from typing import ClassVar
+
+from rov_msgs_py.param_schema import Section, param, subsection
 
 from rov_control.surge_model import SurgeModelParams, drag_force
-from rov_control.validation import (
-    check_bool,
-    check_non_negative,
-    reject_unknown_keys,
-    set_checked,
-)
 
 SECTION = "control.nominal"
 
 
 @dataclass(frozen=True)
-class NominalParams:
-    kp: float = 10.0  # [1/s^2], Tab. V
-    kd: float = 3.17  # [1/s], Tab. V
+class NominalParams(Section):
+    """Gains of the Lyapunov surge law eq. (15) (Tab. V gives k_p, k_d directly)."""
+
+    SECTION: ClassVar[str] = "control.nominal"
+    kp: float = param(10.0, "position gain k_p (Tab. V)", "1/s^2", ge=0, runtime=True)
+    kd: float = param(3.17, "velocity gain k_d (Tab. V)", "1/s", ge=0, runtime=True)
     # False for the observer_open_loop mode (Fig. 2): the estimate is computed but not fed forward.
-    disturbance_feedforward: bool = True
-    model: SurgeModelParams = field(default_factory=SurgeModelParams)
-
-    def __post_init__(self) -> None:
-        for key in ("kp", "kd"):
-            set_checked(self, SECTION, key, check_non_negative)
-        check_bool(f"{SECTION}.disturbance_feedforward", self.disturbance_feedforward)
-        if not isinstance(self.model, SurgeModelParams):
-            raise ValueError(f"{SECTION}.model = {self.model!r}: must be a SurgeModelParams")
-
-    @classmethod
-    def from_dict(
-        cls, d: Mapping[str, Any], model: SurgeModelParams | None = None
-    ) -> NominalParams:
-        reject_unknown_keys(SECTION, d, ("kp", "kd", "disturbance_feedforward"))
-        return cls(**dict(d), model=model if model is not None else SurgeModelParams())
+    disturbance_feedforward: bool = param(True, "subtract the observer's estimate (eq. 17)")
+    model: SurgeModelParams = subsection(SurgeModelParams, derived=True)
 
 
 def pd_surge_force(

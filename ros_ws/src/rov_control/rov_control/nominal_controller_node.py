@@ -27,16 +27,9 @@ from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rov_msgs_py import conversions, qos, stamps, topics
-from rov_msgs_py.node_params import (
-    build,
-    check_period_s,
-    declare_sync_timeout,
-    declare_tree,
-    lean_publisher,
-    node_options,
-    run_node,
-    synced_subscription,
-)
+from rov_msgs_py.node_io import lean_publisher, synced_subscription
+from rov_msgs_py.node_parameters import build, check_period_s, declare_sync_timeout, declare_tree
+from rov_msgs_py.node_runtime import node_options, run_node
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from rov_control.control_chain import NominalStage

@@ -32,21 +32,15 @@ dt).
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike
+from rov_msgs_py.kinematics import rotation_body_to_ned
+from rov_msgs_py.param_schema import Section, param, subsection
 
-from rov_control.kinematics import rotation_body_to_ned
 from rov_control.surge_model import SurgeModelParams, drag_force
-from rov_control.validation import (
-    as_float,
-    check_choice,
-    check_positive,
-    reject_unknown_keys,
-)
 
 SECTION = "control.observer"
 INPUT_OPTIONS = ("applied", "nominal")
@@ -60,46 +54,26 @@ STATUS_WARMING_UP = "warming_up"  # first sample with differentiated velocity: n
 
 
 @dataclass(frozen=True)
-class ObserverParams:
-    """eq. (7) gains and options. a = b = 10 1/s: about 0.5 s settling (Fig. 2a, DESIGN.md 6.7)."""
+class ObserverParams(Section):
+    """eq. (7) gains and options. a = b = 10 1/s: about 0.5 s settling (Fig. 2a,
+    docs/decisions.md, observer)."""
 
-    a_per_s: float = 10.0
-    b_per_s: float = 10.0
-    input: str = "applied"
-    acceleration_source: str = "imu"
-    initial_estimate_n: float = 0.0  # the paper initialises at 0 (Fig. 2b)
-    gravity_m_s2: float = 9.82  # Tab. III; passed from the environment section
-    model: SurgeModelParams = field(default_factory=SurgeModelParams)
-
-    def __post_init__(self) -> None:
-        for key in ("a_per_s", "b_per_s", "gravity_m_s2"):
-            object.__setattr__(self, key, check_positive(f"{SECTION}.{key}", getattr(self, key)))
-        object.__setattr__(
-            self,
-            "initial_estimate_n",
-            as_float(f"{SECTION}.initial_estimate_n", self.initial_estimate_n),
-        )
-        check_choice(f"{SECTION}.input", self.input, INPUT_OPTIONS)
-        check_choice(
-            f"{SECTION}.acceleration_source", self.acceleration_source, ACCELERATION_SOURCES
-        )
-        if not isinstance(self.model, SurgeModelParams):
-            raise ValueError(f"{SECTION}.model = {self.model!r}: must be a SurgeModelParams")
-
-    @classmethod
-    def from_dict(
-        cls,
-        d: Mapping[str, Any],
-        model: SurgeModelParams | None = None,
-        gravity_m_s2: float = 9.82,
-    ) -> ObserverParams:
-        allowed = ("a_per_s", "b_per_s", "input", "acceleration_source", "initial_estimate_n")
-        reject_unknown_keys(SECTION, d, allowed)
-        return cls(
-            **dict(d),
-            gravity_m_s2=gravity_m_s2,
-            model=model if model is not None else SurgeModelParams(),
-        )
+    SECTION: ClassVar[str] = "control.observer"
+    a_per_s: float = param(10.0, "observer gain a of eq. (7)", "1/s", gt=0, runtime=True)
+    b_per_s: float = param(10.0, "observer gain b of eq. (7) (a = b: unbiased)", "1/s", gt=0,
+                           runtime=True)  # fmt: skip
+    input: str = param(
+        "applied", "force fed to eq. (7): the applied wrench or the nominal one (paper)",
+        choices=INPUT_OPTIONS,
+    )  # fmt: skip
+    acceleration_source: str = param(
+        "imu", "surge acceleration from the IMU or from differentiated velocity",
+        choices=ACCELERATION_SOURCES,
+    )  # fmt: skip
+    initial_estimate_n: float = param(0.0, "initial estimate (the paper: 0, Fig. 2b)", "N")
+    gravity_m_s2: float = param(9.82, "from environment.gravity_m_s2", "m/s^2", gt=0,
+                                derived=True)  # fmt: skip
+    model: SurgeModelParams = subsection(SurgeModelParams, derived=True)
 
 
 def surge_acceleration_from_imu(
@@ -132,7 +106,9 @@ class DisturbanceObserver:
 
     def __init__(self, params: ObserverParams, sample_period_s: float) -> None:
         self.params = params
-        self.sample_period_s = check_positive("sample_period_s", sample_period_s)
+        if not (math.isfinite(sample_period_s) and sample_period_s > 0):
+            raise ValueError(f"sample_period_s = {sample_period_s!r}: must be > 0")
+        self.sample_period_s = float(sample_period_s)
         self.reset()
 
     def reset(self) -> None:

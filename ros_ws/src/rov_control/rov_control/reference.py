@@ -8,53 +8,32 @@ not representable and the controllers must not see them).
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
-
-from rov_control.validation import (
-    as_float,
-    check_non_negative,
-    check_positive,
-    check_vector,
-    reject_unknown_keys,
-    set_checked,
-)
+from rov_msgs_py.param_schema import Section, param
 
 SECTION = "reference"
 
 
 @dataclass(frozen=True)
-class ReferenceParams:
-    surge_m: float = -0.1
-    sway_m: float = 0.0
-    start_depth_m: float = 20.0
-    end_depth_m: float = 5.0
-    heave_speed_m_s: float = 0.06
-    attitude_rad: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    start_time_s: float = 0.0
+class ReferenceParams(Section):
+    """The paper's reference (Section V): hold surge and sway, climb in heave, attitude fixed."""
 
-    def __post_init__(self) -> None:
-        for key in ("surge_m", "sway_m", "start_time_s"):
-            object.__setattr__(self, key, as_float(f"{SECTION}.{key}", getattr(self, key)))
-        for key in ("start_depth_m", "end_depth_m"):
-            set_checked(self, SECTION, key, check_non_negative)
-        object.__setattr__(
-            self,
-            "heave_speed_m_s",
-            check_positive(f"{SECTION}.heave_speed_m_s", self.heave_speed_m_s),
-        )
-        object.__setattr__(
-            self, "attitude_rad", check_vector(f"{SECTION}.attitude_rad", self.attitude_rad, 3)
-        )
-
-    @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> ReferenceParams:
-        reject_unknown_keys(SECTION, d, cls.__dataclass_fields__)
-        return cls(**dict(d))
+    SECTION: ClassVar[str] = "reference"
+    surge_m: float = param(-0.1, "surge position reference x1_ref (Section V)", "m")
+    sway_m: float = param(0.0, "sway position reference", "m")
+    start_depth_m: float = param(20.0, "depth at the start of the climb", "m", ge=0)
+    end_depth_m: float = param(5.0, "depth at the end of the climb", "m", ge=0)
+    heave_speed_m_s: float = param(0.06, "climb speed (Section V)", "m/s", gt=0)
+    attitude_rad: tuple[float, float, float] = param(
+        (0.0, 0.0, 0.0), "roll, pitch, yaw reference", "rad", length=3
+    )
+    start_time_s: float = param(
+        0.0, "start of the climb, after the reference clock's origin", "s", ge=0
+    )
 
 
 def reference_at(

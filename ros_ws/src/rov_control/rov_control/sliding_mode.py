@@ -27,82 +27,77 @@ no surge force bypasses the safety filter. The full wrench is [u_safe, tau_smc[1
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from dataclasses import dataclass, fields
-from typing import Any
+import math
+from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-
-from rov_control.kinematics import jacobian, rotation_body_to_ned, wrap_angle
-from rov_control.validation import (
-    check_bool,
-    check_non_negative,
-    check_positive,
-    check_vector,
-    reject_unknown_keys,
-)
+from rov_msgs_py.kinematics import J, rotation_body_to_ned, wrap_angle
+from rov_msgs_py.param_schema import Section, param
 
 SECTION = "control.sliding_mode"
 DOFS = ("sway", "heave", "roll", "pitch", "yaw")
 _IDX = np.arange(1, 6)  # indices of the five DOFs in eta / nu / tau
 
 
-def _vector(name: str, value: Any, positive: bool) -> tuple[float, ...]:
-    items = check_vector(name, value, 5)
-    check = check_positive if positive else check_non_negative
-    return tuple(check(f"{name}[{i}]", v) for i, v in enumerate(items))
-
-
 @dataclass(frozen=True)
-class SlidingModeParams:
+class SlidingModeParams(Section):
     """Per-DOF tuples ordered sway, heave, roll, pitch, yaw. Gains are this project's choice."""
 
+    SECTION: ClassVar[str] = "control.sliding_mode"
     # Tab. III: m + m_a,y, m + m_a,z, I_xx + I_a, I_yy + I_a, I_zz + I_a (kg, kg m^2).
-    inertia: tuple[float, ...] = (257.36, 445.74, 153.91, 154.47, 164.02)
-    # Tab. IV (DESIGN.md 6.1): force = (lin + quad |v| + cubic v^2) v.
-    damping_linear: tuple[float, ...] = (31.17, 0.0, 0.0, 0.0, 0.0)
-    damping_quadratic: tuple[float, ...] = (189.5, 371.3, 237.9, 237.9, 237.9)
-    damping_cubic: tuple[float, ...] = (0.0, 900.1, 0.0, 0.0, 0.0)
+    inertia: tuple[float, ...] = param(
+        (257.36, 445.74, 153.91, 154.47, 164.02), "rigid-body + added inertia (Tab. III)",
+        "kg, kg m^2", gt=0, length=5,
+    )  # fmt: skip
+    # Tab. IV (docs/decisions.md, drag): force = (lin + quad |v| + cubic v^2) v.
+    damping_linear: tuple[float, ...] = param(
+        (31.17, 0.0, 0.0, 0.0, 0.0), "linear damping (Tab. IV)", "N s/m, N m s", ge=0, length=5
+    )
+    damping_quadratic: tuple[float, ...] = param(
+        (189.5, 371.3, 237.9, 237.9, 237.9), "quadratic damping (Tab. IV)", "N s^2/m^2",
+        ge=0, length=5,
+    )  # fmt: skip
+    damping_cubic: tuple[float, ...] = param(
+        (0.0, 900.1, 0.0, 0.0, 0.0), "cubic damping", "N s^3/m^3", ge=0, length=5
+    )
     # Sliding-surface slope [1/s]: error time constant 1 s in translation, 0.5 s in attitude.
-    lambda_per_s: tuple[float, ...] = (1.0, 1.0, 2.0, 2.0, 2.0)
+    lambda_per_s: tuple[float, ...] = param(
+        (1.0, 1.0, 2.0, 2.0, 2.0), "sliding-surface slope", "1/s", gt=0, length=5, runtime=True
+    )
     # Robust gain K [N, N m]: above the slowly varying residual after the observer-free model
     # (current drag on sway ~ 20 N, tether and wave loads of the order of 100 N near the surface).
-    gain: tuple[float, ...] = (200.0, 300.0, 30.0, 30.0, 30.0)
+    gain: tuple[float, ...] = param(
+        (200.0, 300.0, 30.0, 30.0, 30.0), "robust gain K", "N, N m", ge=0, length=5, runtime=True
+    )
     # Boundary layer phi on s [m/s, rad/s]: K/phi is a 15 Hz-stable gain on s (K T / (phi M) < 1).
-    boundary_layer: tuple[float, ...] = (0.1, 0.1, 0.1, 0.1, 0.1)
-    restoring_compensation: bool = True
-    weight_n: float = 1315.2908  # m g = 133.94 * 9.82 (Tab. III)
-    buoyancy_n: float = 1315.88  # rho g V = 1000 * 9.82 * 0.134 (Tab. III)
-    cog_body_m: tuple[float, float, float] = (0.0, 0.0, 0.0)  # body origin at the COM
-    cob_body_m: tuple[float, float, float] = (0.0, 0.0, -0.012)  # r_g^b = 0.012 m above (FSD)
-    # |tau_i| limits for sway..yaw, control.thrust_limits[1:] (DESIGN.md 6.16); None = off.
-    thrust_limits: tuple[float, ...] | None = (500.0, 500.0, 100.0, 100.0, 100.0)
+    boundary_layer: tuple[float, ...] = param(
+        (0.1, 0.1, 0.1, 0.1, 0.1), "boundary layer phi on s", "m/s, rad/s", gt=0, length=5,
+        runtime=True,
+    )  # fmt: skip
+    restoring_compensation: bool = param(True, "cancel the restoring forces g(eta)")
+    weight_n: float = param(1315.2908, "W = m g (Tab. III)", "N", ge=0)
+    buoyancy_n: float = param(1315.88, "B = rho g V (Tab. III)", "N", ge=0)
+    cog_body_m: tuple[float, float, float] = param(
+        (0.0, 0.0, 0.0), "centre of gravity in the body frame", "m", length=3
+    )
+    cob_body_m: tuple[float, float, float] = param(
+        (0.0, 0.0, -0.012), "centre of buoyancy in the body frame (0.012 m above, FSD)", "m",
+        length=3,
+    )  # fmt: skip
+    # |tau_i| limits for sway..yaw, control.thrust_limits[1:] (docs/decisions.md); None = off.
+    thrust_limits: tuple[float, ...] | None = param(
+        (500.0, 500.0, 100.0, 100.0, 100.0), "from control.thrust_limits[1:]", "N, N m",
+        gt=0, length=5, derived=True,
+    )  # fmt: skip
 
-    def __post_init__(self) -> None:
-        s = SECTION
-        for key in ("inertia", "lambda_per_s", "boundary_layer"):
-            object.__setattr__(self, key, _vector(f"{s}.{key}", getattr(self, key), True))
-        for key in ("damping_linear", "damping_quadratic", "damping_cubic", "gain"):
-            object.__setattr__(self, key, _vector(f"{s}.{key}", getattr(self, key), False))
-        check_bool(f"{s}.restoring_compensation", self.restoring_compensation)
-        for key in ("weight_n", "buoyancy_n"):
-            object.__setattr__(self, key, check_non_negative(f"{s}.{key}", getattr(self, key)))
-        for key in ("cog_body_m", "cob_body_m"):
-            object.__setattr__(self, key, check_vector(f"{s}.{key}", getattr(self, key), 3))
-        if self.thrust_limits is not None:
-            lim = _vector("control.thrust_limits[1:]", self.thrust_limits, True)
-            object.__setattr__(self, "thrust_limits", lim)
-
-    @classmethod
-    def from_dict(
-        cls,
-        d: Mapping[str, Any],
-        thrust_limits: tuple[float, ...] | None = (500.0, 500.0, 100.0, 100.0, 100.0),
-    ) -> SlidingModeParams:
-        allowed = [f.name for f in fields(cls) if f.name != "thrust_limits"]
-        reject_unknown_keys(SECTION, d, allowed)
-        return cls(**dict(d), thrust_limits=thrust_limits)
+    def check(self) -> None:
+        lim = self.thrust_limits
+        if lim is not None:
+            if len(lim) != 5 or not all(math.isfinite(v) and v > 0 for v in lim):
+                raise ValueError(f"control.thrust_limits[1:] = {list(lim)}: must be 5 numbers > 0")
+            object.__setattr__(self, "thrust_limits", tuple(float(v) for v in lim))
 
 
 @dataclass(frozen=True)
@@ -156,7 +151,7 @@ class SlidingModeController:
         eta = np.asarray(eta, dtype=float)
         nu = np.asarray(nu, dtype=float)
         eta_ref = np.asarray(eta_ref, dtype=float)
-        j = jacobian(eta)
+        j = J(np.asarray(eta, dtype=float))
         e = eta_ref - eta
         e[3:] = wrap_angle(e[3:])
         e_dot = np.asarray(eta_ref_dot, dtype=float) - j @ nu

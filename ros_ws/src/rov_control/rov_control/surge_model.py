@@ -12,40 +12,29 @@ The model assumes the vehicle faces the structure (psi = 0), so body surge = NED
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-
-from rov_control.validation import (
-    check_non_negative,
-    check_positive,
-    reject_unknown_keys,
-    set_checked,
-)
+from rov_msgs_py.param_schema import Section, param
 
 SECTION = "control.surge_model"
 
 
 @dataclass(frozen=True)
-class SurgeModelParams:
-    """m + m_a,x and the Tab. IV surge drag coefficients (paper Tab. III / IV)."""
+class SurgeModelParams(Section):
+    """m + m_a,x and the Tab. IV surge drag coefficients (paper Tab. III / IV): the controller's
+    own model, configured apart from the plant's so that a study can mismatch them."""
 
-    mass_kg: float = 257.36  # m + m_a,x = 133.94 + 123.42 kg, Tab. III
-    drag_linear_n_s_m: float = 31.17  # Tab. IV
-    drag_quadratic_n_s2_m2: float = 189.5  # Tab. IV
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "mass_kg", check_positive(f"{SECTION}.mass_kg", self.mass_kg))
-        for key in ("drag_linear_n_s_m", "drag_quadratic_n_s2_m2"):
-            set_checked(self, SECTION, key, check_non_negative)
-
-    @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> SurgeModelParams:
-        reject_unknown_keys(SECTION, d, cls.__dataclass_fields__)
-        return cls(**dict(d))
+    SECTION: ClassVar[str] = "control.surge_model"
+    mass_kg: float = param(
+        257.36, "surge mass m + m_a,x = 133.94 + 123.42 kg (Tab. III)", "kg", gt=0
+    )
+    drag_linear_n_s_m: float = param(31.17, "linear surge drag (Tab. IV)", "N s/m", ge=0)
+    drag_quadratic_n_s2_m2: float = param(
+        189.5, "quadratic surge drag (Tab. IV)", "N s^2/m^2", ge=0
+    )
 
 
 def drag_coefficient(params: SurgeModelParams, x2: ArrayLike) -> NDArray[np.float64] | float:

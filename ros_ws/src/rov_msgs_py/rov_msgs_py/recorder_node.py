@@ -35,7 +35,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from . import mcap_io, qos, topics
-from .node_params import node_options
+from .node_runtime import node_options
 
 
 @dataclass(frozen=True)
@@ -108,7 +108,7 @@ def _subscription_qos(contract_topic: str, depth: int) -> qos.QosSpec:
     return qos.QosSpec(reliability=spec.reliability, depth=max(depth, spec.depth))
 
 
-class Recorder(Node):
+class RecorderNode(Node):
     """Subscribes raw to the configured topics and writes every message to the bag."""
 
     def __init__(self, **kwargs: Any) -> None:
@@ -200,7 +200,7 @@ def main(args: list[str] | None = None) -> int:
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     try:
-        node = Recorder()
+        node = RecorderNode()
         # One executor for the node's lifetime: rclpy.spin_once(node) adds and removes the node on
         # the global executor at every call, rebuilding its wait set per message (that was most
         # of the recorder's CPU). The 50 ms timeout only bounds the reaction to a stop signal.

@@ -8,6 +8,7 @@ imports here.
 
 from __future__ import annotations
 
+import math
 from fractions import Fraction
 from numbers import Integral
 
@@ -55,6 +56,11 @@ def sample_time_ns(k: int, rate_hz: float) -> int:
     if rate_hz <= 0 or not np.isfinite(rate_hz):
         raise ValueError(f"rate_hz = {rate_hz!r}: must be finite and > 0")
     return round(Fraction(int(k)) * NS_PER_S / Fraction(float(rate_hz)))
+
+
+def sample_count(duration_s: float, rate_hz: float) -> int:
+    """Number of samples k = 0..K-1 with t_k < duration (the last interval ends at duration)."""
+    return math.floor(duration_s * rate_hz + 1e-9)
 
 
 def check_stamp_order(prev_ns: int | None, t_ns: int, *, strict: bool = True) -> bool:

@@ -9,42 +9,29 @@ The current is given the way sea states are reported: a speed and the direction 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import ClassVar
 
 import numpy as np
-
-from rov_sim.scenario import check_keys, read_bool, read_float
+from rov_msgs_py.param_schema import Section, param
 
 __all__ = ["CurrentParams", "current_velocity_ned"]
 
 
 @dataclass(frozen=True)
-class CurrentParams:
-    """The `current` section (DESIGN.md 6.12)."""
+class CurrentParams(Section):
+    """The `current` section (docs/decisions.md, current)."""
 
-    enabled: bool = True
-    speed_m_s: float = 0.2  # Section V
-    from_direction_rad: float = -0.7854  # North-West, measured from North toward East
-
-    @classmethod
-    def from_dict(cls, d: Mapping[str, Any] | None) -> CurrentParams:
-        d = {} if d is None else d
-        s = "current"
-        base = cls()
-        check_keys(s, d, ("enabled", "speed_m_s", "from_direction_rad"))
-        return cls(
-            enabled=read_bool(s, "enabled", d.get("enabled", base.enabled)),
-            speed_m_s=read_float(s, "speed_m_s", d.get("speed_m_s", base.speed_m_s), ge=0),
-            from_direction_rad=read_float(
-                s,
-                "from_direction_rad",
-                d.get("from_direction_rad", base.from_direction_rad),
-                ge=-2.0 * math.pi,
-                le=2.0 * math.pi,
-            ),
-        )
+    SECTION: ClassVar[str] = "current"
+    enabled: bool = param(True, "current on/off")
+    speed_m_s: float = param(0.2, "current speed, uniform in depth (Section V)", "m/s", ge=0)
+    from_direction_rad: float = param(
+        -0.7854,
+        "direction the current comes FROM, from North toward East (-pi/4: North-West)",
+        "rad",
+        ge=-2.0 * math.pi,
+        le=2.0 * math.pi,
+    )
 
 
 def current_velocity_ned(params: CurrentParams) -> np.ndarray:

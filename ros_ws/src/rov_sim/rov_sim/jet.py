@@ -7,13 +7,11 @@ of ramp_s seconds is offered for studies of smoother tool start-up (0 = the pape
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import ClassVar
 
 import numpy as np
-
-from rov_sim.scenario import check_keys, read_bool, read_float
+from rov_msgs_py.param_schema import Section, param
 
 __all__ = ["JetParams", "jet_force_n", "jet_wrench_body"]
 
@@ -23,26 +21,14 @@ _SWITCH_TOLERANCE_S = 1e-9
 
 
 @dataclass(frozen=True)
-class JetParams:
-    """The `jet` section (DESIGN.md 6.14)."""
+class JetParams(Section):
+    """The `jet` section (docs/decisions.md, water jet)."""
 
-    enabled: bool = True
-    force_n: float = 150.0  # Section V
-    on_time_s: float = 20.0  # Section V
-    ramp_s: float = 0.0  # 0: a step (paper)
-
-    @classmethod
-    def from_dict(cls, d: Mapping[str, Any] | None) -> JetParams:
-        d = {} if d is None else d
-        s = "jet"
-        base = cls()
-        check_keys(s, d, ("enabled", "force_n", "on_time_s", "ramp_s"))
-        return cls(
-            enabled=read_bool(s, "enabled", d.get("enabled", base.enabled)),
-            force_n=read_float(s, "force_n", d.get("force_n", base.force_n), ge=0),
-            on_time_s=read_float(s, "on_time_s", d.get("on_time_s", base.on_time_s), ge=0),
-            ramp_s=read_float(s, "ramp_s", d.get("ramp_s", base.ramp_s), ge=0),
-        )
+    SECTION: ClassVar[str] = "jet"
+    enabled: bool = param(True, "water jet on/off")
+    force_n: float = param(150.0, "jet reaction force, acting along -x body (Section V)", "N", ge=0)
+    on_time_s: float = param(20.0, "time the jet switches on (Section V)", "s", ge=0)
+    ramp_s: float = param(0.0, "linear ramp-up time; 0 = the paper's step", "s", ge=0)
 
 
 def jet_force_n(params: JetParams, t_s: float) -> float:

@@ -33,16 +33,18 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from rov_msgs_py.kinematics import cross, rotation_body_to_ned
+from rov_msgs_py.topics import DISTURBANCE_COMPONENTS
 
 from rov_sim.current import current_velocity_ned
 from rov_sim.jet import jet_force_n, jet_wrench_body
-from rov_sim.kinematics import cross, rotation_body_to_ned
-from rov_sim.scenario import Scenario, stream_seed
+from rov_sim.plant_config import PlantConfig
+from rov_sim.random_streams import stream_seed
 from rov_sim.vehicle import VehicleModel
 
 __all__ = ["DISTURBANCE_KEYS", "Plant", "PlantOutput"]
 
-DISTURBANCE_KEYS = ("total", "waves", "tether", "current", "jet")
+DISTURBANCE_KEYS = DISTURBANCE_COMPONENTS
 _TILING_TOLERANCE_S = 1e-9
 
 
@@ -90,7 +92,7 @@ def _is_enabled(section: Any) -> bool:
 class Plant:
     """Fixed-step RK4 plant of docs/CONTRACTS.md; bit-identical for the same scenario and seed."""
 
-    def __init__(self, scenario: Scenario) -> None:
+    def __init__(self, scenario: PlantConfig) -> None:
         self.scenario = scenario
         env = scenario.environment
         self.model = VehicleModel(scenario.vehicle, env)

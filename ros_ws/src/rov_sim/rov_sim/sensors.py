@@ -14,14 +14,14 @@ nav_msgs/Odometry and sensor_msgs/Imu.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
-from dataclasses import dataclass, fields
-from typing import Any
+from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
+from rov_msgs_py.kinematics import rotation_body_to_ned
+from rov_msgs_py.param_schema import Section, param
 
-from rov_sim.kinematics import rotation_body_to_ned
-from rov_sim.scenario import reject_unknown_fields
+from rov_sim.random_streams import stream_seed
 
 __all__ = [
     "Measurement",
@@ -34,38 +34,25 @@ __all__ = [
 
 
 @dataclass(frozen=True)
-class SensorParams:
-    """1-sigma white-noise levels per 15 Hz sample (DESIGN.md 6.15) and the sample rate."""
+class SensorParams(Section):
+    """1-sigma white-noise levels per 15 Hz sample (docs/decisions.md, sensor noise) and the
+    sample rate."""
 
-    rate_hz: float = 15.0  # paper Section V: limited by the feedback available on ACOMAR
-    position_sigma_m: float = 0.003  # N and E (structure-relative surge/sway position)
-    depth_sigma_m: float = 0.005  # D, pressure sensor
-    roll_pitch_sigma_rad: float = 0.002  # phi, theta
-    yaw_sigma_rad: float = 0.005  # psi
-    linear_velocity_sigma_m_s: float = 0.003  # u, v, w (body, DVL)
-    angular_rate_sigma_rad_s: float = 0.001  # p, q, r (gyro)
-    linear_acceleration_sigma_m_s2: float = 0.01  # accelerometer, per axis
-
-    def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, int | float):
-                raise ValueError(f"sensors.{f.name} = {value!r}: must be a finite real number")
-            if not math.isfinite(value):
-                raise ValueError(f"sensors.{f.name} = {value!r}: must be finite")
-            if f.name == "rate_hz":
-                if value <= 0.0:
-                    raise ValueError(f"sensors.rate_hz = {value!r}: must be > 0")
-            elif value < 0.0:
-                raise ValueError(f"sensors.{f.name} = {value!r}: must be >= 0 (1-sigma)")
-
-    @classmethod
-    def from_dict(cls, d: Mapping[str, Any] | None) -> SensorParams:
-        """Build from the ``sensors`` section of a scenario; unknown keys are an error."""
-        if d is None:
-            return cls()
-        reject_unknown_fields("sensors", d, cls)
-        return cls(**{k: float(v) if _is_real(v) else v for k, v in d.items()})
+    SECTION: ClassVar[str] = "sensors"
+    rate_hz: float = param(
+        15.0, "sensor sample rate; must equal timing.sample_rate_hz (Section V)", "Hz", gt=0
+    )
+    position_sigma_m: float = param(
+        0.003, "N and E noise (structure-relative surge/sway position)", "m", ge=0
+    )
+    depth_sigma_m: float = param(0.005, "D noise (pressure sensor)", "m", ge=0)
+    roll_pitch_sigma_rad: float = param(0.002, "phi, theta noise", "rad", ge=0)
+    yaw_sigma_rad: float = param(0.005, "psi noise", "rad", ge=0)
+    linear_velocity_sigma_m_s: float = param(0.003, "u, v, w noise (DVL)", "m/s", ge=0)
+    angular_rate_sigma_rad_s: float = param(0.001, "p, q, r noise (gyro)", "rad/s", ge=0)
+    linear_acceleration_sigma_m_s2: float = param(
+        0.01, "accelerometer noise per axis", "m/s^2", ge=0
+    )
 
     @property
     def eta_sigma(self) -> np.ndarray:
@@ -85,10 +72,6 @@ class SensorParams:
     def nu_sigma(self) -> np.ndarray:
         """1-sigma of each nu channel [u, v, w, p, q, r]."""
         return np.array([self.linear_velocity_sigma_m_s] * 3 + [self.angular_rate_sigma_rad_s] * 3)
-
-
-def _is_real(v: Any) -> bool:
-    return isinstance(v, int | float) and not isinstance(v, bool)
 
 
 @dataclass(frozen=True)
@@ -172,3 +155,8 @@ class SensorModel:
             specific_force_sigma=self._acc_sigma.copy(),
             angular_rate_sigma=self._nu_sigma[3:].copy(),
         )
+
+
+def sensor_seed(seed: int) -> int:
+    """The sensor-noise stream of a scenario seed (independent of the sea's stream)."""
+    return stream_seed(seed, "sensors")

@@ -8,7 +8,7 @@ the Euler-angle variances in the rotation block, twist covariance diag(nu_sigma^
 truth stamp. Realtime: a timer at ``sensors.rate_hz`` on the system clock samples the latest
 truth and stamps with the timer's time.
 
-The noise is seeded like the in-process runner (``rov_sim.closed_loop.sensor_seed``): the same
+The noise is seeded like the in-process runner (``rov_sim.sensors.sensor_seed``): the same
 scenario seed gives the same noise stream, sample for sample.
 
 Parameters: ``scenario_file`` (its ``sensors``, ``environment`` and ``seed``), ``seed`` override
@@ -28,7 +28,8 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rov_control.sample_sync import StampSynchronizer, SyncedSample, sample_time_s
 from rov_msgs_py import conversions, qos, stamps, topics
-from rov_msgs_py.node_params import (
+from rov_msgs_py.node_io import lean_publisher, lean_subscription
+from rov_msgs_py.node_parameters import (
     LOCKSTEP_SYNC_TIMEOUT_S,
     REALTIME_SYNC_TIMEOUT_S,
     ConfigError,
@@ -38,17 +39,12 @@ from rov_msgs_py.node_params import (
     check_positive,
     check_string,
     declare_value,
-    lean_publisher,
-    lean_subscription,
-    node_options,
-    run_node,
 )
+from rov_msgs_py.node_runtime import node_options, run_node
 from sensor_msgs.msg import Imu
 
-from rov_sim.closed_loop import sensor_seed
-from rov_sim.sensors import Measurement, SensorModel
+from rov_sim.sensors import Measurement, SensorModel, sensor_seed
 from rov_sim.simulator_node import (
-    SIM_GROUND_TRUTH_ACCEL,
     TIME_MODES,
     accel_from_msg,
     load_scenario_with_seed,
@@ -105,7 +101,7 @@ class SensorsNode(Node):
         )
         scenario = build("scenario_file", load_scenario_with_seed, path, seed)
         self.model = SensorModel(
-            scenario.sensors, scenario.environment.gravity_m_s2, sensor_seed(scenario)
+            scenario.sensors, scenario.environment.gravity_m_s2, sensor_seed(scenario.seed)
         )
         self.sync = StampSynchronizer(
             key="truth", matched=("accel",), timeout_ns=stamps.seconds_to_ns(timeout)
@@ -120,12 +116,14 @@ class SensorsNode(Node):
         )
         sim_qos = qos.to_rclpy(qos.qos_for(topics.SIM_GROUND_TRUTH))
         lean_subscription(self, Odometry, topics.SIM_GROUND_TRUTH, self._on_truth, sim_qos)
-        lean_subscription(self, AccelStamped, SIM_GROUND_TRUTH_ACCEL, self._on_accel, sim_qos)
+        lean_subscription(
+            self, AccelStamped, topics.SIM_GROUND_TRUTH_ACCEL, self._on_accel, sim_qos
+        )
         if self.time_mode == "realtime":
             self.create_timer(1.0 / scenario.sensors.rate_hz, self._on_realtime_timer)
         self.get_logger().info(
             f"sensors ready: {self.time_mode}, seed {scenario.seed} "
-            f"(noise stream {sensor_seed(scenario)}), {scenario.sensors}"
+            f"(noise stream {sensor_seed(scenario.seed)}), {scenario.sensors}"
         )
 
     def _add(self, channel: str, t_ns: int, value: Any) -> None:

@@ -1,6 +1,6 @@
 """simulator node: the plant (rov_sim.plant) behind the graph contract (DESIGN.md 4, 5).
 
-Outputs at every sample t_k = round(k 1e9 / rate) ns (``rov_sim.closed_loop.sample_time_ns``):
+Outputs at every sample t_k = round(k 1e9 / rate) ns (``rov_msgs_py.stamps.sample_time_ns``):
 ``/clock`` (lockstep only), ``/sim/ground_truth`` (Odometry: pose in map_ned, twist in
 base_link_fsd), ``/sim/ground_truth/accel`` (AccelStamped, body nu_dot under the thrust held over
 the interval ending at t_k; the sensor node needs it for the IMU), and
@@ -9,15 +9,15 @@ the interval ending at t_k; the sensor node needs it for the IMU), and
 
 Lockstep (default): publish sample k, wait for ``/rov/wrench`` stamped exactly t_k, hold it over
 [t_k, t_{k+1}) with ``Plant.step`` (interval (t_{k+1} - t_k) 1e-9 s), repeat, the same sequence
-as ``rov_sim.closed_loop.run_closed_loop``. A wrench that has not arrived within
+as ``rov_bringup.closed_loop.run_closed_loop``. A wrench that has not arrived within
 ``wrench_timeout_s`` of wall time counts as a missed deadline and the previous wrench is held;
 every ``resend_period_s`` before that the sample is published again with the same stamp (a
 message lost while DDS was still matching is recovered; nodes reject duplicates).
 Before sample 0 the node waits (at most ``startup_timeout_s``) until the graph is there: every
 entry ``topic:P:S`` of ``startup_topics`` has at least P publishers and S subscribers in the
 graph as this node sees it (its own endpoints included). The default is the control chain the
-scenario's control mode needs (:func:`default_startup_topics`: e.g. 4 subscribers on
-/rov/odometry, the observer on /rov/wrench beside the simulator); the launcher passes the full
+graph's wiring
+(``rov_msgs_py.wiring``) with the default control configuration; the launcher passes the full
 graph including the recorder. Then ``startup_settle_s`` more for the DDS matches between the
 other nodes (discovery of an endpoint by this node does not prove that the other nodes have
 matched each other). After ``duration_s`` it publishes the status and exits 0.
@@ -51,7 +51,8 @@ from rclpy.parameter import Parameter
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
 from rov_msgs_py import conversions, frames, qos, topics
-from rov_msgs_py.node_params import (
+from rov_msgs_py.node_io import lean_publisher, lean_subscription
+from rov_msgs_py.node_parameters import (
     LOCKSTEP_WRENCH_TIMEOUT_S,
     ConfigError,
     build,
@@ -60,48 +61,20 @@ from rov_msgs_py.node_params import (
     check_positive,
     check_string,
     declare_value,
-    lean_publisher,
-    lean_subscription,
-    node_options,
-    run_node,
 )
+from rov_msgs_py.node_runtime import node_options, run_node
+from rov_msgs_py.stamps import sample_count, sample_time_ns
+from rov_msgs_py.wiring import WiringOptions, startup_entries
 from std_msgs.msg import String
 
-from rov_sim.closed_loop import sample_count, sample_time_ns
 from rov_sim.plant import DISTURBANCE_KEYS, Plant
-from rov_sim.scenario import Scenario, load_scenario
+from rov_sim.plant_config import PlantConfig, load_plant_config
 
 NODE_NAME = "simulator"
-# Extra simulator topics beside the DESIGN.md 4 table (not yet in rov_msgs_py.topics).
-SIM_GROUND_TRUTH_ACCEL = topics.SIM_GROUND_TRUTH + "/accel"
-SIM_STATUS = "/sim/status"
 TIME_MODES = ("lockstep", "realtime")
 # Lockstep: samples advance in the /rov/wrench callback; this timer only drives the start-up
 # wait, the resend and the deadline, so it can be coarse.
 TIMER_PERIOD_S = 0.05
-
-
-def default_startup_topics(control: Any) -> list[str]:
-    """``topic:P:S`` entries of the control chain that ``control`` (ControlParams) needs, counted
-    as the simulator sees the graph (its own publishers / subscription included)."""
-    mode = getattr(control, "mode", "cbf")
-    observer_input = getattr(getattr(control, "observer", None), "input", "applied")
-    feedforward = bool(getattr(getattr(control, "nominal", None), "disturbance_feedforward", True))
-    filter_on = bool(getattr(control, "filter_enabled", mode == "cbf"))
-    estimate_to_filter = filter_on and bool(
-        getattr(getattr(control, "cbf", None), "use_disturbance_estimate", False)
-    )
-    entries = {
-        topics.SIM_GROUND_TRUTH: (1, 1),  # sensors
-        SIM_GROUND_TRUTH_ACCEL: (1, 1),  # sensors
-        topics.ROV_ODOMETRY: (1, 4),  # reference, observer, controller, filter
-        topics.ROV_IMU: (1, 1),  # observer
-        topics.ROV_REFERENCE: (1, 1),  # controller
-        topics.ROV_DISTURBANCE_ESTIMATE: (1, int(feedforward) + int(estimate_to_filter)),
-        topics.ROV_WRENCH_NOMINAL: (1, 1 + int(observer_input == "nominal")),
-        topics.ROV_WRENCH: (1, 1 + int(observer_input == "applied")),  # simulator (+ observer)
-    }
-    return [f"{t}:{p}:{n}" for t, (p, n) in entries.items()]
 
 
 def parse_startup_topic(entry: str) -> tuple[str, int, int]:
@@ -139,9 +112,9 @@ def accel_from_msg(msg: AccelStamped) -> tuple[int, np.ndarray]:
     return conversions.stamp_ns(msg), np.array([lin.x, lin.y, lin.z, ang.x, ang.y, ang.z])
 
 
-def load_scenario_with_seed(path: str, seed: int) -> Scenario:
+def load_scenario_with_seed(path: str, seed: int) -> PlantConfig:
     """The scenario file, with its seed replaced unless seed is -1 (the scenario's own)."""
-    scenario = load_scenario(path)
+    scenario = load_plant_config(path)
     if seed >= 0:
         scenario = dataclasses.replace(scenario, seed=int(seed))
     return scenario
@@ -198,7 +171,7 @@ class SimulatorNode(Node):
         self.startup_topics = declare_value(
             self,
             "startup_topics",
-            default_startup_topics(self.scenario.control),
+            startup_entries(WiringOptions()),
             "lockstep: 'topic:P:S' entries (at least P publishers, S subscribers) before sample 0",
             _check_topics,
         )
@@ -239,12 +212,14 @@ class SimulatorNode(Node):
             self, ClockMsg, topics.CLOCK, qos.to_rclpy(qos.qos_for(topics.CLOCK))
         )
         self._truth_pub = lean_publisher(self, Odometry, topics.SIM_GROUND_TRUTH, sim_qos)
-        self._accel_pub = lean_publisher(self, AccelStamped, SIM_GROUND_TRUTH_ACCEL, sim_qos)
+        self._accel_pub = lean_publisher(self, AccelStamped, topics.SIM_GROUND_TRUTH_ACCEL, sim_qos)
         self._dist_pubs = {
             key: lean_publisher(self, WrenchStamped, topics.SIM_DISTURBANCE[key], sim_qos)
             for key in DISTURBANCE_KEYS
         }
-        self._status_pub = lean_publisher(self, String, SIM_STATUS, qos.to_rclpy(qos.DIAGNOSTIC))
+        self._status_pub = lean_publisher(
+            self, String, topics.SIM_STATUS, qos.to_rclpy(qos.DIAGNOSTIC)
+        )
         lean_subscription(
             self,
             WrenchStamped,

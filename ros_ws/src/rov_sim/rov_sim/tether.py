@@ -29,15 +29,14 @@ import os
 import shutil
 import sys
 import tempfile
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any, ClassVar, Protocol
 
 import cmoordyn
 import moordyn
 import numpy as np
-
-from rov_sim.scenario import reject_unknown_fields
+from rov_msgs_py.param_schema import Section, param
 
 __all__ = [
     "TIME_SCHEMES",
@@ -62,7 +61,7 @@ _NED_TO_MD = np.array([1.0, -1.0, -1.0])
 
 
 class EnvironmentLike(Protocol):
-    """What the tether needs from ``rov_sim.scenario.EnvironmentParams``."""
+    """What the tether needs from ``rov_sim.environment.EnvironmentParams``."""
 
     gravity_m_s2: float
     rho_kg_m3: float
@@ -93,123 +92,74 @@ def still_water(points_ned: np.ndarray, t_s: float) -> tuple[np.ndarray, np.ndar
     return z, z.copy()
 
 
-_FLOAT_LIMITS: dict[str, tuple[float, float, bool]] = {
-    # name: (lower, upper, lower_inclusive)
-    "length_m": (0.0, math.inf, False),
-    "diameter_m": (0.0, 1.0, False),
-    "submerged_mass_per_m_kg": (-math.inf, math.inf, True),
-    "youngs_modulus_pa": (0.0, math.inf, False),
-    "normal_drag_coefficient": (0.0, 10.0, True),
-    "tangential_drag_coefficient": (0.0, 10.0, True),
-    "damping_n_s_m": (0.0, math.inf, True),
-    "normal_added_mass_coefficient": (0.0, 10.0, True),
-    "tangential_added_mass_coefficient": (0.0, 10.0, True),
-    "moordyn_step_s": (0.0, 0.1, False),
-    "cfl": (0.0, 10.0, False),
-    "ea_scale": (0.0, 1.0, False),
-    "ic_max_time_s": (0.0, 3600.0, False),
-    "ic_threshold": (0.0, 1.0, False),
-    "spinup_s": (0.0, 3600.0, True),
-    "water_kinematics_period_s": (0.0, 1.0, True),
-}
-
-
 @dataclass(frozen=True)
-class TetherParams:
+class TetherParams(Section):
     """Tether section of a scenario: Tab. II constants plus the solver's fidelity settings.
 
     Fidelity defaults come from ``scripts/tether_convergence.py`` (table in docs/model_tether.md).
     """
 
-    enabled: bool = True
-    length_m: float = 35.0  # Tab. II
-    diameter_m: float = 0.033  # Tab. II, d_tet
-    # Tab. II m_tet read as SUBMERGED mass per metre (DESIGN.md 6.13): a 0.033 m cable of
-    # 0.043 kg/m dry mass would be ~20x lighter than the water it displaces.
-    submerged_mass_per_m_kg: float = 0.043
-    youngs_modulus_pa: float = 6.4e10  # Tab. II, E_tet
-    normal_drag_coefficient: float = 1.2  # Tab. II, C_dn (MoorDyn Cd, on d*l)
-    tangential_drag_coefficient: float = 0.01  # Tab. II, C_dt (MoorDyn CdAx, on pi*d*l)
-    damping_n_s_m: float = 100.0  # Tab. II, C_tet: per-segment axial damper, BA = C_tet * l_seg
+    SECTION: ClassVar[str] = "tether"
+    enabled: bool = param(True, "tether on/off")
+    length_m: float = param(35.0, "unstretched length (Tab. II)", "m", gt=0)
+    diameter_m: float = param(0.033, "diameter d_tet (Tab. II)", "m", gt=0, le=1)
+    # Tab. II m_tet read as SUBMERGED mass per metre (docs/decisions.md, tether): a 0.033 m
+    # cable of 0.043 kg/m dry mass would be ~20x lighter than the water it displaces.
+    submerged_mass_per_m_kg: float = param(
+        0.043, "submerged mass per metre m_tet (Tab. II, read as submerged)", "kg/m"
+    )
+    youngs_modulus_pa: float = param(6.4e10, "Young's modulus E_tet (Tab. II)", "Pa", gt=0)
+    normal_drag_coefficient: float = param(
+        1.2, "normal drag coefficient C_dn (Tab. II; MoorDyn Cd on d l)", ge=0, le=10
+    )
+    tangential_drag_coefficient: float = param(
+        0.01, "tangential drag coefficient C_dt (Tab. II; MoorDyn CdAx on pi d l)", ge=0, le=10
+    )
+    damping_n_s_m: float = param(
+        100.0, "internal damping C_tet (Tab. II); per-segment BA = C_tet l_seg", "N s/m", ge=0
+    )
     # Not in the paper: potential-flow value of a circular cylinder moving normal to its axis
     # (DNV-RP-C205 Tab. D-1, Ca = 1.0); axial added mass of a smooth slender cable is negligible.
-    normal_added_mass_coefficient: float = 1.0
-    tangential_added_mass_coefficient: float = 0.0
-    topside_ned_m: tuple[float, float, float] = (-20.0, 0.0, 0.0)  # DESIGN.md 6.13, at the surface
+    normal_added_mass_coefficient: float = param(
+        1.0, "normal added-mass coefficient (DNV-RP-C205 Tab. D-1)", ge=0, le=10
+    )
+    tangential_added_mass_coefficient: float = param(
+        0.0, "tangential added-mass coefficient", ge=0, le=10
+    )
+    topside_ned_m: tuple[float, float, float] = param(
+        (-20.0, 0.0, 0.0), "fixed topside end [N, E, D] (at the surface)", "m", length=3
+    )
     # Fidelity settings (not in the paper), see docs/model_tether.md.
-    n_segments: int = 20
-    moordyn_step_s: float = 2.0e-3  # MoorDyn dtM upper bound
+    n_segments: int = param(20, "number of lumped-mass segments", ge=1, le=500)
+    moordyn_step_s: float = param(2.0e-3, "upper bound of MoorDyn's step dtM", "s", gt=0, le=0.1)
     # Cap on dtM / (shortest axial natural period); the smaller step is used. Measured with RK2:
     # full EA is accurate at 0.035 and wrong at 0.05-0.07 (docs/model_tether.md).
-    cfl: float = 0.03
-    ea_scale: float = 1.0e-3  # axial softening factor on EA (1 = Tab. II stiffness)
-    time_scheme: str = "RK2"
-    ic_max_time_s: float = 60.0  # MoorDyn TmaxIC for the dynamic-relaxation initial condition
-    ic_threshold: float = 1.0e-3  # MoorDyn threshIC (relative tension change)
-    spinup_s: float = 20.0  # vehicle held, water kinematics frozen at t0, before the first step
+    cfl: float = param(0.03, "cap on dtM / shortest axial natural period", gt=0, le=10)
+    ea_scale: float = param(
+        1.0e-3, "axial softening factor on EA (1 = Tab. II stiffness)", gt=0, le=1
+    )
+    time_scheme: str = param("RK2", "MoorDyn time scheme", choices=TIME_SCHEMES)
+    ic_max_time_s: float = param(
+        60.0, "MoorDyn TmaxIC of the dynamic-relaxation initial condition", "s", gt=0, le=3600
+    )
+    ic_threshold: float = param(1.0e-3, "MoorDyn threshIC (relative tension change)", gt=0, le=1)
+    spinup_s: float = param(
+        20.0, "vehicle held, water frozen at t0, before the first step", "s", ge=0, le=3600
+    )
     # How often the wave + current kinematics at the nodes are re-evaluated (held in between; 0 =
     # every step). The shortest wave period in the spectrum band is ~1.7 s, so 1/15 s still
     # samples it 25 times, and the node query is the plant's largest single cost
     # (docs/model_tether.md, scripts/bench_plant.py).
-    water_kinematics_period_s: float = 1.0 / 15.0
+    water_kinematics_period_s: float = param(
+        1.0 / 15.0, "period of the node water-kinematics update (0 = every step)", "s", ge=0, le=1
+    )
 
-    def __post_init__(self) -> None:
-        if not isinstance(self.enabled, bool):
-            raise ValueError(f"tether.enabled = {self.enabled!r}: must be true or false")
-        for name, (lo, hi, lo_incl) in _FLOAT_LIMITS.items():
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int | float):
-                raise ValueError(f"tether.{name} = {value!r}: must be a real number")
-            ok_lo = value >= lo if lo_incl else value > lo
-            if not (math.isfinite(value) and ok_lo and value <= hi):
-                bracket = "[" if lo_incl else "("
-                raise ValueError(f"tether.{name} = {value!r}: must be in {bracket}{lo}, {hi}]")
-        if (
-            isinstance(self.n_segments, bool)
-            or not isinstance(self.n_segments, int)
-            or not 1 <= self.n_segments <= 500
-        ):
+    def check(self) -> None:
+        if self.topside_ned_m[2] < 0.0:
             raise ValueError(
-                f"tether.n_segments = {self.n_segments!r}: must be an integer in [1, 500]"
+                f"tether.topside_ned_m = {list(self.topside_ned_m)}: D must be >= 0 "
+                "(at or below the surface)"
             )
-        if self.time_scheme not in TIME_SCHEMES:
-            raise ValueError(
-                f"tether.time_scheme = {self.time_scheme!r}: "
-                f"must be one of {', '.join(TIME_SCHEMES)}"
-            )
-        top = self.topside_ned_m
-        if len(top) != 3 or not all(
-            isinstance(c, int | float) and not isinstance(c, bool) and math.isfinite(c) for c in top
-        ):
-            raise ValueError(f"tether.topside_ned_m = {top!r}: must be 3 finite numbers [N, E, D]")
-        if top[2] < 0.0:
-            raise ValueError(
-                f"tether.topside_ned_m = {top!r}: D must be >= 0 (at or below the surface)"
-            )
-
-    @classmethod
-    def from_dict(cls, d: Mapping[str, Any] | None) -> TetherParams:
-        """Build from the ``tether`` section of a scenario; unknown keys are an error."""
-        if d is None:
-            return cls()
-        reject_unknown_fields("tether", d, cls)
-        kw: dict[str, Any] = {}
-        for k, v in d.items():
-            if k == "topside_ned_m":
-                try:
-                    v = tuple(float(c) for c in v)
-                except (TypeError, ValueError) as exc:
-                    raise ValueError(f"tether.topside_ned_m = {v!r}: must be 3 numbers") from exc
-            elif k == "n_segments" and isinstance(v, float) and v.is_integer():
-                v = int(v)
-            elif k in _FLOAT_LIMITS and isinstance(v, int) and not isinstance(v, bool):
-                v = float(v)
-            elif k in _FLOAT_LIMITS and isinstance(v, str):
-                # PyYAML (YAML 1.1) reads "6.4e10" (no exponent sign) as a string.
-                with contextlib.suppress(ValueError):
-                    v = float(v)
-            kw[k] = v
-        return cls(**kw)
 
     # Derived line properties (MoorDyn LINE TYPES columns).
     def area_m2(self) -> float:

@@ -32,92 +32,82 @@ Modelling choices (docs/model_vehicle.md):
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import ClassVar
 
 import numpy as np
+from rov_msgs_py.kinematics import cross, rotation_body_to_ned, skew
+from rov_msgs_py.param_schema import Section, param
 
-from rov_sim.kinematics import cross, rotation_body_to_ned, skew
-from rov_sim.scenario import (
-    EnvironmentParams,
-    check_keys,
-    read_float,
-    read_vector,
-)
+from rov_sim.environment import EnvironmentParams
 
 __all__ = ["InitialState", "VehicleModel", "VehicleParams"]
 
 
 @dataclass(frozen=True)
-class VehicleParams:
+class VehicleParams(Section):
     """The `vehicle` section: ACOMAR, Tab. III/IV (body origin at the COM, FSD axes)."""
 
-    mass_kg: float = 133.94  # m, Tab. III
-    added_mass_kg: tuple[float, float, float] = (123.42, 123.42, 311.80)  # m_a, Tab. III
-    inertia_kg_m2: tuple[float, float, float] = (19.97, 20.53, 30.08)  # I_xx, I_yy, I_zz
-    # Tab. III prints "133.94 kg": a copy of m; kept as kg m^2 and flagged (DESIGN.md 6.2).
-    added_inertia_kg_m2: tuple[float, float, float] = (133.94, 133.94, 133.94)
-    volume_m3: float = 0.134  # V, Tab. III
-    cob_above_com_m: float = 0.012  # |r_g^b|, Tab. III; COB above COM: r_b = [0, 0, -0.012]
-    dimensions_m: tuple[float, float, float] = (0.46, 0.58, 0.38)  # L, W, H
-    # Tab. IV, DESIGN.md 6.1: f_i = (lin_i + quad_i |v_i| + cubic_i v_i^2) v_i
-    damping_linear: tuple[float, ...] = (31.17, 31.17, 0.0, 0.0, 0.0, 0.0)
-    damping_quadratic: tuple[float, ...] = (189.5, 189.5, 371.3, 237.9, 237.9, 237.9)
-    damping_cubic: tuple[float, ...] = (0.0, 0.0, 900.1, 0.0, 0.0, 0.0)
-    tether_attachment_body_m: tuple[float, float, float] = (-0.23, 0.0, -0.19)  # rear top
-
-    @classmethod
-    def from_dict(cls, d: Mapping[str, Any] | None) -> VehicleParams:
-        d = {} if d is None else d
-        s = "vehicle"
-        base = cls()
-        check_keys(s, d, base.__dataclass_fields__)
-
-        def get(key: str) -> Any:
-            return d.get(key, getattr(base, key))
-
-        return cls(
-            mass_kg=read_float(s, "mass_kg", get("mass_kg"), gt=0),
-            added_mass_kg=read_vector(s, "added_mass_kg", get("added_mass_kg"), 3, ge=0),
-            inertia_kg_m2=read_vector(s, "inertia_kg_m2", get("inertia_kg_m2"), 3, gt=0),
-            added_inertia_kg_m2=read_vector(
-                s, "added_inertia_kg_m2", get("added_inertia_kg_m2"), 3, ge=0
-            ),
-            volume_m3=read_float(s, "volume_m3", get("volume_m3"), gt=0),
-            cob_above_com_m=read_float(s, "cob_above_com_m", get("cob_above_com_m"), ge=0),
-            dimensions_m=read_vector(s, "dimensions_m", get("dimensions_m"), 3, gt=0),
-            damping_linear=read_vector(s, "damping_linear", get("damping_linear"), 6, ge=0),
-            damping_quadratic=read_vector(
-                s, "damping_quadratic", get("damping_quadratic"), 6, ge=0
-            ),
-            damping_cubic=read_vector(s, "damping_cubic", get("damping_cubic"), 6, ge=0),
-            tether_attachment_body_m=read_vector(
-                s, "tether_attachment_body_m", get("tether_attachment_body_m"), 3
-            ),
-        )
+    SECTION: ClassVar[str] = "vehicle"
+    mass_kg: float = param(133.94, "rigid-body mass m (Tab. III)", "kg", gt=0)
+    added_mass_kg: tuple[float, float, float] = param(
+        (123.42, 123.42, 311.80), "added mass m_a in surge, sway, heave (Tab. III)", "kg",
+        ge=0, length=3,
+    )  # fmt: skip
+    inertia_kg_m2: tuple[float, float, float] = param(
+        (19.97, 20.53, 30.08), "moments of inertia I_xx, I_yy, I_zz (Tab. III)", "kg m^2",
+        gt=0, length=3,
+    )  # fmt: skip
+    # Tab. III prints "133.94 kg": a copy of m; kept as kg m^2 and flagged (docs/decisions.md).
+    added_inertia_kg_m2: tuple[float, float, float] = param(
+        (133.94, 133.94, 133.94), "added inertia (Tab. III value, read as kg m^2)", "kg m^2",
+        ge=0, length=3,
+    )  # fmt: skip
+    volume_m3: float = param(0.134, "displaced volume V (Tab. III)", "m^3", gt=0)
+    cob_above_com_m: float = param(
+        0.012, "centre of buoyancy above the centre of mass (Tab. III)", "m", ge=0
+    )
+    dimensions_m: tuple[float, float, float] = param(
+        (0.46, 0.58, 0.38), "length, width, height L, W, H (Tab. III)", "m", gt=0, length=3
+    )
+    # Tab. IV (docs/decisions.md, drag): f_i = (lin_i + quad_i |v_i| + cubic_i v_i^2) v_i
+    damping_linear: tuple[float, ...] = param(
+        (31.17, 31.17, 0.0, 0.0, 0.0, 0.0), "linear damping per DOF (Tab. IV)", "N s/m, N m s",
+        ge=0, length=6,
+    )  # fmt: skip
+    damping_quadratic: tuple[float, ...] = param(
+        (189.5, 189.5, 371.3, 237.9, 237.9, 237.9), "quadratic damping per DOF (Tab. IV)",
+        "N s^2/m^2, N m s^2", ge=0, length=6,
+    )  # fmt: skip
+    damping_cubic: tuple[float, ...] = param(
+        (0.0, 0.0, 900.1, 0.0, 0.0, 0.0), "cubic damping per DOF (Tab. IV)", "N s^3/m^3",
+        ge=0, length=6,
+    )  # fmt: skip
+    tether_attachment_body_m: tuple[float, float, float] = param(
+        (-0.23, 0.0, -0.19), "tether attachment point in the body frame (rear top)", "m", length=3
+    )
 
 
 @dataclass(frozen=True)
-class InitialState:
+class InitialState(Section):
     """The `initial` section: eta(0), nu(0) (paper Section V)."""
 
-    eta: tuple[float, ...] = (-0.2, 0.0, 20.0, 0.0, 0.0, 0.0)
-    nu: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    SECTION: ClassVar[str] = "initial"
+    eta: tuple[float, ...] = param(
+        (-0.2, 0.0, 20.0, 0.0, 0.0, 0.0), "initial pose [N, E, D, phi, theta, psi]", "m, rad",
+        length=6,
+    )  # fmt: skip
+    nu: tuple[float, ...] = param(
+        (0.0, 0.0, 0.0, 0.0, 0.0, 0.0), "initial body velocity [u, v, w, p, q, r]", "m/s, rad/s",
+        length=6,
+    )  # fmt: skip
 
-    @classmethod
-    def from_dict(cls, d: Mapping[str, Any] | None) -> InitialState:
-        d = {} if d is None else d
-        s = "initial"
-        base = cls()
-        check_keys(s, d, ("eta", "nu"))
-        eta = read_vector(s, "eta", d.get("eta", base.eta), 6)
-        if not abs(eta[4]) < 0.5 * math.pi:
+    def check(self) -> None:
+        if not abs(self.eta[4]) < 0.5 * math.pi:
             raise ValueError(
-                f"initial.eta = {list(eta)}: must have |theta| < pi/2 (Euler-angle singularity)"
+                f"initial.eta = {list(self.eta)}: must have |theta| < pi/2 "
+                "(Euler-angle singularity)"
             )
-        nu = read_vector(s, "nu", d.get("nu", base.nu), 6)
-        return cls(eta=eta, nu=nu)
 
 
 class VehicleModel:

@@ -25,15 +25,13 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
+from rov_msgs_py.param_schema import Section, param
 from scipy import integrate, special
-
-from rov_sim.scenario import reject_unknown_fields
 
 __all__ = [
     "WaveField",
@@ -47,65 +45,40 @@ _TWO_PI = 2.0 * math.pi
 
 
 @dataclass(frozen=True)
-class WaveParams:
-    """The ``waves`` section of a scenario (DESIGN.md 6.11, paper Tab. II and Section V)."""
+class WaveParams(Section):
+    """The ``waves`` section of a scenario (docs/decisions.md, waves; Tab. II and Section V)."""
 
-    enabled: bool = True
-    hs_m: float = 1.8  # significant wave height Hm0 = 4 sqrt(m0), Section V
-    tp_s: float = 6.75  # peak period, Section V ("wave period of 6.75 sec")
-    gamma: float = 3.3  # JONSWAP peak enhancement, Tab. II
-    main_direction_rad: float = -0.7854  # zeta, Tab. II: propagation toward, from North, cw
-    spreading_s: float = 2.0  # c = s of cos^(2s), Tab. II
-    n_frequencies: int = 40
-    n_directions: int = 9  # 1 gives a long-crested sea along main_direction_rad
+    SECTION: ClassVar[str] = "waves"
+    enabled: bool = param(True, "waves on/off")
+    hs_m: float = param(
+        1.8, "significant wave height Hm0 = 4 sqrt(m0) (Section V)", "m", ge=0, le=30
+    )
+    tp_s: float = param(6.75, "peak period (Section V)", "s", gt=0, le=40)
+    gamma: float = param(
+        3.3, "JONSWAP peak enhancement (Tab. II; DNV-RP-C205 3.5.5: 1-7 typical)", ge=1, le=10
+    )
+    main_direction_rad: float = param(
+        -0.7854, "main propagation direction zeta, toward, from North clockwise (Tab. II)", "rad",
+        ge=-_TWO_PI, le=_TWO_PI,
+    )  # fmt: skip
+    spreading_s: float = param(2.0, "spreading exponent s of cos^(2s) (Tab. II)", gt=0, le=100)
+    n_frequencies: int = param(40, "number of frequency components", ge=1, le=10000)
+    n_directions: int = param(
+        9, "number of directions (1: long-crested along the main direction)", ge=1, le=10000
+    )
     # Discretised band as multiples of the peak frequency 2 pi / Tp: [0.5, 4] omega_p holds
     # 99.7 % of the gamma = 3.3 variance (Hs within 0.2 %), and the cut tail carries periods
     # below 1.7 s that have decayed to < 1e-3 of their surface amplitude 5 m down.
-    omega_min_over_peak: float = 0.5
-    omega_max_over_peak: float = 4.0
-    sigma_a: float = 0.07  # JONSWAP peak width below omega_p (Hasselmann et al. 1973)
-    sigma_b: float = 0.09  # and above omega_p
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.enabled, bool):
-            raise ValueError(f"waves.enabled = {self.enabled!r}: must be true or false")
-        for name in ("n_frequencies", "n_directions"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int | np.integer):
-                raise ValueError(f"waves.{name} = {value!r}: must be an integer in [1, 10000]")
-            if not 1 <= value <= 10000:
-                raise ValueError(f"waves.{name} = {value!r}: must be an integer in [1, 10000]")
-        ranges = {
-            # name: (low, high, low_inclusive, text)
-            "hs_m": (0.0, 30.0, True, "in [0, 30] m"),
-            "tp_s": (0.0, 40.0, False, "in (0, 40] s"),
-            "gamma": (1.0, 10.0, True, "in [1, 10] (DNV-RP-C205 3.5.5: 1 <= gamma <= 7 typical)"),
-            "main_direction_rad": (-_TWO_PI, _TWO_PI, True, "in [-2 pi, 2 pi] rad"),
-            "spreading_s": (0.0, 100.0, False, "in (0, 100]"),
-            "omega_min_over_peak": (0.0, 1.0, False, "in (0, 1)"),
-            "omega_max_over_peak": (1.0, 20.0, False, "in (1, 20]"),
-            "sigma_a": (0.0, 1.0, False, "in (0, 1]"),
-            "sigma_b": (0.0, 1.0, False, "in (0, 1]"),
-        }
-        for name, (low, high, low_inclusive, text) in ranges.items():
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int | float | np.floating):
-                raise ValueError(f"waves.{name} = {value!r}: must be a real number {text}")
-            ok_low = value >= low if low_inclusive else value > low
-            if not (math.isfinite(value) and ok_low and value <= high):
-                raise ValueError(f"waves.{name} = {value!r}: must be {text}")
-        if self.omega_min_over_peak >= 1.0:
-            raise ValueError(
-                f"waves.omega_min_over_peak = {self.omega_min_over_peak!r}: must be in (0, 1)"
-            )
-
-    @classmethod
-    def from_dict(cls, d: Mapping[str, Any] | None) -> WaveParams:
-        """Build from the ``waves`` section of a scenario; unknown keys are an error."""
-        if d is None:
-            return cls()
-        reject_unknown_fields("waves", d, cls)
-        return cls(**dict(d))
+    omega_min_over_peak: float = param(
+        0.5, "lower end of the discretised band / omega_p", gt=0, lt=1
+    )
+    omega_max_over_peak: float = param(
+        4.0, "upper end of the discretised band / omega_p", gt=1, le=20
+    )
+    sigma_a: float = param(
+        0.07, "JONSWAP peak width below omega_p (Hasselmann et al. 1973)", gt=0, le=1
+    )
+    sigma_b: float = param(0.09, "JONSWAP peak width above omega_p", gt=0, le=1)
 
     @property
     def peak_frequency_rad_s(self) -> float:

@@ -39,18 +39,16 @@ from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rov_msgs_py import cbf_state, conversions, qos, stamps, topics
-from rov_msgs_py.node_params import (
+from rov_msgs_py.node_io import lean_publisher, synced_subscription
+from rov_msgs_py.node_parameters import (
     build,
     check_period_s,
     check_positive,
     declare_sync_timeout,
     declare_tree,
     declare_value,
-    lean_publisher,
-    node_options,
-    run_node,
-    synced_subscription,
 )
+from rov_msgs_py.node_runtime import node_options, run_node
 from std_msgs.msg import Float64MultiArray
 
 from rov_control.cbf_filter import QP_NOT_SOLVED, CbfDiagnostics, CbfParams
@@ -98,7 +96,7 @@ def state_values(
     return values
 
 
-class CbfFilterNode(Node):
+class CbfSafetyFilterNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **node_options(**kwargs))
         tree = declare_tree(
@@ -277,7 +275,7 @@ class CbfFilterNode(Node):
 
 
 def main(args: Sequence[str] | None = None) -> None:
-    sys.exit(run_node(CbfFilterNode, args, NODE_NAME))
+    sys.exit(run_node(CbfSafetyFilterNode, args, NODE_NAME))
 
 
 if __name__ == "__main__":

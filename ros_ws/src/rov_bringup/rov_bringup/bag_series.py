@@ -21,13 +21,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from rov_msgs_py import bag_series as topic_series
-from rov_msgs_py import cbf_state, mcap_io, topics
+from rov_msgs_py import cbf_state, mcap_io, topic_series, topics
 
-from rov_sim.metrics import compute_metrics, write_summary
+from rov_bringup.metrics import compute_metrics, write_summary
 
-DISTURBANCE_KEYS = ("total", "waves", "tether", "current", "jet")
-SIM_STATUS_TOPIC = "/sim/status"
+DISTURBANCE_KEYS = topics.DISTURBANCE_COMPONENTS
 
 
 def _join(grid_ns: np.ndarray, t_ns: np.ndarray, values: np.ndarray) -> np.ndarray:
@@ -80,7 +78,7 @@ def _snap_to_grid(grid_ns: np.ndarray, stamp_s: np.ndarray, tol_ns: int = 1000) 
 def sim_status(bag: str | Path) -> dict[str, Any] | None:
     """The simulator's JSON end-of-run status, if it was recorded."""
     status = None
-    for m in mcap_io.read_bag(bag, [SIM_STATUS_TOPIC]):
+    for m in mcap_io.read_bag(bag, [topics.SIM_STATUS]):
         try:
             status = json.loads(m.msg.data)
         except (ValueError, AttributeError):
@@ -145,7 +143,7 @@ def series_from_bag(bag: str | Path) -> dict[str, np.ndarray]:
 
 def observer_step(scenario: Any, series: Mapping[str, np.ndarray]) -> tuple[Any, Any, Any]:
     """(step time, step size, window) for the settling metric, as the in-process runner does."""
-    from rov_sim.closed_loop import control_params, observer_step_for
+    from rov_bringup.closed_loop import control_params, observer_step_for
 
     step_t, step_n, window = observer_step_for(scenario)
     if step_n is None and len(series["t_s"]) > 0:
@@ -165,8 +163,8 @@ def write_outputs(
 ) -> dict[str, Any]:
     """summary.json (DESIGN.md 9, plus the simulator's missed_deadlines / realtime_factor),
     timeseries.npz and the Fig. 2/3/4 PNGs into ``out_dir``, all computed from the bag."""
-    from rov_sim.closed_loop import control_params
-    from rov_sim.scenario import load_scenario
+    from rov_bringup.closed_loop import control_params
+    from rov_bringup.scenario import load_scenario
 
     out = Path(out_dir)
     scenario = load_scenario(scenario_file)
@@ -203,7 +201,7 @@ def write_outputs(
     np.savez_compressed(out / "timeseries.npz", **series)
     summary = write_summary(out / "summary.json", metrics, meta)
     if figures:
-        from rov_sim.figures import write_all_figures
+        from rov_bringup.figures import write_all_figures
 
         try:
             write_all_figures(series, params.cbf.delta_2_m, params.cbf.delta_1_m, out)

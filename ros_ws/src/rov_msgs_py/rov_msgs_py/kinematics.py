@@ -21,6 +21,7 @@ __all__ = [
     "cross",
     "rotation_body_to_ned",
     "skew",
+    "wrap_angle",
 ]
 
 
@@ -93,3 +94,8 @@ def J_inverse(eta: np.ndarray) -> np.ndarray:
     out[:3, :3] = rotation_body_to_ned(eta[3], eta[4], eta[5]).T
     out[3:, 3:] = attitude_rate_matrix_inverse(eta[3], eta[4])
     return out
+
+
+def wrap_angle(angle: np.ndarray | float) -> np.ndarray | float:
+    """Map to [-pi, pi) so that heading errors take the short way round."""
+    return (np.asarray(angle, dtype=float) + np.pi) % (2.0 * np.pi) - np.pi

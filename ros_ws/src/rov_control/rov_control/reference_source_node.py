@@ -18,15 +18,9 @@ from typing import Any
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rov_msgs_py import conversions, qos, stamps, topics
-from rov_msgs_py.node_params import (
-    build,
-    check_unknown_overrides,
-    declare_dataclass,
-    lean_publisher,
-    lean_subscription,
-    node_options,
-    run_node,
-)
+from rov_msgs_py.node_io import lean_publisher, lean_subscription
+from rov_msgs_py.node_parameters import build, check_unknown_overrides, declare_dataclass
+from rov_msgs_py.node_runtime import node_options, run_node
 
 from rov_control.reference import ReferenceParams, reference_at
 from rov_control.sample_sync import sample_time_s
@@ -34,7 +28,7 @@ from rov_control.sample_sync import sample_time_s
 NODE_NAME = "reference_source"
 
 
-class ReferenceNode(Node):
+class ReferenceSourceNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **node_options(**kwargs))
         values = declare_dataclass(self, "reference", ReferenceParams)
@@ -76,7 +70,7 @@ class ReferenceNode(Node):
 
 
 def main(args: Sequence[str] | None = None) -> None:
-    sys.exit(run_node(ReferenceNode, args, NODE_NAME))
+    sys.exit(run_node(ReferenceSourceNode, args, NODE_NAME))
 
 
 if __name__ == "__main__":

@@ -15,7 +15,6 @@ stages of ``rov_control.control_chain`` for the control computation, in this ord
 from __future__ import annotations
 
 import json
-import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -29,25 +28,15 @@ from rov_control.control_chain import FilterStage, NominalStage, ObserverStage
 from rov_control.controller_params import ControlParams
 from rov_control.reference import reference_at
 from rov_msgs_py.enu_ned import euler_to_quaternion, quaternion_to_euler
-
-from rov_sim.metrics import compute_metrics, write_summary
+from rov_msgs_py.stamps import sample_count, sample_time_ns
+from rov_msgs_py.topics import DISTURBANCE_COMPONENTS as DISTURBANCE_KEYS
 from rov_sim.plant import Plant
-from rov_sim.scenario import Scenario, load_scenario, stream_seed
-from rov_sim.sensors import SensorModel
+from rov_sim.sensors import SensorModel, sensor_seed
 
-DISTURBANCE_KEYS = ("total", "waves", "tether", "current", "jet")
+from rov_bringup.metrics import compute_metrics, write_summary
+from rov_bringup.scenario import Scenario, load_scenario
+
 DIAGNOSTIC_KEYS = CbfDiagnostics.labels()
-
-
-def sample_time_ns(k: int, rate_hz: float) -> int:
-    """t_k in integer nanoseconds: the one definition of the sample instants (ROS stamps are
-    integer ns, so float accumulation of 1/15 s never drifts between runners)."""
-    return round(k * 1e9 / rate_hz)
-
-
-def sample_count(duration_s: float, rate_hz: float) -> int:
-    """Number of samples k = 0..K-1 with t_k < duration (the last interval ends at duration)."""
-    return math.floor(duration_s * rate_hz + 1e-9)
 
 
 def as_published(eta: np.ndarray) -> np.ndarray:
@@ -63,15 +52,8 @@ def as_published(eta: np.ndarray) -> np.ndarray:
     return out
 
 
-def sensor_seed(scenario: Scenario) -> int:
-    """The sensor-noise stream of the scenario seed (independent of the sea's stream)."""
-    return stream_seed(scenario.seed, "sensors")
-
-
 def control_params(scenario: Scenario) -> ControlParams:
-    if isinstance(scenario.control, ControlParams):
-        return scenario.control
-    return ControlParams.from_dict(scenario.control or {}, scenario.environment.gravity_m_s2)
+    return scenario.control
 
 
 @dataclass
@@ -104,7 +86,7 @@ def run_closed_loop(
     params = control_params(scenario)
     plant = Plant(scenario)
     g = scenario.environment.gravity_m_s2
-    sensors = SensorModel(scenario.sensors, g, sensor_seed(scenario))
+    sensors = SensorModel(scenario.sensors, g, sensor_seed(scenario.seed))
     observer = ObserverStage(params, period)
     nominal = NominalStage(params)
     safety = FilterStage(params, period)
@@ -220,7 +202,7 @@ def write_run(result: RunResult, scenario: Scenario, out_dir: Path, figures: boo
     with open(out_dir / "scenario.yaml", "w", encoding="utf-8") as fh:
         yaml.safe_dump(json.loads(json.dumps(dict(scenario.raw), default=str)), fh, sort_keys=False)
     if figures:
-        from rov_sim.figures import write_all_figures
+        from rov_bringup.figures import write_all_figures
 
         write_all_figures(result.series, params.cbf.delta_2_m, params.cbf.delta_1_m, out_dir)
 

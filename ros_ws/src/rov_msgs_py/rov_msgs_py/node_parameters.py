@@ -1,12 +1,13 @@
-"""ROS parameters from the frozen parameter dataclasses of the math modules, and the node runner.
+"""ROS parameters of a node, declared from the parameter sections of the math modules.
 
-The math modules own validation: each section dataclass has a ``from_dict`` that rejects unknown
-keys and raises ``ValueError("control.cbf.t1_s = -1.0: must be > 0")``. The nodes therefore name
-their ROS parameters exactly like the scenario keys (``control.cbf.t1_s``, nested in a params
-file just as in ``scenarios/*.yaml``), declare one parameter per dataclass field with its default
-(the paper's value) and a descriptor, read the values back and hand them to ``from_dict``. A bad
-value in a params file is reported with the same name the user wrote and the allowed range, and
-the process exits non-zero (:func:`run_node`).
+The math modules own validation (``rov_msgs_py.param_schema``): each section dataclass has a
+``from_dict`` that rejects unknown keys and raises ``ValueError("control.cbf.t1_s = -1.0: must be
+> 0")``. The nodes therefore name their ROS parameters exactly like the scenario keys
+(``control.cbf.t1_s``, nested in a params file just as in ``scenarios/*.yaml``), declare one
+parameter per dataclass field with its default, unit, range and description from the field's
+metadata, read the values back and hand them to ``from_dict``. A bad value in a params file is
+reported with the same name the user wrote and the allowed range, and the process exits with
+status 2 (``rov_msgs_py.node_runtime.run_node``).
 
 Parameters are declared with ``dynamic_typing`` so that ``10`` for a float parameter or a wrong
 type reaches ``from_dict`` (which names the parameter) instead of an rclpy type exception.
@@ -16,31 +17,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import sys
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Any
 
-__all__ = [
-    "LOCKSTEP_SYNC_TIMEOUT_S",
-    "REALTIME_SYNC_TIMEOUT_S",
-    "ConfigError",
-    "build",
-    "check_choice",
-    "check_int_at_least",
-    "check_period_s",
-    "check_positive",
-    "check_string",
-    "check_unknown_overrides",
-    "declare_dataclass",
-    "declare_sync_timeout",
-    "declare_tree",
-    "declare_value",
-    "is_overridden",
-    "lean_publisher",
-    "lean_subscription",
-    "node_options",
-    "run_node",
-]
+from .param_schema import ParamSpec, spec_of
 
 EXIT_CONFIG_ERROR = 2
 
@@ -53,21 +33,49 @@ EXIT_CONFIG_ERROR = 2
 LOCKSTEP_SYNC_TIMEOUT_S = 5.0
 REALTIME_SYNC_TIMEOUT_S = 0.5
 LOCKSTEP_WRENCH_TIMEOUT_S = 30.0
-# Environment switch for rclpy's parameter services (off by default: the parameters are
-# read-only and fixed at start, and six services per node are six more entities in every wait).
-PARAMETER_SERVICES_ENV = "ROV_PARAMETER_SERVICES"
 
 
 class ConfigError(ValueError):
     """A parameter value was rejected at start-up; the message names the parameter."""
 
 
-def _descriptor(name: str, description: str, read_only: bool = True) -> Any:
-    from rcl_interfaces.msg import ParameterDescriptor
+def _descriptor(
+    name: str, description: str, read_only: bool = True, spec: ParamSpec | None = None
+) -> Any:
+    """A ParameterDescriptor; with a :class:`ParamSpec` it carries the unit, the allowed values
+    and (for numbers) the range that ``ros2 param describe`` shows. Exclusive bounds (``> 0``)
+    are given as the closed range; the section's own validation then refuses the end point."""
+    from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 
-    return ParameterDescriptor(
+    descriptor = ParameterDescriptor(
         name=name, description=description, dynamic_typing=True, read_only=read_only
     )
+    if spec is not None:
+        lo = spec.ge if spec.ge is not None else spec.gt
+        hi = spec.le if spec.le is not None else spec.lt
+        allowed = spec.bounds_text() or (", ".join(spec.choices) if spec.choices else "")
+        unit = f" [{spec.unit}]" if spec.unit else ""
+        descriptor.description = f"{spec.doc}{unit}" + (f"; allowed: {allowed}" if allowed else "")
+        descriptor.additional_constraints = allowed
+        if (lo is not None or hi is not None) and spec.length is None:
+            descriptor.floating_point_range = [
+                FloatingPointRange(
+                    from_value=float(lo) if lo is not None else -math.inf,
+                    to_value=float(hi) if hi is not None else math.inf,
+                    step=0.0,
+                )
+            ]
+    return descriptor
+
+
+def _declare(node: Any, name: str, default: Any, descriptor: Any) -> Any:
+    """declare_parameter with rclpy's own range/type refusals turned into a ConfigError."""
+    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+
+    try:
+        return node.declare_parameter(name, default, descriptor)
+    except (InvalidParameterValueException, InvalidParameterTypeException) as exc:
+        raise ConfigError(f"parameter {name}: {exc}") from None
 
 
 def _field_default(f: dataclasses.Field[Any]) -> Any:
@@ -118,7 +126,7 @@ def declare_value(
     ``check`` receives the value and returns the converted value or raises ValueError; the
     message is re-raised as :class:`ConfigError` prefixed with the parameter name.
     """
-    node.declare_parameter(name, _ros_default(default), _descriptor(name, description))
+    _declare(node, name, _ros_default(default), _descriptor(name, description))
     value = _normalise(node.get_parameter(name).value, default)
     if check is None:
         return value
@@ -126,18 +134,6 @@ def declare_value(
         return check(value)
     except ValueError as exc:
         raise ConfigError(f"parameter {name} = {value!r}: {exc}") from None
-
-
-def node_options(**kwargs: Any) -> dict[str, Any]:
-    """Keyword arguments for ``rclpy.node.Node.__init__`` of a graph node: ``kwargs`` (e.g. a
-    test's ``context`` / ``parameter_overrides``) plus the lean defaults."""
-    import os
-
-    options: dict[str, Any] = {
-        "start_parameter_services": os.environ.get(PARAMETER_SERVICES_ENV, "0") == "1"
-    }
-    options.update(kwargs)
-    return options
 
 
 def uses_sim_time(node: Any) -> bool:
@@ -161,84 +157,6 @@ def check_period_s(timeout_s: float) -> float:
     """Period of the timer that only looks for expired timeouts: a tenth of the timeout, within
     [0.02, 0.5] s. Samples are processed in the message callbacks, never by polling."""
     return min(max(timeout_s / 10.0, 0.02), 0.5)
-
-
-def lean_publisher(node: Any, msg_type: Any, topic: str, qos_profile: Any) -> Any:
-    """A publisher without rclpy's default QoS event handlers (incompatible QoS / type); the
-    graph's QoS comes from one table (rov_msgs_py.qos), and each handler is one more waitable
-    the executor walks through in Python on every wake-up."""
-    from rclpy.event_handler import PublisherEventCallbacks
-
-    return node.create_publisher(
-        msg_type,
-        topic,
-        qos_profile,
-        event_callbacks=PublisherEventCallbacks(use_default_callbacks=False),
-    )
-
-
-def lean_subscription(
-    node: Any, msg_type: Any, topic: str, callback: Callable[[Any], None], qos_profile: Any
-) -> Any:
-    """A subscription without the default QoS event handlers (see :func:`lean_publisher`)."""
-    from rclpy.event_handler import SubscriptionEventCallbacks
-
-    return node.create_subscription(
-        msg_type,
-        topic,
-        callback,
-        qos_profile,
-        event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False),
-    )
-
-
-def synced_subscription(
-    node: Any,
-    sync: Any,
-    msg_type: Any,
-    topic: str,
-    channel: str,
-    convert: Callable[[Any], Any],
-    on_accepted: Callable[[str, int], None],
-    on_non_finite: Callable[[str, int], None] | None = None,
-) -> Any:
-    """A contract-QoS subscription that feeds one channel of a stamp synchroniser
-    (``rov_control.sample_sync.StampSynchronizer``).
-
-    A non-finite message is rejected before the synchroniser sees its stamp (a NaN with a bogus
-    far-future stamp must not move any stamp floor) and reported to ``on_non_finite`` (default:
-    a throttled warning); an unconvertible message or a stamp the synchroniser refuses (duplicate,
-    out of order) is logged and dropped; an accepted one calls ``on_accepted(channel, t_ns)``.
-    """
-    import time
-
-    from rov_msgs_py import conversions, qos
-
-    def callback(msg: Any) -> None:
-        try:
-            t_ns = conversions.stamp_ns(msg)
-            if not conversions.is_finite_message(msg):
-                if on_non_finite is not None:
-                    on_non_finite(channel, t_ns)
-                else:
-                    node.get_logger().warning(
-                        f"{channel}: non-finite message rejected", throttle_duration_sec=1.0
-                    )
-                return
-            value = convert(msg)
-        except ValueError as exc:
-            node.get_logger().warning(f"{channel}: {exc}", throttle_duration_sec=1.0)
-            return
-        result = sync.add(channel, t_ns, value, time.monotonic_ns())
-        if not result.accepted:
-            node.get_logger().warning(
-                f"{channel}: stamp {t_ns} ns rejected ({result.reason})",
-                throttle_duration_sec=1.0,
-            )
-            return
-        on_accepted(channel, t_ns)
-
-    return lean_subscription(node, msg_type, topic, callback, qos.to_rclpy(qos.qos_for(topic)))
 
 
 def is_overridden(node: Any, name: str) -> bool:
@@ -273,7 +191,10 @@ def declare_dataclass(
             continue
         name = f"{prefix}.{f.name}"
         text = descriptions.get(f.name, f"{name} (default {default!r}); same key as the scenario")
-        node.declare_parameter(name, _ros_default(default), _descriptor(name, text))
+        spec = spec_of(f)
+        if spec.derived:
+            continue
+        _declare(node, name, _ros_default(default), _descriptor(name, text, spec=spec))
         value = _normalise(node.get_parameter(name).value, default)
         if only_overrides and not is_overridden(node, name):
             continue
@@ -361,81 +282,3 @@ def check_string(value: Any) -> str:
     if not isinstance(value, str):
         raise ValueError("must be a string")
     return value
-
-
-PROFILE_ENV = "ROV_PROFILE_DIR"
-
-
-def _start_profiler() -> Any:
-    """cProfile of the spin loop when ``$ROV_PROFILE_DIR`` names a directory (benchmarks)."""
-    import os
-
-    if not os.environ.get(PROFILE_ENV):
-        return None
-    import cProfile
-
-    profiler = cProfile.Profile()
-    profiler.enable()
-    return profiler
-
-
-def _stop_profiler(profiler: Any, name: str) -> None:
-    if profiler is None:
-        return
-    import os
-
-    profiler.disable()
-    out = os.path.join(os.environ[PROFILE_ENV], f"{name}.prof")
-    os.makedirs(os.path.dirname(out), exist_ok=True)
-    profiler.dump_stats(out)
-
-
-def run_node(
-    node_factory: Callable[[], Any], args: Sequence[str] | None = None, name: str = "node"
-) -> int:
-    """Init rclpy, build the node, spin until it is done or interrupted; return the exit code.
-
-    A :class:`ConfigError` (or ValueError) raised while the node is built is logged as an error
-    naming the parameter and gives exit code 2. A node ends the spin by completing its
-    ``done_future`` (an ``rclpy.task.Future``) and chooses its code with ``exit_code`` (default
-    0); without one it spins until shutdown (SIGINT / SIGTERM).
-    """
-    import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-
-    rclpy.init(args=list(args) if args is not None else sys.argv)
-    node = None
-    code = 0
-    try:
-        try:
-            node = node_factory()
-        except ValueError as exc:
-            msg = f"invalid parameter: {exc}"
-            rclpy.logging.get_logger(name).error(msg)
-            print(f"[{name}] ERROR: {msg}", file=sys.stderr, flush=True)
-            return EXIT_CONFIG_ERROR
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        profiler = _start_profiler()
-        try:
-            # Block in the wait until work arrives (no periodic wake-ups of our own); a node that
-            # ends by itself completes its ``done_future``.
-            done = getattr(node, "done_future", None)
-            if done is None:
-                executor.spin()
-            else:
-                executor.spin_until_future_complete(done)
-        finally:
-            _stop_profiler(profiler, name)
-        code = int(getattr(node, "exit_code", 0))
-    except (KeyboardInterrupt, ExternalShutdownException):
-        code = 0
-    finally:
-        if node is not None:
-            close = getattr(node, "close", None)
-            if callable(close):
-                close()
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-    return code

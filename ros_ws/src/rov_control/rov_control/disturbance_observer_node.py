@@ -25,18 +25,16 @@ from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rov_msgs_py import conversions, qos, stamps, topics
-from rov_msgs_py.node_params import (
+from rov_msgs_py.node_io import lean_publisher, lean_subscription
+from rov_msgs_py.node_parameters import (
     build,
     check_period_s,
     check_positive,
     declare_sync_timeout,
     declare_tree,
     declare_value,
-    lean_publisher,
-    lean_subscription,
-    node_options,
-    run_node,
 )
+from rov_msgs_py.node_runtime import node_options, run_node
 from sensor_msgs.msg import Imu
 
 from rov_control.control_chain import ObserverStage
@@ -48,7 +46,7 @@ from rov_control.surge_model import SurgeModelParams
 NODE_NAME = "disturbance_observer"
 
 
-class ObserverNode(Node):
+class DisturbanceObserverNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **node_options(**kwargs))
         tree = declare_tree(
@@ -186,7 +184,7 @@ class ObserverNode(Node):
 
 
 def main(args: Sequence[str] | None = None) -> None:
-    sys.exit(run_node(ObserverNode, args, NODE_NAME))
+    sys.exit(run_node(DisturbanceObserverNode, args, NODE_NAME))
 
 
 if __name__ == "__main__":

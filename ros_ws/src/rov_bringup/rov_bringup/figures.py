@@ -22,7 +22,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from rov_sim.metrics import ACTIVE_THRESHOLD_N
+from rov_bringup.metrics import ACTIVE_THRESHOLD_N
 
 __all__ = [
     "DPI",

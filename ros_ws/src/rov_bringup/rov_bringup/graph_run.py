@@ -1,0 +1,245 @@
+"""One run of the whole graph: parameters, processes, matching, simulation, clean stop."""
+
+from __future__ import annotations
+
+import math
+import signal
+import sys
+import threading
+import time
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from rov_msgs_py import wiring
+
+from rov_bringup.monitor import GraphMonitor
+from rov_bringup.params_files import (
+    TIME_MODES,
+    node_parameters,
+    prepare_scenario,
+    write_params_file,
+)
+from rov_bringup.processes import ProcessGroup
+from rov_bringup.ros_environment import pick_domain_id, ros_env
+
+
+def format_progress(t_s: float, total_s: float, wall_s: float, width: int = 30) -> str:
+    frac = 0.0 if total_s <= 0 else min(max(t_s / total_s, 0.0), 1.0)
+    filled = round(frac * width)
+    rtf = t_s / wall_s if wall_s > 0 else math.nan
+    return (
+        f"[{'#' * filled}{'.' * (width - filled)}] {t_s:7.2f}/{total_s:.2f} s sim"
+        f"  {wall_s:6.1f} s wall  x{rtf:5.2f}"
+    )
+
+
+# ---------------------------------------------------------------- one run of the graph
+@dataclass
+class GraphRunResult:
+    out_dir: Path
+    bag_dir: Path
+    scenario_file: Path
+    domain_id: int
+    mode: str
+    ok: bool
+    failures: list[str]
+    exit_codes: dict[str, int | None]
+    cpu: dict[str, dict[str, float]]
+    sim_status: dict[str, Any] | None
+    wall_time_s: float
+    sim_wall_time_s: float | None
+
+
+@dataclass
+class RunHooks:
+    """Callbacks into a running graph (fault injection, benchmarks).
+
+    ``at_sim_time``: list of (t_s, fn(group, monitor)) run once /clock passed t_s (lockstep) or
+    that much wall time passed since the simulator started (realtime). ``while_running``: called
+    every loop iteration with (group, monitor).
+    """
+
+    at_sim_time: list[tuple[float, Any]] = field(default_factory=list)
+    while_running: Any = None
+
+
+class _Interrupted(Exception):
+    pass
+
+
+def run_graph(
+    scenario_path: str | Path,
+    out_dir: str | Path,
+    *,
+    mode: str = "lockstep",
+    seed: int | None = None,
+    duration_s: float | None = None,
+    domain_id: int | None = None,
+    overrides: Mapping[str, Mapping[str, Any]] | None = None,
+    hooks: RunHooks | None = None,
+    progress: bool = False,
+    startup_timeout_s: float = 60.0,
+    run_timeout_s: float | None = None,
+    simulator_settle_s: float = 0.5,
+    extra_processes: Mapping[str, tuple[str, Mapping[str, Any]]] | None = None,
+    allowed_exits: Iterable[str] = (),
+    extra_args: Mapping[str, Sequence[str]] | None = None,
+) -> GraphRunResult:
+    """Run the whole graph once: params, processes, matching, simulation, clean stop.
+
+    The bag ends up in ``out_dir/bag`` and logs in ``out_dir/logs``; post-processing (Series,
+    summary.json, figures) is :func:`rov_bringup.bag_series.write_outputs`. ``extra_processes``
+    maps a name to (module, params) of additional nodes started with the graph (benchmark relays),
+    ``extra_args`` their command-line arguments before ``--ros-args``.
+    ``allowed_exits`` names nodes whose early exit is not a failure (a fault test kills them).
+    """
+    if mode not in TIME_MODES:
+        raise ValueError(f"mode = {mode!r}: must be one of {TIME_MODES}")
+    out = Path(out_dir)
+    bag_dir = out / "bag"
+    if bag_dir.exists() and any(bag_dir.iterdir()):
+        raise FileExistsError(f"{bag_dir} exists and is not empty: choose another --out")
+    scenario, scenario_file = prepare_scenario(Path(scenario_path), out, seed, duration_s)
+    total_s = scenario.duration_s
+    params = node_parameters(scenario, scenario_file.resolve(), mode, bag_dir.resolve(), overrides)
+    params_dir = out / "params"
+    files = {n: write_params_file(params_dir / f"{n}.yaml", p) for n, p in params.items()}
+    extra = dict(extra_processes or {})
+    for name, (_module, p) in extra.items():
+        files[name] = write_params_file(params_dir / f"{name}.yaml", p)
+    domain = pick_domain_id() if domain_id is None else int(domain_id)
+    env = ros_env(domain)
+    group = ProcessGroup(out / "logs", env)
+    hooks = hooks or RunHooks()
+    pending_hooks = sorted(hooks.at_sim_time, key=lambda h: h[0])
+    allowed = set(allowed_exits)
+    failures: list[str] = []
+
+    previous_sigint = signal.getsignal(signal.SIGINT)
+    interrupted = threading.Event()
+
+    def on_sigint(signum: int, frame: object) -> None:
+        interrupted.set()
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, on_sigint)
+    monitor: GraphMonitor | None = None
+    wall0 = time.monotonic()
+    sim_started: float | None = None
+    sim_ended: float | None = None
+
+    def dead_early() -> list[str]:
+        group.reap()
+        return [
+            n
+            for n, p in group.nodes.items()
+            if not p.alive and not p.stopped_by_launcher and n not in allowed and n != "simulator"
+        ]
+
+    try:
+        monitor = GraphMonitor(domain)
+        for name in wiring.GRAPH_NODES:
+            if name != "simulator":
+                group.start(name, wiring.NODE_MODULES[name], files[name])
+        for name, (module, _p) in extra.items():
+            group.start(name, module, files[name], (extra_args or {}).get(name, ()))
+        counts = wiring.endpoint_counts(scenario.wiring, without=("simulator",))
+        pubs = {topic: p for topic, (p, _s) in counts.items() if p}
+        subs = {topic: s for topic, (_p, s) in counts.items() if s}
+        ok, missing = monitor.wait_for(pubs, subs, startup_timeout_s, alive=dead_early)
+        if not ok:
+            failures.append(f"graph not matched within {startup_timeout_s} s: {missing}")
+            raise _Interrupted
+        group.start("simulator", wiring.NODE_MODULES["simulator"], files["simulator"])
+        sim_started = time.monotonic()
+        first_clock: float | None = None
+        tty = sys.stderr.isatty()
+        cap = run_timeout_s if run_timeout_s is not None else 120.0 + 10.0 * total_s
+        last_line = 0.0
+        while True:
+            if interrupted.is_set():
+                failures.append("interrupted (Ctrl-C)")
+                raise _Interrupted
+            group.reap()
+            dead = dead_early()
+            if dead:
+                failures.append(f"node(s) died: {', '.join(dead)}")
+                raise _Interrupted
+            sim = group.nodes["simulator"]
+            snap = monitor.snapshot()
+            if mode == "lockstep":
+                t_sim = max(snap.clock_ns, 0) * 1e-9
+            else:
+                t_sim = time.monotonic() - sim_started
+            while pending_hooks and t_sim >= pending_hooks[0][0]:
+                _, fn = pending_hooks.pop(0)
+                fn(group, monitor)
+            if hooks.while_running is not None:
+                hooks.while_running(group, monitor)
+            if snap.clock_count > 0 and first_clock is None:
+                first_clock = time.monotonic()
+            if progress and time.monotonic() - last_line > (0.25 if tty else 10.0):
+                last_line = time.monotonic()
+                line = format_progress(
+                    t_sim, total_s, time.monotonic() - (first_clock or sim_started)
+                )
+                print(
+                    "\r" + line if tty else line,
+                    end="" if tty else "\n",
+                    file=sys.stderr,
+                    flush=True,
+                )
+            if not sim.alive:
+                sim_ended = sim.exited_wall
+                if sim.returncode != 0:
+                    failures.append(f"simulator exited with code {sim.returncode}")
+                break
+            if time.monotonic() - sim_started > cap:
+                failures.append(f"run exceeded {cap:.0f} s wall")
+                break
+            time.sleep(0.02)
+        if progress:
+            snap = monitor.snapshot()
+            t_end = total_s if not failures else max(snap.clock_ns, 0) * 1e-9
+            t0 = first_clock or sim_started
+            line = format_progress(t_end, total_s, (sim_ended or time.monotonic()) - t0)
+            print("\r" + line if tty else line, file=sys.stderr, flush=True)
+        # The last /rov/wrench and cbf state answer the last sample after the simulator's final
+        # publication; give them and the recorder a moment before the shutdown.
+        time.sleep(0.5)
+        dead = dead_early()
+        if dead:
+            failures.append(f"node(s) died: {', '.join(dead)}")
+    except _Interrupted:
+        pass
+    finally:
+        others = [n for n in group.nodes if n != "recorder"]
+        group.stop(others)
+        # The recorder last, so it keeps everything the others published until their end.
+        group.stop(["recorder"], sigint_timeout_s=20.0)
+        status = monitor.snapshot().status if monitor is not None else None
+        if monitor is not None:
+            monitor.close()
+        if threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGINT, previous_sigint)
+    rec = group.nodes.get("recorder")
+    if rec is not None and rec.returncode not in (0, None):
+        failures.append(f"recorder exited with code {rec.returncode}")
+    return GraphRunResult(
+        out_dir=out,
+        bag_dir=bag_dir,
+        scenario_file=scenario_file,
+        domain_id=domain,
+        mode=mode,
+        ok=not failures,
+        failures=failures,
+        exit_codes={n: p.returncode for n, p in group.nodes.items()},
+        cpu=group.cpu_report(),
+        sim_status=status,
+        wall_time_s=time.monotonic() - wall0,
+        sim_wall_time_s=None
+        if sim_started is None or sim_ended is None
+        else sim_ended - sim_started,
+    )

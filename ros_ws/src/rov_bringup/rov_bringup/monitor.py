@@ -1,0 +1,143 @@
+"""The launcher's own rclpy node: graph discovery checks, /clock progress, /sim/status."""
+
+from __future__ import annotations
+
+import json
+import os
+import threading
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from rov_msgs_py import topics
+
+from rov_bringup.ros_environment import venv_prefix
+
+
+@dataclass
+class MonitorState:
+    clock_ns: int = -1
+    status: dict[str, Any] | None = None
+    clock_count: int = 0
+    last_clock_wall: float = 0.0
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+class GraphMonitor:
+    """An rclpy node inside the launcher: graph discovery checks, /clock progress, /sim/status.
+
+    Runs its own context (domain of the graph) and a spinning thread, so the launcher's main loop
+    stays a plain polling loop.
+    """
+
+    def __init__(self, domain_id: int, name: str = "graph_launcher") -> None:
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        os.environ.setdefault("AMENT_PREFIX_PATH", venv_prefix())
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from rosgraph_msgs.msg import Clock
+        from std_msgs.msg import String
+
+        self._rclpy = rclpy
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=int(domain_id))
+        self.node = rclpy.create_node(name, context=self.context)
+        self.state = MonitorState()
+        self._lock = threading.Lock()
+        self.node.create_subscription(
+            Clock,
+            topics.CLOCK,
+            self._on_clock,
+            QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT),
+        )
+        self.node.create_subscription(String, topics.SIM_STATUS, self._on_status, 10)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        while not self._stop.is_set() and self.context.ok():
+            try:
+                self.executor.spin_once(timeout_sec=0.05)
+            except Exception:  # shutdown races end the thread quietly
+                if self._stop.is_set() or not self.context.ok():
+                    return
+                raise
+
+    def _on_clock(self, msg: Any) -> None:
+        with self._lock:
+            self.state.clock_ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+            self.state.clock_count += 1
+            self.state.last_clock_wall = time.monotonic()
+
+    def _on_status(self, msg: Any) -> None:
+        try:
+            status = json.loads(msg.data)
+        except ValueError:
+            return
+        with self._lock:
+            self.state.status = status
+
+    def counts(self, topic: str) -> tuple[int, int]:
+        """(publishers, subscribers) of ``topic`` known to this participant."""
+        return self.node.count_publishers(topic), self.node.count_subscribers(topic)
+
+    def node_names(self) -> set[str]:
+        return set(self.node.get_node_names())
+
+    def wait_for(
+        self,
+        publishers: Mapping[str, int],
+        subscribers: Mapping[str, int],
+        timeout_s: float,
+        alive: Any = None,
+    ) -> tuple[bool, str]:
+        """Wait until each topic has at least the given publisher / subscriber counts.
+
+        ``alive`` (callable -> list of dead node names) aborts early when a node died. Returns
+        (ok, description of what is still missing).
+        """
+        t_end = time.monotonic() + timeout_s
+        missing = ""
+        while time.monotonic() < t_end:
+            if alive is not None:
+                dead = alive()
+                if dead:
+                    return False, f"node(s) exited during start-up: {', '.join(dead)}"
+            lacking = []
+            for topic, n in publishers.items():
+                have = self.node.count_publishers(topic)
+                if have < n:
+                    lacking.append(f"{topic} publishers {have}/{n}")
+            for topic, n in subscribers.items():
+                have = self.node.count_subscribers(topic)
+                if have < n:
+                    lacking.append(f"{topic} subscribers {have}/{n}")
+            if not lacking:
+                return True, ""
+            missing = "; ".join(lacking)
+            time.sleep(0.05)
+        return False, missing
+
+    def snapshot(self) -> MonitorState:
+        with self._lock:
+            return MonitorState(
+                self.state.clock_ns,
+                dict(self.state.status) if self.state.status else None,
+                self.state.clock_count,
+                self.state.last_clock_wall,
+            )
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2.0)
+        try:
+            self.executor.shutdown(timeout_sec=1.0)
+            self.node.destroy_node()
+        finally:
+            if self.context.ok():
+                self._rclpy.shutdown(context=self.context)

@@ -1,0 +1,187 @@
+"""The graph's child processes: start, reap with rusage, stop in escalating steps."""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+_PR_SET_PDEATHSIG = 1
+
+
+def _child_setup() -> None:
+    """In the child before exec: own process group (the launcher decides when Ctrl-C reaches a
+    node), and SIGTERM when the launcher dies so no node outlives it."""
+    os.setpgrp()
+    try:
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+    except OSError:
+        pass
+
+
+@dataclass
+class NodeProcess:
+    name: str
+    module: str
+    popen: subprocess.Popen[bytes]
+    log_path: Path
+    started_wall: float
+    returncode: int | None = None
+    cpu_user_s: float = 0.0
+    cpu_system_s: float = 0.0
+    stopped_by_launcher: bool = False
+    exited_wall: float | None = None
+
+    @property
+    def pid(self) -> int:
+        return self.popen.pid
+
+    @property
+    def alive(self) -> bool:
+        return self.returncode is None
+
+    @property
+    def cpu_s(self) -> float:
+        return self.cpu_user_s + self.cpu_system_s
+
+
+def proc_cpu_seconds(pid: int) -> tuple[float, float] | None:
+    """(user, system) CPU seconds of a live process (/proc/<pid>/stat, proc(5) fields 14, 15)."""
+    try:
+        with open(f"/proc/{pid}/stat", encoding="ascii") as fh:
+            text = fh.read()
+    except OSError:
+        return None
+    fields = text[text.rindex(")") + 2 :].split()
+    tick = os.sysconf("SC_CLK_TCK")
+    return int(fields[11]) / tick, int(fields[12]) / tick
+
+
+class ProcessGroup:
+    """The graph's child processes: start, reap (with rusage), stop in escalating steps."""
+
+    def __init__(self, log_dir: Path, env: Mapping[str, str]) -> None:
+        self.log_dir = Path(log_dir)
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        self.env = dict(env)
+        self.nodes: dict[str, NodeProcess] = {}
+        self._lock = threading.Lock()
+
+    def start(
+        self,
+        name: str,
+        module: str,
+        params_file: Path | None = None,
+        extra_args: Sequence[str] = (),
+    ) -> NodeProcess:
+        if name in self.nodes and self.nodes[name].alive:
+            raise RuntimeError(f"node {name!r} already running")
+        cmd = [sys.executable, "-m", module, *extra_args]
+        if params_file is not None:
+            cmd += ["--ros-args", "--params-file", str(params_file)]
+        log_path = self.log_dir / f"{name}.log"
+        log = open(log_path, "ab")
+        log.write(f"$ {' '.join(cmd)}\n".encode())
+        log.flush()
+        try:
+            popen = subprocess.Popen(
+                cmd,
+                stdin=subprocess.DEVNULL,
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                env=self.env,
+                preexec_fn=_child_setup,
+            )
+        finally:
+            log.close()
+        proc = NodeProcess(name, module, popen, log_path, time.monotonic())
+        self.nodes[name] = proc
+        return proc
+
+    def reap(self) -> list[NodeProcess]:
+        """Collect children that exited (non-blocking); returns the newly exited ones."""
+        exited = []
+        with self._lock:
+            for proc in self.nodes.values():
+                if not proc.alive:
+                    continue
+                live = proc_cpu_seconds(proc.pid)
+                if live is not None:
+                    proc.cpu_user_s, proc.cpu_system_s = live
+                try:
+                    pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
+                except ChildProcessError:
+                    pid, status, usage = proc.pid, 0, None
+                if pid == 0:
+                    continue
+                proc.returncode = os.waitstatus_to_exitcode(status)
+                proc.popen.returncode = proc.returncode
+                proc.exited_wall = time.monotonic()
+                if usage is not None:
+                    proc.cpu_user_s, proc.cpu_system_s = usage.ru_utime, usage.ru_stime
+                exited.append(proc)
+        return exited
+
+    def alive(self) -> list[str]:
+        self.reap()
+        return [n for n, p in self.nodes.items() if p.alive]
+
+    def wait(self, names: Iterable[str], timeout_s: float) -> bool:
+        """Wait until the named nodes exited; True if they all did within the timeout."""
+        names = list(names)
+        t_end = time.monotonic() + timeout_s
+        while True:
+            self.reap()
+            if all(not self.nodes[n].alive for n in names if n in self.nodes):
+                return True
+            if time.monotonic() >= t_end:
+                return False
+            time.sleep(0.02)
+
+    def signal(self, name: str, sig: int) -> None:
+        proc = self.nodes[name]
+        if proc.alive:
+            proc.stopped_by_launcher = True
+            try:
+                os.kill(proc.pid, sig)
+            except ProcessLookupError:
+                pass
+
+    def kill(self, name: str) -> None:
+        """SIGKILL one node (fault injection) and reap it."""
+        self.signal(name, signal.SIGKILL)
+        self.wait([name], 5.0)
+
+    def stop(
+        self,
+        names: Iterable[str] | None = None,
+        sigint_timeout_s: float = 10.0,
+        sigterm_timeout_s: float = 5.0,
+    ) -> None:
+        """SIGINT (clean shutdown: the recorder closes its bag), then SIGTERM, then SIGKILL."""
+        names = [n for n in (names if names is not None else self.nodes) if n in self.nodes]
+        for sig, timeout in (
+            (signal.SIGINT, sigint_timeout_s),
+            (signal.SIGTERM, sigterm_timeout_s),
+            (signal.SIGKILL, 5.0),
+        ):
+            live = [n for n in names if self.nodes[n].alive]
+            if not live:
+                return
+            for n in live:
+                self.signal(n, sig)
+            self.wait(live, timeout)
+
+    def cpu_report(self) -> dict[str, dict[str, float]]:
+        self.reap()
+        return {
+            n: {"user_s": p.cpu_user_s, "system_s": p.cpu_system_s, "total_s": p.cpu_s}
+            for n, p in self.nodes.items()
+        }

@@ -1,0 +1,85 @@
+"""Publishers and subscriptions of the graph's nodes: contract QoS, no default event handlers,
+and the validated, synchroniser-fed subscription of the control nodes."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+
+def lean_publisher(node: Any, msg_type: Any, topic: str, qos_profile: Any) -> Any:
+    """A publisher without rclpy's default QoS event handlers (incompatible QoS / type); the
+    graph's QoS comes from one table (rov_msgs_py.qos), and each handler is one more waitable
+    the executor walks through in Python on every wake-up."""
+    from rclpy.event_handler import PublisherEventCallbacks
+
+    return node.create_publisher(
+        msg_type,
+        topic,
+        qos_profile,
+        event_callbacks=PublisherEventCallbacks(use_default_callbacks=False),
+    )
+
+
+def lean_subscription(
+    node: Any, msg_type: Any, topic: str, callback: Callable[[Any], None], qos_profile: Any
+) -> Any:
+    """A subscription without the default QoS event handlers (see :func:`lean_publisher`)."""
+    from rclpy.event_handler import SubscriptionEventCallbacks
+
+    return node.create_subscription(
+        msg_type,
+        topic,
+        callback,
+        qos_profile,
+        event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False),
+    )
+
+
+def synced_subscription(
+    node: Any,
+    sync: Any,
+    msg_type: Any,
+    topic: str,
+    channel: str,
+    convert: Callable[[Any], Any],
+    on_accepted: Callable[[str, int], None],
+    on_non_finite: Callable[[str, int], None] | None = None,
+) -> Any:
+    """A contract-QoS subscription that feeds one channel of a stamp synchroniser
+    (``rov_control.sample_sync.StampSynchronizer``).
+
+    A non-finite message is rejected before the synchroniser sees its stamp (a NaN with a bogus
+    far-future stamp must not move any stamp floor) and reported to ``on_non_finite`` (default:
+    a throttled warning); an unconvertible message or a stamp the synchroniser refuses (duplicate,
+    out of order) is logged and dropped; an accepted one calls ``on_accepted(channel, t_ns)``.
+    """
+    import time
+
+    from rov_msgs_py import conversions, qos
+
+    def callback(msg: Any) -> None:
+        try:
+            t_ns = conversions.stamp_ns(msg)
+            if not conversions.is_finite_message(msg):
+                if on_non_finite is not None:
+                    on_non_finite(channel, t_ns)
+                else:
+                    node.get_logger().warning(
+                        f"{channel}: non-finite message rejected", throttle_duration_sec=1.0
+                    )
+                return
+            value = convert(msg)
+        except ValueError as exc:
+            node.get_logger().warning(f"{channel}: {exc}", throttle_duration_sec=1.0)
+            return
+        result = sync.add(channel, t_ns, value, time.monotonic_ns())
+        if not result.accepted:
+            node.get_logger().warning(
+                f"{channel}: stamp {t_ns} ns rejected ({result.reason})",
+                throttle_duration_sec=1.0,
+            )
+            return
+        on_accepted(channel, t_ns)
+
+    return lean_subscription(node, msg_type, topic, callback, qos.to_rclpy(qos.qos_for(topic)))

@@ -1,0 +1,101 @@
+"""Running a node process: rclpy init, the executor, exit codes, optional profiling."""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable, Sequence
+from typing import Any
+
+from .node_parameters import EXIT_CONFIG_ERROR
+
+# Environment switch for rclpy's parameter services (off by default: the parameters are
+# read-only and fixed at start, and six services per node are six more entities in every wait).
+PARAMETER_SERVICES_ENV = "ROV_PARAMETER_SERVICES"
+PROFILE_ENV = "ROV_PROFILE_DIR"
+
+
+def node_options(**kwargs: Any) -> dict[str, Any]:
+    """Keyword arguments for ``rclpy.node.Node.__init__`` of a graph node: ``kwargs`` (e.g. a
+    test's ``context`` / ``parameter_overrides``) plus the lean defaults."""
+    import os
+
+    options: dict[str, Any] = {
+        "start_parameter_services": os.environ.get(PARAMETER_SERVICES_ENV, "0") == "1"
+    }
+    options.update(kwargs)
+    return options
+
+
+def _start_profiler() -> Any:
+    """cProfile of the spin loop when ``$ROV_PROFILE_DIR`` names a directory (benchmarks)."""
+    import os
+
+    if not os.environ.get(PROFILE_ENV):
+        return None
+    import cProfile
+
+    profiler = cProfile.Profile()
+    profiler.enable()
+    return profiler
+
+
+def _stop_profiler(profiler: Any, name: str) -> None:
+    if profiler is None:
+        return
+    import os
+
+    profiler.disable()
+    out = os.path.join(os.environ[PROFILE_ENV], f"{name}.prof")
+    os.makedirs(os.path.dirname(out), exist_ok=True)
+    profiler.dump_stats(out)
+
+
+def run_node(
+    node_factory: Callable[[], Any], args: Sequence[str] | None = None, name: str = "node"
+) -> int:
+    """Init rclpy, build the node, spin until it is done or interrupted; return the exit code.
+
+    A :class:`ConfigError` (or ValueError) raised while the node is built is logged as an error
+    naming the parameter and gives exit code 2. A node ends the spin by completing its
+    ``done_future`` (an ``rclpy.task.Future``) and chooses its code with ``exit_code`` (default
+    0); without one it spins until shutdown (SIGINT / SIGTERM).
+    """
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+    rclpy.init(args=list(args) if args is not None else sys.argv)
+    node = None
+    code = 0
+    try:
+        try:
+            node = node_factory()
+        except ValueError as exc:
+            msg = f"invalid parameter: {exc}"
+            rclpy.logging.get_logger(name).error(msg)
+            print(f"[{name}] ERROR: {msg}", file=sys.stderr, flush=True)
+            return EXIT_CONFIG_ERROR
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        profiler = _start_profiler()
+        try:
+            # Block in the wait until work arrives (no periodic wake-ups of our own); a node that
+            # ends by itself completes its ``done_future``.
+            done = getattr(node, "done_future", None)
+            if done is None:
+                executor.spin()
+            else:
+                executor.spin_until_future_complete(done)
+        finally:
+            _stop_profiler(profiler, name)
+        code = int(getattr(node, "exit_code", 0))
+    except (KeyboardInterrupt, ExternalShutdownException):
+        code = 0
+    finally:
+        if node is not None:
+            close = getattr(node, "close", None)
+            if callable(close):
+                close()
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return code
