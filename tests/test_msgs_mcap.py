@@ -145,7 +145,8 @@ def test_unclosed_bag_is_detectable_and_recoverable(tmp_path: Path) -> None:
     w._stream.flush()  # simulate a hard kill: data flushed, no footer, no rename
     with pytest.raises(FileNotFoundError, match="recover_bag"):
         list(mcap_io.read_bag(bag_dir))
-    assert mcap_io.recover_bag(bag_dir) == 10
+    report = mcap_io.recover_bag(bag_dir)
+    assert (report.recovered, report.dropped, report.bad_chunks) == (10, 0, 0)
     got = [cv.wrench_from_msg(m.msg) for m in mcap_io.read_bag(bag_dir)]
     assert [t for t, _ in got] == list(range(10))
     assert np.array_equal(got[-1][1], np.full(6, 9.0))
