@@ -21,6 +21,7 @@ setup(
     entry_points={
         "console_scripts": [
             "recorder = rov_msgs_py.recorder_node:main",
+            "recover_bag = rov_msgs_py.recover_bag:main",
         ],
     },
 )

@@ -56,11 +56,19 @@ def _rows(msg_type: str, msg: Any) -> dict[str, Any] | None:
 
 
 def load_series(
-    path: str | Path, topics: Iterable[str] | None = None
+    path: str | Path,
+    topics: Iterable[str] | None = None,
+    *,
+    on_corrupt: str = "raise",
+    stats: mcap_io.ReadStats | None = None,
 ) -> dict[str, dict[str, np.ndarray]]:
-    """Per-topic numpy series of a bag directory (or .mcap file)."""
+    """Per-topic numpy series of a bag directory (or .mcap file).
+
+    A damaged bag raises `mcap_io.BagCorruptError` (one line) before any value is used;
+    on_corrupt='skip' drops CRC-failing chunks instead and counts them in `stats`.
+    """
     rows: dict[str, list[dict[str, Any]]] = {}
-    for m in mcap_io.read_bag(path, topics):
+    for m in mcap_io.read_bag(path, topics, on_corrupt=on_corrupt, stats=stats):
         r = _rows(m.msg_type, m.msg)
         if r is None:
             continue

@@ -13,7 +13,10 @@ A bag is a directory `<name>/` with `<name>_0.mcap` and `metadata.yaml`, as
 Crash safety: while recording, the file is `<name>_0.mcap.part`; chunks are flushed to the OS at
 least every `flush_period_s`; `close()` writes the summary and footer, then renames the file and
 writes metadata.yaml atomically (tmp + rename). A `.part` file therefore always means "recording
-did not close": `recover_bag` salvages every complete chunk from it.
+did not close": `recover_bag` salvages every complete chunk from it, with the schemas, type hashes
+and QoS of the file itself (no ROS environment needed); `ensure_bag_closed` does that at the end
+of a run. Chunk, data-section and summary CRCs are written and checked by `read_bag`; damage is
+a one-line `BagCorruptError` (a cut or unfinished file `BagTruncatedError`).
 
 No rclpy import at module level; `write_message` and `read_bag(decode=True)` import
 rclpy.serialization lazily.
