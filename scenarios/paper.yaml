@@ -24,9 +24,9 @@ vehicle:                      # ACOMAR, Tab. III / IV (DESIGN.md 6.1, 6.2)
   volume_m3: 0.134
   cob_above_com_m: 0.012
   dimensions_m: [0.46, 0.58, 0.38]                # L, W, H
-  damping_linear: [31.17, 31.17, 0.0, 0.0, 0.0, 0.0]
-  damping_quadratic: [189.5, 189.5, 371.3, 237.9, 237.9, 237.9]
-  damping_cubic: [0.0, 0.0, 900.1, 0.0, 0.0, 0.0]
+  damping_linear: [31.17, 31.17, 371.3, 0.0, 0.0, 0.0]
+  damping_quadratic: [189.5, 189.5, 900.1, 237.9, 237.9, 237.9]
+  damping_cubic: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
   tether_attachment_body_m: [-0.23, 0.0, -0.19]   # top of the rear face
 
 initial:

@@ -87,12 +87,39 @@ def test_damping_is_table_iv() -> None:
     expected = [
         (189.5 * 0.5 + 31.17) * 0.5,
         (189.5 * 0.3 + 31.17) * -0.3,
-        (900.1 * 0.2**2 + 371.3 * 0.2) * 0.2,
+        900.1 * 0.2 * abs(0.2) + 371.3 * 0.2,  # Tab. IV heave: quadratic plus linear
         237.9 * 0.1 * 0.1,
         -237.9 * 0.4 * 0.4,
         237.9 * 0.7 * 0.7,
     ]
     np.testing.assert_allclose(m.damping_force(nu), expected, rtol=1e-14)
+
+
+def test_heave_drag_is_quadratic_plus_linear() -> None:
+    # Tab. IV heave row: 900.1 nu3^2 + 371.3 nu3, read with the sign of nu3 like surge/sway:
+    # 900.1 w|w| + 371.3 w, not the cubic (900.1 w^2 + 371.3 |w|) w of an earlier reading.
+    m = VehicleModel(VehicleParams(), ENV)
+    for w in (-1.5, -0.2, 0.06, 0.2, 1.0, 1.5):
+        f = m.damping_force(np.array([0.0, 0.0, w, 0.0, 0.0, 0.0]))
+        assert f[2] == pytest.approx(900.1 * w * abs(w) + 371.3 * w, rel=1e-14)
+        np.testing.assert_array_equal(np.delete(f, 2), 0.0)
+    # 1.5 m/s of relative heave (rough-sea particle velocity): 2582 N, not the cubic 3873 N
+    f15 = m.damping_force(np.array([0.0, 0.0, 1.5, 0.0, 0.0, 0.0]))[2]
+    assert f15 == pytest.approx(2582.175, abs=1e-9)
+    # terminal heave speed under 100 N: root of 900.1 w^2 + 371.3 w = 100
+    w_inf = (-371.3 + math.sqrt(371.3**2 + 4 * 900.1 * 100.0)) / (2 * 900.1)
+    assert w_inf == pytest.approx(0.185714, abs=1e-6)
+    x = [0.0] * 8 + [w_inf, 0.0, 0.0, 0.0]
+    zero3 = (0.0, 0.0, 0.0)
+    nu_dot = m.state_derivative(
+        x, zero3, zero3, [0.0, 0.0, 100.0 + (m.buoyancy_n - m.weight_n), 0, 0, 0]
+    )
+    assert nu_dot[8] == pytest.approx(0.0, abs=1e-12)
+    # the same drag acts on the velocity relative to the water: vehicle and water at 0.3 m/s
+    x_moving = [0.0] * 8 + [0.3, 0.0, 0.0, 0.0]
+    f_rel = m.state_derivative(x_moving, (0.0, 0.0, 0.3), zero3, [0.0] * 6)
+    f_rest = m.state_derivative([0.0] * 12, zero3, zero3, [0.0] * 6)
+    assert f_rel[8] == pytest.approx(f_rest[8], abs=1e-15)
 
 
 def test_restoring_closed_form() -> None:

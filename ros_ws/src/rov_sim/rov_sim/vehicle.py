@@ -21,7 +21,9 @@ Modelling choices (docs/model_vehicle.md):
 - Body origin at the centre of mass (Assumption 3): M_RB = diag(m, m, m, I_x, I_y, I_z).
 - M_A diagonal (Assumption 2), Tab. III; the added inertia "133.94 kg" is read as kg m^2
   (DESIGN.md 6.2).
-- Drag per DOF f_i = (lin_i + quad_i |v_i| + cubic_i v_i^2) v_i on nu_r (Tab. IV, DESIGN.md 6.1).
+- Drag per DOF f_i = (lin_i + quad_i |v_i| + cubic_i v_i^2) v_i on nu_r (Tab. IV). Every row of
+  Tab. IV is quadratic plus linear; heave is 900.1 w|w| + 371.3 w (the cubic coefficient is kept
+  for studies and is zero by default; docs/model_vehicle.md says why heave is not cubic).
 - The wave field's rotational components (vorticity-free but spatially varying flow, i.e.
   the gradient over the hull) are neglected: the flow is evaluated at the origin only, so it
   produces no moment through Morison's inertia term; rotational relative velocity is omega.
@@ -61,10 +63,10 @@ class VehicleParams:
     volume_m3: float = 0.134  # V, Tab. III
     cob_above_com_m: float = 0.012  # |r_g^b|, Tab. III; COB above COM: r_b = [0, 0, -0.012]
     dimensions_m: tuple[float, float, float] = (0.46, 0.58, 0.38)  # L, W, H
-    # Tab. IV, DESIGN.md 6.1: f_i = (lin_i + quad_i |v_i| + cubic_i v_i^2) v_i
-    damping_linear: tuple[float, ...] = (31.17, 31.17, 0.0, 0.0, 0.0, 0.0)
-    damping_quadratic: tuple[float, ...] = (189.5, 189.5, 371.3, 237.9, 237.9, 237.9)
-    damping_cubic: tuple[float, ...] = (0.0, 0.0, 900.1, 0.0, 0.0, 0.0)
+    # Tab. IV: f_i = (lin_i + quad_i |v_i| + cubic_i v_i^2) v_i; heave 900.1 w|w| + 371.3 w
+    damping_linear: tuple[float, ...] = (31.17, 31.17, 371.3, 0.0, 0.0, 0.0)
+    damping_quadratic: tuple[float, ...] = (189.5, 189.5, 900.1, 237.9, 237.9, 237.9)
+    damping_cubic: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     tether_attachment_body_m: tuple[float, float, float] = (-0.23, 0.0, -0.19)  # rear top
 
     @classmethod
