@@ -17,6 +17,13 @@ Coupling choices (docs/model_vehicle.md):
   with the attachment point moving at its velocity at t_n. The tether's water kinematics are
   current + waves at its nodes.
 - Jet: evaluated at each RK4 stage time (a step at on_time_s, jet.py).
+- Actuation (thrusters.py, docs/model_actuation.md): `step` takes the COMMANDED wrench. With
+  `actuation.model: ideal` and no command delay the command acts as it is (today's code path,
+  bit for bit). Otherwise, once per physics step, the command held over the step passes the
+  command delay line (whole physics steps), the allocation and the first-order thruster
+  dynamics, which are solved exactly over the step; the RK4 stages see the achieved wrench
+  T f(t) at their own times t_n, t_n + h/2, t_n + h. `tau_thrust` in PlantOutput is then the
+  achieved wrench, `tau_commanded` the command. The measurement delay lives in sensors.py.
 - Disturbance decomposition (PlantOutput): with F(v_w, a_w) the hydrodynamic force at the current
   state, total = M nu_dot + C_RB(nu) nu + C_A(nu) nu + D(nu) nu + g(eta) - tau_thrust (the residual
   of the calm-water model: what the observer estimates), waves = F(v_c + v_w, a_w) - F(v_c, 0),
@@ -38,6 +45,7 @@ from rov_sim.current import current_velocity_ned
 from rov_sim.jet import jet_force_n, jet_wrench_body
 from rov_sim.kinematics import cross, rotation_body_to_ned
 from rov_sim.scenario import Scenario, stream_seed
+from rov_sim.thrusters import ActuationParams, Actuator
 from rov_sim.vehicle import VehicleModel
 
 __all__ = ["DISTURBANCE_KEYS", "Plant", "PlantOutput"]
@@ -52,6 +60,10 @@ class PlantOutput:
 
     nu_dot and the disturbances use the thrust held over the interval that ENDS here (the left
     limit at a sample instant), the tether force at this instant and the jet at this instant.
+    tau_thrust is the wrench that acts on the vehicle (the ACHIEVED wrench; with the ideal
+    actuation and no delay it is the command), tau_commanded the last command given to `step`,
+    thruster_forces_n the thruster forces (None with the ideal model). disturbance["total"] is
+    relative to tau_thrust, so it excludes the actuation error tau_thrust - tau_commanded.
     """
 
     t_s: float
@@ -61,6 +73,8 @@ class PlantOutput:
     disturbance: Mapping[str, np.ndarray]
     tau_thrust: np.ndarray
     tether_force_ned: np.ndarray
+    tau_commanded: np.ndarray | None = None
+    thruster_forces_n: np.ndarray | None = None
 
 
 Vec = tuple[float, ...]
@@ -87,10 +101,24 @@ def _is_enabled(section: Any) -> bool:
     return bool(section.enabled)
 
 
+def _actuation_params(scenario: Scenario, override: ActuationParams | None) -> ActuationParams:
+    if override is not None:
+        if not isinstance(override, ActuationParams):
+            raise TypeError(f"actuation = {override!r}: must be an ActuationParams")
+        return override
+    section = getattr(scenario, "actuation", None)
+    if isinstance(section, ActuationParams):
+        return section
+    if section is None or isinstance(section, Mapping):
+        return ActuationParams.from_dict(section, scenario.timing)
+    raise TypeError(f"scenario.actuation = {section!r}: must be an ActuationParams or a mapping")
+
+
 class Plant:
     """Fixed-step RK4 plant of docs/CONTRACTS.md; bit-identical for the same scenario and seed."""
 
-    def __init__(self, scenario: Scenario) -> None:
+    def __init__(self, scenario: Scenario, actuation: ActuationParams | None = None) -> None:
+        """``actuation`` overrides the scenario's `actuation` section (ideal when absent)."""
         self.scenario = scenario
         env = scenario.environment
         self.model = VehicleModel(scenario.vehicle, env)
@@ -98,7 +126,14 @@ class Plant:
         self._h = float(scenario.timing.physics_step_s)
         self._n = 0  # physics steps taken; t = n h keeps sample instants exact (no drift)
         self._x: list[float] = [float(v) for v in (*scenario.initial.eta, *scenario.initial.nu)]
-        self._tau: list[float] = [0.0] * 6
+        self._tau: list[float] = [0.0] * 6  # acting (achieved) wrench
+        self._tau_cmd: list[float] = [0.0] * 6  # last commanded wrench
+        self.actuation = _actuation_params(scenario, actuation)
+        # None: today's path, the command acts as it is (bit-identical to the plant before
+        # actuation existed; tests/test_actuation.py holds it so).
+        self._actuator: Actuator | None = (
+            None if self.actuation.is_pass_through() else Actuator(self.actuation, self._h)
+        )
         self._r_att = np.array(scenario.vehicle.tether_attachment_body_m, dtype=float)
 
         self._current_ned = current_velocity_ned(scenario.current)
@@ -143,6 +178,25 @@ class Plant:
     @property
     def physics_step_s(self) -> float:
         return self._h
+
+    @property
+    def tau_commanded(self) -> np.ndarray:
+        """The wrench last given to `step` (6,), base_link_fsd."""
+        return np.array(self._tau_cmd)
+
+    @property
+    def tau_achieved(self) -> np.ndarray:
+        """The thrust wrench acting on the vehicle now (6,): T f at the end of the last physics
+        step (thrusters model), the delayed command (ideal + delay) or the command (ideal)."""
+        return np.array(self._tau)
+
+    @property
+    def thruster_forces_n(self) -> np.ndarray | None:
+        """Thruster forces now (n,), or None with the ideal model."""
+        act = self._actuator
+        if act is None or act.ideal:
+            return None
+        return act.force_n.copy()
 
     def tether_node_positions_ned(self) -> np.ndarray | None:
         """(n, 3) tether node positions, or None without a tether."""
@@ -202,7 +256,9 @@ class Plant:
                 f"duration_s = {duration_s}: must be a non-negative multiple of "
                 f"timing.physics_step_s = {self._h}"
             )
-        self._tau = tau.tolist()
+        self._tau_cmd = tau.tolist()
+        if self._actuator is None:
+            self._tau = self._tau_cmd
         for _ in range(n):
             self._physics_step()
         return self.output()
@@ -215,7 +271,13 @@ class Plant:
         f = self.model.state_derivative
         jet = self._jet
 
-        base = list(self._tau)
+        act = self._actuator
+        if act is None:
+            base0 = basem = base1 = list(self._tau)
+        else:
+            w0, wm, w1 = act.advance(np.array(self._tau_cmd))
+            base0, basem, base1 = w0.tolist(), wm.tolist(), w1.tolist()
+            self._tau = list(base1)  # the achieved wrench at t + h (output's left limit)
         p = np.array(x[:3])
         self._origin_kin = None
         if self._waves is not None and self._tether is not None:
@@ -223,7 +285,12 @@ class Plant:
         if self._tether is not None:
             rot = rotation_body_to_ned(x[3], x[4], x[5])
             w = self._tether_wrench_body(rot).tolist()
-            base = [a + b for a, b in zip(base, w, strict=True)]
+            base0 = [a + b for a, b in zip(base0, w, strict=True)]
+            if act is None:
+                basem = base1 = base0
+            else:
+                basem = [a + b for a, b in zip(basem, w, strict=True)]
+                base1 = [a + b for a, b in zip(base1, w, strict=True)]
             pos, vel = self._attachment_state()
             self._tether_force_ned = np.asarray(self._tether.step(pos, vel, t, h), dtype=float)
 
@@ -240,12 +307,12 @@ class Plant:
             aw0 = awm = aw1 = (0.0, 0.0, 0.0)
 
         if jet.enabled:
-            tau0, taum, tau1 = list(base), list(base), list(base)
+            tau0, taum, tau1 = list(base0), list(basem), list(base1)
             tau0[0] -= jet_force_n(jet, t)
             taum[0] -= jet_force_n(jet, t + hh)
             tau1[0] -= jet_force_n(jet, t + h)
         else:
-            tau0 = taum = tau1 = base
+            tau0, taum, tau1 = base0, basem, base1
 
         k1 = f(x, vw0, aw0, tau0)
         k2 = f([a + hh * b for a, b in zip(x, k1, strict=True)], vwm, awm, taum)
@@ -302,6 +369,8 @@ class Plant:
             },
             tau_thrust=tau,
             tether_force_ned=self._tether_force_ned.copy(),
+            tau_commanded=np.array(self._tau_cmd),
+            thruster_forces_n=self.thruster_forces_n,
         )
 
     # ----------------------------------------------------------------------- lifetime

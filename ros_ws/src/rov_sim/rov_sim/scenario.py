@@ -257,6 +257,7 @@ _TOP_KEYS = (
     "sensors",
     "reference",
     "control",
+    "actuation",
 )
 
 
@@ -301,12 +302,14 @@ class Scenario:
     sensors: Any = None  # rov_sim.sensors.SensorParams
     reference: Any = None  # rov_control.reference.ReferenceParams (or the raw dict)
     control: Any = None  # rov_control.controller_params.ControlParams (or the raw dict)
+    actuation: Any = None  # rov_sim.thrusters.ActuationParams
     raw: Mapping[str, Any] = field(default_factory=dict)
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> Scenario:
         from rov_sim.current import CurrentParams
         from rov_sim.jet import JetParams
+        from rov_sim.thrusters import ActuationParams
         from rov_sim.vehicle import InitialState, VehicleParams
 
         if not isinstance(d, Mapping):
@@ -324,6 +327,7 @@ class Scenario:
             return dict(section) if klass is None else klass.from_dict(section)
 
         environment = EnvironmentParams.from_dict(_section(d, "environment"))
+        timing = TimingParams.from_dict(_section(d, "timing"))
         control_cls = _try_import("rov_control.controller_params", "ControlParams")
         control_d = _section(d, "control")
         control = (
@@ -336,7 +340,7 @@ class Scenario:
             description=description,
             duration_s=duration,
             seed=seed,
-            timing=TimingParams.from_dict(_section(d, "timing")),
+            timing=timing,
             environment=environment,
             vehicle=VehicleParams.from_dict(_section(d, "vehicle")),
             initial=InitialState.from_dict(_section(d, "initial")),
@@ -347,6 +351,7 @@ class Scenario:
             sensors=parse("rov_sim.sensors", "SensorParams", "sensors"),
             reference=parse("rov_control.reference", "ReferenceParams", "reference"),
             control=control,
+            actuation=ActuationParams.from_dict(_section(d, "actuation"), timing),
             raw=dict(d),
         )
 

@@ -7,6 +7,12 @@ pressure sensor for depth, an AHRS for attitude, an A50-class DVL for body veloc
 for angular rate and specific force. Every channel gets independent, white, zero-mean Gaussian
 noise from one seeded ``numpy.random.Generator`` so that a run is reproducible bit for bit.
 
+Measurement delay (``actuation.measurement_delay_s``, docs/model_actuation.md): a transport
+delay of whole samples, d = n / rate_hz. The sample TAKEN at t (true state and noise of t) is
+DELIVERED by the ``sample`` call at t + d and keeps its stamp ``t_s = t``; the first n calls
+deliver None. The noise stream is drawn at the taking, so the delayed series is the undelayed
+one shifted by exactly n samples. d = 0 (default) is today's model.
+
 No ROS imports here (numpy in, numpy out); the sensor node converts a ``Measurement`` into
 nav_msgs/Odometry and sensor_msgs/Imu.
 """
@@ -20,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from rov_sim.delay_line import DelayLine, delay_steps
 from rov_sim.kinematics import rotation_body_to_ned
 from rov_sim.scenario import reject_unknown_fields
 
@@ -130,9 +137,15 @@ def specific_force_body(
 
 
 class SensorModel:
-    """Seeded white-noise sensor suite; ``sample`` is called once per 15 Hz sample."""
+    """Seeded white-noise sensor suite; ``sample`` is called once per 15 Hz sample.
 
-    def __init__(self, params: SensorParams, g: float, seed: int | None) -> None:
+    ``delay_s`` (>= 0, a multiple of 1/params.rate_hz to 1e-9 s) delays every measurement by
+    whole samples (module docstring); 0 = no delay.
+    """
+
+    def __init__(
+        self, params: SensorParams, g: float, seed: int | None, delay_s: float = 0.0
+    ) -> None:
         if not (math.isfinite(g) and g > 0.0):
             raise ValueError(f"environment.gravity_m_s2 = {g!r}: must be > 0 and finite")
         self.params = params
@@ -141,6 +154,17 @@ class SensorModel:
         self._eta_sigma = params.eta_sigma
         self._nu_sigma = params.nu_sigma
         self._acc_sigma = np.full(3, params.linear_acceleration_sigma_m_s2)
+        self._delay = DelayLine(
+            delay_steps(
+                "actuation.measurement_delay_s", delay_s, self.sample_period_s, "1/sensors.rate_hz"
+            ),
+            fill=None,
+        )
+
+    @property
+    def delay_samples(self) -> int:
+        """Measurement delay in samples."""
+        return self._delay.length
 
     @property
     def sample_period_s(self) -> float:
@@ -148,8 +172,17 @@ class SensorModel:
 
     def sample(
         self, t_s: float, eta: np.ndarray, nu: np.ndarray, nu_dot: np.ndarray
-    ) -> Measurement:
-        """Measure the true state (eta, nu) and body acceleration nu_dot at time t_s."""
+    ) -> Measurement | None:
+        """Measure the true state (eta, nu) and body acceleration nu_dot at time t_s.
+
+        Returns the measurement delivered now: without delay the one just taken; with a delay
+        of n samples the one taken n calls ago (stamped with ITS time), None for the first n
+        calls.
+        """
+        return self._delay.push(self.take(t_s, eta, nu, nu_dot))
+
+    def take(self, t_s: float, eta: np.ndarray, nu: np.ndarray, nu_dot: np.ndarray) -> Measurement:
+        """The undelayed measurement at t_s (draws the noise; ``sample`` calls this)."""
         eta = np.asarray(eta, dtype=float).reshape(6)
         nu = np.asarray(nu, dtype=float).reshape(6)
         nu_dot = np.asarray(nu_dot, dtype=float).reshape(6)

@@ -1,0 +1,296 @@
+"""FROZEN REFERENCE: rov_sim/plant.py as it was before the actuation model (thrusters.py).
+
+Do not edit or import outside tests. tests/test_actuation.py runs it beside the current Plant to
+prove that `actuation.model: ideal` with zero delays is bit-identical to the plant before the
+change. Only this docstring and the import grouping (ruff, tests/) differ from the original.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from rov_sim.current import current_velocity_ned
+from rov_sim.jet import jet_force_n, jet_wrench_body
+from rov_sim.kinematics import cross, rotation_body_to_ned
+from rov_sim.scenario import Scenario, stream_seed
+from rov_sim.vehicle import VehicleModel
+
+__all__ = ["DISTURBANCE_KEYS", "Plant", "PlantOutput"]
+
+DISTURBANCE_KEYS = ("total", "waves", "tether", "current", "jet")
+_TILING_TOLERANCE_S = 1e-9
+
+
+@dataclass(frozen=True)
+class PlantOutput:
+    """The plant at one instant; all wrenches in base_link_fsd about the body origin (COM).
+
+    nu_dot and the disturbances use the thrust held over the interval that ENDS here (the left
+    limit at a sample instant), the tether force at this instant and the jet at this instant.
+    """
+
+    t_s: float
+    eta: np.ndarray
+    nu: np.ndarray
+    nu_dot: np.ndarray
+    disturbance: Mapping[str, np.ndarray]
+    tau_thrust: np.ndarray
+    tether_force_ned: np.ndarray
+
+
+Vec = tuple[float, ...]
+
+
+def _hermite_midpoint(v0: Vec, a0: Vec, v1: Vec, a1: Vec, h: float) -> tuple[Vec, Vec]:
+    """Water velocity and acceleration at t + h/2 from the cubic Hermite interpolant of v with
+    dv/dt = a (exact at a fixed point in linear wave theory) at t and t + h.
+
+    Saves one wave-field evaluation per step; the error is O((omega h)^4): 4e-8 of the amplitude
+    for the highest component of the paper's sea (omega = 3.7 rad/s, h = 1/60 s).
+    """
+    rows = tuple(zip(v0, v1, a0, a1, strict=True))
+    vm = tuple(0.5 * (x0 + x1) + 0.125 * h * (y0 - y1) for x0, x1, y0, y1 in rows)
+    am = tuple(1.5 / h * (x1 - x0) - 0.25 * (y0 + y1) for x0, x1, y0, y1 in rows)
+    return vm, am
+
+
+def _is_enabled(section: Any) -> bool:
+    if section is None:
+        return False
+    if isinstance(section, Mapping):
+        return bool(section.get("enabled", True))
+    return bool(section.enabled)
+
+
+class Plant:
+    """Fixed-step RK4 plant of docs/CONTRACTS.md; bit-identical for the same scenario and seed."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        self.scenario = scenario
+        env = scenario.environment
+        self.model = VehicleModel(scenario.vehicle, env)
+        self._m_diag = np.diag(self.model.M).copy()  # M is diagonal (Tab. III, Assumption 2-3)
+        self._h = float(scenario.timing.physics_step_s)
+        self._n = 0  # physics steps taken; t = n h keeps sample instants exact (no drift)
+        self._x: list[float] = [float(v) for v in (*scenario.initial.eta, *scenario.initial.nu)]
+        self._tau: list[float] = [0.0] * 6
+        self._r_att = np.array(scenario.vehicle.tether_attachment_body_m, dtype=float)
+
+        self._current_ned = current_velocity_ned(scenario.current)
+        self._vc = tuple(self._current_ned.tolist())
+        self._jet = scenario.jet
+
+        self._waves: Any = None
+        self._origin_request: tuple[float, np.ndarray] | None = None
+        self._origin_kin: tuple[np.ndarray, np.ndarray] | None = None
+        if _is_enabled(scenario.waves):
+            from rov_sim.waves import WaveField
+
+            self._waves = WaveField(
+                scenario.waves,
+                env.water_depth_m,
+                env.gravity_m_s2,
+                stream_seed(scenario.seed, "waves"),
+            )
+
+        self._tether: Any = None
+        self._tether_force_ned = np.zeros(3)
+        if _is_enabled(scenario.tether):
+            from rov_sim.tether import Tether
+
+            pos, _ = self._attachment_state()
+            self._tether = Tether(scenario.tether, env, pos, self.water_kinematics, t0_s=0.0)
+            self._tether_force_ned = np.asarray(self._tether.force_on_vehicle_ned, dtype=float)
+
+    # ----------------------------------------------------------------------- state access
+    @property
+    def t_s(self) -> float:
+        return self._n * self._h
+
+    @property
+    def eta(self) -> np.ndarray:
+        return np.array(self._x[:6])
+
+    @property
+    def nu(self) -> np.ndarray:
+        return np.array(self._x[6:])
+
+    @property
+    def physics_step_s(self) -> float:
+        return self._h
+
+    def tether_node_positions_ned(self) -> np.ndarray | None:
+        """(n, 3) tether node positions, or None without a tether."""
+        return None if self._tether is None else self._tether.node_positions_ned()
+
+    # ----------------------------------------------------------------------- environment
+    def water_kinematics(self, points_ned: np.ndarray, t_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """Current + wave particle velocity and acceleration (NED) at points (n, 3)."""
+        pts = np.asarray(points_ned, dtype=float).reshape(-1, 3)
+        if self._waves is None:
+            return np.tile(self._current_ned, (pts.shape[0], 1)), np.zeros_like(pts)
+        req = self._origin_request
+        if req is not None and req[0] == t_s:
+            # The tether asks at the step start t_n, when the vehicle origin is needed too: one
+            # batched evaluation instead of two (a call costs ~40 us, an extra point ~4 us).
+            self._origin_request = None
+            vel, acc = self._waves.kinematics(np.vstack((pts, req[1])), t_s)
+            self._origin_kin = (vel[-1], acc[-1])
+            vel, acc = vel[:-1], acc[:-1]
+        else:
+            vel, acc = self._waves.kinematics(pts, t_s)
+        return vel + self._current_ned, acc
+
+    def _wave_at(
+        self, point: np.ndarray, t_s: float
+    ) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        vel, acc = self._waves.kinematics(point, t_s)
+        return self._with_current(vel[0], acc[0])
+
+    def _with_current(self, vel: np.ndarray, acc: np.ndarray) -> tuple[tuple[float, ...], ...]:
+        v = vel.tolist()
+        vc = self._vc
+        return (v[0] + vc[0], v[1] + vc[1], v[2] + vc[2]), tuple(acc.tolist())
+
+    def _attachment_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Tether attachment position and velocity in NED: p + R r, R (v + omega x r)."""
+        x = self._x
+        rot = rotation_body_to_ned(x[3], x[4], x[5])
+        nu = np.array(x[6:])
+        pos = np.array(x[:3]) + rot @ self._r_att
+        vel = rot @ (nu[:3] + cross(nu[3:], self._r_att))
+        return pos, vel
+
+    def _tether_wrench_body(self, rot: np.ndarray) -> np.ndarray:
+        f_b = rot.T @ self._tether_force_ned
+        return np.concatenate((f_b, cross(self._r_att, f_b)))
+
+    # ----------------------------------------------------------------------- integration
+    def step(self, tau_thrust_body: np.ndarray, duration_s: float) -> PlantOutput:
+        """Hold tau_thrust_body (6,) over duration_s (a multiple of the physics step)."""
+        tau = np.asarray(tau_thrust_body, dtype=float).reshape(-1)
+        if tau.shape != (6,) or not np.all(np.isfinite(tau)):
+            raise ValueError(f"tau_thrust_body = {tau_thrust_body!r}: must be 6 finite numbers")
+        n = round(duration_s / self._h)
+        if n < 0 or abs(n * self._h - duration_s) > _TILING_TOLERANCE_S:
+            raise ValueError(
+                f"duration_s = {duration_s}: must be a non-negative multiple of "
+                f"timing.physics_step_s = {self._h}"
+            )
+        self._tau = tau.tolist()
+        for _ in range(n):
+            self._physics_step()
+        return self.output()
+
+    def _physics_step(self) -> None:
+        h = self._h
+        hh = 0.5 * h
+        t = self.t_s
+        x = self._x
+        f = self.model.state_derivative
+        jet = self._jet
+
+        base = list(self._tau)
+        p = np.array(x[:3])
+        self._origin_kin = None
+        if self._waves is not None and self._tether is not None:
+            self._origin_request = (t, p.reshape(1, 3))
+        if self._tether is not None:
+            rot = rotation_body_to_ned(x[3], x[4], x[5])
+            w = self._tether_wrench_body(rot).tolist()
+            base = [a + b for a, b in zip(base, w, strict=True)]
+            pos, vel = self._attachment_state()
+            self._tether_force_ned = np.asarray(self._tether.step(pos, vel, t, h), dtype=float)
+
+        self._origin_request = None
+        if self._waves is not None:
+            if self._origin_kin is not None:
+                vw0, aw0 = self._with_current(*self._origin_kin)
+            else:
+                vw0, aw0 = self._wave_at(p, t)
+            vw1, aw1 = self._wave_at(p, t + h)
+            vwm, awm = _hermite_midpoint(vw0, aw0, vw1, aw1, h)
+        else:
+            vw0 = vwm = vw1 = self._vc
+            aw0 = awm = aw1 = (0.0, 0.0, 0.0)
+
+        if jet.enabled:
+            tau0, taum, tau1 = list(base), list(base), list(base)
+            tau0[0] -= jet_force_n(jet, t)
+            taum[0] -= jet_force_n(jet, t + hh)
+            tau1[0] -= jet_force_n(jet, t + h)
+        else:
+            tau0 = taum = tau1 = base
+
+        k1 = f(x, vw0, aw0, tau0)
+        k2 = f([a + hh * b for a, b in zip(x, k1, strict=True)], vwm, awm, taum)
+        k3 = f([a + hh * b for a, b in zip(x, k2, strict=True)], vwm, awm, taum)
+        k4 = f([a + h * b for a, b in zip(x, k3, strict=True)], vw1, aw1, tau1)
+        h6 = h / 6.0
+        self._x = [
+            a + h6 * (b1 + 2.0 * (b2 + b3) + b4)
+            for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4, strict=True)
+        ]
+        self._n += 1
+        if not math.isfinite(sum(self._x)):
+            raise FloatingPointError(f"plant state became non-finite at t = {self.t_s} s")
+
+    # ----------------------------------------------------------------------- output
+    def output(self) -> PlantOutput:
+        """PlantOutput at the current instant, with the disturbance decomposition."""
+        t = self.t_s
+        m = self.model
+        x = self._x
+        eta = np.array(x[:6])
+        nu = np.array(x[6:])
+        tau = np.array(self._tau)
+        zero3 = (0.0, 0.0, 0.0)
+        if self._waves is not None:
+            v_tot, a_w = self._wave_at(eta[:3], t)
+        else:
+            v_tot, a_w = self._vc, zero3
+        # F_hydro(v_w, a_w) = M (nu_dot with tau = 0): the scalar path, ~10x cheaper than the
+        # matrix form (the tests hold both, and the literal calm-water residual, equal).
+        m_diag = self._m_diag
+        no_tau = [0.0] * 6
+        f_full = m_diag * np.array(m.state_derivative(x, v_tot, a_w, no_tau)[6:])
+        f_cur = m_diag * np.array(m.state_derivative(x, self._vc, zero3, no_tau)[6:])
+        f_calm = m_diag * np.array(m.state_derivative(x, zero3, zero3, no_tau)[6:])
+        rot = rotation_body_to_ned(x[3], x[4], x[5])
+        tether = self._tether_wrench_body(rot) if self._tether is not None else np.zeros(6)
+        jet = jet_wrench_body(self._jet, t)
+        nu_dot = (tau + f_full + tether + jet) / m_diag
+        # The residual of the calm-water model M nu_dot + C_RB(nu) nu + C_A(nu) nu + D(nu) nu
+        # + g(eta) - tau_thrust, with the four model terms summed in f_calm = -(C + D + g).
+        total = m_diag * nu_dot - f_calm - tau
+        return PlantOutput(
+            t_s=t,
+            eta=eta,
+            nu=nu,
+            nu_dot=nu_dot,
+            disturbance={
+                "total": total,
+                "waves": f_full - f_cur,
+                "tether": tether,
+                "current": f_cur - f_calm,
+                "jet": jet,
+            },
+            tau_thrust=tau,
+            tether_force_ned=self._tether_force_ned.copy(),
+        )
+
+    # ----------------------------------------------------------------------- lifetime
+    def close(self) -> None:
+        if self._tether is not None:
+            self._tether.close()
+            self._tether = None
+
+    def __enter__(self) -> Plant:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
