@@ -23,7 +23,7 @@ from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import Reader as Rosbag2Reader
 from rosbags.typesys import Stores, get_typestore
-from rov_msgs_py import bag_series, cbf_state, mcap_io, qos, stamps, topics
+from rov_msgs_py import cbf_state, mcap_io, qos, stamps, topic_series, topics
 from rov_msgs_py import conversions as cv
 
 K = 60  # samples; 3 messages each
@@ -124,7 +124,7 @@ def test_overwritten_chunk_bytes_raise_and_can_be_skipped(good, tmp_path: Path) 
     assert "\n" not in msg and str(mcap) in msg and "CRC mismatch" in msg
     assert "python -m rov_msgs_py.recover_bag" in msg
     with pytest.raises(mcap_io.BagCorruptError, match="CRC"):
-        bag_series.load_series(bag_dir)
+        topic_series.load_series(bag_dir)
     stats = mcap_io.ReadStats()
     msgs = list(mcap_io.read_bag(bag_dir, on_corrupt="skip", stats=stats))
     assert (stats.chunks_skipped, stats.messages_skipped) == (1, n_hit)

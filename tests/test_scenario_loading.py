@@ -1,4 +1,4 @@
-"""Scenario loading and validation (rov_sim.scenario, rov_sim.current, rov_sim.jet)."""
+"""Scenario loading and validation (rov_bringup.scenario, rov_sim.plant_config, sections)."""
 
 from __future__ import annotations
 

@@ -163,9 +163,13 @@ def test_same_seed_identical_different_seed_different() -> None:
 def test_from_dict_validation() -> None:
     assert SensorParams.from_dict({"depth_sigma_m": 0.01}).depth_sigma_m == 0.01
     assert SensorParams.from_dict(None) == SensorParams()
-    with pytest.raises(ValueError, match=r"sensors\.depth_sigma_m = -1\.0: must be a finite number >= 0"):
+    with pytest.raises(
+        ValueError, match=r"sensors\.depth_sigma_m = -1\.0: must be a finite number >= 0"
+    ):
         SensorParams.from_dict({"depth_sigma_m": -1.0})
-    with pytest.raises(ValueError, match=r"sensors\.rate_hz = 0(\.0)?: must be a finite number > 0"):
+    with pytest.raises(
+        ValueError, match=r"sensors\.rate_hz = 0(\.0)?: must be a finite number > 0"
+    ):
         SensorParams.from_dict({"rate_hz": 0})
     with pytest.raises(ValueError, match=r"sensors\.depth_sigma: .*unknown key|depth_sigma ="):
         SensorParams.from_dict({"depth_sigma": 0.01})

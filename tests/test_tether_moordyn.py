@@ -97,12 +97,16 @@ def test_params_from_dict_validates() -> None:
     # A number written as a string or a count written as a float is a typo, never coerced.
     with pytest.raises(ValueError, match=r"tether\.n_segments = 8\.0: must be an integer"):
         TetherParams.from_dict({"n_segments": 8.0})
-    with pytest.raises(ValueError, match=r"tether\.youngs_modulus_pa = '6\.4e10': must be a finite"):
+    with pytest.raises(
+        ValueError, match=r"tether\.youngs_modulus_pa = '6\.4e10': must be a finite"
+    ):
         TetherParams.from_dict({"youngs_modulus_pa": "6.4e10"})
     assert TetherParams.from_dict(None) == TetherParams()
     with pytest.raises(ValueError, match=r"tether\.lenght_m .*unknown key"):
         TetherParams.from_dict({"lenght_m": 35.0})
-    with pytest.raises(ValueError, match=r"tether\.diameter_m = -0\.1: must be a finite number > 0 and <= 1"):
+    with pytest.raises(
+        ValueError, match=r"tether\.diameter_m = -0\.1: must be a finite number > 0 and <= 1"
+    ):
         TetherParams.from_dict({"diameter_m": -0.1})
     with pytest.raises(ValueError, match=r"tether\.n_segments"):
         TetherParams.from_dict({"n_segments": 0})

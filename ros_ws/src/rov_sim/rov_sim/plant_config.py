@@ -25,6 +25,7 @@ from rov_sim.environment import EnvironmentParams
 from rov_sim.jet import JetParams
 from rov_sim.sensors import SensorParams
 from rov_sim.tether import TetherParams
+from rov_sim.thrusters import ActuationParams
 from rov_sim.vehicle import InitialState, VehicleParams
 from rov_sim.waves import WaveParams
 
@@ -97,9 +98,13 @@ class PlantConfig(Section):
     tether: TetherParams = subsection(TetherParams)
     jet: JetParams = subsection(JetParams)
     sensors: SensorParams = subsection(SensorParams)
+    actuation: ActuationParams = subsection(ActuationParams)
     raw: Mapping[str, Any] = field(default_factory=dict, metadata={"spec": ParamSpec(derived=True)})
 
     def check(self) -> None:
+        # Delays live on the plant's grids: commands on the physics step, samples on the period.
+        self.actuation.command_delay_steps(self.timing.physics_step_s)
+        self.actuation.measurement_delay_samples(self.timing.sample_period_s)
         if abs(self.sensors.rate_hz - self.timing.sample_rate_hz) > 1e-9:
             raise fail(
                 "sensors",

@@ -21,7 +21,9 @@ Modelling choices (docs/model_vehicle.md):
 - Body origin at the centre of mass (Assumption 3): M_RB = diag(m, m, m, I_x, I_y, I_z).
 - M_A diagonal (Assumption 2), Tab. III; the added inertia "133.94 kg" is read as kg m^2
   (DESIGN.md 6.2).
-- Drag per DOF f_i = (lin_i + quad_i |v_i| + cubic_i v_i^2) v_i on nu_r (Tab. IV, DESIGN.md 6.1).
+- Drag per DOF f_i = (lin_i + quad_i |v_i| + cubic_i v_i^2) v_i on nu_r (Tab. IV). Every row of
+  Tab. IV is quadratic plus linear; heave is 900.1 w|w| + 371.3 w (the cubic coefficient is kept
+  for studies and is zero by default; docs/model_vehicle.md says why heave is not cubic).
 - The wave field's rotational components (vorticity-free but spatially varying flow, i.e.
   the gradient over the hull) are neglected: the flow is evaluated at the origin only, so it
   produces no moment through Morison's inertia term; rotational relative velocity is omega.
@@ -70,17 +72,19 @@ class VehicleParams(Section):
     dimensions_m: tuple[float, float, float] = param(
         (0.46, 0.58, 0.38), "length, width, height L, W, H (Tab. III)", "m", gt=0, length=3
     )
-    # Tab. IV (docs/decisions.md, drag): f_i = (lin_i + quad_i |v_i| + cubic_i v_i^2) v_i
+    # Tab. IV (docs/decisions.md, drag): f_i = (lin_i + quad_i |v_i| + cubic_i v_i^2) v_i;
+    # heave is 900.1 w|w| + 371.3 w, quadratic plus linear like every other row.
     damping_linear: tuple[float, ...] = param(
-        (31.17, 31.17, 0.0, 0.0, 0.0, 0.0), "linear damping per DOF (Tab. IV)", "N s/m, N m s",
+        (31.17, 31.17, 371.3, 0.0, 0.0, 0.0), "linear damping per DOF (Tab. IV)", "N s/m, N m s",
         ge=0, length=6,
     )  # fmt: skip
     damping_quadratic: tuple[float, ...] = param(
-        (189.5, 189.5, 371.3, 237.9, 237.9, 237.9), "quadratic damping per DOF (Tab. IV)",
+        (189.5, 189.5, 900.1, 237.9, 237.9, 237.9), "quadratic damping per DOF (Tab. IV)",
         "N s^2/m^2, N m s^2", ge=0, length=6,
     )  # fmt: skip
     damping_cubic: tuple[float, ...] = param(
-        (0.0, 0.0, 900.1, 0.0, 0.0, 0.0), "cubic damping per DOF (Tab. IV)", "N s^3/m^3",
+        (0.0, 0.0, 0.0, 0.0, 0.0, 0.0), "cubic damping per DOF (zero: Tab. IV has none)",
+        "N s^3/m^3",
         ge=0, length=6,
     )  # fmt: skip
     tether_attachment_body_m: tuple[float, float, float] = param(
