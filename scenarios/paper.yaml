@@ -1,4 +1,4 @@
-# The paper's case (DESIGN.md section 7; paper Section V, Tab. II-V).
+# The paper's case (docs/decisions.md, paper case; paper Section V, Tab. II-V).
 name: paper
 description: >-
   Cleaning campaign on a monopile: hold surge -0.10 m inside [-0.15, -0.08] m while climbing from
@@ -16,7 +16,7 @@ environment:
   rho_kg_m3: 1000.0           # Tab. III
   water_depth_m: 50.0         # Tab. II, d
 
-vehicle:                      # ACOMAR, Tab. III / IV (DESIGN.md 6.1, 6.2)
+vehicle:                      # ACOMAR, Tab. III / IV (docs/decisions.md D1, 6.2)
   mass_kg: 133.94
   added_mass_kg: [123.42, 123.42, 311.80]
   inertia_kg_m2: [19.97, 20.53, 30.08]
@@ -33,7 +33,7 @@ initial:
   eta: [-0.2, 0.0, 20.0, 0.0, 0.0, 0.0]
   nu: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
 
-waves:                        # DESIGN.md 6.11
+waves:                        # docs/decisions.md D11
   enabled: true
   hs_m: 1.8
   tp_s: 6.75
@@ -47,12 +47,12 @@ waves:                        # DESIGN.md 6.11
   sigma_a: 0.07               # JONSWAP peak widths (Hasselmann et al. 1973)
   sigma_b: 0.09
 
-current:                      # DESIGN.md 6.12, eq. (4)
+current:                      # docs/decisions.md D12, eq. (4)
   enabled: true
   speed_m_s: 0.2
   from_direction_rad: -0.7854  # coming from the North-West, flowing to the South-East
 
-tether:                       # Tab. II, DESIGN.md 6.13
+tether:                       # Tab. II, docs/decisions.md D13
   enabled: true
   length_m: 35.0
   diameter_m: 0.033
@@ -75,12 +75,12 @@ tether:                       # Tab. II, DESIGN.md 6.13
   spinup_s: 20.0
   water_kinematics_period_s: 0.06666666666666667   # node wave kinematics re-evaluated at 15 Hz
 
-jet:                          # DESIGN.md 6.14
+jet:                          # docs/decisions.md D14
   enabled: true
   force_n: 150.0
   on_time_s: 20.0
 
-sensors:                      # DESIGN.md 6.15 (1-sigma per sample)
+sensors:                      # docs/decisions.md D15 (1-sigma per sample)
   rate_hz: 15.0
   position_sigma_m: 0.003
   depth_sigma_m: 0.005
@@ -104,7 +104,7 @@ control:
     mass_kg: 257.36
     drag_linear_n_s_m: 31.17
     drag_quadratic_n_s2_m2: 189.5
-  observer:                   # eq. (7), DESIGN.md 6.6-6.8
+  observer:                   # eq. (7), docs/decisions.md D6-6.8
     a_per_s: 10.0
     b_per_s: 10.0
     input: applied
@@ -123,4 +123,4 @@ control:
     k2: 25.0
     k3: 100.0
     gamma0: 1.0
-  thrust_limits: [500.0, 500.0, 500.0, 100.0, 100.0, 100.0]   # DESIGN.md 6.16, N and N m
+  thrust_limits: [500.0, 500.0, 500.0, 100.0, 100.0, 100.0]   # docs/decisions.md D16, N and N m

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Plot a run and print its DESIGN.md section 9 metrics.
+"""Plot a run and print its docs/metrics.md metrics.
 
     plot_run.py RUN_DIR [--out DIR] [--delta-2 M --delta-1 M] [--write-summary]
                         [--observer-step-time S [--observer-step-n N] [--settling-window S]]

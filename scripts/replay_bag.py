@@ -20,7 +20,8 @@ ROS_DOMAIN_ID. ``--start-paused`` waits for Enter on stdin before the first mess
 ``--wait-matched-s`` waits (at most S s) until every replayed topic has a subscriber.
 
 ``--lockstep`` replays sample by sample instead of by the clock, the way the simulator drives
-the graph (DESIGN.md 5): the messages are grouped by their header stamp t_k; for each sample
+the graph (docs/decisions.md, time): the messages are grouped by their header stamp t_k; for each
+sample
 /clock = t_k and the sample's messages go out, then the replay waits for ``--ack-topic``
 (/rov/wrench) stamped t_k before sample k+1 (re-sending the sample every ``--resend-s`` while
 no answer came, giving up on it after ``--ack-timeout-s``). Before sample 0 it waits (at most

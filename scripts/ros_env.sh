@@ -1,4 +1,4 @@
-# Sourced by the project's shell entry points: the ROS environment of DESIGN.md section 8.
+# Sourced by the project's shell entry points: the ROS environment of docs/decisions.md, environment.
 # DDS discovery never leaves loopback; each run picks its own ROS_DOMAIN_ID (launchers and tests
 # override this default); ament index lookups resolve inside the virtual environment.
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The project's main job: set-up if needed, then the paper's scenario (DESIGN.md section 7)
+# The project's main job: set-up if needed, then the paper's scenario (docs/decisions.md, paper case)
 # through the ROS 2 node graph in lockstep mode, recorded to MCAP, with summary.json and figures.
 # Extra arguments go to the launcher (e.g. --out DIR, --mode realtime).
 set -euo pipefail

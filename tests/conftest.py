@@ -43,6 +43,35 @@ _configure_environment()
 _used_domains: set[int] = {int(os.environ["ROS_DOMAIN_ID"])}
 
 
+# Test modules that start ROS processes (nodes, graphs, colcon) or run long simulations; every
+# other test module is the fast unit tier.
+GRAPH_MODULES = {
+    "test_graph_e2e",
+    "test_graph_faults",
+    "test_graph_realtime",
+    "test_graph_scenarios",
+    "test_graph_launch",
+    "test_nodes_graph_lockstep",
+    "test_nodes_params",
+    "test_nodes_inputs",
+    "test_msgs_recorder",
+    "test_workspace_colcon",
+}
+SLOW_MODULES = {"test_closed_loop_paper", "test_compare_filters"}
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Tier markers by module: ``graph``, ``slow`` or ``unit``."""
+    for item in items:
+        module = item.module.__name__.rsplit(".", 1)[-1] if item.module else ""
+        if module in GRAPH_MODULES:
+            item.add_marker(pytest.mark.graph)
+        elif module in SLOW_MODULES:
+            item.add_marker(pytest.mark.slow)
+        else:
+            item.add_marker(pytest.mark.unit)
+
+
 class RosDomain(NamedTuple):
     """A fresh DDS domain for one multi-process test and the environment to run children in."""
 

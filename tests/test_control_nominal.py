@@ -42,7 +42,7 @@ def test_feedforward_sign_and_open_loop_mode() -> None:
     m = 257.36
     drag = (31.17 + 189.5 * 0.04) * 0.04
     assert u_pd == pytest.approx(m * (3.17 * -0.04 + 10.0 * 0.02) + drag, rel=1e-12)
-    # DESIGN.md 6.3: the estimate of a +80 N disturbance is cancelled by -80 N.
+    # docs/decisions.md D3: the estimate of a +80 N disturbance is cancelled by -80 N.
     assert nominal_surge_force(p, -0.12, 0.04, -0.1, 0.0, 0.0, 80.0) == pytest.approx(u_pd - 80.0)
     p_open = NominalParams(disturbance_feedforward=False)
     assert nominal_surge_force(p_open, -0.12, 0.04, -0.1, 0.0, 0.0, 80.0) == pytest.approx(u_pd)

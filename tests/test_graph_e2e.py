@@ -128,7 +128,8 @@ def test_lockstep_graph_matches_in_process_runner(
     ref = run_closed_loop(load_scenario(run_a.scenario_file)).series
     assert ref["t_s"].size == series_a["t_s"].size
     np.testing.assert_array_equal(series_a["t_s"], ref["t_s"])
-    # DESIGN.md 5 / the issue: surge position within 1e-6 m at every sample. The whole pose agrees
+    # docs/decisions.md, time / the issue: surge position within 1e-6 m at every sample. The whole
+    # pose agrees
     # to round-off (the recorded truth passes through the Odometry quaternion), and since the
     # in-process runner feeds every stage what the node reads from its message, the applied
     # wrench is bit-identical.

@@ -161,7 +161,7 @@ def test_non_finite_future_stamps_change_nothing(tmp_path: Path) -> None:
     state = per[topics.ROV_CBF_STATE]
     np.testing.assert_array_equal(state["input_stale"], 0.0)
     np.testing.assert_array_equal(state["input_fault"], 0.0)
-    # And the run is the clean run, bit for bit (lockstep determinism, DESIGN.md 5).
+    # And the run is the clean run, bit for bit (lockstep determinism, docs/decisions.md, time).
     clean = topic_series.load_series(runs["clean"].bag_dir)
     np.testing.assert_array_equal(wrench["tau"], clean[topics.ROV_WRENCH]["tau"])
     np.testing.assert_array_equal(

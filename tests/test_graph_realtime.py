@@ -1,4 +1,5 @@
-"""The graph in realtime mode (DESIGN.md 5): the simulator integrates against the wall clock (one
+"""The graph in realtime mode (docs/decisions.md, time): the simulator integrates against the wall
+clock (one
 publication per physics step) and the nodes run on the system clock. Functional checks only, no
 speed assertions: every node alive, the 15 Hz sample grid, every sample answered by the chain
 with its own stamp, no NaN on a command topic, the bag's Series joined on the sample grid, and the

@@ -1,4 +1,4 @@
-"""DESIGN.md section 9 metrics on hand-built series with closed-form answers."""
+"""docs/metrics.md metrics on hand-built series with closed-form answers."""
 
 from __future__ import annotations
 

@@ -129,7 +129,7 @@ def test_stamps_exact() -> None:
 
 
 def test_topics_contract_and_namespace() -> None:
-    # The 14 topics of DESIGN.md 4 plus /sim/ground_truth/accel and /sim/status.
+    # The 14 topics of docs/decisions.md, topics plus /sim/ground_truth/accel and /sim/status.
     assert len(topics.ALL_TOPICS) == 16
     assert topics.TOPIC_TYPES["/sim/ground_truth/accel"] == "geometry_msgs/msg/AccelStamped"
     assert topics.TOPIC_TYPES["/sim/status"] == "std_msgs/msg/String"

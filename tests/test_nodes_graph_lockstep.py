@@ -1,4 +1,5 @@
-"""The six nodes in lockstep reproduce rov_sim.closed_loop sample for sample (DESIGN.md 5).
+"""The six nodes in lockstep reproduce rov_sim.closed_loop sample for sample (docs/decisions.md,
+time).
 
 Every node runs as its own OS process with a params file, exactly as a launcher starts them; the
 test process records /sim/ground_truth, /rov/wrench and /rov/cbf/state and compares them with the
@@ -147,7 +148,7 @@ def test_lockstep_graph_matches_in_process_runner(tmp_path: Path, ros_domain_id)
     tau_graph = np.array([wrench[t] for t in stamps])
     # Sample 0 only depends on the initial state and the first noise draw: equal to rounding.
     np.testing.assert_allclose(tau_graph[0], ref["tau_applied"][0], rtol=0, atol=1e-6)
-    # Same seed, same inputs: the graph reproduces the in-process runner (DESIGN.md 5).
+    # Same seed, same inputs: the graph reproduces the in-process runner (docs/decisions.md, time).
     np.testing.assert_allclose(eta_graph, ref["eta_true"], rtol=0, atol=1e-6)
     np.testing.assert_allclose(tau_graph, ref["tau_applied"], rtol=0, atol=1e-6)
     gamma = np.array([state[t]["gamma"] for t in stamps])

@@ -1,9 +1,9 @@
-"""rov_control.sample_sync: stamp-keyed matching, lagged inputs, ordering, timeouts (no ROS)."""
+"""rov_msgs_py.sample_sync: stamp-keyed matching, lagged inputs, ordering, timeouts (no ROS)."""
 
 from __future__ import annotations
 
 import numpy as np
-from rov_control.sample_sync import StampSynchronizer
+from rov_msgs_py.sample_sync import StampSynchronizer
 from rov_msgs_py.stamps import sample_time_ns
 
 RATE_HZ = 15.0

@@ -1,4 +1,4 @@
-"""Sensor model (DESIGN.md 6.15): noise statistics, truth pass-through, specific force, seeding."""
+"""Sensor model (docs/decisions.md D15): noise statistics, truth pass-through, seeding."""
 
 from __future__ import annotations
 

@@ -19,7 +19,9 @@ from rov_sim.waves import (
 from scipy import integrate
 
 REPO = Path(__file__).resolve().parents[1]
-REFERENCE_CSV = REPO.parent / "shared" / "reference" / "jonswap_hs1.8_tp6.75_g3.3.csv"
+# The paper's spectrum computed independently with the `wavespectra` library (Hasselmann form,
+# sigma_a = 0.07, sigma_b = 0.09, scaled to Hs), shipped with the tests.
+REFERENCE_CSV = REPO / "tests" / "data" / "jonswap_hs1.8_tp6.75_g3.3.csv"
 G = 9.82  # Tab. III
 DEPTH = 50.0  # Tab. II
 HS, TP, GAMMA = 1.8, 6.75, 3.3
@@ -66,10 +68,6 @@ def test_spectrum_zero_for_non_positive_frequency_and_scales_with_hs_squared() -
     )
 
 
-@pytest.mark.skipif(
-    not REFERENCE_CSV.is_file(),
-    reason="../shared/reference (independent wavespectra values) is not beside the repository",
-)
 def test_spectrum_matches_wavespectra_reference() -> None:
     lines = [ln for ln in REFERENCE_CSV.read_text().splitlines() if not ln.startswith("#")]
     assert lines[0].split(",") == ["omega_rad_s", "S_m2s_per_rad"]

@@ -2,7 +2,8 @@
 
 The graph runs' results are computed FROM THE BAG, never from a node's memory, so a recorded
 real-vehicle or replayed run is evaluated exactly like a simulated one. The sample grid is the
-stamps of ``/rov/odometry`` (one row per control sample t_k, DESIGN.md 5); every other topic is
+stamps of ``/rov/odometry`` (one row per control sample t_k, docs/decisions.md, time); every other
+topic is
 joined on identical integer-nanosecond stamps (``/rov/cbf/state`` on its ``stamp_s``, rounded to
 the nanosecond), and a value that has no message with that stamp is NaN (a hole in the data is
 visible, never interpolated). Messages whose stamp is not a sample instant (the filter's stale
@@ -161,7 +162,7 @@ def write_outputs(
     extra: Mapping[str, Any] | None = None,
     figures: bool = True,
 ) -> dict[str, Any]:
-    """summary.json (DESIGN.md 9, plus the simulator's missed_deadlines / realtime_factor),
+    """summary.json (docs/metrics.md, plus the simulator's missed_deadlines / realtime_factor),
     timeseries.npz and the Fig. 2/3/4 PNGs into ``out_dir``, all computed from the bag."""
     from rov_bringup.closed_loop import control_params
     from rov_bringup.scenario import load_scenario

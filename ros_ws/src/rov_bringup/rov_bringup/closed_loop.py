@@ -1,6 +1,6 @@
 """In-process closed loop: plant, 15 Hz sensors and the control chain in one Python process.
 
-This runner is what batch studies use; the ROS graph in lockstep mode (DESIGN.md section 5) must
+This runner is what batch studies use; the ROS graph in lockstep mode (docs/decisions.md, time) must
 reproduce it sample for sample, so both use :func:`sample_time_ns` for the sample instants and the
 stages of ``rov_control.control_chain`` for the control computation, in this order per sample k:
 
@@ -64,7 +64,7 @@ class RunResult:
 
 
 def observer_step_for(scenario: Scenario) -> tuple[float | None, float | None, float | None]:
-    """(step time, step size, window) for the observer settling metric (DESIGN.md 9).
+    """(step time, step size, window) for the observer settling metric (docs/metrics.md).
 
     The jet switch-on is the step when the jet is on; otherwise the zero initial estimate against
     the disturbance at t = 0 is (Fig. 2b). The window bounds the horizon in which "stays within"

@@ -7,7 +7,7 @@ the panel says "not recorded" instead, so partial runs (e.g. the nominal-only sc
 filter diagnostics) still plot.
 
 Fig. 4(c), the paper's controller activity C, is drawn as the 0/1 step trace of "filter active"
-(|u_safe - u_nom| > 1e-6 N, DESIGN.md 9) and, on the same 0..1 axis, its moving fraction over a
+(|u_safe - u_nom| > 1e-6 N, docs/metrics.md) and, on the same 0..1 axis, its moving fraction over a
 centred window (default 5 s) that makes "more active near the surface" readable at 15 Hz.
 """
 

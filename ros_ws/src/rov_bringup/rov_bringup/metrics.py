@@ -1,4 +1,4 @@
-"""Run metrics: the single definition of DESIGN.md section 9, used by every runner and report.
+"""Run metrics: the single definition of docs/metrics.md, used by every runner and report.
 
 Input is a Series mapping (docs/CONTRACTS.md "Series": one row per 15 Hz control sample). Every
 metric is computed from ground truth (``eta_true``), never from the noisy measurement. The exact
@@ -27,10 +27,10 @@ __all__ = [
     "write_summary",
 ]
 
-# DESIGN.md 9: a control step counts as "filter active" (the paper's C, Fig. 4c) when the filter
+# docs/metrics.md: a control step counts as "filter active" (the paper's C, Fig. 4c) when the filter
 # moved the nominal input by more than this; below it the difference is solver round-off.
 ACTIVE_THRESHOLD_N = 1e-6
-# DESIGN.md 9: the observer has settled once its error stays within 5 % of the step.
+# docs/metrics.md: the observer has settled once its error stays within 5 % of the step.
 SETTLING_FRACTION = 0.05
 
 
@@ -86,7 +86,7 @@ def compute_metrics(
     wall_time_s: float | None = None,
     missed_deadlines: int = 0,
 ) -> dict[str, Any]:
-    """DESIGN.md section 9 metrics of one run.
+    """docs/metrics.md metrics of one run.
 
     ``delta_2_m < delta_1_m`` is the safe band of the surge position x1 = eta_true[:, 0].
     Observer settling is computed only if ``observer_step_time_s`` is given; the step size is
@@ -154,7 +154,7 @@ def compute_metrics(
         "delta_1_m": float(delta_1_m),
     }
 
-    # --- safe band (DESIGN.md 9; band [delta_2, delta_1] of the paper's K_1, eq. 18-23) ---
+    # --- safe band (docs/metrics.md; band [delta_2, delta_1] of the paper's K_1, eq. 18-23) ---
     finite_x = np.isfinite(x1)
     inside = finite_x & (x1 >= delta_2_m) & (x1 <= delta_1_m)
     if inside.any():
@@ -200,7 +200,7 @@ def compute_metrics(
         uf = u_applied[ok]
         tv = float(np.sum(np.abs(np.diff(uf)))) if uf.size > 1 else 0.0
         out["chatter_N_per_s"] = tv / duration if duration > 0.0 else None
-        # The input is a zero-order hold (DESIGN.md 5): u_k acts on [t_k, t_k+1), so the
+        # The input is a zero-order hold (docs/decisions.md, time): u_k acts on [t_k, t_k+1), so the
         # left-rectangle sum is the exact integral of the applied force squared. The last sample
         # has no interval inside the run.
         seg_ok = ok[:-1]
@@ -243,7 +243,7 @@ def compute_metrics(
     out["observer_rmse_N"] = observer["rmse_N"]
     out["observer_settling_s"] = observer["settling_s"]
 
-    # --- lockstep health (DESIGN.md 5) ---
+    # --- lockstep health (docs/decisions.md, time) ---
     out["missed_deadlines"] = int(missed_deadlines)
     if wall_time_s is not None and wall_time_s > 0.0:
         out["realtime_factor"] = duration / float(wall_time_s)

@@ -65,7 +65,8 @@ def venv_prefix() -> str:
 
 
 def ros_env(domain_id: int, base: Mapping[str, str] | None = None) -> dict[str, str]:
-    """Child environment of DESIGN.md 8: loopback-only discovery, private domain, ament index."""
+    """Child environment (docs/decisions.md, environment): loopback-only discovery, private
+    domain, ament index."""
     if not 0 <= int(domain_id) <= MAX_DOMAIN_ID:
         raise ValueError(f"ROS_DOMAIN_ID = {domain_id}: must be in [0, 232]")
     env = dict(os.environ if base is None else base)

@@ -1,10 +1,11 @@
-"""Adaptive high-order CBF safety filter for surge: eq. (18)-(25); DESIGN.md 6.4, 6.9-6.10, 6.16.
+"""Adaptive high-order CBF safety filter for surge: eq. (18)-(25); docs/decisions.md D4, 6.9-6.10,
+6.16.
 
 Barrier functions on the design model (5)-(6), x = [x1, x2], f2 = -d(x2) x2 / m, g2 = 1/m:
 
     forward (structure side, eq. 18-19):   B1f = x1 - delta_1
                                            B2f = L_f B1f + B1f / T1 = x2 + B1f / T1
-    backward (eq. 22-23, typos fixed as in DESIGN.md 6.4):
+    backward (eq. 22-23, typos fixed as in docs/decisions.md D4):
                                            B1b = delta_2 - x1
                                            B2b = L_f B1b + B1b / T3 = -x2 + B1b / T3
 
@@ -24,14 +25,14 @@ gamma follows eq. (21) exactly: gamma_dot = k1 min(0, B2f) + k2 max(0, B2f) + k3
 gamma(0) = gamma0. The rate evaluated at sample k is held over [t_k, t_{k+1}) (the same zero-order
 hold the command gets), and for a piecewise-constant rate forward Euler with the actual dt is the
 exact integral: gamma_{k+1} = gamma_k + (t_{k+1} - t_k) Gamma(x_k). Optional clamps gamma_min /
-gamma_max are off by default: the paper lets gamma go negative inside K (DESIGN.md 6.10).
+gamma_max are off by default: the paper lets gamma go negative inside K (docs/decisions.md D10).
 
 QP (25): min (u - u_nom)^2 over the feasible interval, solved by one persistent, warm-started OSQP
-problem (DESIGN.md 6.9) updated with q, l, u each step. Conflict policy:
+problem (docs/decisions.md D9) updated with q, l, u each step. Conflict policy:
 
 * bounds crossed (u_min > u_max): the forward (collision) constraint wins; the lower bound is
   dropped and ``bounds_crossed`` is set.
-* thrust limit |u| <= L (DESIGN.md 6.16): physical, so it always wins. The CBF interval is
+* thrust limit |u| <= L (docs/decisions.md D16): physical, so it always wins. The CBF interval is
   intersected with [-L, L]; if the CBF interval lies entirely outside, the command is the limit
   nearest to it and ``cbf_infeasible`` is set. ``saturated`` is set whenever the command sits on
   the limit (|u_safe| >= L - 1e-6 N), whether the CBF or u_nom pushed it there.
@@ -61,7 +62,7 @@ from rov_control.surge_model import SurgeModelParams, drag_force
 SECTION = "control.cbf"
 FORMULATIONS = ("paper", "sampled")
 OSQP_INFINITY = 1e30  # OSQP treats |bound| >= 1e30 as unbounded
-ACTIVE_TOLERANCE_N = 1e-6  # DESIGN.md 9, filter_active_fraction
+ACTIVE_TOLERANCE_N = 1e-6  # docs/metrics.md, filter_active_fraction
 SATURATION_TOLERANCE_N = 1e-6
 QP_NOT_SOLVED = int(osqp.SolverStatus.OSQP_UNSOLVED)
 QP_SOLVED = int(osqp.SolverStatus.OSQP_SOLVED)
@@ -124,7 +125,7 @@ class CbfParams(Section):
 
 @dataclass(frozen=True)
 class CbfDiagnostics:
-    """One filter step; field order is the /rov/cbf/state layout (DESIGN.md 4)."""
+    """One filter step; field order is the /rov/cbf/state layout (docs/decisions.md, topics)."""
 
     stamp_s: float
     B1f: float
@@ -157,7 +158,7 @@ class CbfDiagnostics:
 def barrier_values(
     params: CbfParams, x1_m: float, x2_m_s: float
 ) -> tuple[float, float, float, float]:
-    """(B1f, B2f, B1b, B2b), eq. (18), (19), (22), (23) with DESIGN.md 6.4."""
+    """(B1f, B2f, B1b, B2b), eq. (18), (19), (22), (23) with docs/decisions.md D4."""
     b1f = x1_m - params.delta_1_m
     b2f = x2_m_s + b1f / params.t1_s
     b1b = params.delta_2_m - x1_m
@@ -228,7 +229,7 @@ class CbfSafetyFilter:
             np.array([-OSQP_INFINITY]),
             np.array([OSQP_INFINITY]),
             verbose=False,
-            polishing=False,  # polishing prints a line per solve (DESIGN.md 8)
+            polishing=False,  # polishing prints a line per solve (docs/decisions.md, environment)
             warm_starting=True,
             # The bounds reach 1e5 N without a thrust limit; eps_rel * |z| must stay below the
             # 1e-6 N agreement with the closed form that the tests demand.

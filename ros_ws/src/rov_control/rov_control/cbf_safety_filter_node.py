@@ -1,6 +1,7 @@
-"""cbf_safety_filter node: adaptive HOCBF filter eq. (18)-(25) + thrust limits (DESIGN.md 4, 6.9).
+"""cbf_safety_filter node: adaptive HOCBF filter eq. (18)-(25) + thrust limits (docs/decisions.md,
+topics, 6.9).
 
-Inputs, paired by stamp t_k (:mod:`rov_control.sample_sync`): ``/rov/odometry`` (x1 = N position,
+Inputs, paired by stamp t_k (:mod:`rov_msgs_py.sample_sync`): ``/rov/odometry`` (x1 = N position,
 x2 = surge velocity u) and ``/rov/wrench_nominal`` (plus ``/rov/disturbance_estimate`` when
 ``control.cbf.use_disturbance_estimate`` is on). The computation is
 ``rov_control.control_chain.FilterStage.step``, the call the in-process runner makes; in
@@ -49,12 +50,12 @@ from rov_msgs_py.node_parameters import (
     declare_value,
 )
 from rov_msgs_py.node_runtime import node_options, run_node
+from rov_msgs_py.sample_sync import StampSynchronizer, SyncedSample, sample_time_s
 from std_msgs.msg import Float64MultiArray
 
 from rov_control.cbf_filter import QP_NOT_SOLVED, CbfDiagnostics, CbfParams
 from rov_control.control_chain import FilterStage
 from rov_control.controller_params import ControlParams
-from rov_control.sample_sync import StampSynchronizer, SyncedSample, sample_time_s
 from rov_control.surge_model import SurgeModelParams
 
 NODE_NAME = "cbf_safety_filter"

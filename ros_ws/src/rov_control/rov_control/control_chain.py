@@ -4,7 +4,7 @@ call them.
 Each ROS node (observer, nominal controller, safety filter) owns exactly one stage and calls it
 once per sensor sample; the in-process runner (rov_sim.closed_loop) calls the same three stages in
 the same order. Keeping the glue between the math modules here, and nowhere else, is what makes the
-lockstep graph reproduce the in-process run sample for sample (DESIGN.md section 5).
+lockstep graph reproduce the in-process run sample for sample (docs/decisions.md, time).
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from rov_control.sliding_mode import SlidingModeController
 
 
 class ObserverStage:
-    """Disturbance observer, eq. (7), fed by one odometry + IMU sample (DESIGN.md 6.6-6.8)."""
+    """Disturbance observer, eq. (7), fed by one odometry + IMU sample (decisions D6-D8)."""
 
     def __init__(self, params: ControlParams, sample_period_s: float) -> None:
         self.params = params
@@ -44,7 +44,8 @@ class ObserverStage:
         nu = np.asarray(nu, dtype=float)
         u_dot = None
         if self.params.observer.acceleration_source == "imu":
-            # The IMU's angular rate is the better omega for the omega x v term (DESIGN.md 6.8).
+            # The IMU's angular rate is the better omega for the omega x v term (docs/decisions.md
+            # D8).
             u_dot = surge_acceleration_from_imu(
                 specific_force_body,
                 angular_rate_body,
@@ -59,7 +60,8 @@ class ObserverStage:
 
 
 class NominalStage:
-    """Nominal wrench: Lyapunov surge law eq. (15)/(17) (DESIGN.md 6.3) in body x, sliding-mode
+    """Nominal wrench: Lyapunov surge law eq. (15)/(17) (docs/decisions.md D3) in body x,
+    sliding-mode
     control of the other five DOFs (paper Section IV, refs [26], [28])."""
 
     def __init__(self, params: ControlParams) -> None:
@@ -99,7 +101,7 @@ class FilterOutput:
 
 class FilterStage:
     """Adaptive HOCBF safety filter eq. (18)-(25) on surge, thrust limits on all DOFs
-    (DESIGN.md 6.9, 6.16). In modes without the filter the surge command passes through,
+    (docs/decisions.md D9, 6.16). In modes without the filter the surge command passes through,
     clipped to its thrust limit."""
 
     def __init__(self, params: ControlParams, sample_period_s: float) -> None:

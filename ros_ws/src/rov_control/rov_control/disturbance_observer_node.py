@@ -1,8 +1,9 @@
-"""disturbance_observer node: eq. (7) on the sensor samples (DESIGN.md 4, 6.6-6.8).
+"""disturbance_observer node: eq. (7) on the sensor samples (docs/decisions.md, topics, 6.6-6.8).
 
-Inputs, paired by stamp (:mod:`rov_control.sample_sync`): ``/rov/odometry`` and ``/rov/imu``
+Inputs, paired by stamp (:mod:`rov_msgs_py.sample_sync`): ``/rov/odometry`` and ``/rov/imu``
 stamped t_k, and the surge command that acted over (t_{k-1}, t_k], i.e. the wrench stamped
-t_{k-1} (zero at the first sample): ``/rov/wrench`` (input ``applied``, default, DESIGN.md 6.6) or
+t_{k-1} (zero at the first sample): ``/rov/wrench`` (input ``applied``, default, docs/decisions.md
+D6) or
 ``/rov/wrench_nominal`` (input ``nominal``, the paper's literal eq. 7). A sample whose inputs do
 not all arrive within ``sync_timeout_s`` (steady wall clock) is processed with the latest values
 and logged. Output: ``/rov/disturbance_estimate`` (WrenchStamped, body; surge force = tau_hat,
@@ -35,12 +36,12 @@ from rov_msgs_py.node_parameters import (
     declare_value,
 )
 from rov_msgs_py.node_runtime import node_options, run_node
+from rov_msgs_py.sample_sync import StampSynchronizer, SyncedSample, sample_time_s
 from sensor_msgs.msg import Imu
 
 from rov_control.control_chain import ObserverStage
 from rov_control.controller_params import ControlParams
 from rov_control.observer import ObserverParams
-from rov_control.sample_sync import StampSynchronizer, SyncedSample, sample_time_s
 from rov_control.surge_model import SurgeModelParams
 
 NODE_NAME = "disturbance_observer"

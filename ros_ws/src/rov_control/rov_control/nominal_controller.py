@@ -1,4 +1,4 @@
-"""Lyapunov-based nominal surge controller, paper eq. (8)-(17) with DESIGN.md 6.3 and 6.5.
+"""Lyapunov-based nominal surge controller, paper eq. (8)-(17) with docs/decisions.md D3 and 6.5.
 
 Derivation. With e = x1d - x1, e_dot = x2d - x2 (eq. 10-11), sigma = e_dot + c0 e (eq. 9) and
 V = sigma^2 / 2 (eq. 8), the design model (5)-(6) gives
@@ -13,13 +13,14 @@ tau_hat in place of tau_dis:
 
 so the paper's g(x)^{-1} is m and its "-f(x)" term contributes +d(x2) x2 (the drag is cancelled,
 eq. 15). The estimate enters with a minus sign: eq. (7) drives tau_hat towards +tau_dis, and the
-printed eq. (17) u_nom = u_pd + tau_hat would double the disturbance (DESIGN.md 6.3). With exact
+printed eq. (17) u_nom = u_pd + tau_hat would double the disturbance (docs/decisions.md D3). With
+exact
 cancellation the error obeys the linear ODE
 
     e_ddot + k_d e_dot + k_p e = 0
 
 k_p = 10 and k_d = 3.17 are taken from Tab. V as gains in their own right: no real (c0, alpha)
-give this pair through k_d = c0 + alpha/sqrt 2, k_p = alpha c0 / sqrt 2 (DESIGN.md 6.5).
+give this pair through k_d = c0 + alpha/sqrt 2, k_p = alpha c0 / sqrt 2 (docs/decisions.md D5).
 (zeta = k_d / (2 sqrt k_p) = 0.50, omega_n = 3.16 rad/s.)
 """
 
@@ -73,7 +74,7 @@ def nominal_surge_force(
     x2d_dot_m_s2: float,
     tau_hat_n: float,
 ) -> float:
-    """u_nom = u_pd - tau_hat (eq. 17 with the sign of DESIGN.md 6.3) [N].
+    """u_nom = u_pd - tau_hat (eq. 17 with the sign of docs/decisions.md D3) [N].
 
     Without feed-forward (``disturbance_feedforward = False``) this is u_pd alone.
     """

@@ -1,6 +1,7 @@
-"""nominal_controller node: surge law eq. (15)/(17) + 5-DOF sliding mode (DESIGN.md 4, 6.3).
+"""nominal_controller node: surge law eq. (15)/(17) + 5-DOF sliding mode (docs/decisions.md,
+topics, 6.3).
 
-Inputs, paired by stamp t_k (:mod:`rov_control.sample_sync`): ``/rov/odometry``,
+Inputs, paired by stamp t_k (:mod:`rov_msgs_py.sample_sync`): ``/rov/odometry``,
 ``/rov/reference`` and ``/rov/disturbance_estimate`` (the latter only when the disturbance is fed
 forward: not in ``control.mode: observer_open_loop`` unless
 ``control.nominal.disturbance_feedforward`` says so). The computation is
@@ -30,12 +31,12 @@ from rov_msgs_py import conversions, qos, stamps, topics
 from rov_msgs_py.node_io import lean_publisher, synced_subscription
 from rov_msgs_py.node_parameters import build, check_period_s, declare_sync_timeout, declare_tree
 from rov_msgs_py.node_runtime import node_options, run_node
+from rov_msgs_py.sample_sync import StampSynchronizer, SyncedSample
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from rov_control.control_chain import NominalStage
 from rov_control.controller_params import ControlParams
 from rov_control.nominal_controller import NominalParams
-from rov_control.sample_sync import StampSynchronizer, SyncedSample
 from rov_control.sliding_mode import SlidingModeParams
 from rov_control.surge_model import SurgeModelParams
 

@@ -1,13 +1,14 @@
-"""Surge disturbance observer, paper eq. (7) with DESIGN.md 6.6-6.8.
+"""Surge disturbance observer, paper eq. (7) with docs/decisions.md D6-6.8.
 
-Continuous law (eq. 7, with a = b for an unbiased steady state, DESIGN.md 6.7):
+Continuous law (eq. 7, with a = b for an unbiased steady state, docs/decisions.md D7):
 
     tau_hat_dot = -a tau_hat + b y(t),   y = m u_dot + d(u) u - u_in
 
 For the design model (5), m u_dot + d(u) u = u_in + tau_dis, so y is a measurement of tau_dis and
 tau_hat is tau_dis seen through the first-order low-pass b / (s + a).
 
-Discretisation (exact zero-order hold, DESIGN.md 6.7). The controller only has samples at t_k. Hold
+Discretisation (exact zero-order hold, docs/decisions.md D7). The controller only has samples at
+t_k. Hold
 y at its sample y_k over (t_{k-1}, t_k] and solve the linear ODE exactly over dt_k = t_k - t_{k-1}:
 
     tau_hat(t_k) = exp(-a dt_k) tau_hat(t_{k-1}) + int_0^{dt_k} exp(-a s) b y_k ds
@@ -18,12 +19,13 @@ exact for a piecewise-constant y. The actual dt_k is used, so irregular sample i
 
 Which u_in: m u_dot_k + d(u_k) u_k balances the force that acted over the interval ending at t_k.
 With a zero-order-hold actuator that is the command issued at t_{k-1}. Input option ``applied``
-(default, DESIGN.md 6.6) uses the previous *applied* command (the safety filter's output, what
+(default, docs/decisions.md D6) uses the previous *applied* command (the safety filter's output,
+what
 the thrusters really produced); ``nominal`` uses the previous nominal command, the paper's literal
 eq. (7). With ``nominal`` the estimate absorbs the filter's correction u_safe - u_nom as if it
 were a disturbance.
 
-Acceleration source (DESIGN.md 6.8): ``imu`` derives u_dot from the accelerometer with
+Acceleration source (docs/decisions.md D8): ``imu`` derives u_dot from the accelerometer with
 :func:`surge_acceleration_from_imu`; ``differentiated_velocity`` uses the backward difference
 (u_k - u_{k-1}) / dt_k of the measured surge velocity (noisier: the velocity noise is divided by
 dt).

@@ -1,4 +1,5 @@
-"""reference_source node: /rov/odometry stamps in, /rov/reference out (DESIGN.md 4, 5).
+"""reference_source node: /rov/odometry stamps in, /rov/reference out (docs/decisions.md, topics,
+5).
 
 Thin node: it publishes ``rov_control.reference.reference_at`` for the stamp of every odometry
 sample, so that the nominal controller can pair reference and measurement by identical stamp.
@@ -21,9 +22,9 @@ from rov_msgs_py import conversions, qos, stamps, topics
 from rov_msgs_py.node_io import lean_publisher, lean_subscription
 from rov_msgs_py.node_parameters import build, check_unknown_overrides, declare_dataclass
 from rov_msgs_py.node_runtime import node_options, run_node
+from rov_msgs_py.sample_sync import sample_time_s
 
 from rov_control.reference import ReferenceParams, reference_at
-from rov_control.sample_sync import sample_time_s
 
 NODE_NAME = "reference_source"
 

@@ -9,7 +9,7 @@ written in the NED / Euler-angle coordinates in which the references are given:
     tau_eta,i = M_ii (eta_d_ddot,i + lambda_i e_dot,i) + K_i sat(s_i / phi_i)
     tau = J(eta)^T tau_eta + [D(nu) nu + g(eta)]_{non-surge rows}
 
-* M_ii = m + m_a (sway, heave) or I + I_a (roll, pitch, yaw), Tab. III (DESIGN.md 6.2); the
+* M_ii = m + m_a (sway, heave) or I + I_a (roll, pitch, yaw), Tab. III (docs/decisions.md D2); the
   NED-coordinate inertia J^-T M J^-1 is taken as its small-angle diagonal.
 * The damping compensation D(nu) nu uses the Tab. IV coefficients on the body velocity (the
   relative velocity is unknown to the controller; the current is left to the robust term).
@@ -120,7 +120,7 @@ def restoring_force(params: SlidingModeParams, eta: ArrayLike) -> NDArray[np.flo
 
 
 def damping_force(params: SlidingModeParams, nu: ArrayLike) -> NDArray[np.float64]:
-    """Diagonal D(nu) nu for sway..yaw (Tab. IV, DESIGN.md 6.1); surge row 0."""
+    """Diagonal D(nu) nu for sway..yaw (Tab. IV, docs/decisions.md D1); surge row 0."""
     v = np.asarray(nu, dtype=float)[_IDX]
     lin = np.asarray(params.damping_linear)
     quad = np.asarray(params.damping_quadratic)

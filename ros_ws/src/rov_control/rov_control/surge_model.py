@@ -6,7 +6,8 @@
 
 The paper prints f and g as matrices; read as vector fields they are the above (eq. 6 with the
 drag term of Tab. IV). d(x2) x2 = (d_lin + d_quad |x2|) x2 is the surge row of D(nu) nu with the
-absolute values restored (DESIGN.md 6.1; Fossen 2021 section 6.4, linear plus quadratic damping).
+absolute values restored (docs/decisions.md D1; Fossen 2021 section 6.4, linear plus quadratic
+damping).
 The model assumes the vehicle faces the structure (psi = 0), so body surge = NED North = x1.
 """
 
@@ -38,7 +39,7 @@ class SurgeModelParams(Section):
 
 
 def drag_coefficient(params: SurgeModelParams, x2: ArrayLike) -> NDArray[np.float64] | float:
-    """d(x2) = d_lin + d_quad |x2| [N s/m], so that the drag force is d(x2) x2 (DESIGN.md 6.1)."""
+    """d(x2) = d_lin + d_quad |x2| [N s/m], so that the force is d(x2) x2 (docs/decisions.md D1)."""
     return params.drag_linear_n_s_m + params.drag_quadratic_n_s2_m2 * np.abs(x2)
 
 

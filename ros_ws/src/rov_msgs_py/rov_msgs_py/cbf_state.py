@@ -1,4 +1,4 @@
-"""Labeled layout of /rov/cbf/state (std_msgs/Float64MultiArray, DESIGN.md section 4).
+"""Labeled layout of /rov/cbf/state (std_msgs/Float64MultiArray, docs/decisions.md, topics).
 
 The message has no header, so the stamp of the sensor sample the filter step was computed from
 travels as the first element `stamp_s`. The layout has one MultiArrayDimension per element
@@ -6,14 +6,14 @@ travels as the first element `stamp_s`. The layout has one MultiArrayDimension p
 checks every label in order and rejects a mismatch naming the offending label. Flags are 0.0 /
 1.0, `qp_status` is the OSQP status value (osqp.SolverStatus), float64 keeps integers exact.
 
-Field meaning (paper eq. (18)-(25), DESIGN.md section 6.9-6.10, 6.16):
+Field meaning (paper eq. (18)-(25), docs/decisions.md D9-6.10, 6.16):
   stamp_s        sample time t_k [s] (exactly representable to well below 1 ns for t < 1e6 s)
   B1f, B2f       forward HOCBF values, eq. (18)-(19) [m], [m/s]
-  B1b, B2b       backward HOCBF values, eq. (22)-(23) with DESIGN.md 6.4 corrections
+  B1b, B2b       backward HOCBF values, eq. (22)-(23) with docs/decisions.md D4 corrections
   gamma          penalty term, eq. (21)
   u_nom, u_safe  nominal and filtered surge force [N], eq. (17), (25)
   u_min, u_max   lower (U_b) and upper (U_f) bound of the QP after thrust limits [N]
-  active         1 when |u_safe - u_nom| > 1e-6 N (DESIGN.md 9, the paper's C)
+  active         1 when |u_safe - u_nom| > 1e-6 N (docs/metrics.md, the paper's C)
   qp_status      OSQP status value
   solve_time_us  QP solve time [us]
   bounds_crossed 1 when U_f and U_b do not intersect (forward constraint wins)

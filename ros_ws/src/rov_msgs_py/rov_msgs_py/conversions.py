@@ -1,8 +1,8 @@
-"""numpy <-> ROS message conversions for every topic of DESIGN.md section 4.
+"""numpy <-> ROS message conversions for every topic of docs/decisions.md, topics.
 
 Node modules call these and nothing else to touch message fields, so the frame and field mapping
 lives in one place (docs/interface.md). Inside the graph everything is in `map_ned` /
-`base_link_fsd` (DESIGN.md section 3); the `*_from_msg` readers also accept the REP-103 frames
+`base_link_fsd` (docs/decisions.md, frames); the `*_from_msg` readers also accept the REP-103 frames
 (`map` / `base_link`) of a real driver and convert them with `enu_ned`.
 
 Vector fields round-trip bit-exactly (a float64 is copied, never recomputed). Attitude travels as
@@ -127,7 +127,7 @@ def odometry_to_msg(
     frame_id: str = frames.MAP_NED,
     child_frame_id: str = frames.BASE_LINK_FSD,
 ) -> Odometry:
-    """Odometry with pose eta in map_ned and twist nu in base_link_fsd (DESIGN.md section 3).
+    """Odometry with pose eta in map_ned and twist nu in base_link_fsd (docs/decisions.md, frames).
 
     The covariance rows/columns follow ROS (x, y, z, rotation about x, y, z); for small angles
     the Euler-angle variances of the sensor model are used for the rotation block.

@@ -1,4 +1,4 @@
-"""Frame ids of the graph (DESIGN.md section 3).
+"""Frame ids of the graph (docs/decisions.md, frames).
 
 Inside the graph every message is expressed in the marine convention of Fossen (2021, section 2.1)
 and the draft marine REP: world `map_ned` (North-East-Down), body `base_link_fsd`

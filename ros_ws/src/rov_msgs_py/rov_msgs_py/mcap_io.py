@@ -1,4 +1,4 @@
-"""rosbag2-compatible MCAP bags: writer, reader, crash recovery (DESIGN.md section 8).
+"""rosbag2-compatible MCAP bags: writer, reader, crash recovery (docs/decisions.md, environment).
 
 A bag is a directory `<name>/` with `<name>_0.mcap` and `metadata.yaml`, as
 `ros2 bag record -s mcap` writes it (rosbag2 Jazzy, metadata version 9):

@@ -47,7 +47,7 @@ def synced_subscription(
     on_non_finite: Callable[[str, int], None] | None = None,
 ) -> Any:
     """A contract-QoS subscription that feeds one channel of a stamp synchroniser
-    (``rov_control.sample_sync.StampSynchronizer``).
+    (``rov_msgs_py.sample_sync.StampSynchronizer``).
 
     A non-finite message is rejected before the synchroniser sees its stamp (a NaN with a bogus
     far-future stamp must not move any stamp floor) and reported to ``on_non_finite`` (default:

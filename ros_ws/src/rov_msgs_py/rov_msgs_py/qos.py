@@ -1,4 +1,4 @@
-"""QoS profiles of the graph (DESIGN.md section 4) and their rosbag2 serialisation.
+"""QoS profiles of the graph (docs/decisions.md, topics) and their rosbag2 serialisation.
 
 The profiles are plain frozen dataclasses so that the MCAP writer can serialise them without
 importing rclpy; `to_rclpy` builds the rclpy `QoSProfile` on demand. The YAML form is what
@@ -132,7 +132,7 @@ def parse_offered_qos_profiles(text: str) -> list[QosSpec]:
 
 
 # Sensors and commands: every sample matters to the observer and the lockstep chain, so reliable
-# with a short queue (DESIGN.md section 4: reliable, depth 10).
+# with a short queue (docs/decisions.md, topics: reliable, depth 10).
 SENSOR: QosSpec = QosSpec(depth=10)
 COMMAND: QosSpec = QosSpec(depth=10)
 # Simulator ground truth and disturbance breakdown go to the recorder and plots only; a deeper
@@ -141,9 +141,11 @@ SIM_OUTPUT: QosSpec = QosSpec(depth=100)
 # Diagnostics (filter state, disturbance estimate) reliable so that recorded series have no holes.
 DIAGNOSTIC: QosSpec = QosSpec(depth=10)
 # Volatile on purpose: a transient_local request is incompatible with a volatile offer, and the
-# reference source republishes at the sample rate anyway (DESIGN.md section 4: 15 Hz or on change).
+# reference source republishes at the sample rate anyway (docs/decisions.md, topics: 15 Hz or on
+# change).
 REFERENCE: QosSpec = QosSpec(depth=10)
-# "default" of DESIGN.md section 4: the rmw default profile (reliable, volatile, keep_last 10).
+# "default" of docs/decisions.md, topics: the rmw default profile (reliable, volatile, keep_last
+# 10).
 # rclpy's own time source subscribes best_effort depth 1, which is compatible with this offer.
 CLOCK: QosSpec = QosSpec(depth=10)
 
@@ -169,7 +171,9 @@ def qos_for(topic: str, namespace: str = "") -> QosSpec:
     try:
         return TOPIC_QOS[base]
     except KeyError:
-        raise KeyError(f"topic {topic!r} is not part of the DESIGN.md section 4 contract") from None
+        raise KeyError(
+            f"topic {topic!r} is not part of the docs/decisions.md, topics contract"
+        ) from None
 
 
 def to_rclpy(spec: QosSpec) -> QoSProfile:

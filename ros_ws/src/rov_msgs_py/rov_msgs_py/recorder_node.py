@@ -10,7 +10,8 @@ metadata.yaml) before the process exits, so a terminated recorder always leaves 
 Parameters (validated at start; a bad value is a ValueError naming it):
   output_dir (string, required)  directory that receives the bag directory
   bag_name (string, '' = rov_<UTC time>)  name of the bag directory
-  topics (string[], default all DESIGN.md section 4 topics)  contract names, or 'name:pkg/msg/Type'
+  topics (string[], default all docs/decisions.md, topics topics)  contract names, or
+  'name:pkg/msg/Type'
   namespace (string, '')  namespace the contract topics live under
   qos_depth (int, 100, >= 1)  subscription queue depth
   compression (string, 'none' | 'zstd' | 'lz4')  MCAP chunk compression
@@ -86,7 +87,7 @@ class RecorderParams:
                     msg_type = topics.topic_type(name)
                 except KeyError:
                     raise ValueError(
-                        f"recorder.topics entry {entry!r}: not a DESIGN.md section 4 topic; "
+                        f"recorder.topics entry {entry!r}: not a docs/decisions.md, topics topic; "
                         "give it as 'name:pkg/msg/Type'"
                     ) from None
             if not name.startswith("/"):

@@ -2,7 +2,8 @@
 
 builtin_interfaces/Time is (int32 sec, uint32 nanosec); a float of seconds cannot hold 250 s to the
 nanosecond without rounding surprises, so everything that compares stamps (lockstep matching of
-`/rov/wrench` to the sensor sample, DESIGN.md section 5) goes through integer nanoseconds. No ROS
+`/rov/wrench` to the sensor sample, docs/decisions.md, time) goes through integer nanoseconds. No
+ROS
 imports here.
 """
 

@@ -1,4 +1,4 @@
-"""Topic names and message types of the graph contract (DESIGN.md section 4).
+"""Topic names and message types of the graph contract (docs/decisions.md, topics).
 
 Names are absolute so that one table is the single source of truth; `namespaced` inserts a
 namespace in front of a name (names may gain a namespace, never lose one). `/clock` stays global
@@ -11,7 +11,8 @@ import re
 
 CLOCK: str = "/clock"
 SIM_GROUND_TRUTH: str = "/sim/ground_truth"
-# Additions to the DESIGN.md 4 table (names may be added, never removed): the body acceleration
+# Additions to the docs/decisions.md, topics table (names may be added, never removed): the body
+# acceleration
 # the sensors node needs for the IMU, and the simulator's end-of-run status (JSON).
 SIM_GROUND_TRUTH_ACCEL: str = "/sim/ground_truth/accel"
 SIM_STATUS: str = "/sim/status"
@@ -44,7 +45,8 @@ CBF_STATE_TYPE: str = "std_msgs/msg/Float64MultiArray"
 ACCEL_TYPE: str = "geometry_msgs/msg/AccelStamped"
 STATUS_TYPE: str = "std_msgs/msg/String"
 
-# Every topic of the graph (DESIGN.md section 4 plus the two additions above) with its ROS type
+# Every topic of the graph (docs/decisions.md, topics plus the two additions above) with its ROS
+# type
 # name ("pkg/msg/Name"), in table order.
 TOPIC_TYPES: dict[str, str] = {
     CLOCK: CLOCK_TYPE,
@@ -63,7 +65,7 @@ TOPIC_TYPES: dict[str, str] = {
 ALL_TOPICS: tuple[str, ...] = tuple(TOPIC_TYPES)
 
 # Topics a real vehicle driver replaces the simulator on; nothing in rov_control may use others
-# from /sim (DESIGN.md section 4).
+# from /sim (docs/decisions.md, topics).
 SIM_ONLY_TOPICS: tuple[str, ...] = tuple(t for t in ALL_TOPICS if t.startswith("/sim/"))
 
 _NAME_TOKEN = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
@@ -105,4 +107,6 @@ def topic_type(topic: str, namespace: str = "") -> str:
     try:
         return TOPIC_TYPES[base]
     except KeyError:
-        raise KeyError(f"topic {topic!r} is not part of the DESIGN.md section 4 contract") from None
+        raise KeyError(
+            f"topic {topic!r} is not part of the docs/decisions.md, topics contract"
+        ) from None

@@ -1,7 +1,7 @@
 """Ocean current: constant, irrotational, uniform in depth (paper eq. (4), Assumption 4).
 
 The current is given the way sea states are reported: a speed and the direction it comes FROM
-(DESIGN.md 6.12, "0.2 m/s from the North-West"). It therefore flows toward from_direction + pi:
+(docs/decisions.md D12, "0.2 m/s from the North-West"). It flows toward from_direction + pi:
 
     v_c = speed [cos(from + pi), sin(from + pi), 0]   in map_ned (eq. (4), D_dot_c = 0).
 """

@@ -1,4 +1,4 @@
-"""Water-jet reaction force of the cleaning tool (paper Section V, DESIGN.md 6.14).
+"""Water-jet reaction force of the cleaning tool (paper Section V, docs/decisions.md D14).
 
 The jet points at the structure (body +x), so its reaction pushes the vehicle away from it: a force
 of -force_n along body x, switched on at on_time_s. The paper uses a step; an optional linear ramp

@@ -2,7 +2,7 @@
 
 State x = [eta; nu] (12), integrated with classical fixed-step RK4 at timing.physics_step_s
 (Fossen 2021 Sec. B.1 / any numerical-analysis text). Thrust is a zero-order hold over each
-`step(tau, duration)` call (DESIGN.md section 5, lockstep).
+`step(tau, duration)` call (docs/decisions.md, time, lockstep).
 
 Coupling choices (docs/model_vehicle.md):
 - Waves: the particle velocity/acceleration of WaveField.kinematics is evaluated at the vehicle

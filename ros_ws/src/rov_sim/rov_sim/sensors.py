@@ -1,8 +1,9 @@
-"""Sensor model: what the 15 Hz navigation suite of the vehicle reports (DESIGN.md 6.15).
+"""Sensor model: what the 15 Hz navigation suite of the vehicle reports (docs/decisions.md D15).
 
 The paper feeds its controllers "realistic noise measured from the ACOMAR" at 15 Hz (Section V)
 but does not publish the noise. The defaults below are 1-sigma values of the sensor classes such a
-vehicle carries (DESIGN.md 6.15): laser/DVL range to the monopile for surge/sway, a Bar30-class
+vehicle carries (docs/decisions.md D15): laser/DVL range to the monopile for surge/sway, a
+Bar30-class
 pressure sensor for depth, an AHRS for attitude, an A50-class DVL for body velocity and a MEMS IMU
 for angular rate and specific force. Every channel gets independent, white, zero-mean Gaussian
 noise from one seeded ``numpy.random.Generator`` so that a run is reproducible bit for bit.

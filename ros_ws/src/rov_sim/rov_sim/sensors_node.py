@@ -1,7 +1,8 @@
-"""sensors node: rov_sim.sensors.SensorModel between simulator and controllers (DESIGN.md 4).
+"""sensors node: rov_sim.sensors.SensorModel between simulator and controllers (docs/decisions.md,
+topics).
 
 Lockstep (default): one sample per ground-truth message; ``/sim/ground_truth`` and
-``/sim/ground_truth/accel`` are paired by identical stamp (:mod:`rov_control.sample_sync`) and
+``/sim/ground_truth/accel`` are paired by identical stamp (:mod:`rov_msgs_py.sample_sync`) and
 ``SensorModel.sample`` turns them into ``/rov/odometry`` (pose covariance diag(eta_sigma^2) with
 the Euler-angle variances in the rotation block, twist covariance diag(nu_sigma^2)) and
 ``/rov/imu`` (specific force, angular rate, orientation, covariances), both stamped with the
@@ -26,7 +27,6 @@ import numpy as np
 from geometry_msgs.msg import AccelStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
-from rov_control.sample_sync import StampSynchronizer, SyncedSample, sample_time_s
 from rov_msgs_py import conversions, qos, stamps, topics
 from rov_msgs_py.node_io import lean_publisher, lean_subscription
 from rov_msgs_py.node_parameters import (
@@ -41,6 +41,7 @@ from rov_msgs_py.node_parameters import (
     declare_value,
 )
 from rov_msgs_py.node_runtime import node_options, run_node
+from rov_msgs_py.sample_sync import StampSynchronizer, SyncedSample, sample_time_s
 from sensor_msgs.msg import Imu
 
 from rov_sim.sensors import Measurement, SensorModel, sensor_seed
@@ -54,7 +55,7 @@ NODE_NAME = "sensors"
 
 
 def odometry_msg(t_ns: int, m: Measurement) -> Odometry:
-    """/rov/odometry of one measurement; covariance = sigma^2 on the diagonal (DESIGN.md 6.15)."""
+    """/rov/odometry of one measurement; covariance sigma^2 on the diagonal (decisions D15)."""
     return conversions.odometry_to_msg(
         t_ns, m.eta, m.nu, pose_covariance=m.eta_sigma**2, twist_covariance=m.nu_sigma**2
     )

@@ -1,4 +1,5 @@
-"""simulator node: the plant (rov_sim.plant) behind the graph contract (DESIGN.md 4, 5).
+"""simulator node: the plant (rov_sim.plant) behind the graph contract (docs/decisions.md, topics,
+5).
 
 Outputs at every sample t_k = round(k 1e9 / rate) ns (``rov_msgs_py.stamps.sample_time_ns``):
 ``/clock`` (lockstep only), ``/sim/ground_truth`` (Odometry: pose in map_ned, twist in

@@ -2,7 +2,7 @@
 
 The paper models the tether "using the lumped mass method, similar to [26], [27]" with the
 constants of Tab. II and lets waves and current act on it. Here the standard lumped-mass cable
-solver MoorDyn v2 (MoorDyn-C, Hall & Goupee 2015) does the work (DESIGN.md 6.13):
+solver MoorDyn v2 (MoorDyn-C, Hall & Goupee 2015) does the work (docs/decisions.md D13):
 
 * one MoorDyn line from a FIXED point at ``topside_ned_m`` (end A, at the surface) to a COUPLED
   point at the vehicle's attachment (end B); the plant moves end B, MoorDyn returns the force of the

@@ -15,12 +15,13 @@ with v_w, a_w the water velocity and acceleration (current + wave particle motio
 the body origin. Rearranged, M nu_dot = tau + F_hydro(eta, nu, v_w, a_w), where
 `generalized_hydrodynamic_force` returns F_hydro. The added-mass term on the fluid acceleration plus
 the Froude-Krylov term are Morison's inertia term (C_M = 1 + C_A); drag acts on the relative
-velocity through D(nu_r) only, so the drag of the waves is not counted twice (DESIGN.md 6.11).
+velocity through D(nu_r) only, so the drag of the waves is not counted twice (docs/decisions.md
+D11).
 
 Modelling choices (docs/model_vehicle.md):
 - Body origin at the centre of mass (Assumption 3): M_RB = diag(m, m, m, I_x, I_y, I_z).
 - M_A diagonal (Assumption 2), Tab. III; the added inertia "133.94 kg" is read as kg m^2
-  (DESIGN.md 6.2).
+  (docs/decisions.md D2).
 - Drag per DOF f_i = (lin_i + quad_i |v_i| + cubic_i v_i^2) v_i on nu_r (Tab. IV). Every row of
   Tab. IV is quadratic plus linear; heave is 900.1 w|w| + 371.3 w (the cubic coefficient is kept
   for studies and is zero by default; docs/model_vehicle.md says why heave is not cubic).

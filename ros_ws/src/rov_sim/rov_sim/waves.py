@@ -2,7 +2,8 @@
 
 The paper (Assumption 5, Section II) models the waves as directional short-crested waves from a
 JONSWAP spectrum with the Tab. II constants (gamma = 3.3, d = 50 m, main direction zeta =
--0.7854 rad, spreading exponent c = 2), Hs = 1.8 m and Tp = 6.75 s (Section V); DESIGN.md 6.11 fixes
+-0.7854 rad, spreading exponent c = 2), Hs = 1.8 m and Tp = 6.75 s (Section V); docs/decisions.md
+D11 fixes
 the remaining choices. The sea is a finite sum of regular linear (Airy) components,
 
     eta_w(N, E, t) = sum_ij a_ij cos(k_i (N cos(beta_j) + E sin(beta_j)) - omega_i t + phi_ij),
@@ -11,7 +12,7 @@ with a_ij^2 / 2 the variance of the spectrum in frequency bin i and direction bi
 section 10.2; DNV-RP-C205 (2021) section 3.5), phases phi_ij uniform on [0, 2 pi) and omega_i drawn
 uniformly inside its bin, both from ``numpy.random.default_rng(seed)``.
 
-Conventions (NED world frame ``map_ned``, DESIGN.md section 3):
+Conventions (NED world frame ``map_ned``, docs/decisions.md, frames):
 - beta is the direction the waves propagate TOWARD, from North, clockwise positive (toward East).
 - D is positive down; the mean free surface is D = 0 and the sea bed is D = depth_m. The vertical
   velocity/acceleration returned are the D components, i.e. minus the usual z-up Airy values.

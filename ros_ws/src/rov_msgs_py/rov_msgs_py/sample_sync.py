@@ -1,4 +1,4 @@
-"""Stamp-keyed input synchronisation for the control nodes (DESIGN.md section 5; no rclpy).
+"""Stamp-keyed input synchronisation for the control nodes (docs/decisions.md, time; no rclpy).
 
 Every output of the graph carries the stamp of the sensor sample it was computed from, so a node
 that combines several inputs must combine the ones that belong to the same sample t_k, not the
@@ -8,7 +8,8 @@ ROS:
 - the *key* channel (``/rov/odometry``) defines the samples t_k, one per message;
 - *matched* channels must carry exactly the stamp t_k (``/rov/imu``, ``/rov/reference``, ...);
 - *lagged* channels must carry the stamp of the previous key sample t_{k-1}: the zero-order-hold
-  command that acted over (t_{k-1}, t_k] (``/rov/wrench`` for the observer, DESIGN.md 6.6). The
+  command that acted over (t_{k-1}, t_k] (``/rov/wrench`` for the observer, docs/decisions.md D6).
+  The
   first sample uses a given initial value (the vehicle starts with zero thrust).
 
 Samples are released strictly in stamp order. The oldest pending sample is released as soon as
