@@ -185,7 +185,7 @@ def test_agrees_with_paper_filter_without_lag_or_delay() -> None:
     """T1 = T2 = T3 = T4 = 1 s >= T, lambda = T / T_i, no margins, gamma off: trajectories agree.
 
     Design model, no disturbance, u_nom = +300 N then -300 N. The discrete and the continuous
-    constraints differ at O(T / T_i): measured max |x1 difference| 1.3 mm over 16 s.
+    constraints differ at O(T / T_i): measured max |x1 difference| 0.21 mm over 16 s.
     """
     cont = CbfParams(t1_s=1.0, t2_s=1.0, t3_s=1.0, t4_s=1.0, gamma0=0.0, k1=0, k2=0, k3=0)
     disc = _params(0.0, 0, 0, lambda_1=T, lambda_2=T, disturbance_error_bound_n=0.0,
@@ -206,7 +206,7 @@ def test_agrees_with_paper_filter_without_lag_or_delay() -> None:
             xs.append(x[0])
         trajectories.append(np.array(xs))
     diff = np.max(np.abs(trajectories[0] - trajectories[1]))
-    assert diff < 3e-3
+    assert diff < 1e-3
     assert trajectories[1].max() < BAND[1] and trajectories[1].min() > BAND[0]
 
 
