@@ -231,7 +231,7 @@ def test_stale_odometry_gives_safe_command_and_flag(tmp_path: Path) -> None:
     after = wrench["t_ns"] * 1e-9 > last_odom_s
     assert after.sum() >= 5
     np.testing.assert_array_equal(wrench["tau"][after], 0.0)
-    log = (result.out_dir / "logs" / "filter.log").read_text()
+    log = (result.out_dir / "logs" / "cbf_safety_filter.log").read_text()
     assert "odometry stale" in log
 
 

@@ -73,7 +73,7 @@ def test_colcon_build_installs_executables_and_ament_index(tmp_path: Path) -> No
         timeout=300,
     )
     assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-4000:]
-    assert "3 packages finished" in proc.stdout
+    assert "4 packages finished" in proc.stdout
     install = tmp_path / "install"
     for pkg, exes in EXECUTABLES.items():
         lib = install / pkg / "lib" / pkg

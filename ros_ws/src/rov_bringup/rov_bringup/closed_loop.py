@@ -86,7 +86,9 @@ def run_closed_loop(
     params = control_params(scenario)
     plant = Plant(scenario)
     g = scenario.environment.gravity_m_s2
-    sensors = SensorModel(scenario.sensors, g, sensor_seed(scenario.seed))
+    sensors = SensorModel(
+        scenario.sensors, g, sensor_seed(scenario.seed), scenario.actuation.measurement_delay_s
+    )
     observer = ObserverStage(params, period)
     nominal = NominalStage(params)
     safety = FilterStage(params, period)
@@ -118,6 +120,20 @@ def run_closed_loop(
             truth = plant.output()
             # Each input below is what the corresponding node reads from its message.
             meas = sensors.sample(t, as_published(truth.eta), truth.nu, truth.nu_dot)
+            series["t_s"][k] = t
+            series["eta_true"][k] = truth.eta
+            series["nu_true"][k] = truth.nu
+            for key in DISTURBANCE_KEYS:
+                series[f"dist_{key}"][k] = truth.disturbance[key]
+            if meas is None:
+                # Measurement latency: nothing has reached the controller yet; zero thrust, as
+                # the simulator node holds it.
+                for key in ("eta_meas", "nu_meas", "eta_ref"):
+                    series[key][k] = np.nan
+                plant.step(np.zeros(6), (sample_time_ns(k + 1, rate) - t_ns) * 1e-9)
+                continue
+            # The controller runs on the measurement's own time (its stamp), t_{k-n}.
+            t = meas.t_s
             meas_eta = as_published(meas.eta)
             tau_hat = observer.update(
                 t,
@@ -135,17 +151,12 @@ def run_closed_loop(
             )
             out = safety.step(t, meas_eta, meas.nu, tau_nom, tau_hat)
 
-            series["t_s"][k] = t
-            series["eta_true"][k] = truth.eta
-            series["nu_true"][k] = truth.nu
             series["eta_meas"][k] = meas_eta
             series["nu_meas"][k] = meas.nu
             series["eta_ref"][k] = eta_ref
             series["tau_nominal"][k] = tau_nom
             series["tau_applied"][k] = out.tau_applied
             series["tau_hat_surge_n"][k] = tau_hat
-            for key in DISTURBANCE_KEYS:
-                series[f"dist_{key}"][k] = truth.disturbance[key]
             if out.diagnostics is not None:
                 for key, value in zip(DIAGNOSTIC_KEYS, out.diagnostics.to_array(), strict=True):
                     series[key][k] = value

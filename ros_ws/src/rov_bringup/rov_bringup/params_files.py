@@ -85,7 +85,9 @@ def node_parameters(
             ),
         },
         "cbf_safety_filter": {
-            "control": _pick(control, ("mode", "thrust_limits", "cbf", "surge_model")),
+            "control": _pick(
+                control, ("mode", "thrust_limits", "cbf", "sampled_cbf", "surge_model")
+            ),
             "timing": rate,
         },
         "recorder": {

@@ -54,6 +54,7 @@ from rov_msgs_py.sample_sync import StampSynchronizer, SyncedSample, sample_time
 from std_msgs.msg import Float64MultiArray
 
 from rov_control.cbf_filter import QP_NOT_SOLVED, CbfDiagnostics, CbfParams
+from rov_control.cbf_sampled import SampledCbfParams
 from rov_control.control_chain import FilterStage
 from rov_control.controller_params import ControlParams
 from rov_control.surge_model import SurgeModelParams
@@ -105,6 +106,7 @@ class CbfSafetyFilterNode(Node):
             {
                 "control": (ControlParams, ()),
                 "control.cbf": (CbfParams, ("model", "thrust_limit_n")),
+                "control.sampled_cbf": (SampledCbfParams, ()),
                 "control.surge_model": (SurgeModelParams, ()),
             },
         )
@@ -135,9 +137,7 @@ class CbfSafetyFilterNode(Node):
             "control", ControlParams.from_dict, tree.get("control", {})
         )
         self.stage = FilterStage(self.control, 1.0 / rate)
-        self.uses_estimate = self.control.filter_enabled and bool(
-            self.control.cbf.use_disturbance_estimate
-        )
+        self.uses_estimate = self.control.filter_uses_estimate
         matched = ("nominal", "estimate") if self.uses_estimate else ("nominal",)
         self.sync = StampSynchronizer(
             key="odometry", matched=matched, timeout_ns=stamps.seconds_to_ns(nominal_timeout)

@@ -37,15 +37,15 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Mapping
-from dataclasses import dataclass, field, fields
-from typing import Any
+from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 import osqp
 import scipy.linalg
 import scipy.sparse as sp
 from numpy.typing import NDArray
+from rov_msgs_py.param_schema import Section, param, subsection
 
 from rov_control.cbf_filter import (
     ACTIVE_TOLERANCE_N,
@@ -58,14 +58,8 @@ from rov_control.cbf_filter import (
     feasible_interval,
 )
 from rov_control.surge_model import SurgeModelParams
-from rov_control.validation import (
-    as_float,
-    check_non_negative,
-    check_positive,
-    reject_unknown_keys,
-)
 
-SECTION = "control.cbf"
+SECTION = "control.sampled_cbf"
 # Sub-intervals per segment for the L1 norm of the disturbance-to-barrier kernel (the worst-case
 # effect of a bounded, time-varying error over one interval; see docs/model_cbf_sampled.md).
 MARGIN_SUBDIVISIONS = 8
@@ -73,63 +67,57 @@ MARGIN_SUBDIVISIONS = 8
 COEFFICIENT_EPS = 1e-15
 
 
-def _check_unit_interval(name: str, value: Any) -> float:
-    x = as_float(name, value)
-    if not 0.0 < x <= 1.0:
-        raise ValueError(f"{name} = {value!r}: must be in (0, 1]")
-    return x
-
-
 @dataclass(frozen=True)
-class SampledCbfParams:
-    """Sampled-data adaptive CBF parameters (SI units; defaults: 0.15 s lag, 1-sample latency)."""
+class SampledCbfParams(Section):
+    """Sampled-data adaptive CBF parameters (docs/model_cbf_sampled.md); defaults: 0.15 s
+    thruster lag, one sample (1/15 s) of measurement latency."""
 
-    delta_1_m: float = -0.08  # forward (structure-side) band edge, paper eq. (18), Tab. V
-    delta_2_m: float = -0.15  # backward band edge, eq. (22), Tab. V
+    SECTION: ClassVar[str] = "control.sampled_cbf"
+    delta_1_m: float = param(-0.08, "forward band edge (from control.cbf.delta_1_m)", "m",
+                             derived=True)  # fmt: skip
+    delta_2_m: float = param(-0.15, "backward band edge (from control.cbf.delta_2_m)", "m",
+                             derived=True)  # fmt: skip
     # Discrete CBF decay rates (Agrawal & Sreenath): h(k+1) >= (1 - lambda) h(k), 0 < lambda <= 1.
-    lambda_1: float = 0.5  # position level (continuous analogue T1 = T / lambda_1)
-    lambda_2: float = 0.7  # velocity level (T2 = T / lambda_2)
-    lambda_3: float = 0.9  # thrust level, used only with a lag (actuator_time_constant_s > 0)
-    actuator_time_constant_s: float = 0.15  # T_a of T_a F' = u - F; 0: F = u
-    measurement_delay_s: float = 1.0 / 15.0  # age of (x1, x2) when step() is called
-    command_delay_s: float = 0.0  # from step() returning to the command acting
+    lambda_1: float = param(0.5, "position-level decay rate (T1 = T / lambda_1)", gt=0, le=1)
+    lambda_2: float = param(0.7, "velocity-level decay rate (T2 = T / lambda_2)", gt=0, le=1)
+    lambda_3: float = param(0.9, "thrust-level decay rate (with a lag only)", gt=0, le=1)
+    actuator_time_constant_s: float = param(
+        0.15, "thruster lag T_a the filter assumes (0: F = u)", "s", ge=0
+    )
+    measurement_delay_s: float = param(
+        1.0 / 15.0, "age of the measured state when the filter runs", "s", ge=0
+    )
+    command_delay_s: float = param(0.0, "from the filter's output to the command acting", "s", ge=0)
     # |tau_dis(t) - tau_hat_k| <= bound + rate |t - t_k| (includes the drag linearisation error).
-    disturbance_error_bound_n: float = 50.0
-    disturbance_rate_bound_n_s: float = 60.0
-    k1: float = 0.01  # eq. (21), Tab. V
-    k2: float = 25.0
-    k3: float = 100.0
+    disturbance_error_bound_n: float = param(
+        50.0, "bound on the observer's estimation error", "N", ge=0
+    )
+    disturbance_rate_bound_n_s: float = param(
+        60.0, "bound on the disturbance's rate of change", "N/s", ge=0
+    )
+    k1: float = param(0.01, "k1 of eq. (21)", ge=0)
+    k2: float = param(25.0, "k2 of eq. (21)", ge=0)
+    k3: float = param(100.0, "k3 of eq. (21)", ge=0)
     # [m/s^2], eq. (20). 0: the margins above carry the robustness; gamma only grows (eq. 21) if
     # the state leaves K, i.e. if the stated bounds were violated.
-    gamma0: float = 0.0
-    thrust_limit_n: float = 500.0  # L: |u| <= L; required (the margins use it)
-    model: SurgeModelParams = field(default_factory=SurgeModelParams)
+    gamma0: float = param(0.0, "gamma(0); 0: the margins carry the robustness", "m/s^2")
+    thrust_limit_n: float = param(
+        500.0, "from control.thrust_limits[0] (the margins use it)", "N", derived=True
+    )
+    model: SurgeModelParams = subsection(SurgeModelParams, derived=True)
 
-    def __post_init__(self) -> None:
+    def check(self) -> None:
         s = SECTION
-        for key in ("delta_1_m", "delta_2_m", "gamma0"):
-            object.__setattr__(self, key, as_float(f"{s}.{key}", getattr(self, key)))
-        for key in ("lambda_1", "lambda_2", "lambda_3"):
-            object.__setattr__(self, key, _check_unit_interval(f"{s}.{key}", getattr(self, key)))
-        for key in (
-            "actuator_time_constant_s",
-            "measurement_delay_s",
-            "command_delay_s",
-            "disturbance_error_bound_n",
-            "disturbance_rate_bound_n_s",
-            "k1",
-            "k2",
-            "k3",
-        ):
-            object.__setattr__(self, key, check_non_negative(f"{s}.{key}", getattr(self, key)))
         if self.delta_2_m >= self.delta_1_m:
             raise ValueError(
                 f"{s}.delta_2_m = {self.delta_2_m!r}: must be < {s}.delta_1_m = {self.delta_1_m!r}"
             )
-        lim = check_positive("control.thrust_limits[0]", self.thrust_limit_n)
-        object.__setattr__(self, "thrust_limit_n", lim)
-        if not isinstance(self.model, SurgeModelParams):
-            raise ValueError(f"{s}.model = {self.model!r}: must be a SurgeModelParams")
+        lim = self.thrust_limit_n
+        if not (isinstance(lim, int | float) and math.isfinite(lim) and lim > 0):
+            raise ValueError(f"control.thrust_limits[0] = {lim!r}: must be > 0")
+        object.__setattr__(self, "thrust_limit_n", float(lim))
+        object.__setattr__(self, "delta_1_m", float(self.delta_1_m))
+        object.__setattr__(self, "delta_2_m", float(self.delta_2_m))
 
     @property
     def order(self) -> int:
@@ -139,21 +127,6 @@ class SampledCbfParams:
     @property
     def lambdas(self) -> tuple[float, ...]:
         return (self.lambda_1, self.lambda_2, self.lambda_3)[: self.order]
-
-    @classmethod
-    def from_dict(
-        cls,
-        d: Mapping[str, Any],
-        model: SurgeModelParams | None = None,
-        thrust_limit_n: float = 500.0,
-    ) -> SampledCbfParams:
-        allowed = [f.name for f in fields(cls) if f.name not in ("model", "thrust_limit_n")]
-        reject_unknown_keys(SECTION, d, allowed)
-        return cls(
-            **dict(d),
-            thrust_limit_n=thrust_limit_n,
-            model=model if model is not None else SurgeModelParams(),
-        )
 
 
 # --------------------------------------------------------------------------------------------
@@ -428,7 +401,9 @@ class SampledCbfSafetyFilter:
 
     def __init__(self, params: SampledCbfParams, sample_period_s: float) -> None:
         self.params = params
-        self.sample_period_s = check_positive("sample_period_s", sample_period_s)
+        if not (math.isfinite(sample_period_s) and sample_period_s > 0):
+            raise ValueError(f"sample_period_s = {sample_period_s!r}: must be > 0")
+        self.sample_period_s = float(sample_period_s)
         self._n_full, self._rho = _split_delay(params, self.sample_period_s)
         self._qp = osqp.OSQP()
         # min 0.5 P u^2 + q u with P = 2, q = -2 u_nom  ==  min (u - u_nom)^2 (as cbf_filter.py).

@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rov_control.cbf_filter import CbfDiagnostics, CbfSafetyFilter
+from rov_control.cbf_sampled import SampledCbfSafetyFilter
 from rov_control.controller_params import ControlParams
 from rov_control.nominal_controller import nominal_surge_force
 from rov_control.observer import DisturbanceObserver, surge_acceleration_from_imu
@@ -106,7 +107,12 @@ class FilterStage:
 
     def __init__(self, params: ControlParams, sample_period_s: float) -> None:
         self.params = params
-        self.filter = CbfSafetyFilter(params.cbf, sample_period_s)
+        # control.cbf.formulation: the paper's filter as published, or the sampled-data variant
+        # (docs/model_cbf_sampled.md); both share the step() interface and the diagnostics.
+        if params.cbf.formulation == "sampled":
+            self.filter = SampledCbfSafetyFilter(params.sampled_cbf, sample_period_s)
+        else:
+            self.filter = CbfSafetyFilter(params.cbf, sample_period_s)
         self._limits = np.asarray(params.thrust_limits, dtype=float)
 
     def step(

@@ -10,6 +10,7 @@ from rov_msgs_py.param_schema import Section, param, subsection
 from rov_msgs_py.wiring import WiringOptions
 
 from rov_control.cbf_filter import CbfParams
+from rov_control.cbf_sampled import SampledCbfParams
 from rov_control.nominal_controller import NominalParams
 from rov_control.observer import ObserverParams
 from rov_control.sliding_mode import SlidingModeParams
@@ -20,7 +21,7 @@ MODES = ("cbf", "nominal", "observer_open_loop")
 # Not published in the paper (docs/decisions.md, thrust limits): four vectored horizontal
 # thrusters of about 180 N give 500 N in surge and sway.
 DEFAULT_THRUST_LIMITS = (500.0, 500.0, 500.0, 100.0, 100.0, 100.0)
-_SUBSECTIONS = ("surge_model", "observer", "nominal", "sliding_mode", "cbf")
+_SUBSECTIONS = ("surge_model", "observer", "nominal", "sliding_mode", "cbf", "sampled_cbf")
 
 
 @dataclass(frozen=True)
@@ -36,6 +37,7 @@ class ControlParams(Section):
     nominal: NominalParams = subsection(NominalParams)
     sliding_mode: SlidingModeParams = subsection(SlidingModeParams)
     cbf: CbfParams = subsection(CbfParams)
+    sampled_cbf: SampledCbfParams = subsection(SampledCbfParams)
     thrust_limits: tuple[float, ...] = param(
         DEFAULT_THRUST_LIMITS, "|tau_i| limits per DOF, applied by the filter", "N, N m",
         gt=0, length=6, runtime=True,
@@ -44,6 +46,14 @@ class ControlParams(Section):
     @property
     def filter_enabled(self) -> bool:
         return self.mode == "cbf"
+
+    @property
+    def filter_uses_estimate(self) -> bool:
+        """The filter needs the observer's estimate: the sampled formulation always (it predicts
+        with it), the paper's only with control.cbf.use_disturbance_estimate."""
+        return self.filter_enabled and (
+            self.cbf.formulation == "sampled" or self.cbf.use_disturbance_estimate
+        )
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any] | None = None, gravity_m_s2: float = 9.82) -> Any:
@@ -62,6 +72,7 @@ class ControlParams(Section):
         nominal_d = dict(d.get("nominal") or {})
         if base.mode == "observer_open_loop":
             nominal_d.setdefault("disturbance_feedforward", False)
+        cbf = CbfParams.from_dict(d.get("cbf"), model=model, thrust_limit_n=limits[0])
         return cls(
             mode=base.mode,
             surge_model=model,
@@ -72,7 +83,14 @@ class ControlParams(Section):
             sliding_mode=SlidingModeParams.from_dict(
                 d.get("sliding_mode"), thrust_limits=limits[1:]
             ),
-            cbf=CbfParams.from_dict(d.get("cbf"), model=model, thrust_limit_n=limits[0]),
+            cbf=cbf,
+            sampled_cbf=SampledCbfParams.from_dict(
+                d.get("sampled_cbf"),
+                model=model,
+                thrust_limit_n=limits[0],
+                delta_1_m=cbf.delta_1_m,
+                delta_2_m=cbf.delta_2_m,
+            ),
             thrust_limits=limits,
         )
 
@@ -82,7 +100,7 @@ def wiring_options(control: ControlParams) -> WiringOptions:
     return WiringOptions(
         observer_input=control.observer.input,
         disturbance_feedforward=control.nominal.disturbance_feedforward,
-        filter_uses_estimate=control.filter_enabled and control.cbf.use_disturbance_estimate,
+        filter_uses_estimate=control.filter_uses_estimate,
     )
 
 

@@ -155,6 +155,7 @@ TOPIC_QOS: dict[str, QosSpec] = {
     topics.SIM_GROUND_TRUTH_ACCEL: SIM_OUTPUT,
     **{name: SIM_OUTPUT for name in topics.SIM_DISTURBANCE.values()},
     topics.SIM_STATUS: DIAGNOSTIC,
+    topics.SIM_WRENCH_ACHIEVED: SIM_OUTPUT,
     topics.ROV_ODOMETRY: SENSOR,
     topics.ROV_IMU: SENSOR,
     topics.ROV_REFERENCE: REFERENCE,

@@ -16,6 +16,9 @@ SIM_GROUND_TRUTH: str = "/sim/ground_truth"
 # the sensors node needs for the IMU, and the simulator's end-of-run status (JSON).
 SIM_GROUND_TRUTH_ACCEL: str = "/sim/ground_truth/accel"
 SIM_STATUS: str = "/sim/status"
+# The body wrench the thrusters actually produce (allocation, saturation, lag, command delay)
+# beside the commanded /rov/wrench; equal to it with ideal actuation.
+SIM_WRENCH_ACHIEVED: str = "/sim/wrench_achieved"
 SIM_DISTURBANCE_PREFIX: str = "/sim/disturbance"
 DISTURBANCE_COMPONENTS: tuple[str, ...] = ("total", "waves", "tether", "current", "jet")
 SIM_DISTURBANCE: dict[str, str] = {
@@ -54,6 +57,7 @@ TOPIC_TYPES: dict[str, str] = {
     SIM_GROUND_TRUTH_ACCEL: ACCEL_TYPE,
     **{name: WRENCH_TYPE for name in SIM_DISTURBANCE.values()},
     SIM_STATUS: STATUS_TYPE,
+    SIM_WRENCH_ACHIEVED: WRENCH_TYPE,
     ROV_ODOMETRY: ODOMETRY_TYPE,
     ROV_IMU: IMU_TYPE,
     ROV_REFERENCE: REFERENCE_TYPE,

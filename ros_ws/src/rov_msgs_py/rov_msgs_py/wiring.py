@@ -69,6 +69,7 @@ def endpoints(options: WiringOptions) -> dict[str, tuple[tuple[str, ...], tuple[
         t.SIM_GROUND_TRUTH_ACCEL: (("simulator",), ("sensors", *rec)),
         **{topic: (("simulator",), rec) for topic in t.SIM_DISTURBANCE.values()},
         t.SIM_STATUS: (("simulator",), rec),
+        t.SIM_WRENCH_ACHIEVED: (("simulator",), rec),
         t.ROV_ODOMETRY: (("sensors",), (*CONTROL_NODES, *rec)),
         t.ROV_IMU: (("sensors",), ("disturbance_observer", *rec)),
         t.ROV_REFERENCE: (("reference_source",), ("nominal_controller", *rec)),

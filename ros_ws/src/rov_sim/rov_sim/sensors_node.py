@@ -102,7 +102,10 @@ class SensorsNode(Node):
         )
         scenario = build("scenario_file", load_scenario_with_seed, path, seed)
         self.model = SensorModel(
-            scenario.sensors, scenario.environment.gravity_m_s2, sensor_seed(scenario.seed)
+            scenario.sensors,
+            scenario.environment.gravity_m_s2,
+            sensor_seed(scenario.seed),
+            delay_s=scenario.actuation.measurement_delay_s,
         )
         self.sync = StampSynchronizer(
             key="truth", matched=("accel",), timeout_ns=stamps.seconds_to_ns(timeout)
@@ -178,6 +181,11 @@ class SensorsNode(Node):
 
     def _publish(self, t_ns: int, truth: Any, nu_dot: np.ndarray) -> None:
         m = self.model.sample(sample_time_s(t_ns), truth.eta, truth.nu, nu_dot)
+        if m is None:  # measurement latency: nothing has arrived yet (docs/model_actuation.md)
+            return
+        # A delayed sample keeps the stamp of the instant it was taken (t_ns * 1e-9 round trip
+        # is exact below 2^53 ns).
+        t_ns = round(m.t_s * 1e9)
         odom, imu = odometry_msg(t_ns, m), imu_msg(t_ns, m)
         self._last_out = (t_ns, odom, imu)
         self._odom_pub.publish(odom)

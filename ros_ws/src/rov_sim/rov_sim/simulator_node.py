@@ -191,6 +191,12 @@ class SimulatorNode(Node):
         self.rate_hz = rate if self.time_mode == "lockstep" else self.realtime_rate_hz
         self.n_samples = sample_count(self.scenario.duration_s, self.rate_hz)
         self.plant = Plant(self.scenario)
+        # Measurement latency of n samples: the wrench answering sample k carries the stamp of the
+        # measurement it was computed from, t_{k-n}; for k < n no measurement has arrived yet and
+        # the thrusters stay at zero (the in-process runner does the same).
+        self.delay_n = self.scenario.actuation.measurement_delay_samples(
+            self.scenario.timing.sample_period_s
+        )
 
         self.k = 0
         self.missed_deadlines = 0
@@ -218,6 +224,9 @@ class SimulatorNode(Node):
             key: lean_publisher(self, WrenchStamped, topics.SIM_DISTURBANCE[key], sim_qos)
             for key in DISTURBANCE_KEYS
         }
+        self._achieved_pub = lean_publisher(
+            self, WrenchStamped, topics.SIM_WRENCH_ACHIEVED, sim_qos
+        )
         self._status_pub = lean_publisher(
             self, String, topics.SIM_STATUS, qos.to_rclpy(qos.DIAGNOSTIC)
         )
@@ -247,6 +256,8 @@ class SimulatorNode(Node):
         self._accel_pub.publish(accel_to_msg(t_ns, out.nu_dot))
         for key, pub in self._dist_pubs.items():
             pub.publish(conversions.wrench_to_msg(t_ns, out.disturbance[key]))
+        # The wrench that acted over the interval ending at t_k (achieved by the thrusters).
+        self._achieved_pub.publish(conversions.wrench_to_msg(t_ns, out.tau_thrust))
 
     def _step_plant(self, k: int) -> None:
         dt_s = (sample_time_ns(k + 1, self.rate_hz) - sample_time_ns(k, self.rate_hz)) * 1e-9
@@ -271,9 +282,16 @@ class SimulatorNode(Node):
         if self.time_mode == "lockstep":
             self._emit(0)
 
+    def _expected_stamp_ns(self) -> int:
+        return sample_time_ns(self.k - self.delay_n, self.rate_hz)
+
     def _emit(self, k: int) -> None:
         self.k = k
         self._publish_sample(sample_time_ns(k, self.rate_hz))
+        if k < self.delay_n:  # no measurement has reached the controller yet: zero thrust
+            self.tau = np.zeros(6)
+            self._advance()
+            return
         self._waiting = True
         now = time.monotonic_ns()
         self._deadline_ns = now + int(self.wrench_timeout_s * 1e9)
@@ -301,7 +319,7 @@ class SimulatorNode(Node):
         if self.time_mode == "realtime":
             self.tau = tau
             return
-        if not self._waiting or t_ns != sample_time_ns(self.k, self.rate_hz):
+        if not self._waiting or t_ns != self._expected_stamp_ns():
             return  # a late answer to a sample already advanced past, or a stray stamp
         self.tau = tau
         self._advance()
