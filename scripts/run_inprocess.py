@@ -38,6 +38,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     out = args.out or Path("runs") / f"{scenario.name}_inprocess"
+    if out.exists() and any(out.iterdir()):
+        print(f"error: --out {out} exists and is not empty: choose another", file=sys.stderr)
+        return 2
 
     def progress(t: float, total: float) -> None:
         width = 40

@@ -21,6 +21,7 @@ from pathlib import Path
 
 from rov_bringup import graph_run, params_files
 from rov_bringup.bag_series import write_outputs
+from rov_msgs_py import mcap_io
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -48,15 +49,27 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     out = args.out or Path("runs") / f"{args.scenario.stem}_{time.strftime('%Y%m%d_%H%M%S')}"
-    result = graph_run.run_graph(
-        args.scenario,
-        out,
-        mode=args.mode,
-        seed=args.seed,
-        duration_s=args.duration_s,
-        domain_id=args.domain_id,
-        progress=not args.quiet,
-    )
+    try:
+        result = graph_run.run_graph(
+            args.scenario,
+            out,
+            mode=args.mode,
+            seed=args.seed,
+            duration_s=args.duration_s,
+            domain_id=args.domain_id,
+            progress=not args.quiet,
+        )
+    except (ValueError, FileExistsError) as exc:  # a user error: one line, nothing started
+        print(f"run_scenario: {exc}", file=sys.stderr)
+        return 2
+    # A recorder that had to be killed leaves only its .part file: recover what it wrote.
+    try:
+        report = mcap_io.ensure_bag_closed(result.bag_dir)
+    except (FileNotFoundError, ValueError) as exc:
+        report = None
+        print(f"bag: {exc}", file=sys.stderr)
+    if report is not None:
+        print(f"bag recovered: {report.line()}", file=sys.stderr)
     print(f"domain {result.domain_id}; logs in {out / 'logs'}", file=sys.stderr)
     for name, cpu in result.cpu.items():
         print(

@@ -80,3 +80,14 @@ def test_nothing_points_outside_the_repository() -> None:
         text = path.read_text(encoding="utf-8", errors="replace")
         hits += [f"{name}: {n}" for n in needles if n in text]
     assert not hits, "\n".join(hits)
+
+
+def test_parameter_docs_are_generated_from_the_sections() -> None:
+    import sys
+
+    proc = subprocess.run(
+        [sys.executable, str(REPO / "scripts" / "gen_param_docs.py"), "--check"],
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 0, proc.stderr

@@ -29,11 +29,17 @@ def _params(ta: float, dm: int, dc: int, **kw: float) -> SampledCbfParams:
 
 
 def test_validation_messages() -> None:
-    with pytest.raises(ValueError, match=r"^control\.cbf\.lambda_1 = 0\.0: must be in \(0, 1\]$"):
+    with pytest.raises(
+        ValueError,
+        match=r"^control\.sampled_cbf\.lambda_1 = 0\.0: must be a finite number > 0 and <= 1$",
+    ):
         SampledCbfParams(lambda_1=0.0)
-    with pytest.raises(ValueError, match=r"^control\.cbf\.measurement_delay_s = -1: must be >= 0$"):
+    with pytest.raises(
+        ValueError,
+        match=r"^control\.sampled_cbf\.measurement_delay_s = -1: must be a finite number >= 0$",
+    ):
         SampledCbfParams(measurement_delay_s=-1)
-    with pytest.raises(ValueError, match=r"^control\.cbf\.delta_2_m = "):
+    with pytest.raises(ValueError, match=r"^control\.sampled_cbf\.delta_2_m = "):
         SampledCbfParams(delta_2_m=-0.05)
     with pytest.raises(ValueError, match=r"^control\.thrust_limits\[0\] = 0: must be > 0$"):
         SampledCbfParams(thrust_limit_n=0)

@@ -130,7 +130,7 @@ def test_stamps_exact() -> None:
 
 def test_topics_contract_and_namespace() -> None:
     # The 14 topics of docs/decisions.md, topics plus /sim/ground_truth/accel and /sim/status.
-    assert len(topics.ALL_TOPICS) == 16
+    assert len(topics.ALL_TOPICS) == 17  # + /sim/wrench_achieved
     assert topics.TOPIC_TYPES["/sim/ground_truth/accel"] == "geometry_msgs/msg/AccelStamped"
     assert topics.TOPIC_TYPES["/sim/status"] == "std_msgs/msg/String"
     assert topics.TOPIC_TYPES["/rov/cbf/state"] == "std_msgs/msg/Float64MultiArray"

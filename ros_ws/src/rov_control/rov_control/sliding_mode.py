@@ -53,14 +53,18 @@ class SlidingModeParams(Section):
     )  # fmt: skip
     # Tab. IV (docs/decisions.md, drag): force = (lin + quad |v| + cubic v^2) v.
     damping_linear: tuple[float, ...] = param(
-        (31.17, 0.0, 0.0, 0.0, 0.0), "linear damping (Tab. IV)", "N s/m, N m s", ge=0, length=5
+        (31.17, 371.3, 0.0, 0.0, 0.0), "linear damping (Tab. IV)", "N s/m, N m s", ge=0, length=5
     )
     damping_quadratic: tuple[float, ...] = param(
-        (189.5, 371.3, 237.9, 237.9, 237.9), "quadratic damping (Tab. IV)", "N s^2/m^2",
+        (189.5, 900.1, 237.9, 237.9, 237.9), "quadratic damping (Tab. IV)", "N s^2/m^2",
         ge=0, length=5,
     )  # fmt: skip
     damping_cubic: tuple[float, ...] = param(
-        (0.0, 900.1, 0.0, 0.0, 0.0), "cubic damping", "N s^3/m^3", ge=0, length=5
+        (0.0, 0.0, 0.0, 0.0, 0.0),
+        "cubic damping (zero: heave is quadratic + linear, D1)",
+        "N s^3/m^3",
+        ge=0,
+        length=5,
     )
     # Sliding-surface slope [1/s]: error time constant 1 s in translation, 0.5 s in attitude.
     lambda_per_s: tuple[float, ...] = param(
