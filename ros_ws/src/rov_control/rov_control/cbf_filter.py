@@ -212,6 +212,71 @@ def closed_form_safe_input(
     return min(max(u_nom, lo), hi)
 
 
+class SurgeQp:
+    """The 1-D QP (25), min (u - u_nom)^2 on [lo, hi], as one persistent, warm-started OSQP
+    problem (docs/decisions.md D9); shared by the paper's and the sampled-data filter."""
+
+    def __init__(self) -> None:
+        self._qp = osqp.OSQP()
+        # min 0.5 P u^2 + q u with P = 2, q = -2 u_nom  ==  min (u - u_nom)^2 up to a constant.
+        self._qp.setup(
+            sp.csc_matrix(np.array([[2.0]])),
+            np.array([0.0]),
+            sp.csc_matrix(np.array([[1.0]])),
+            np.array([-OSQP_INFINITY]),
+            np.array([OSQP_INFINITY]),
+            verbose=False,
+            polishing=False,  # polishing prints a line per solve (docs/decisions.md, environment)
+            warm_starting=True,
+            # The bounds reach 1e5 N without a thrust limit; eps_rel * |z| must stay below the
+            # 1e-6 N agreement with the closed form that the tests demand.
+            eps_abs=1e-10,
+            eps_rel=1e-13,
+            max_iter=4000,
+        )
+
+    def solve(self, u_nom: float, lo: float, hi: float) -> tuple[float, int, float]:
+        """(u_safe [N], OSQP status value, solve time [us]); the closed form (clip) when OSQP
+        reports no solution, and OSQP's answer clipped to [lo, hi] (its eps may sit 1e-10
+        outside)."""
+        t0 = time.perf_counter()
+        self._qp.update(
+            q=np.array([-2.0 * u_nom]),
+            l=np.array([max(lo, -OSQP_INFINITY)]),
+            u=np.array([min(hi, OSQP_INFINITY)]),
+        )
+        result = self._qp.solve(raise_error=False)
+        solve_time_us = (time.perf_counter() - t0) * 1e6
+        status = int(result.info.status_val)
+        if status == QP_SOLVED and result.x is not None and math.isfinite(result.x[0]):
+            return float(min(max(result.x[0], lo), hi)), status, solve_time_us
+        return min(max(u_nom, lo), hi), status, solve_time_us
+
+
+def step_diagnostics(
+    t_s: float,
+    barriers: tuple[float, float, float, float],
+    gamma: float,
+    gamma_rate_value: float,
+    u_nom: float,
+    u_safe: float,
+    bounds: tuple[float, float],
+    interval_flags: tuple[bool, bool],
+    invalid: bool,
+    qp: tuple[int, float],
+    thrust_limit_n: float | None,
+) -> CbfDiagnostics:
+    """The diagnostics of one solved step; ``active`` and ``saturated`` by one definition
+    (``interval_flags`` = (bounds_crossed, cbf_infeasible), ``qp`` = (status, solve time))."""
+    lim = thrust_limit_n
+    saturated = lim is not None and abs(u_safe) >= lim - SATURATION_TOLERANCE_N
+    crossed, infeasible = interval_flags
+    return CbfDiagnostics(
+        t_s, *barriers, gamma, gamma_rate_value, u_nom, u_safe, *bounds,
+        abs(u_safe - u_nom) > ACTIVE_TOLERANCE_N, crossed, saturated, infeasible, invalid, *qp,
+    )  # fmt: skip
+
+
 class CbfSafetyFilter:
     """Stateful filter: gamma, the previous sample time and the persistent OSQP problem."""
 

@@ -36,26 +36,22 @@ shared :func:`feasible_interval` / :func:`closed_form_safe_input`.
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
-import osqp
 import scipy.linalg
-import scipy.sparse as sp
 from numpy.typing import NDArray
 from rov_msgs_py.param_schema import Section, param, subsection
 
 from rov_control.cbf_filter import (
     ACTIVE_TOLERANCE_N,
-    OSQP_INFINITY,
     QP_NOT_SOLVED,
-    QP_SOLVED,
-    SATURATION_TOLERANCE_N,
     CbfDiagnostics,
+    SurgeQp,
     closed_form_safe_input,
     feasible_interval,
+    step_diagnostics,
 )
 from rov_control.surge_model import SurgeModelParams
 
@@ -405,21 +401,7 @@ class SampledCbfSafetyFilter:
             raise ValueError(f"sample_period_s = {sample_period_s!r}: must be > 0")
         self.sample_period_s = float(sample_period_s)
         self._n_full, self._rho = _split_delay(params, self.sample_period_s)
-        self._qp = osqp.OSQP()
-        # min 0.5 P u^2 + q u with P = 2, q = -2 u_nom  ==  min (u - u_nom)^2 (as cbf_filter.py).
-        self._qp.setup(
-            sp.csc_matrix(np.array([[2.0]])),
-            np.array([0.0]),
-            sp.csc_matrix(np.array([[1.0]])),
-            np.array([-OSQP_INFINITY]),
-            np.array([OSQP_INFINITY]),
-            verbose=False,
-            polishing=False,
-            warm_starting=True,
-            eps_abs=1e-10,
-            eps_rel=1e-13,
-            max_iter=4000,
-        )
+        self._qp = SurgeQp()
         self.reset()
 
     def reset(self) -> None:
@@ -510,19 +492,7 @@ class SampledCbfSafetyFilter:
         )
         lo, hi, crossed, infeasible = feasible_interval(u_min, u_max, p.thrust_limit_n)
 
-        t0 = time.perf_counter()
-        self._qp.update(
-            q=np.array([-2.0 * u_nom]),
-            l=np.array([max(lo, -OSQP_INFINITY)]),
-            u=np.array([min(hi, OSQP_INFINITY)]),
-        )
-        result = self._qp.solve(raise_error=False)
-        solve_time_us = (time.perf_counter() - t0) * 1e6
-        status = int(result.info.status_val)
-        if status == QP_SOLVED and result.x is not None and math.isfinite(result.x[0]):
-            u_safe = float(min(max(result.x[0], lo), hi))  # OSQP's eps may sit 1e-10 outside
-        else:
-            u_safe = min(max(u_nom, lo), hi)
+        u_safe, status, solve_time_us = self._qp.solve(u_nom, lo, hi)
         self._record(u_safe)
 
         z = pred.z_hat
@@ -533,25 +503,8 @@ class SampledCbfSafetyFilter:
         b2b = -float(bwd.a[1] @ z + bwd.b[1]) / t  # eq. (23)
         rate = p.k1 * min(0.0, b2f) + p.k2 * max(0.0, b2f) + p.k3 * max(0.0, b1f)  # eq. (21)
         self._gamma_rate_prev = rate
-        saturated = abs(u_safe) >= p.thrust_limit_n - SATURATION_TOLERANCE_N
-        diag = CbfDiagnostics(
-            stamp_s=t_s,
-            B1f=b1f,
-            B2f=b2f,
-            B1b=b1b,
-            B2b=b2b,
-            gamma=self.gamma,
-            gamma_rate=rate,
-            u_nom=u_nom,
-            u_safe=u_safe,
-            u_min=u_min,
-            u_max=u_max,
-            active=abs(u_safe - u_nom) > ACTIVE_TOLERANCE_N,
-            bounds_crossed=crossed,
-            saturated=saturated,
-            cbf_infeasible=infeasible,
-            invalid_input=invalid,
-            qp_status=status,
-            solve_time_us=solve_time_us,
-        )
+        diag = step_diagnostics(
+            t_s, (b1f, b2f, b1b, b2b), self.gamma, rate, u_nom, u_safe, (u_min, u_max),
+            (crossed, infeasible), invalid, (status, solve_time_us), p.thrust_limit_n,
+        )  # fmt: skip
         return u_safe, diag
