@@ -4,9 +4,7 @@ dynamics, delays, and the ideal model's bit-identity with the plant before actua
 from __future__ import annotations
 
 import copy
-import importlib.util
 import math
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -41,13 +39,9 @@ def scenario(**sections: dict[str, Any]) -> Scenario:
     return scenario_from_dict(raw)
 
 
-def legacy_plant_class() -> type:
-    spec = importlib.util.spec_from_file_location("legacy_plant_v0", HERE / "legacy_plant_v0.py")
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod  # dataclasses resolve annotations through sys.modules
-    spec.loader.exec_module(mod)
-    return mod.Plant
+# The plant as it was before actuation and delays existed, recorded once (same scenario and
+# command sequence as the test below) with the pinned numpy/MoorDyn of requirements.txt.
+BEFORE_ACTUATION = HERE / "data" / "plant_before_actuation_20s.npz"
 
 
 def feasible_wrenches(alloc: ThrustAllocator, n: int, seed: int) -> np.ndarray:
@@ -279,20 +273,20 @@ def test_measurement_delay_delivers_old_samples_with_their_stamps() -> None:
 def test_ideal_zero_delay_is_bit_identical_to_the_plant_before_actuation() -> None:
     sc = scenario()  # the paper case: waves, current, tether, jet at 20 s
     assert sc.actuation == ActuationParams()
-    legacy_cls = legacy_plant_class()
+    ref = np.load(BEFORE_ACTUATION)
     dt = sc.timing.sample_period_s
-    with Plant(sc) as new, legacy_cls(sc) as old:
+    with Plant(sc) as new:
         for k in range(round(20.0 / dt) + 2):
             t = k * dt
             cmd = np.array(
                 [80 * math.sin(0.7 * t), 30 * math.cos(0.3 * t), -40.0, 2.0, -1.0, 5 * math.sin(t)]
             )
-            a, b = new.step(cmd, dt), old.step(cmd, dt)
-            assert a.t_s == b.t_s
+            a = new.step(cmd, dt)
+            assert a.t_s == ref["t_s"][k]
             for name in ("eta", "nu", "nu_dot", "tau_thrust", "tether_force_ned"):
-                np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
-            for key, value in b.disturbance.items():
-                np.testing.assert_array_equal(a.disturbance[key], value, err_msg=key)
+                np.testing.assert_array_equal(getattr(a, name), ref[name][k], err_msg=name)
+            for key, value in a.disturbance.items():
+                np.testing.assert_array_equal(value, ref[f"dist_{key}"][k], err_msg=key)
         assert a.t_s >= 20.0
         assert a.thruster_forces_n is None
 

@@ -91,3 +91,12 @@ def test_parameter_docs_are_generated_from_the_sections() -> None:
         text=True,
     )
     assert proc.returncode == 0, proc.stderr
+
+
+def test_every_test_module_belongs_to_one_package_suite() -> None:
+    """``colcon test`` runs tests/ per package: no module may be left out or run twice."""
+    from package_suites import SUITES, package_modules
+
+    owned = [p.name for package in SUITES for p in package_modules(package)]
+    modules = sorted(p.name for p in (REPO / "tests").glob("test_*.py"))
+    assert sorted(owned) == modules

@@ -159,9 +159,19 @@ def check_period_s(timeout_s: float) -> float:
     return min(max(timeout_s / 10.0, 0.02), 0.5)
 
 
+def parameter_overrides(node: Any) -> Mapping[str, Any]:
+    """The values a params file or ``-p`` gave this node, declared or not.
+
+    rclpy (Jazzy, 7.1) keeps them in ``Node._parameter_overrides`` and offers no public
+    accessor; this is the one place the project reads that attribute. Without it a typo in a
+    params file (an override nobody declares) would be ignored silently.
+    """
+    return getattr(node, "_parameter_overrides", {})
+
+
 def is_overridden(node: Any, name: str) -> bool:
-    """True when a params file or ``-p`` set ``name`` (rclpy keeps these as overrides)."""
-    return name in getattr(node, "_parameter_overrides", {})
+    """True when a params file or ``-p`` set ``name``."""
+    return name in parameter_overrides(node)
 
 
 def declare_dataclass(
@@ -230,12 +240,11 @@ def check_unknown_overrides(node: Any, sections: Iterable[str]) -> None:
     ``control.cbf.t1`` would otherwise fall back to the default without a word.
     """
     owned = set(sections)
-    for name in sorted(getattr(node, "_parameter_overrides", {})):
+    for name in sorted(parameter_overrides(node)):
         parent = name.rsplit(".", 1)[0] if "." in name else ""
         if parent in owned and not node.has_parameter(name):
-            allowed = sorted(
-                n for n in node._parameters if (n.rsplit(".", 1)[0] if "." in n else "") == parent
-            )
+            siblings = node.get_parameters_by_prefix(parent) if parent else {}
+            allowed = sorted(f"{parent}.{k}" for k in siblings if "." not in k)
             raise ConfigError(
                 f"parameter {name}: unknown key in section {parent or '(root)'} "
                 f"(allowed: {', '.join(allowed)})"
