@@ -1,5 +1,5 @@
-"""Adaptive high-order CBF safety filter for surge: eq. (18)-(25); docs/decisions.md D4, 6.9-6.10,
-6.16.
+"""Adaptive high-order CBF safety filter for surge: eq. (18)-(25); docs/decisions.md D4, D9-D10,
+D16.
 
 Barrier functions on the design model (5)-(6), x = [x1, x2], f2 = -d(x2) x2 / m, g2 = 1/m:
 
@@ -125,7 +125,8 @@ class CbfParams(Section):
 
 @dataclass(frozen=True)
 class CbfDiagnostics:
-    """One filter step; field order is the /rov/cbf/state layout (docs/decisions.md, topics)."""
+    """One filter step. The filter node maps it onto the /rov/cbf/state labels
+    (rov_msgs_py.cbf_state), which add the node's own flags."""
 
     stamp_s: float
     B1f: float

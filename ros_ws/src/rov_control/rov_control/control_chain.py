@@ -102,7 +102,7 @@ class FilterOutput:
 
 class FilterStage:
     """Adaptive HOCBF safety filter eq. (18)-(25) on surge, thrust limits on all DOFs
-    (docs/decisions.md D9, 6.16). In modes without the filter the surge command passes through,
+    (docs/decisions.md D9, D16). In modes without the filter the surge command passes through,
     clipped to its thrust limit."""
 
     def __init__(self, params: ControlParams, sample_period_s: float) -> None:

@@ -1,4 +1,4 @@
-"""Surge disturbance observer, paper eq. (7) with docs/decisions.md D6-6.8.
+"""Surge disturbance observer, paper eq. (7) with docs/decisions.md D6-D8.
 
 Continuous law (eq. 7, with a = b for an unbiased steady state, docs/decisions.md D7):
 

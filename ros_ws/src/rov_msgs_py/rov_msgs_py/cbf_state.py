@@ -6,7 +6,7 @@ travels as the first element `stamp_s`. The layout has one MultiArrayDimension p
 checks every label in order and rejects a mismatch naming the offending label. Flags are 0.0 /
 1.0, `qp_status` is the OSQP status value (osqp.SolverStatus), float64 keeps integers exact.
 
-Field meaning (paper eq. (18)-(25), docs/decisions.md D9-6.10, 6.16):
+Field meaning (paper eq. (18)-(25), docs/decisions.md D9, D10, D16):
   stamp_s        sample time t_k [s] (exactly representable to well below 1 ns for t < 1e6 s)
   B1f, B2f       forward HOCBF values, eq. (18)-(19) [m], [m/s]
   B1b, B2b       backward HOCBF values, eq. (22)-(23) with docs/decisions.md D4 corrections
