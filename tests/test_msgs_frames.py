@@ -129,8 +129,9 @@ def test_stamps_exact() -> None:
 
 
 def test_topics_contract_and_namespace() -> None:
-    # The 14 topics of docs/decisions.md, topics plus /sim/ground_truth/accel and /sim/status.
-    assert len(topics.ALL_TOPICS) == 17  # + /sim/wrench_achieved
+    # The 14 topics of the contract plus /sim/ground_truth/accel, /sim/status and
+    # /sim/wrench_achieved.
+    assert len(topics.ALL_TOPICS) == 17
     assert topics.TOPIC_TYPES["/sim/ground_truth/accel"] == "geometry_msgs/msg/AccelStamped"
     assert topics.TOPIC_TYPES["/sim/status"] == "std_msgs/msg/String"
     assert topics.TOPIC_TYPES["/rov/cbf/state"] == "std_msgs/msg/Float64MultiArray"
@@ -138,6 +139,7 @@ def test_topics_contract_and_namespace() -> None:
         "/sim/ground_truth",
         "/sim/ground_truth/accel",
         "/sim/status",
+        "/sim/wrench_achieved",
     } | {f"/sim/disturbance/{c}" for c in ("total", "waves", "tether", "current", "jet")}
     assert topics.namespaced("/rov/wrench", "rov1") == "/rov1/rov/wrench"
     assert topics.namespaced("/rov/wrench", "/a/b/") == "/a/b/rov/wrench"
