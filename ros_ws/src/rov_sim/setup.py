@@ -13,6 +13,7 @@ setup(
         ("share/" + package_name, ["package.xml"]),
     ],
     install_requires=["setuptools"],
+    tests_require=["pytest"],
     zip_safe=True,
     maintainer="ROV adaptive-CBF maintainers",
     maintainer_email="rov-cbf@example.org",
