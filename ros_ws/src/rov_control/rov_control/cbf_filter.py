@@ -278,6 +278,17 @@ def step_diagnostics(
     )  # fmt: skip
 
 
+def invalid_state_diagnostics(t_s: float, gamma: float, u_nom_n: float) -> CbfDiagnostics:
+    """A step on a NaN/Inf state or time: 0 N commanded (thrusters idle, the fallback that adds
+    no energy), gamma held, ``invalid_input`` set."""
+    nan = math.nan
+    active = abs(u_nom_n) > ACTIVE_TOLERANCE_N if math.isfinite(u_nom_n) else True
+    return CbfDiagnostics(
+        t_s, nan, nan, nan, nan, gamma, nan, u_nom_n, 0.0, nan, nan,
+        active, False, False, False, True, QP_NOT_SOLVED, 0.0,
+    )  # fmt: skip
+
+
 class CbfSafetyFilter:
     """Stateful filter: gamma, the previous sample time and the persistent OSQP problem."""
 
@@ -286,23 +297,7 @@ class CbfSafetyFilter:
         if not (math.isfinite(sample_period_s) and sample_period_s > 0):
             raise ValueError(f"sample_period_s = {sample_period_s!r}: must be > 0")
         self.sample_period_s = float(sample_period_s)
-        self._qp = osqp.OSQP()
-        # min 0.5 P u^2 + q u with P = 2, q = -2 u_nom  ==  min (u - u_nom)^2 up to a constant.
-        self._qp.setup(
-            sp.csc_matrix(np.array([[2.0]])),
-            np.array([0.0]),
-            sp.csc_matrix(np.array([[1.0]])),
-            np.array([-OSQP_INFINITY]),
-            np.array([OSQP_INFINITY]),
-            verbose=False,
-            polishing=False,  # polishing prints a line per solve (docs/decisions.md, environment)
-            warm_starting=True,
-            # The bounds reach 1e5 N without a thrust limit; eps_rel * |z| must stay below the
-            # 1e-6 N agreement with the closed form that the tests demand.
-            eps_abs=1e-10,
-            eps_rel=1e-13,
-            max_iter=4000,
-        )
+        self._qp = SurgeQp()
         self.reset()
 
     def reset(self) -> None:
@@ -325,13 +320,8 @@ class CbfSafetyFilter:
     ) -> tuple[float, CbfDiagnostics]:
         """Filter u_nom at sample t_k with the measured state; returns (u_safe [N], diagnostics)."""
         p = self.params
-        nan = math.nan
         if not (math.isfinite(t_s) and math.isfinite(x1_m) and math.isfinite(x2_m_s)):
-            return 0.0, CbfDiagnostics(
-                t_s, nan, nan, nan, nan, self.gamma, nan, u_nom_n, 0.0, nan, nan,
-                abs(u_nom_n) > ACTIVE_TOLERANCE_N if math.isfinite(u_nom_n) else True,
-                False, False, False, True, QP_NOT_SOLVED, 0.0,
-            )  # fmt: skip
+            return 0.0, invalid_state_diagnostics(t_s, self.gamma, u_nom_n)
         invalid = not (math.isfinite(u_nom_n) and math.isfinite(tau_hat_n))
         u_nom = u_nom_n if math.isfinite(u_nom_n) else 0.0
         tau_hat = tau_hat_n if math.isfinite(tau_hat_n) else 0.0
@@ -341,42 +331,11 @@ class CbfSafetyFilter:
         u_min, u_max = input_bounds(p, x1_m, x2_m_s, self.gamma, tau_hat)
         lo, hi, crossed, infeasible = feasible_interval(u_min, u_max, p.thrust_limit_n)
 
-        t0 = time.perf_counter()
-        self._qp.update(
-            q=np.array([-2.0 * u_nom]),
-            l=np.array([max(lo, -OSQP_INFINITY)]),
-            u=np.array([min(hi, OSQP_INFINITY)]),
-        )
-        result = self._qp.solve(raise_error=False)
-        solve_time_us = (time.perf_counter() - t0) * 1e6
-        status = int(result.info.status_val)
-        if status == QP_SOLVED and result.x is not None and math.isfinite(result.x[0]):
-            u_safe = float(result.x[0])
-        else:
-            u_safe = min(max(u_nom, lo), hi)
-
+        u_safe, status, solve_time_us = self._qp.solve(u_nom, lo, hi)
         rate = gamma_rate(p, b1f, b2f)
         self._gamma_rate_prev = rate
-        lim = p.thrust_limit_n
-        saturated = lim is not None and abs(u_safe) >= lim - SATURATION_TOLERANCE_N
-        diag = CbfDiagnostics(
-            stamp_s=t_s,
-            B1f=b1f,
-            B2f=b2f,
-            B1b=b1b,
-            B2b=b2b,
-            gamma=self.gamma,
-            gamma_rate=rate,
-            u_nom=u_nom,
-            u_safe=u_safe,
-            u_min=u_min,
-            u_max=u_max,
-            active=abs(u_safe - u_nom) > ACTIVE_TOLERANCE_N,
-            bounds_crossed=crossed,
-            saturated=saturated,
-            cbf_infeasible=infeasible,
-            invalid_input=invalid,
-            qp_status=status,
-            solve_time_us=solve_time_us,
-        )
+        diag = step_diagnostics(
+            t_s, (b1f, b2f, b1b, b2b), self.gamma, rate, u_nom, u_safe, (u_min, u_max),
+            (crossed, infeasible), invalid, (status, solve_time_us), p.thrust_limit_n,
+        )  # fmt: skip
         return u_safe, diag

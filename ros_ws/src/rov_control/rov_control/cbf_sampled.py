@@ -45,12 +45,11 @@ from numpy.typing import NDArray
 from rov_msgs_py.param_schema import Section, param, subsection
 
 from rov_control.cbf_filter import (
-    ACTIVE_TOLERANCE_N,
-    QP_NOT_SOLVED,
     CbfDiagnostics,
     SurgeQp,
     closed_form_safe_input,
     feasible_interval,
+    invalid_state_diagnostics,
     step_diagnostics,
 )
 from rov_control.surge_model import SurgeModelParams
@@ -472,14 +471,9 @@ class SampledCbfSafetyFilter:
     ) -> tuple[float, CbfDiagnostics]:
         """Filter u_nom with the (delayed) measurement; returns (u_safe [N], diagnostics)."""
         p = self.params
-        nan = math.nan
         if not (math.isfinite(t_s) and math.isfinite(x1_m) and math.isfinite(x2_m_s)):
             self._record(0.0)  # 0 N is what is issued; the predictor must know it
-            return 0.0, CbfDiagnostics(
-                t_s, nan, nan, nan, nan, self.gamma, nan, u_nom_n, 0.0, nan, nan,
-                abs(u_nom_n) > ACTIVE_TOLERANCE_N if math.isfinite(u_nom_n) else True,
-                False, False, False, True, QP_NOT_SOLVED, 0.0,
-            )  # fmt: skip
+            return 0.0, invalid_state_diagnostics(t_s, self.gamma, u_nom_n)
         invalid = not (math.isfinite(u_nom_n) and math.isfinite(tau_hat_n))
         u_nom = u_nom_n if math.isfinite(u_nom_n) else 0.0
         tau_hat = tau_hat_n if math.isfinite(tau_hat_n) else 0.0
