@@ -184,7 +184,7 @@ def test_filter_keeps_vehicle_safe_without_nominal_controller(tmp_path: Path) ->
         tmp_path / "run",
         duration_s=12.0,
         domain_id=_domain(),
-        overrides={"cbf_safety_filter": {"nominal_timeout_s": 0.05}},
+        overrides={"cbf_safety_filter": {"nominal_deadline_s": 0.05}},
         hooks=graph_run.RunHooks(
             at_sim_time=[(kill_at_s, lambda g, m: g.kill("nominal_controller"))]
         ),

@@ -10,7 +10,8 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 def _values() -> dict[str, float]:
     rng = np.random.default_rng(7)
-    v = {k: float(x) for k, x in zip(cbf_state.CBF_STATE_LABELS, rng.normal(size=17), strict=True)}
+    labels = cbf_state.CBF_STATE_LABELS
+    v = {k: float(x) for k, x in zip(labels, rng.normal(size=len(labels)), strict=True)}
     v.update(stamp_s=1234.0666666667, active=True, qp_status=1, saturated=False)
     return v
 

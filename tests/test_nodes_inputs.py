@@ -164,7 +164,7 @@ def test_filter_non_finite_nominal_times_out_flagged_as_fault(context: Any) -> N
     from rov_msgs_py import cbf_state
 
     node, _wrench_out, state = _filter_node(
-        context, [Parameter("nominal_timeout_s", Parameter.Type.DOUBLE, 1e-6)]
+        context, [Parameter("nominal_deadline_s", Parameter.Type.DOUBLE, 1e-6)]
     )
     cbs = _callbacks(node)
     cbs["/rov/wrench_nominal"](_wrench(t_ns(0), math.nan))
@@ -179,15 +179,19 @@ def test_filter_non_finite_nominal_times_out_flagged_as_fault(context: Any) -> N
 
 
 def test_reference_rejects_non_finite_odometry_with_future_stamp(context: Any) -> None:
+    from rclpy.parameter import Parameter
     from rov_control.reference import ReferenceParams, reference_at
     from rov_control.reference_source_node import ReferenceSourceNode
     from rov_msgs_py import conversions
 
-    node = ReferenceSourceNode(context=context)
+    # On sim time, like in lockstep: the stamps are checked against the node's clock.
+    sim_time = [Parameter("use_sim_time", Parameter.Type.BOOL, True)]
+    node = ReferenceSourceNode(context=context, parameter_overrides=sim_time)
     out = _Capture()
     node._pub = out
     cbs = _callbacks(node)
     for k in range(10):
+        _set_clock(cbs, t_ns(k))
         cbs["/rov/odometry"](_odom(t_ns(k + 5), math.nan, 0.0))
         cbs["/rov/odometry"](_odom(FAR_FUTURE_NS, 0.0, math.inf))
         cbs["/rov/odometry"](_odom(t_ns(k), -0.1, 0.0))
@@ -201,11 +205,13 @@ def test_reference_rejects_non_finite_odometry_with_future_stamp(context: Any) -
 
 
 def test_controller_not_blocked_by_future_reference(context: Any) -> None:
+    from rclpy.parameter import Parameter
     from rov_control.nominal_controller_node import NominalControllerNode
     from rov_control.reference import ReferenceParams, reference_at
     from rov_msgs_py import conversions
 
-    node = NominalControllerNode(context=context)
+    sim_time = [Parameter("use_sim_time", Parameter.Type.BOOL, True)]
+    node = NominalControllerNode(context=context, parameter_overrides=sim_time)
     out = _Capture()
     node._pub = out
     cbs = _callbacks(node)
@@ -216,7 +222,9 @@ def test_controller_not_blocked_by_future_reference(context: Any) -> None:
 
     # A finite reference with a bogus far-future stamp first: it must wait, not block.
     cbs["/rov/reference"](ref_msg(FAR_FUTURE_NS, 0.0))
+    assert node.sync.rejected == {"future_stamp": 1}  # against the clock: refused at once
     for k in range(10):
+        _set_clock(cbs, t_ns(k))
         cbs["/rov/odometry"](_odom(t_ns(k), -0.1, 0.0))
         cbs["/rov/disturbance_estimate"](_wrench(t_ns(k), 0.0))
         cbs["/rov/reference"](ref_msg(t_ns(k), t_ns(k) * 1e-9))

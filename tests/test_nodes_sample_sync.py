@@ -75,7 +75,7 @@ def test_out_of_order_and_duplicates_rejected() -> None:
     assert not sync.add("nope", t(3), 3, 0).accepted
     assert len(sync.poll(0)) == 1
     # Anything for an already released stamp is late.
-    assert sync.add("imu", t(3), 3, 0).reason in ("out_of_order", "duplicate")
+    assert sync.add("imu", t(3), 3, 0).reason in ("late", "duplicate")
     assert not sync.add("imu", t(1), 1, 0).accepted
     # The lagged wrench stamped with the released sample is still wanted.
     assert sync.add("wrench", t(3), 1.0, 0).accepted
@@ -155,3 +155,96 @@ def test_future_stamp_on_lagged_channel_does_not_block() -> None:
         (s,) = sync.poll(0)
         assert s.complete and s.values["wrench"] == (0.0 if k == 0 else float(k - 1))
         assert sync.add("wrench", t(k), float(k), 0).accepted
+
+
+# ---------------------------------------------------------------- stamp plausibility, reset
+PERIOD_NS = t(1)  # one sample period, the default future tolerance
+WINDOW_NS = 1_000_000_000
+
+
+def checked_sync() -> StampSynchronizer:
+    return StampSynchronizer(
+        key="odom",
+        matched=("nom",),
+        timeout_ns=TIMEOUT_NS,
+        future_tolerance_ns=PERIOD_NS,
+        max_age_ns=WINDOW_NS,
+    )
+
+
+def test_future_stamp_is_rejected_counted_and_moves_no_floor() -> None:
+    sync = checked_sync()
+    clock = t(30)  # the receiver's clock (sim time or system clock)
+    poisoned = clock + 1_000_000 * 1_000_000_000  # 1e6 s ahead
+    for ch in ("odom", "nom"):
+        r = sync.add(ch, poisoned, "bogus", 0, clock_ns=clock)
+        assert not r.accepted and r.reason == "future_stamp"
+    assert sync.rejected == {"future_stamp": 2} and sync.rejected_count == 2
+    assert sync.pending_count == 0 and sync.buffered_count("nom") == 0
+    assert sync.last_released_ns is None
+    # Exactly one period ahead is still plausible (lockstep: /clock may trail the odometry by
+    # one sample); one nanosecond more is not.
+    assert not sync.add("odom", clock + PERIOD_NS + 1, 0, 0, clock_ns=clock).accepted
+    assert sync.rejected["future_stamp"] == 3
+    # The genuine samples after it go through untouched, one release each.
+    for k in range(30, 40):
+        assert sync.add("odom", t(k), k, 0, clock_ns=t(k)).accepted
+        assert sync.add("nom", t(k), f"n{k}", 0, clock_ns=t(k)).accepted
+        (s,) = sync.poll(0)
+        assert s.complete and s.stamp_ns == t(k) and s.values["nom"] == f"n{k}"
+    assert sync.released_count == 10 and sync.reset_count == 0
+    assert sync.rejected_count == 3
+
+
+def test_stamp_far_behind_the_clock_is_rejected_as_too_old() -> None:
+    sync = checked_sync()
+    clock = t(100)
+    r = sync.add("odom", clock - WINDOW_NS - 1, 0, 0, clock_ns=clock)
+    assert not r.accepted and r.reason == "too_old"
+    assert sync.add("odom", clock - WINDOW_NS, 0, 0, clock_ns=clock).accepted  # on the edge
+    assert sync.rejected == {"too_old": 1}
+
+
+def test_without_a_clock_no_plausibility_check() -> None:
+    sync = checked_sync()
+    assert sync.add("odom", 10**18, 0, 0).accepted  # the caller passed no clock
+
+
+def test_poisoned_floor_resets_after_the_timeout() -> None:
+    # Without the clock check (a driver whose clock nobody knows) one far-future key stamp
+    # would block every later sample; after a timeout with nothing released the sync resets.
+    sync = StampSynchronizer(key="odom", matched=("nom",), timeout_ns=TIMEOUT_NS)
+    poisoned = 1_000_000 * 1_000_000_000
+    assert sync.add("odom", poisoned, "bogus", 0).accepted
+    (s,) = sync.poll(TIMEOUT_NS)  # released (nominal missing) at its timeout
+    assert s.stamp_ns == poisoned and s.missing == ("nom",)
+    # Genuine samples are refused as out of order while the block is younger than the timeout.
+    now = TIMEOUT_NS
+    for k in range(5):
+        now += PERIOD_NS
+        r = sync.add("odom", t(k), k, now)
+        assert not r.accepted and r.reason == "out_of_order"
+    assert sync.rejected["out_of_order"] == 5 and sync.reset_count == 0
+    # Nothing accepted or released for a whole timeout: the next genuine sample resets it.
+    now = TIMEOUT_NS + TIMEOUT_NS
+    assert sync.add("odom", t(8), 8, now).accepted
+    assert sync.reset_count == 1 and sync.last_released_ns is None
+    assert sync.add("nom", t(8), "n8", now).accepted
+    (s,) = sync.poll(now)
+    assert s.complete and s.stamp_ns == t(8) and s.values["nom"] == "n8"
+    assert sync.add("odom", t(9), 9, now).accepted  # order is kept from the new floor on
+    assert not sync.add("odom", t(8), 8, now).accepted
+
+
+def test_duplicates_and_single_stragglers_never_reset() -> None:
+    sync = checked_sync()
+    assert sync.add("odom", t(5), 5, 0).accepted
+    sync.add("nom", t(5), "n5", 0)
+    assert len(sync.poll(0)) == 1
+    # Lockstep resends of the last sample long after it: duplicates, no reset.
+    assert sync.add("odom", t(5), 5, 10 * TIMEOUT_NS).reason == "duplicate"
+    assert sync.reset_count == 0
+    # A late nominal for a released sample is "late", not a fault, and not a reset either.
+    assert sync.add("nom", t(5), "again", 10 * TIMEOUT_NS).reason in ("late", "duplicate")
+    assert sync.add("nom", t(4), "old", 10 * TIMEOUT_NS).reason == "late"
+    assert sync.reset_count == 0

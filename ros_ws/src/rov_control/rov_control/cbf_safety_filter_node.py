@@ -40,17 +40,26 @@ from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rov_msgs_py import cbf_state, conversions, qos, stamps, topics
-from rov_msgs_py.node_io import lean_publisher, synced_subscription
+from rov_msgs_py.node_io import ReceiverClock, lean_publisher, synced_subscription
 from rov_msgs_py.node_parameters import (
+    LOCKSTEP_SYNC_TIMEOUT_S,
+    REALTIME_NOMINAL_DEADLINE_S,
+    ConfigError,
     build,
-    check_period_s,
+    check_non_negative,
     check_positive,
-    declare_sync_timeout,
+    declare_stamp_checks,
     declare_tree,
     declare_value,
 )
 from rov_msgs_py.node_runtime import node_options, run_node
-from rov_msgs_py.sample_sync import StampSynchronizer, SyncedSample, sample_time_s
+from rov_msgs_py.sample_sync import (
+    REJECT_DUPLICATE,
+    REJECT_LATE,
+    StampSynchronizer,
+    SyncedSample,
+    sample_time_s,
+)
 from std_msgs.msg import Float64MultiArray
 
 from rov_control.cbf_filter import QP_NOT_SOLVED, CbfDiagnostics, CbfParams
@@ -61,6 +70,20 @@ from rov_control.surge_model import SurgeModelParams
 
 NODE_NAME = "cbf_safety_filter"
 MAX_FAULT_STAMPS = 64  # stamps of rejected non-finite nominals remembered for input_fault
+# Degraded modes: each one a flag of /rov/cbf/state and a log line per transition.
+DEGRADED_MODES: dict[str, str] = {
+    "nominal_late": "no nominal wrench within nominal_deadline_s; acting on the last nominal "
+    "(at most nominal_hold_s old) or zero",
+    "estimate_stale": "no disturbance estimate within nominal_deadline_s; using the last one "
+    "(at most estimate_hold_s old) or the worst-case bound estimate_bound_n",
+    "odometry_stale": "no odometry accepted for odometry_timeout_s; publishing the safe command "
+    "(zero wrench)",
+    "input_rejected": "input messages rejected (non-finite, implausible stamp, out of order)",
+}
+
+
+def _stamped_wrench(msg: Any) -> tuple[int, np.ndarray]:
+    return conversions.wrench_from_msg(msg)
 
 
 def state_values(
@@ -95,6 +118,8 @@ def state_values(
         input_fault = input_fault or diag.invalid_input
     values["input_stale"] = float(input_stale)
     values["input_fault"] = float(input_fault)
+    for name in DEGRADED_MODES:
+        values[name] = 0.0
     return values
 
 
@@ -113,38 +138,85 @@ class CbfSafetyFilterNode(Node):
         rate = declare_value(
             self, "timing.sample_rate_hz", 15.0, "sensor sample rate [Hz]", check_positive
         )
-        nominal_timeout = declare_sync_timeout(
+        self.clock = ReceiverClock(self)
+        deadline_default = (
+            LOCKSTEP_SYNC_TIMEOUT_S if self.clock.sim_time else REALTIME_NOMINAL_DEADLINE_S
+        )
+        self.nominal_deadline_s = declare_value(
             self,
-            "nominal_timeout_s",
-            "wall-clock wait for /rov/wrench_nominal of an odometry sample before filtering a "
-            "zero nominal surge force [s]",
+            "nominal_deadline_s",
+            deadline_default,
+            "steady-clock wait, from the odometry's arrival, for the nominal wrench (and "
+            "estimate) of that sample before the filter acts on the last nominal (or zero) [s]; "
+            f"default {REALTIME_NOMINAL_DEADLINE_S} s in realtime, {LOCKSTEP_SYNC_TIMEOUT_S} s "
+            "on sim time (lockstep: deterministic results)",
+            check_positive,
+        )
+        period_s = 1.0 / rate
+        if not self.clock.sim_time and self.nominal_deadline_s >= period_s:
+            raise ConfigError(
+                f"parameter nominal_deadline_s = {self.nominal_deadline_s!r}: must be < one "
+                f"sample period (1 / timing.sample_rate_hz = {period_s:.4f} s) in realtime"
+            )
+        self.nominal_hold_s = declare_value(
+            self,
+            "nominal_hold_s",
+            0.2,
+            "a late nominal is replaced by the last one received if that is at most this much "
+            "older than the sample, else by zero [s]",
+            check_non_negative,
+        )
+        self.estimate_hold_s = declare_value(
+            self,
+            "estimate_hold_s",
+            0.5,
+            "a late disturbance estimate is replaced by the last one if at most this much older "
+            "than the sample, else by the worst-case bound [s]",
+            check_non_negative,
+        )
+        self.estimate_bound_n = declare_value(
+            self,
+            "estimate_bound_n",
+            200.0,
+            "worst-case surge disturbance assumed (pushing toward the structure, +x) when the "
+            "estimate is stale and control.cbf.use_disturbance_estimate is on [N]",
+            check_non_negative,
         )
         self.odometry_timeout_s = declare_value(
             self,
             "odometry_timeout_s",
             0.5,
-            "odometry older than this on the node clock triggers the safe (zero) command [s]",
+            "no odometry accepted for this long (from its arrival: steady clock in realtime, sim "
+            "time in lockstep) triggers the safe (zero) command [s]",
             check_positive,
         )
         check_period = declare_value(
             self,
             "staleness_check_period_s",
             0.1,
-            "period of the odometry staleness check on the node clock [s]",
+            "period of the odometry staleness check (steady clock; sim time in lockstep) [s]",
             check_positive,
         )
+        future_tol_ns, window_ns = declare_stamp_checks(self, rate)
         self.control: ControlParams = build(
             "control", ControlParams.from_dict, tree.get("control", {})
         )
-        self.stage = FilterStage(self.control, 1.0 / rate)
+        self.stage = FilterStage(self.control, period_s)
         self.uses_estimate = self.control.filter_uses_estimate
         matched = ("nominal", "estimate") if self.uses_estimate else ("nominal",)
         self.sync = StampSynchronizer(
-            key="odometry", matched=matched, timeout_ns=stamps.seconds_to_ns(nominal_timeout)
+            key="odometry",
+            matched=matched,
+            timeout_ns=stamps.seconds_to_ns(self.nominal_deadline_s),
+            future_tolerance_ns=future_tol_ns,
+            max_age_ns=window_ns,
         )
         self._faulted_nominal: set[int] = set()
-        self._last_odometry_ns: int | None = None
+        self._last_odometry_arrival_ns: int | None = None
         self._watch_start_ns: int | None = None
+        self._rejected_since_publish: list[str] = []
+        # Degraded-mode flags as last published (a log line per transition, not per sample).
+        self.modes: dict[str, bool] = {k: False for k in DEGRADED_MODES}
         self.stale = False
         self._wrench_pub = lean_publisher(
             self, WrenchStamped, topics.ROV_WRENCH, qos.to_rclpy(qos.qos_for(topics.ROV_WRENCH))
@@ -156,31 +228,25 @@ class CbfSafetyFilterNode(Node):
             qos.to_rclpy(qos.qos_for(topics.ROV_CBF_STATE)),
         )
         self._subscribe(Odometry, topics.ROV_ODOMETRY, "odometry", conversions.odometry_from_msg)
-        self._subscribe(
-            WrenchStamped,
-            topics.ROV_WRENCH_NOMINAL,
-            "nominal",
-            lambda m: conversions.wrench_from_msg(m)[1],
-        )
+        self._subscribe(WrenchStamped, topics.ROV_WRENCH_NOMINAL, "nominal", _stamped_wrench)
         if self.uses_estimate:
             self._subscribe(
-                WrenchStamped,
-                topics.ROV_DISTURBANCE_ESTIMATE,
-                "estimate",
-                lambda m: conversions.wrench_from_msg(m)[1],
+                WrenchStamped, topics.ROV_DISTURBANCE_ESTIMATE, "estimate", _stamped_wrench
             )
-        # Samples are processed in the callbacks; this timer only releases timed-out samples.
-        self.create_timer(
-            check_period_s(nominal_timeout),
-            self._poll,
+        # Samples are processed in the callbacks; this one-shot steady timer, armed by each
+        # odometry sample, acts on the sample when its nominal misses the deadline.
+        self._deadline_timer = self.create_timer(
+            self.nominal_deadline_s,
+            self._on_deadline,
             clock=Clock(clock_type=ClockType.STEADY_TIME),
         )
-        self.create_timer(check_period, self._check_staleness)
+        self._deadline_timer.cancel()
+        self.create_timer(check_period, self._check_staleness, clock=self.clock.arrival_clock())
         self.get_logger().info(
             f"cbf_safety_filter ready: mode {self.control.mode} (filter "
             f"{'on' if self.control.filter_enabled else 'off'}), band "
             f"[{self.control.cbf.delta_2_m}, {self.control.cbf.delta_1_m}] m, thrust limits "
-            f"{self.control.thrust_limits}"
+            f"{self.control.thrust_limits}, nominal deadline {self.nominal_deadline_s} s"
         )
 
     # ------------------------------------------------------------------ inputs
@@ -196,18 +262,30 @@ class CbfSafetyFilterNode(Node):
             convert,
             self._on_accepted,
             on_non_finite=self._reject_non_finite,
+            clock=self.clock.stamp_ns,
+            on_rejected=self._on_rejected,
         )
 
     def _on_accepted(self, channel: str, t_ns: int) -> None:
         if channel == "odometry":
-            self._last_odometry_ns = t_ns
+            self._last_odometry_arrival_ns = self.clock.arrival_ns()
+            # Arm the deadline for a sample that is now the oldest pending one.
+            if self.sync.pending_count == 1 or self._deadline_timer.is_canceled():
+                self._deadline_timer.reset()
         self._poll()
+
+    def _on_rejected(self, channel: str, t_ns: int, reason: str) -> None:
+        # A resent duplicate (lockstep) and a nominal that came after its sample was acted on
+        # (nominal_late says that) are not faults of the input.
+        if reason not in (REJECT_DUPLICATE, REJECT_LATE):
+            self._rejected_since_publish.append(f"{channel} {reason}")
 
     def _reject_non_finite(self, channel: str, t_ns: int) -> None:
         self.get_logger().warning(
             f"{channel}: non-finite message stamped {t_ns} ns rejected",
             throttle_duration_sec=1.0,
         )
+        self._rejected_since_publish.append(f"{channel} non-finite")
         if channel == "nominal":
             # Remembered (bounded) so that the sample, if it then times out, says why.
             self._faulted_nominal.add(t_ns)
@@ -215,50 +293,100 @@ class CbfSafetyFilterNode(Node):
                 self._faulted_nominal.discard(min(self._faulted_nominal))
 
     # ------------------------------------------------------------------ processing
+    def _on_deadline(self) -> None:
+        self._poll()
+        if self.sync.pending_count == 0:
+            self._deadline_timer.cancel()
+
     def _poll(self) -> None:
         for sample in self.sync.poll(time.monotonic_ns()):
             self._process(sample)
 
+    def _held(self, entry: Any, sample_ns: int, hold_s: float) -> Any:
+        """The value of a (stamp, value) fallback entry if it is at most hold_s old, else None."""
+        if entry is None or sample_ns - entry[0] > stamps.seconds_to_ns(hold_s):
+            return None
+        return entry[1]
+
     def _process(self, sample: SyncedSample) -> None:
         odom = sample.values["odometry"]
-        nominal = sample.values["nominal"]
-        stale = "nominal" in sample.missing
-        fault = stale and sample.stamp_ns in self._faulted_nominal
+        nominal_late = "nominal" in sample.missing
+        fault = nominal_late and sample.stamp_ns in self._faulted_nominal
         self._faulted_nominal = {t for t in self._faulted_nominal if t > sample.stamp_ns}
-        if stale:
-            self.get_logger().warning(
-                f"sample {sample.stamp_ns} ns: no nominal wrench within the timeout; "
-                "filtering a zero nominal surge force",
-                throttle_duration_sec=1.0,
-            )
-            tau_nom = np.zeros(6)
+        entry = sample.values["nominal"]  # (stamp, wrench), or the latest older one if late
+        if nominal_late:
+            nominal = self._held(entry, sample.stamp_ns, self.nominal_hold_s)
         else:
-            tau_nom = np.asarray(nominal, dtype=float)
-        estimate = sample.values.get("estimate")
-        tau_hat = 0.0 if estimate is None else float(estimate[0])
+            nominal = entry[1]
+        tau_nom = np.zeros(6) if nominal is None else np.asarray(nominal, dtype=float)
+        estimate_stale = False
+        tau_hat = 0.0
+        if self.uses_estimate:
+            estimate = sample.values.get("estimate")
+            if "estimate" in sample.missing:
+                estimate_stale = True
+                held = self._held(estimate, sample.stamp_ns, self.estimate_hold_s)
+                # Stale: the documented worst case, a disturbance pushing toward the structure.
+                tau_hat = self.estimate_bound_n if held is None else float(held[0])
+            else:
+                tau_hat = float(estimate[1][0])
         t_s = sample_time_s(sample.stamp_ns)
         out = self.stage.step(t_s, odom.eta, odom.nu, tau_nom, tau_hat)
         tau = np.asarray(out.tau_applied, dtype=float)
         if not np.all(np.isfinite(tau)):  # defensive: nothing non-finite reaches the thrusters
             tau = np.zeros(6)
             fault = True
-        self._publish(
-            sample.stamp_ns,
-            tau,
-            state_values(t_s, out.diagnostics, float(tau_nom[0]), float(tau[0]), stale, fault),
+        modes = {
+            "nominal_late": nominal_late,
+            "estimate_stale": estimate_stale,
+            "odometry_stale": False,
+            "input_rejected": bool(self._rejected_since_publish),
+        }
+        values = state_values(
+            t_s,
+            out.diagnostics,
+            float(tau_nom[0]),
+            float(tau[0]),
+            nominal_late or estimate_stale,
+            fault,
         )
+        self._publish(sample.stamp_ns, tau, values, modes)
 
-    def _publish(self, t_ns: int, tau: np.ndarray, values: dict[str, float]) -> None:
+    def _publish(
+        self, t_ns: int, tau: np.ndarray, values: dict[str, float], modes: dict[str, bool]
+    ) -> None:
+        self._report_transitions(modes, t_ns)
+        for name, on in modes.items():
+            values[name] = float(on)
         self._wrench_pub.publish(conversions.wrench_to_msg(t_ns, tau))
         self._state_pub.publish(cbf_state.to_msg(values))
 
+    def _report_transitions(self, modes: dict[str, bool], t_ns: int) -> None:
+        """One log line per degraded-mode transition (not per sample)."""
+        rejected = self._rejected_since_publish
+        self._rejected_since_publish = []
+        for name, on in modes.items():
+            if on == self.modes[name]:
+                continue
+            self.modes[name] = on
+            if name == "odometry_stale":  # logged by _check_staleness ("odometry stale")
+                continue
+            if on:
+                why = ", ".join(sorted(set(rejected)))
+                detail = f" ({why})" if name == "input_rejected" else ""
+                self.get_logger().warning(
+                    f"degraded mode {name} entered at sample {t_ns} ns: {DEGRADED_MODES[name]}"
+                    f"{detail}"
+                )
+            else:
+                self.get_logger().info(f"degraded mode {name} left at sample {t_ns} ns")
+
     def _check_staleness(self) -> None:
-        now_ns = self.get_clock().now().nanoseconds
+        now_ns = self.clock.arrival_ns()
         if self._watch_start_ns is None:
             self._watch_start_ns = now_ns
-        last = (
-            self._last_odometry_ns if self._last_odometry_ns is not None else self._watch_start_ns
-        )
+        last = self._last_odometry_arrival_ns
+        last = self._watch_start_ns if last is None else last
         stale = now_ns - last > stamps.seconds_to_ns(self.odometry_timeout_s)
         if stale != self.stale:
             # One call site per severity: rclpy fixes a call site's severity at its first call
@@ -269,10 +397,16 @@ class CbfSafetyFilterNode(Node):
                 self.get_logger().info("odometry back: filtering resumed")
         self.stale = stale
         if stale:
-            t_s = sample_time_s(now_ns)
-            values = state_values(t_s, None, 0.0, 0.0, True, False)
+            stamp_ns = self.clock.stamp_ns()
+            values = state_values(sample_time_s(stamp_ns), None, 0.0, 0.0, True, False)
             values["qp_status"] = float(QP_NOT_SOLVED)
-            self._publish(now_ns, np.zeros(6), values)
+            modes = {
+                "nominal_late": False,
+                "estimate_stale": False,
+                "odometry_stale": True,
+                "input_rejected": bool(self._rejected_since_publish),
+            }
+            self._publish(stamp_ns, np.zeros(6), values, modes)
 
 
 def main(args: Sequence[str] | None = None) -> None:

@@ -26,11 +26,12 @@ from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rov_msgs_py import conversions, qos, stamps, topics
-from rov_msgs_py.node_io import lean_publisher, lean_subscription
+from rov_msgs_py.node_io import ReceiverClock, lean_publisher, lean_subscription
 from rov_msgs_py.node_parameters import (
     build,
     check_period_s,
     check_positive,
+    declare_stamp_checks,
     declare_sync_timeout,
     declare_tree,
     declare_value,
@@ -68,6 +69,8 @@ class DisturbanceObserverNode(Node):
             "sync_timeout_s",
             "wall-clock wait for a complete sample before using the latest inputs [s]",
         )
+        future_tol_ns, window_ns = declare_stamp_checks(self, rate)
+        self.clock = ReceiverClock(self)
         control = build("control", ControlParams.from_dict, tree.get("control", {}), g)
         self.params: ObserverParams = control.observer
         self.stage = ObserverStage(control, 1.0 / rate)
@@ -80,6 +83,8 @@ class DisturbanceObserverNode(Node):
             lagged=("wrench",),
             lagged_initial={"wrench": np.zeros(6)},
             timeout_ns=stamps.seconds_to_ns(timeout),
+            future_tolerance_ns=future_tol_ns,
+            max_age_ns=window_ns,
         )
         self._pub = lean_publisher(
             self,
@@ -126,7 +131,7 @@ class DisturbanceObserverNode(Node):
         except ValueError as exc:
             self.get_logger().warning(f"{channel}: {exc}", throttle_duration_sec=1.0)
             return
-        result = self.sync.add(channel, t_ns, value, time.monotonic_ns())
+        result = self.sync.add(channel, t_ns, value, time.monotonic_ns(), self.clock.stamp_ns())
         if not result.accepted:
             self.get_logger().warning(
                 f"{channel}: stamp {t_ns} ns rejected ({result.reason})", throttle_duration_sec=1.0

@@ -28,8 +28,14 @@ from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rov_msgs_py import conversions, qos, stamps, topics
-from rov_msgs_py.node_io import lean_publisher, synced_subscription
-from rov_msgs_py.node_parameters import build, check_period_s, declare_sync_timeout, declare_tree
+from rov_msgs_py.node_io import ReceiverClock, lean_publisher, synced_subscription
+from rov_msgs_py.node_parameters import (
+    build,
+    check_period_s,
+    declare_stamp_checks,
+    declare_sync_timeout,
+    declare_tree,
+)
 from rov_msgs_py.node_runtime import node_options, run_node
 from rov_msgs_py.sample_sync import StampSynchronizer, SyncedSample
 from trajectory_msgs.msg import MultiDOFJointTrajectory
@@ -60,6 +66,8 @@ class NominalControllerNode(Node):
             "sync_timeout_s",
             "wall-clock wait for a complete sample before using the latest inputs [s]",
         )
+        future_tol_ns, window_ns = declare_stamp_checks(self)
+        self.clock = ReceiverClock(self)
         self.control: ControlParams = build(
             "control", ControlParams.from_dict, tree.get("control", {})
         )
@@ -67,7 +75,11 @@ class NominalControllerNode(Node):
         self.feedforward = self.control.nominal.disturbance_feedforward
         matched = ("reference", "estimate") if self.feedforward else ("reference",)
         self.sync = StampSynchronizer(
-            key="odometry", matched=matched, timeout_ns=stamps.seconds_to_ns(timeout)
+            key="odometry",
+            matched=matched,
+            timeout_ns=stamps.seconds_to_ns(timeout),
+            future_tolerance_ns=future_tol_ns,
+            max_age_ns=window_ns,
         )
         self._pub = lean_publisher(
             self,
@@ -102,7 +114,14 @@ class NominalControllerNode(Node):
         self, msg_type: type, topic: str, channel: str, convert: Callable[[Any], Any]
     ) -> None:
         synced_subscription(
-            self, self.sync, msg_type, topic, channel, convert, lambda _c, _t: self._poll()
+            self,
+            self.sync,
+            msg_type,
+            topic,
+            channel,
+            convert,
+            lambda _c, _t: self._poll(),
+            clock=self.clock.stamp_ns,
         )
 
     def _poll(self) -> None:

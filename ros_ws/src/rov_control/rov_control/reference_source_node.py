@@ -13,16 +13,23 @@ Parameters: ``reference.*`` exactly as the scenario's ``reference`` section.
 from __future__ import annotations
 
 import sys
+import time
 from collections.abc import Sequence
 from typing import Any
 
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rov_msgs_py import conversions, qos, stamps, topics
-from rov_msgs_py.node_io import lean_publisher, lean_subscription
-from rov_msgs_py.node_parameters import build, check_unknown_overrides, declare_dataclass
+from rov_msgs_py.node_io import ReceiverClock, lean_publisher, lean_subscription
+from rov_msgs_py.node_parameters import (
+    build,
+    check_unknown_overrides,
+    declare_dataclass,
+    declare_stamp_checks,
+    declare_sync_timeout,
+)
 from rov_msgs_py.node_runtime import node_options, run_node
-from rov_msgs_py.sample_sync import sample_time_s
+from rov_msgs_py.sample_sync import StampSynchronizer, sample_time_s
 
 from rov_control.reference import ReferenceParams, reference_at
 
@@ -35,7 +42,21 @@ class ReferenceSourceNode(Node):
         values = declare_dataclass(self, "reference", ReferenceParams)
         check_unknown_overrides(self, ("reference",))
         self.params: ReferenceParams = build("reference", ReferenceParams.from_dict, values)
-        self._last_stamp_ns: int | None = None
+        timeout = declare_sync_timeout(
+            self,
+            "sync_timeout_s",
+            "odometry refused as out of order for this long (steady clock) with none accepted "
+            "resets the stamp floor [s]",
+        )
+        future_tol_ns, window_ns = declare_stamp_checks(self)
+        self.clock = ReceiverClock(self)
+        # Key channel only: stamp order, plausibility against the clock, reset when blocked.
+        self.sync = StampSynchronizer(
+            key="odometry",
+            timeout_ns=stamps.seconds_to_ns(timeout),
+            future_tolerance_ns=future_tol_ns,
+            max_age_ns=window_ns,
+        )
         self._pub = lean_publisher(
             self,
             conversions.MultiDOFJointTrajectory,
@@ -59,13 +80,14 @@ class ReferenceSourceNode(Node):
                 throttle_duration_sec=1.0,
             )
             return
-        if not stamps.check_stamp_order(self._last_stamp_ns, t_ns):
+        result = self.sync.add("odometry", t_ns, None, time.monotonic_ns(), self.clock.stamp_ns())
+        if not result.accepted:
             self.get_logger().warning(
-                f"odometry stamp {t_ns} ns not after {self._last_stamp_ns} ns: rejected",
+                f"odometry stamp {t_ns} ns rejected ({result.reason})",
                 throttle_duration_sec=1.0,
             )
             return
-        self._last_stamp_ns = t_ns
+        self.sync.poll(time.monotonic_ns())
         eta, eta_dot, eta_ddot = reference_at(self.params, sample_time_s(t_ns))
         self._pub.publish(conversions.reference_to_msg(t_ns, eta, eta_dot, eta_ddot))
 

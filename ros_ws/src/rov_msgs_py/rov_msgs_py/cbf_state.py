@@ -20,6 +20,11 @@ Field meaning (paper eq. (18)-(25), docs/decisions.md D9-6.10, 6.16):
   saturated      1 when a thrust limit binds
   input_stale    1 when the filter ran on a sample older than one period
   input_fault    1 when an input was non-finite / rejected and a fallback was used
+  nominal_late   1 when the nominal of the sample missed the filter's deadline (held / zero used)
+  estimate_stale 1 when the disturbance estimate missed it (held / worst-case bound used)
+  odometry_stale 1 on the safe command published because no odometry arrived for the timeout
+  input_rejected 1 when input messages were rejected since the previous publication
+                 (non-finite, stamp implausible against the filter's clock, out of order)
 """
 
 from __future__ import annotations
@@ -50,6 +55,10 @@ CBF_STATE_LABELS: tuple[str, ...] = (
     "saturated",
     "input_stale",
     "input_fault",
+    "nominal_late",
+    "estimate_stale",
+    "odometry_stale",
+    "input_rejected",
 )
 CBF_STATE_INDEX: dict[str, int] = {k: i for i, k in enumerate(CBF_STATE_LABELS)}
 FLAG_LABELS: tuple[str, ...] = (
@@ -58,6 +67,10 @@ FLAG_LABELS: tuple[str, ...] = (
     "saturated",
     "input_stale",
     "input_fault",
+    "nominal_late",
+    "estimate_stale",
+    "odometry_stale",
+    "input_rejected",
 )
 
 

@@ -36,6 +36,36 @@ def lean_subscription(
     )
 
 
+class ReceiverClock:
+    """The two clocks a receiving node judges its inputs by (docs/nodes.md, time and staleness).
+
+    - ``stamp_ns()``: the clock message stamps are compared with (future / too-old stamps): the
+      node's ROS clock, i.e. sim time in lockstep (``use_sim_time``) and the system clock, which
+      the sensor drivers stamp with, in realtime;
+    - ``arrival_ns()``: the clock staleness is measured on, from the ARRIVAL of the last accepted
+      input, never from its stamp: sim time in lockstep (it stands still while the simulator
+      waits, so a slow hop is not staleness) and the steady clock in realtime.
+    """
+
+    def __init__(self, node: Any) -> None:
+        self.node = node
+        self.sim_time = bool(node.get_parameter("use_sim_time").value)
+
+    def stamp_ns(self) -> int:
+        return int(self.node.get_clock().now().nanoseconds)
+
+    def arrival_ns(self) -> int:
+        import time
+
+        return self.stamp_ns() if self.sim_time else time.monotonic_ns()
+
+    def arrival_clock(self) -> Any:
+        """The rclpy clock to run staleness timers on (the node's clock or a steady one)."""
+        from rclpy.clock import Clock, ClockType
+
+        return self.node.get_clock() if self.sim_time else Clock(clock_type=ClockType.STEADY_TIME)
+
+
 def synced_subscription(
     node: Any,
     sync: Any,
@@ -45,6 +75,8 @@ def synced_subscription(
     convert: Callable[[Any], Any],
     on_accepted: Callable[[str, int], None],
     on_non_finite: Callable[[str, int], None] | None = None,
+    clock: Callable[[], int] | None = None,
+    on_rejected: Callable[[str, int, str], None] | None = None,
 ) -> Any:
     """A contract-QoS subscription that feeds one channel of a stamp synchroniser
     (``rov_msgs_py.sample_sync.StampSynchronizer``).
@@ -52,7 +84,9 @@ def synced_subscription(
     A non-finite message is rejected before the synchroniser sees its stamp (a NaN with a bogus
     far-future stamp must not move any stamp floor) and reported to ``on_non_finite`` (default:
     a throttled warning); an unconvertible message or a stamp the synchroniser refuses (duplicate,
-    out of order) is logged and dropped; an accepted one calls ``on_accepted(channel, t_ns)``.
+    out of order, late, stamped too far ahead of / behind ``clock()``, the receiver's clock) is
+    logged (throttled), reported to ``on_rejected(channel, t_ns, reason)`` and dropped; an
+    accepted one calls ``on_accepted(channel, t_ns)``.
     """
     import time
 
@@ -73,12 +107,15 @@ def synced_subscription(
         except ValueError as exc:
             node.get_logger().warning(f"{channel}: {exc}", throttle_duration_sec=1.0)
             return
-        result = sync.add(channel, t_ns, value, time.monotonic_ns())
+        clock_ns = None if clock is None else clock()
+        result = sync.add(channel, t_ns, value, time.monotonic_ns(), clock_ns)
         if not result.accepted:
             node.get_logger().warning(
                 f"{channel}: stamp {t_ns} ns rejected ({result.reason})",
                 throttle_duration_sec=1.0,
             )
+            if on_rejected is not None:
+                on_rejected(channel, t_ns, result.reason)
             return
         on_accepted(channel, t_ns)
 

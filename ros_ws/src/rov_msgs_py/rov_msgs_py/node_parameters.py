@@ -33,6 +33,15 @@ EXIT_CONFIG_ERROR = 2
 LOCKSTEP_SYNC_TIMEOUT_S = 5.0
 REALTIME_SYNC_TIMEOUT_S = 0.5
 LOCKSTEP_WRENCH_TIMEOUT_S = 30.0
+# The safety filter's wait for the nominal wrench of an odometry sample (steady clock, from the
+# odometry's arrival). Realtime: well under one 15 Hz sample period, so that the command always
+# goes out within the sample (a late nominal is replaced, docs/nodes.md); lockstep: the long
+# wait, so that results stay deterministic (the simulator is the deadline authority).
+REALTIME_NOMINAL_DEADLINE_S = 0.02
+# Stamp plausibility (docs/nodes.md, time and staleness): a message stamped more than one sample
+# period ahead of the receiver's clock, or more than STAMP_WINDOW_S behind it, is rejected.
+DEFAULT_SAMPLE_RATE_HZ = 15.0
+STAMP_WINDOW_S = 1.0
 
 
 class ConfigError(ValueError):
@@ -153,6 +162,29 @@ def declare_sync_timeout(node: Any, name: str, description: str) -> float:
     )
 
 
+def declare_stamp_checks(node: Any, sample_rate_hz: float | None = None) -> tuple[int, int]:
+    """``future_stamp_tolerance_s`` (default one sample period) and ``stamp_window_s`` (default
+    STAMP_WINDOW_S): the (future tolerance, max age) in ns a StampSynchronizer checks a message's
+    stamp against the receiver's clock with."""
+    period = 1.0 / (sample_rate_hz or DEFAULT_SAMPLE_RATE_HZ)
+    tol = declare_value(
+        node,
+        "future_stamp_tolerance_s",
+        period,
+        "an input stamped more than this ahead of the receiver's clock (sim time in lockstep, "
+        "system clock in realtime) is rejected and counted [s] (default one sample period)",
+        check_positive,
+    )
+    window = declare_value(
+        node,
+        "stamp_window_s",
+        STAMP_WINDOW_S,
+        "an input stamped more than this behind the receiver's clock is rejected [s]",
+        check_positive,
+    )
+    return round(tol * 1e9), round(window * 1e9)
+
+
 def check_period_s(timeout_s: float) -> float:
     """Period of the timer that only looks for expired timeouts: a tenth of the timeout, within
     [0.02, 0.5] s. Samples are processed in the message callbacks, never by polling."""
@@ -250,6 +282,14 @@ def build(what: str, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
         raise
     except (ValueError, TypeError) as exc:
         raise ConfigError(f"{what}: {exc}") from None
+
+
+def check_non_negative(value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ValueError("must be a finite number >= 0")
+    if value < 0:
+        raise ValueError("must be >= 0")
+    return float(value)
 
 
 def check_positive(value: Any) -> float:

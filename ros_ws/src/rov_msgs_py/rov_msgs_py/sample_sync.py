@@ -17,6 +17,13 @@ all its inputs are present; if it has waited longer than the timeout (measured o
 the caller passes in, normally the steady wall clock) it is released anyway with the latest value
 seen on each missing channel and the missing channels listed, so the node can log and flag it.
 Stamps are integer nanoseconds, so equality is exact.
+
+Stamp plausibility (docs/nodes.md, "Time and staleness"): when the caller passes the receiver's
+clock (``clock_ns``: sim time in lockstep, the system clock in realtime) a message stamped more
+than ``future_tolerance_ns`` ahead of it, or more than ``max_age_ns`` behind it, is rejected and
+counted before it can touch any stamp floor. As a last resort a synchroniser whose key channel
+keeps being refused as out of order while nothing has been accepted or released for
+``timeout_ns`` resets its floors, so that one poisoned stamp cannot block it forever.
 """
 
 from __future__ import annotations
@@ -39,6 +46,9 @@ ACCEPTED = "accepted"
 REJECT_UNKNOWN_CHANNEL = "unknown_channel"
 REJECT_OUT_OF_ORDER = "out_of_order"  # stamp not newer than the newest key, or already released
 REJECT_DUPLICATE = "duplicate"  # a second message with the same stamp on the same channel
+REJECT_LATE = "late"  # a non-key message for a sample that was already released
+REJECT_FUTURE = "future_stamp"  # stamped too far ahead of the receiver's clock
+REJECT_TOO_OLD = "too_old"  # stamped too far behind the receiver's clock
 
 
 @dataclass(frozen=True)
@@ -101,6 +111,8 @@ class StampSynchronizer:
         lagged_initial: Mapping[str, Any] | None = None,
         timeout_ns: int = 500_000_000,
         max_pending: int = 64,
+        future_tolerance_ns: int | None = None,
+        max_age_ns: int | None = None,
     ) -> None:
         names = [key, *matched, *lagged]
         if len(set(names)) != len(names):
@@ -117,8 +129,13 @@ class StampSynchronizer:
         if unknown:
             raise ValueError(f"lagged_initial has channels that are not lagged: {unknown}")
         self._lagged_initial = initial
+        for name, v in (("future_tolerance_ns", future_tolerance_ns), ("max_age_ns", max_age_ns)):
+            if v is not None and v < 0:
+                raise ValueError(f"{name} = {v}: must be >= 0")
         self.timeout_ns = int(timeout_ns)
         self.max_pending = int(max_pending)
+        self.future_tolerance_ns = None if future_tolerance_ns is None else int(future_tolerance_ns)
+        self.max_age_ns = None if max_age_ns is None else int(max_age_ns)
         self._channels: dict[str, _Channel] = {n: _Channel() for n in (*self.matched, *self.lagged)}
         self._lagged_set = frozenset(self.lagged)
         self._pending: list[_Pending] = []
@@ -127,6 +144,11 @@ class StampSynchronizer:
         self.released_count = 0
         self.timed_out_count = 0
         self.expired_count = 0
+        self.reset_count = 0
+        # reason -> number of rejected messages (every reason of add(), duplicates included)
+        self.rejected: dict[str, int] = {}
+        # Timeout-clock instant of the last accepted key or released sample (reset rule).
+        self._last_progress_ns: int | None = None
 
     @property
     def last_released_ns(self) -> int | None:
@@ -150,27 +172,70 @@ class StampSynchronizer:
                     deadlines.append(arrival + self.timeout_ns)
         return min(deadlines) if deadlines else None
 
-    def add(self, channel: str, stamp_ns: int, value: Any, now_ns: int) -> AddResult:
-        """Offer one message; ``now_ns`` is the arrival time on the timeout clock."""
+    @property
+    def rejected_count(self) -> int:
+        return sum(self.rejected.values())
+
+    def _reject(self, reason: str) -> AddResult:
+        self.rejected[reason] = self.rejected.get(reason, 0) + 1
+        return AddResult(False, reason)
+
+    def check_stamp(self, stamp_ns: int, clock_ns: int | None) -> str | None:
+        """The plausibility rejection reason of a stamp against the receiver's clock, or None."""
+        if clock_ns is None:
+            return None
+        tol, age = self.future_tolerance_ns, self.max_age_ns
+        if tol is not None and stamp_ns > clock_ns + tol:
+            return REJECT_FUTURE
+        if age is not None and stamp_ns < clock_ns - age:
+            return REJECT_TOO_OLD
+        return None
+
+    def reset(self) -> None:
+        """Forget every floor, pending sample and buffered value (counters are kept)."""
+        self._pending.clear()
+        for ch in self._channels.values():
+            ch.by_stamp.clear()
+        self._last_key_stamp_ns = None
+        self._last_released_ns = None
+        self._last_progress_ns = None
+        self.reset_count += 1
+
+    def add(
+        self, channel: str, stamp_ns: int, value: Any, now_ns: int, clock_ns: int | None = None
+    ) -> AddResult:
+        """Offer one message; ``now_ns`` is the arrival time on the timeout clock, ``clock_ns``
+        the receiver's clock the stamp is checked against (None: no plausibility check)."""
         stamp_ns = int(stamp_ns)
+        now_ns = int(now_ns)
+        if channel != self.key and channel not in self._channels:
+            return self._reject(REJECT_UNKNOWN_CHANNEL)
+        implausible = self.check_stamp(stamp_ns, clock_ns)
+        if implausible is not None:
+            return self._reject(implausible)
         if channel == self.key:
-            if self._last_key_stamp_ns is not None and stamp_ns <= self._last_key_stamp_ns:
-                reason = REJECT_DUPLICATE if stamp_ns == self._last_key_stamp_ns else None
-                return AddResult(False, reason or REJECT_OUT_OF_ORDER)
-            self._pending.append(_Pending(stamp_ns, self._last_key_stamp_ns, int(now_ns), value))
+            last = self._last_key_stamp_ns
+            if last is not None and stamp_ns <= last:
+                if stamp_ns == last:
+                    return self._reject(REJECT_DUPLICATE)
+                progress = self._last_progress_ns
+                if progress is None or now_ns - progress < self.timeout_ns:
+                    return self._reject(REJECT_OUT_OF_ORDER)
+                # Blocked for a whole timeout by a floor no genuine sample can pass: start over.
+                self.reset()
+            self._pending.append(_Pending(stamp_ns, self._last_key_stamp_ns, now_ns, value))
             self._last_key_stamp_ns = stamp_ns
+            self._last_progress_ns = now_ns
             return AddResult(True, ACCEPTED)
-        ch = self._channels.get(channel)
-        if ch is None:
-            return AddResult(False, REJECT_UNKNOWN_CHANNEL)
+        ch = self._channels[channel]
         # A lagged message stamped t_{k-1} is still needed after sample k-1 was released.
         floor = self._last_released_ns
         if floor is not None:
             too_old = stamp_ns < floor if channel in self._lagged_set else stamp_ns <= floor
             if too_old:
-                return AddResult(False, REJECT_OUT_OF_ORDER)
+                return self._reject(REJECT_LATE)
         if stamp_ns in ch.by_stamp:
-            return AddResult(False, REJECT_DUPLICATE)
+            return self._reject(REJECT_DUPLICATE)
         ch.by_stamp[stamp_ns] = (value, int(now_ns))
         self._bound(ch)
         return AddResult(True, ACCEPTED)
@@ -187,6 +252,7 @@ class StampSynchronizer:
                 break
             self._pending.pop(0)
             out.append(self._release(head, missing))
+            self._last_progress_ns = now_ns
         self._expire(now_ns)
         return out
 
