@@ -48,6 +48,7 @@ _used_domains: set[int] = {int(os.environ["ROS_DOMAIN_ID"])}
 GRAPH_MODULES = {
     "test_graph_e2e",
     "test_graph_faults",
+    "test_graph_faults_realtime",
     "test_graph_realtime",
     "test_graph_scenarios",
     "test_graph_launch",
