@@ -9,21 +9,24 @@ x2 = surge velocity u) and ``/rov/wrench_nominal`` (plus ``/rov/disturbance_esti
 thrust limits. Outputs: ``/rov/wrench`` (stamped t_k, never NaN) and ``/rov/cbf/state`` (the
 labeled layout of ``rov_msgs_py.cbf_state``, ``stamp_s`` first).
 
-Faults (logged, throttled):
+Faults and degraded modes (docs/nodes.md, "The safety filter as the last line of defence"):
 
-* non-finite or out-of-order inputs never enter the computation: a non-finite message is
-  rejected before it reaches the synchroniser (so its stamp moves nothing). A sample whose
-  nominal wrench was rejected as non-finite waits like one whose nominal never came, and is
-  flagged ``input_fault = 1`` besides ``input_stale = 1`` when it times out;
-* no nominal wrench for the current odometry stamp within ``nominal_timeout_s`` (steady wall
-  clock; 5 s on sim time, where the simulator is the deadline authority, 0.5 s otherwise): the
-  nominal surge force is taken as 0 N, the filtered command is still published and
-  ``input_stale = 1``;
-* no odometry for longer than ``odometry_timeout_s`` on the node clock (sim time in lockstep):
-  every ``staleness_check_period_s`` the documented safe command, a zero wrench (thrusters idle,
-  which adds no energy; near the structure the jet reaction pushes the vehicle away from it), is
-  published stamped with the node clock, with ``input_stale = 1`` and NaN barrier values on
-  ``/rov/cbf/state``.
+* every odometry sample is acted on within ``nominal_deadline_s`` of its arrival (steady clock;
+  0.02 s in realtime, 5 s on sim time so that lockstep stays deterministic): a late nominal is
+  replaced by the last one (at most ``nominal_hold_s`` old) or zero, flag ``nominal_late``; a
+  late estimate by the last one (``estimate_hold_s``) or the worst-case bound
+  ``estimate_bound_n`` toward the structure, flag ``estimate_stale``;
+* non-finite inputs and stamps implausible against the node's clock (more than
+  ``future_stamp_tolerance_s`` ahead, ``stamp_window_s`` behind) never reach the synchroniser
+  and set ``input_rejected``; a sample whose nominal was rejected as non-finite and then missed
+  the deadline is flagged ``input_fault = 1`` as well;
+* no odometry accepted for ``odometry_timeout_s`` (from its arrival: steady clock in realtime,
+  sim time in lockstep): every ``staleness_check_period_s`` the documented safe command, a zero
+  wrench (thrusters idle, which adds no energy; near the structure the jet reaction pushes the
+  vehicle away from it), is published stamped with the node clock, with ``odometry_stale = 1``,
+  ``input_stale = 1`` and NaN barrier values on ``/rov/cbf/state``.
+
+Each degraded mode logs one line per transition, not per sample.
 """
 
 from __future__ import annotations
