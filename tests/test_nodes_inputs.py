@@ -282,3 +282,61 @@ def test_wiring_counts_follow_the_control_configuration() -> None:
     assert parse_startup_topic("/x") == ("/x", 1, 1)
     with pytest.raises(ValueError, match="topic:P:S"):
         parse_startup_topic("/x:1")
+
+
+def test_filter_late_nominal_is_held_then_zero_and_flagged(context: Any) -> None:
+    from rclpy.parameter import Parameter
+    from rov_msgs_py import cbf_state
+
+    node, wrench, state = _filter_node(
+        context, [Parameter("nominal_deadline_s", Parameter.Type.DOUBLE, 1e-6)]
+    )
+    cbs = _callbacks(node)
+    _set_clock(cbs, t_ns(0))
+    cbs["/rov/wrench_nominal"](_wrench(t_ns(0), 20.0))
+    cbs["/rov/odometry"](_odom(t_ns(0), -0.1, 0.0))
+    for k in (1, 2, 6):  # the nominal controller has stopped
+        _set_clock(cbs, t_ns(k))
+        cbs["/rov/odometry"](_odom(t_ns(k), -0.1, 0.0))
+        node._poll()
+    flags = [cbf_state.from_msg(m) for m in state.msgs]
+    # Held while at most nominal_hold_s = 0.2 s old (t1, t2), then zero (t6 is 0.4 s later).
+    assert [f["u_nom"] for f in flags] == [20.0, 20.0, 20.0, 0.0]
+    assert [f["nominal_late"] for f in flags] == [0.0, 1.0, 1.0, 1.0]
+    assert [f["input_stale"] for f in flags] == [0.0, 1.0, 1.0, 1.0]
+    assert all(f["odometry_stale"] == 0.0 and f["input_rejected"] == 0.0 for f in flags)
+    assert len(wrench.msgs) == 4
+    node.destroy_node()
+
+
+def test_filter_rejects_a_future_stamped_odometry_and_flags_it(context: Any) -> None:
+    from rov_msgs_py import cbf_state, conversions
+
+    node, wrench, state = _filter_node(context)
+    cbs = _callbacks(node)
+    for k in range(6):
+        _set_clock(cbs, t_ns(k))
+        if k == 2:  # 1e6 s ahead with a false x = -0.5 m
+            cbs["/rov/odometry"](_odom(t_ns(k) + 10**15, -0.5, 0.0))
+        cbs["/rov/odometry"](_odom(t_ns(k), -0.1, 0.0))
+        cbs["/rov/wrench_nominal"](_wrench(t_ns(k), 20.0))
+    assert [conversions.wrench_from_msg(m)[0] for m in wrench.msgs] == [t_ns(k) for k in range(6)]
+    assert node.sync.rejected == {"future_stamp": 1}
+    flags = [cbf_state.from_msg(m) for m in state.msgs]
+    assert [f["input_rejected"] for f in flags] == [0.0, 0.0, 1.0, 0.0, 0.0, 0.0]
+    assert all(f["B1f"] == pytest.approx(-0.1 + 0.08) for f in flags)  # x1 = -0.1 throughout
+    node.destroy_node()
+
+
+@pytest.mark.parametrize(
+    ("name", "value"),
+    [("nominal_deadline_s", 0.1), ("nominal_deadline_s", -1.0), ("stamp_window_s", 0.0)],
+)
+def test_filter_refuses_bad_deadline_parameters(context: Any, name: str, value: float) -> None:
+    from rclpy.parameter import Parameter
+    from rov_control.cbf_safety_filter_node import CbfSafetyFilterNode
+    from rov_msgs_py.node_parameters import ConfigError
+
+    realtime = [Parameter(name, Parameter.Type.DOUBLE, value)]
+    with pytest.raises(ConfigError, match=name):
+        CbfSafetyFilterNode(context=context, parameter_overrides=realtime)

@@ -248,3 +248,12 @@ def test_duplicates_and_single_stragglers_never_reset() -> None:
     assert sync.add("nom", t(5), "again", 10 * TIMEOUT_NS).reason in ("late", "duplicate")
     assert sync.add("nom", t(4), "old", 10 * TIMEOUT_NS).reason == "late"
     assert sync.reset_count == 0
+
+
+def test_short_deadline_keeps_an_early_matched_message_for_the_expiry() -> None:
+    sync = StampSynchronizer(key="odom", matched=("nom",), timeout_ns=20, expiry_ns=TIMEOUT_NS)
+    assert sync.add("nom", t(0), "n0", 0).accepted  # before its odometry
+    assert sync.poll(1_000) == []  # past the deadline, within the expiry: still waiting
+    sync.add("odom", t(0), 0, 1_000)
+    (s,) = sync.poll(1_000)
+    assert s.complete and s.values["nom"] == "n0"

@@ -47,6 +47,7 @@ from rov_msgs_py.node_io import ReceiverClock, lean_publisher, synced_subscripti
 from rov_msgs_py.node_parameters import (
     LOCKSTEP_SYNC_TIMEOUT_S,
     REALTIME_NOMINAL_DEADLINE_S,
+    REALTIME_SYNC_TIMEOUT_S,
     ConfigError,
     build,
     check_non_negative,
@@ -213,6 +214,9 @@ class CbfSafetyFilterNode(Node):
             timeout_ns=stamps.seconds_to_ns(self.nominal_deadline_s),
             future_tolerance_ns=future_tol_ns,
             max_age_ns=window_ns,
+            # A nominal can reach the filter before its own odometry (the writer stalled on
+            # another reader): it waits for it longer than the deadline.
+            expiry_ns=stamps.seconds_to_ns(max(self.nominal_deadline_s, REALTIME_SYNC_TIMEOUT_S)),
         )
         self._faulted_nominal: set[int] = set()
         self._last_odometry_arrival_ns: int | None = None

@@ -100,7 +100,7 @@ class StampSynchronizer:
       message on its channel carried a newer (possibly bogus, far-future) stamp;
     - a non-key message stamped after the newest key stamp waits for its key in a pending set
       bounded to ``max_pending`` per channel (the farthest-future entry goes first) and expires
-      after ``timeout_ns`` if no key message with its stamp arrived.
+      after ``expiry_ns`` (default ``timeout_ns``) if no key message with its stamp arrived.
     """
 
     def __init__(
@@ -113,6 +113,7 @@ class StampSynchronizer:
         max_pending: int = 64,
         future_tolerance_ns: int | None = None,
         max_age_ns: int | None = None,
+        expiry_ns: int | None = None,
     ) -> None:
         names = [key, *matched, *lagged]
         if len(set(names)) != len(names):
@@ -133,6 +134,9 @@ class StampSynchronizer:
             if v is not None and v < 0:
                 raise ValueError(f"{name} = {v}: must be >= 0")
         self.timeout_ns = int(timeout_ns)
+        # How long a non-key message stamped ahead of the newest key waits for it (default the
+        # timeout; longer for a short-deadline consumer whose key may arrive after the others).
+        self.expiry_ns = self.timeout_ns if expiry_ns is None else int(expiry_ns)
         self.max_pending = int(max_pending)
         self.future_tolerance_ns = None if future_tolerance_ns is None else int(future_tolerance_ns)
         self.max_age_ns = None if max_age_ns is None else int(max_age_ns)
@@ -169,7 +173,7 @@ class StampSynchronizer:
         for ch in self._channels.values():
             for stamp, (_v, arrival) in ch.by_stamp.items():
                 if self._ahead_of_key(stamp):
-                    deadlines.append(arrival + self.timeout_ns)
+                    deadlines.append(arrival + self.expiry_ns)
         return min(deadlines) if deadlines else None
 
     @property
@@ -323,7 +327,7 @@ class StampSynchronizer:
             stale = [
                 s
                 for s, (_v, arrival) in ch.by_stamp.items()
-                if self._ahead_of_key(s) and now_ns - arrival >= self.timeout_ns
+                if self._ahead_of_key(s) and now_ns - arrival >= self.expiry_ns
             ]
             for s in stale:
                 del ch.by_stamp[s]
