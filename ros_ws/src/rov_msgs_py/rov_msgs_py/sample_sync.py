@@ -189,7 +189,13 @@ class StampSynchronizer:
         if clock_ns is None:
             return None
         tol, age = self.future_tolerance_ns, self.max_age_ns
-        if tol is not None and stamp_ns > clock_ns + tol:
+        # Ahead of the clock or of the newest accepted key, whichever is later: in lockstep the
+        # receiver's /clock can trail the samples it gates (a lost or late /clock message), and a
+        # genuine sample is never more than one period after the previous one.
+        ahead_of = (
+            clock_ns if self._last_key_stamp_ns is None else max(clock_ns, self._last_key_stamp_ns)
+        )
+        if tol is not None and stamp_ns > ahead_of + tol:
             return REJECT_FUTURE
         if age is not None and stamp_ns < clock_ns - age:
             return REJECT_TOO_OLD
