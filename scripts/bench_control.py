@@ -11,13 +11,14 @@ with ``nan`` for the realtime factor if rov_sim.closed_loop is not importable.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import math
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
+from rov_bringup import cli
 from rov_control.cbf_filter import CbfParams, CbfSafetyFilter, closed_form_safe_input, input_bounds
 
 REPO = Path(__file__).resolve().parents[1]
@@ -87,7 +88,7 @@ def inprocess_realtime_factor(duration_s: float = 10.0) -> float:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = cli.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=5000)
     ap.add_argument("--cvxpy-steps", type=int, default=500)
     ap.add_argument("--loop-duration-s", type=float, default=10.0)
@@ -113,4 +114,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(cli.run(main))

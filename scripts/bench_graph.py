@@ -30,6 +30,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from rov_bringup import cli
 
 SCRIPTS = Path(__file__).resolve().parent
 REPO = SCRIPTS.parent
@@ -138,7 +139,7 @@ def _stats(x: np.ndarray) -> dict[str, float]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    p = cli.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--scenario", type=Path, default=REPO / "scenarios" / "paper.yaml")
     p.add_argument("--lockstep-s", type=float, default=60.0)
     p.add_argument("--realtime-s", type=float, default=20.0)
@@ -218,4 +219,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(cli.run(main))

@@ -11,16 +11,17 @@ Usage: scripts/bench_plant.py [--duration 60] [--scenario scenarios/paper.yaml]
 
 from __future__ import annotations
 
-import argparse
 import copy
 import cProfile
 import io
 import pstats
+import sys
 import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from rov_bringup import cli
 from rov_bringup.scenario import Scenario, load_scenario, scenario_from_dict
 from rov_sim.plant import Plant
 
@@ -58,7 +59,7 @@ def run(scenario: Scenario, duration_s: float) -> tuple[float, float]:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = cli.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=60.0, help="simulated seconds per case")
     ap.add_argument("--scenario", type=Path, default=REPO / "scenarios" / "paper.yaml")
     args = ap.parse_args()
@@ -85,4 +86,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(cli.run(main))

@@ -18,12 +18,13 @@ many samples of measurement latency) and tell the sampled filter the same.
 
 from __future__ import annotations
 
-import argparse
 import copy
 import json
 import sys
 from pathlib import Path
 from typing import Any
+
+from rov_bringup import cli
 
 CONTROLLERS = ("nominal", "paper_cbf", "sampled_cbf")
 METRIC_KEYS = (
@@ -113,7 +114,7 @@ def plot(
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p = cli.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("scenario", type=Path)
     p.add_argument("--out", type=Path, default=None, help="output directory (runs/compare_<name>)")
     p.add_argument("--duration", type=float, default=None, help="override duration_s [s]")
@@ -186,4 +187,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(cli.run(main))

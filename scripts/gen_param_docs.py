@@ -8,10 +8,10 @@ the same metadata that validates scenario files and declares the nodes' ROS para
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
+from rov_bringup import cli
 from rov_bringup.scenario import Scenario
 from rov_control.controller_params import ControlParams
 from rov_control.reference import ReferenceParams
@@ -42,7 +42,7 @@ def render() -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p = cli.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--check", action="store_true")
     args = p.parse_args(argv)
     text = render()
@@ -57,4 +57,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(cli.run(main))

@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from rov_bringup import cli
 from rov_bringup.figures import write_all_figures
 from rov_bringup.metrics import compute_metrics, json_safe, write_summary
 
@@ -49,9 +50,20 @@ def load_npz(path: Path) -> dict[str, np.ndarray]:
 
 
 def _is_bag(path: Path) -> bool:
+    """A .mcap file, a bag directory, or a run directory holding ``bag/``."""
     if path.is_file():
         return path.suffix == ".mcap"
+    if path.is_dir() and not any(path.glob("*.mcap")) and (path / "bag").is_dir():
+        path = path / "bag"
     return path.is_dir() and any(path.glob("*.mcap"))
+
+
+def _run_dir(path: Path) -> Path:
+    """The run directory of RUN_DIR, RUN_DIR/bag, RUN_DIR/bag/bag_0.mcap or a .npz file."""
+    run_dir = path if path.is_dir() else path.parent
+    if run_dir.name == "bag" and (run_dir.parent / "scenario.yaml").is_file():
+        run_dir = run_dir.parent
+    return run_dir
 
 
 def load_bag(path: Path) -> Mapping[str, np.ndarray]:
@@ -112,7 +124,7 @@ def _health_from_summary(run_dir: Path) -> dict[str, Any]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap = cli.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("run", type=Path, help="run directory, timeseries.npz or bag")
     ap.add_argument("--out", type=Path, default=None, help="figure directory (default: RUN_DIR)")
     ap.add_argument("--delta-2", type=float, default=None, help="lower band edge [m]")
@@ -126,21 +138,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = ap.parse_args(argv)
 
     run: Path = args.run
-    run_dir = run if run.is_dir() else run.parent
+    if not run.exists():
+        raise FileNotFoundError(f"{run}: no such run directory, timeseries.npz or bag")
+    run_dir = _run_dir(run)
     series = load_series(run, args.loader)
     sc_d2, sc_d1 = _band_from_scenario(run_dir)
     d2 = next(v for v in (args.delta_2, sc_d2, PAPER_DELTA_2_M) if v is not None)
     d1 = next(v for v in (args.delta_1, sc_d1, PAPER_DELTA_1_M) if v is not None)
     health = _health_from_summary(run_dir)
     metrics = compute_metrics(
-        series,
+        {k: v for k, v in series.items() if not k.startswith("extra_")},
         float(d2),
         float(d1),
         observer_step_time_s=args.observer_step_time,
         observer_step_n=args.observer_step_n,
         settling_window_s=args.settling_window,
         wall_time_s=health.get("wall_time_s"),
-        missed_deadlines=int(health.get("missed_deadlines", 0)),
+        missed_deadlines=health.get("missed_deadlines"),
     )
     if not args.no_figures:
         out = args.out or run_dir
@@ -154,4 +168,4 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(cli.run(main))

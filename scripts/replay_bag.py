@@ -42,13 +42,14 @@ import time
 from pathlib import Path
 from typing import Any
 
+from rov_bringup import cli
 from rov_msgs_py import mcap_io, qos, topics
 
 CLOCK_TOPIC = topics.CLOCK
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    p = cli.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("bag", type=Path, help="bag directory or .mcap file")
     p.add_argument("--rate", type=float, default=1.0, help="time scale, > 0 (2 = twice as fast)")
     p.add_argument("--topics", nargs="+", default=None, help="topics to replay (default: all)")
@@ -331,4 +332,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(cli.run(main))

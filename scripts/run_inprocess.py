@@ -13,12 +13,13 @@ import json
 import sys
 from pathlib import Path
 
+from rov_bringup import cli
 from rov_bringup.closed_loop import run_closed_loop, write_run
 from rov_bringup.scenario import load_scenario
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap = cli.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("scenario", type=Path, help="scenario YAML (see scenarios/)")
     ap.add_argument("--out", type=Path, default=None, help="output directory")
     ap.add_argument("--seed", type=int, default=None, help="override the scenario seed")
@@ -67,4 +68,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(cli.run(main))

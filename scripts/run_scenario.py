@@ -8,7 +8,8 @@ Leaves in DIR: ``scenario.yaml`` (the exact scenario, overrides applied), ``para
 (the ROS params files), ``logs/<node>.log``, ``bag/`` (rosbag2 MCAP + metadata.yaml),
 ``summary.json`` and ``timeseries.npz`` computed from the bag, and the Fig. 2/3/4 PNGs.
 Exit code 0 when every node lived to the end and the outputs were written, 1 otherwise, 130
-on Ctrl-C. See docs/running.md.
+on Ctrl-C, 143 on SIGTERM (both a clean stop with the summary written), 2 on a user error (one
+line on stderr). See docs/running.md.
 """
 
 from __future__ import annotations
@@ -19,13 +20,13 @@ import sys
 import time
 from pathlib import Path
 
-from rov_bringup import graph_run, params_files
+from rov_bringup import cli, graph_run, params_files
 from rov_bringup.bag_series import write_outputs
 from rov_msgs_py import mcap_io
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    p = cli.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("scenario", type=Path, help="scenario YAML (scenarios/*.yaml)")
     p.add_argument("--mode", choices=params_files.TIME_MODES, default="lockstep")
     p.add_argument(
@@ -46,6 +47,14 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     return args
 
 
+def _exit_code(result: graph_run.GraphRunResult) -> int:
+    if result.interrupted_by == "SIGINT":
+        return 130
+    if result.interrupted_by == "SIGTERM":
+        return 143
+    return 0 if result.ok else 1
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     out = args.out or Path("runs") / f"{args.scenario.stem}_{time.strftime('%Y%m%d_%H%M%S')}"
@@ -59,49 +68,63 @@ def main(argv: list[str] | None = None) -> int:
             domain_id=args.domain_id,
             progress=not args.quiet,
         )
-    except (ValueError, FileExistsError) as exc:  # a user error: one line, nothing started
-        print(f"run_scenario: {exc}", file=sys.stderr)
+    except (ValueError, FileExistsError, FileNotFoundError) as exc:  # a user error: one line
+        print(f"run_scenario: {cli.one_line(exc)}", file=sys.stderr)
         return 2
-    # A recorder that had to be killed leaves only its .part file: recover what it wrote.
-    try:
-        report = mcap_io.ensure_bag_closed(result.bag_dir)
-    except (FileNotFoundError, ValueError) as exc:
-        report = None
-        print(f"bag: {exc}", file=sys.stderr)
-    if report is not None:
-        print(f"bag recovered: {report.line()}", file=sys.stderr)
+    # The failure first, before any post-processing can fail or take long.
+    if not result.ok:
+        print("FAILED: " + "; ".join(result.failures), file=sys.stderr, flush=True)
     print(f"domain {result.domain_id}; logs in {out / 'logs'}", file=sys.stderr)
     for name, cpu in result.cpu.items():
         print(
             f"  {name:<11} exit {result.exit_codes[name]!s:>4}  cpu {cpu['total_s']:7.2f} s",
             file=sys.stderr,
         )
-    if not result.bag_dir.joinpath("metadata.yaml").is_file():
-        print("no closed bag was written: " + "; ".join(result.failures), file=sys.stderr)
-        return 130 if "interrupted (Ctrl-C)" in result.failures else 1
-    summary = write_outputs(
-        result.bag_dir,
-        result.scenario_file,
-        out,
-        runner=f"graph_{args.mode}",
-        extra={
-            "graph_ok": result.ok,
-            "graph_failures": result.failures,
-            "node_exit_codes": result.exit_codes,
-            "node_cpu_s": {n: round(c["total_s"], 3) for n, c in result.cpu.items()},
-            "ros_domain_id": result.domain_id,
-        },
-        figures=not args.no_figures,
-    )
+    extra: dict[str, object] = {
+        "graph_ok": result.ok,
+        "graph_failures": result.failures,
+        "node_failures": result.node_failures,
+        "interrupted_by": result.interrupted_by,
+        "node_exit_codes": result.exit_codes,
+        "node_cpu_s": {n: round(c["total_s"], 3) for n, c in result.cpu.items()},
+        "ros_domain_id": result.domain_id,
+        "bag_recovered": None,
+    }
+    # A recorder that had to be killed leaves only its .part file: recover what it wrote, and
+    # compute the summary from that.
+    try:
+        report = mcap_io.ensure_bag_closed(result.bag_dir)
+    except (OSError, ValueError) as exc:
+        report = None
+        extra["bag_error"] = cli.one_line(exc)
+        print(f"bag: {cli.one_line(exc)}", file=sys.stderr)
+    if report is not None:
+        extra["bag_recovered"] = report.line()
+        print(f"bag recovered: {report.line()}", file=sys.stderr)
+    try:
+        summary = write_outputs(
+            result.bag_dir,
+            result.scenario_file,
+            out,
+            runner=f"graph_{args.mode}",
+            extra=extra,
+            figures=not args.no_figures,
+        )
+    except (OSError, ValueError) as exc:  # no usable bag: still a summary of the graph run
+        extra["postprocessing_error"] = cli.one_line(exc)
+        extra["runner"] = f"graph_{args.mode}"
+        (out / "summary.json").write_text(json.dumps(extra, indent=1, default=str) + "\n")
+        print(f"post-processing failed: {cli.one_line(exc)}", file=sys.stderr)
+        print(f"wrote {out / 'summary.json'} (graph only)", file=sys.stderr)
+        return _exit_code(result) or 1
     keys = ("t_enter_s", "time_in_band_after_entry", "max_violation_m", "rms_error_m")
     keys += ("filter_active_fraction", "missed_deadlines", "realtime_factor")
     print(json.dumps({k: summary.get(k) for k in keys}, indent=1))
     print(f"wrote {out}", file=sys.stderr)
     if not result.ok:
         print("FAILED: " + "; ".join(result.failures), file=sys.stderr)
-        return 130 if "interrupted (Ctrl-C)" in result.failures else 1
-    return 0
+    return _exit_code(result)
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(cli.run(main))

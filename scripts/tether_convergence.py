@@ -25,6 +25,7 @@ import sys
 import time
 
 import numpy as np
+from rov_bringup import cli
 from scipy.optimize import brentq
 
 G = 9.82  # Tab. III
@@ -101,7 +102,7 @@ def run_one(n_segments: int, ea_scale: float, step_s: float, scheme: str, durati
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap = cli.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="60 s climb, skip the full-EA rows")
     ap.add_argument("--worker", nargs=5, help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -152,4 +153,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(cli.run(main))

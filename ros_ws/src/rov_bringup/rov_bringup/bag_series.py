@@ -87,9 +87,12 @@ def sim_status(bag: str | Path) -> dict[str, Any] | None:
     return status
 
 
-def series_from_bag(bag: str | Path) -> dict[str, np.ndarray]:
-    """The Series (docs/CONTRACTS.md) of a bag: one row per /rov/odometry stamp."""
-    per_topic = topic_series.load_series(bag)
+def series_from_bag(
+    bag: str | Path, invalid: dict[str, int] | None = None
+) -> dict[str, np.ndarray]:
+    """The Series (docs/CONTRACTS.md) of a bag: one row per /rov/odometry stamp. Recorded
+    messages that are invalid for their topic are skipped and counted in ``invalid``."""
+    per_topic = topic_series.load_series(bag, invalid=invalid)
     odom = per_topic.get(topics.ROV_ODOMETRY)
     if odom is None or odom["t_ns"].size == 0:
         raise ValueError(f"{bag}: no {topics.ROV_ODOMETRY} messages; cannot build the sample grid")
@@ -170,7 +173,14 @@ def write_outputs(
     out = Path(out_dir)
     scenario = load_scenario(scenario_file)
     params = control_params(scenario)
-    series = series_from_bag(bag)
+    invalid: dict[str, int] = {}
+    series = series_from_bag(bag, invalid)
+    if invalid:
+        print(
+            "invalid recorded messages skipped: "
+            + ", ".join(f"{t} {n}" for t, n in sorted(invalid.items())),
+            file=sys.stderr,
+        )
     status = sim_status(bag) or {}
     step_t, step_n, window = observer_step(scenario, series)
     wall = status.get("wall_time_s")
@@ -182,7 +192,9 @@ def write_outputs(
         observer_step_n=step_n,
         settling_window_s=window,
         wall_time_s=float(wall) if wall else None,
-        missed_deadlines=int(status.get("missed_deadlines", 0)),
+        missed_deadlines=(
+            int(status["missed_deadlines"]) if "missed_deadlines" in status else None
+        ),
     )
     if "realtime_factor" in status:
         metrics["realtime_factor"] = status["realtime_factor"]
@@ -197,6 +209,7 @@ def write_outputs(
         "bag": str(Path(bag).name),
         "bag_message_counts": dict(sorted(info.counts.items())),
         "sim_status": status,
+        "invalid_messages": dict(sorted(invalid.items())),
     }
     meta.update(extra or {})
     np.savez_compressed(out / "timeseries.npz", **series)

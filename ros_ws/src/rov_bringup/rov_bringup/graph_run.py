@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from rov_msgs_py import wiring
+from rov_msgs_py import topics, wiring
 
 from rov_bringup.monitor import GraphMonitor
 from rov_bringup.params_files import (
@@ -35,6 +35,30 @@ def format_progress(t_s: float, total_s: float, wall_s: float, width: int = 30) 
     )
 
 
+# Each node's answer to its inputs, for the realtime liveness watchdog: a node whose output topic
+# has been silent for ``watchdog_samples`` sample periods while every one of its input topics
+# delivered is a failure (a node starved by a silent upstream node is not blamed for it).
+NODE_OUTPUTS: dict[str, str] = {
+    "simulator": topics.SIM_GROUND_TRUTH,
+    "sensors": topics.ROV_ODOMETRY,
+    "reference_source": topics.ROV_REFERENCE,
+    "disturbance_observer": topics.ROV_DISTURBANCE_ESTIMATE,
+    "nominal_controller": topics.ROV_WRENCH_NOMINAL,
+    "cbf_safety_filter": topics.ROV_WRENCH,
+}
+STOP_SIGNAL_TEXT = {signal.SIGINT: "interrupted (Ctrl-C)", signal.SIGTERM: "interrupted (SIGTERM)"}
+
+
+def node_inputs(options: wiring.WiringOptions) -> dict[str, list[str]]:
+    """node -> the data topics it subscribes to (``rov_msgs_py.wiring``; the recorder aside)."""
+    out: dict[str, list[str]] = {n: [] for n in NODE_OUTPUTS}
+    for topic, (_pubs, subs) in wiring.endpoints(options).items():
+        for n in subs:
+            if n in out:
+                out[n].append(topic)
+    return out
+
+
 # ---------------------------------------------------------------- one run of the graph
 @dataclass
 class GraphRunResult:
@@ -50,6 +74,10 @@ class GraphRunResult:
     sim_status: dict[str, Any] | None
     wall_time_s: float
     sim_wall_time_s: float | None
+    # One entry per failure that names a node: {"node", "what", "wall_s" (since the simulator
+    # started; None before), "detail"}; ``failures`` holds the same as text.
+    node_failures: list[dict[str, Any]] = field(default_factory=list)
+    interrupted_by: str | None = None  # "SIGINT" | "SIGTERM" when the launcher was stopped
 
 
 @dataclass
@@ -86,6 +114,7 @@ def run_graph(
     extra_processes: Mapping[str, tuple[str, Mapping[str, Any]]] | None = None,
     allowed_exits: Iterable[str] = (),
     extra_args: Mapping[str, Sequence[str]] | None = None,
+    watchdog_samples: int | None = 15,
 ) -> GraphRunResult:
     """Run the whole graph once: params, processes, matching, simulation, clean stop.
 
@@ -94,6 +123,12 @@ def run_graph(
     maps a name to (module, params) of additional nodes started with the graph (benchmark relays),
     ``extra_args`` their command-line arguments before ``--ros-args``.
     ``allowed_exits`` names nodes whose early exit is not a failure (a fault test kills them).
+
+    Supervision (docs/running.md): a node that exits before the stop, or has to be ended with
+    SIGTERM / SIGKILL at the stop, is a failure; in realtime a node whose output topic
+    (:data:`NODE_OUTPUTS`) is silent for ``watchdog_samples`` sample periods while all its inputs
+    deliver is one too (recorded once per silence, the run goes on; None disables it). SIGINT
+    and SIGTERM to the launcher both stop the graph cleanly.
     """
     if mode not in TIME_MODES:
         raise ValueError(f"mode = {mode!r}: must be one of {TIME_MODES}")
@@ -116,30 +151,87 @@ def run_graph(
     pending_hooks = sorted(hooks.at_sim_time, key=lambda h: h[0])
     allowed = set(allowed_exits)
     failures: list[str] = []
+    node_failures: list[dict[str, Any]] = []
 
-    previous_sigint = signal.getsignal(signal.SIGINT)
+    previous = {sig: signal.getsignal(sig) for sig in STOP_SIGNAL_TEXT}
     interrupted = threading.Event()
+    stop_by: list[int] = []
 
-    def on_sigint(signum: int, frame: object) -> None:
+    def on_stop_signal(signum: int, frame: object) -> None:
+        stop_by.append(signum)
         interrupted.set()
 
     if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGINT, on_sigint)
+        for sig in STOP_SIGNAL_TEXT:
+            signal.signal(sig, on_stop_signal)
     monitor: GraphMonitor | None = None
     wall0 = time.monotonic()
     sim_started: float | None = None
     sim_ended: float | None = None
 
+    def since_start() -> float | None:
+        return None if sim_started is None else round(time.monotonic() - sim_started, 3)
+
+    def node_failed(node: str, what: str, detail: str) -> None:
+        node_failures.append(
+            {"node": node, "what": what, "wall_s": since_start(), "detail": detail}
+        )
+        when = "" if sim_started is None else f" at {since_start():.2f} s"
+        failures.append(f"{node}: {detail}{when}")
+        print(f"graph: FAILURE {node}: {detail}{when}", file=sys.stderr, flush=True)
+
+    reported_dead: set[str] = set()
+
     def dead_early() -> list[str]:
         group.reap()
-        return [
+        dead = [
             n
             for n, p in group.nodes.items()
             if not p.alive and not p.stopped_by_launcher and n not in allowed and n != "simulator"
         ]
+        for n in dead:
+            if n not in reported_dead:
+                reported_dead.add(n)
+                node_failed(n, "died", f"exited early with code {group.nodes[n].returncode}")
+        return dead
+
+    inputs_of = node_inputs(scenario.wiring)
+    period_s = 1.0 / scenario.timing.sample_rate_hz
+    silent_now: set[str] = set()
+
+    def watchdog(arrivals: Mapping[str, tuple[int, float]]) -> None:
+        """Realtime liveness: output silent for watchdog_samples periods, inputs delivering."""
+        assert sim_started is not None and watchdog_samples is not None
+        now = time.monotonic()
+        limit = watchdog_samples * period_s
+        if now - sim_started < limit + 3.0:  # start-up: the first samples are still on the way
+            return
+        for node, out_topic in NODE_OUTPUTS.items():
+            if node in allowed or not group.nodes.get(node) or not group.nodes[node].alive:
+                continue
+            _n, last = arrivals.get(out_topic, (0, 0.0))
+            last = max(last, sim_started)
+            feeding = all(
+                now - arrivals.get(t, (0, 0.0))[1] < limit for t in inputs_of[node] if t in arrivals
+            )
+            if now - last > limit and feeding:
+                if node not in silent_now:
+                    silent_now.add(node)
+                    node_failed(
+                        node,
+                        "silent",
+                        f"no {out_topic} for {now - last:.2f} s (> {watchdog_samples} samples)"
+                        " while its inputs arrived",
+                    )
+            elif now - last <= limit:
+                silent_now.discard(node)
 
     try:
         monitor = GraphMonitor(domain)
+        supervise = mode == "realtime" and watchdog_samples is not None
+        if supervise:
+            watched = set(NODE_OUTPUTS.values()) | {t for ts in inputs_of.values() for t in ts}
+            monitor.watch(sorted(watched))
         for name in wiring.GRAPH_NODES:
             if name != "simulator":
                 group.start(name, wiring.NODE_MODULES[name], files[name])
@@ -160,13 +252,14 @@ def run_graph(
         last_line = 0.0
         while True:
             if interrupted.is_set():
-                failures.append("interrupted (Ctrl-C)")
                 raise _Interrupted
             group.reap()
             dead = dead_early()
             if dead:
                 failures.append(f"node(s) died: {', '.join(dead)}")
                 raise _Interrupted
+            if supervise:
+                watchdog(monitor.arrivals())
             sim = group.nodes["simulator"]
             snap = monitor.snapshot()
             if mode == "lockstep":
@@ -195,6 +288,8 @@ def run_graph(
                 sim_ended = sim.exited_wall
                 if sim.returncode != 0:
                     failures.append(f"simulator exited with code {sim.returncode}")
+                    why = (snap.status or {}).get("error") or "see logs/simulator.log"
+                    node_failed("simulator", "exit_code", f"exit code {sim.returncode}: {why}")
                 break
             if time.monotonic() - sim_started > cap:
                 failures.append(f"run exceeded {cap:.0f} s wall")
@@ -215,6 +310,8 @@ def run_graph(
     except _Interrupted:
         pass
     finally:
+        if stop_by:
+            failures.insert(0, STOP_SIGNAL_TEXT.get(stop_by[0], "interrupted"))
         others = [n for n in group.nodes if n != "recorder"]
         group.stop(others)
         # The recorder last, so it keeps everything the others published until their end.
@@ -223,10 +320,14 @@ def run_graph(
         if monitor is not None:
             monitor.close()
         if threading.current_thread() is threading.main_thread():
-            signal.signal(signal.SIGINT, previous_sigint)
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
+    for name, sig_name in group.escalated().items():
+        node_failed(name, "killed_at_stop", f"did not stop on SIGINT; ended with {sig_name}")
     rec = group.nodes.get("recorder")
-    if rec is not None and rec.returncode not in (0, None):
-        failures.append(f"recorder exited with code {rec.returncode}")
+    if rec is not None and rec.returncode not in (0, None) and "recorder" not in group.escalated():
+        if "recorder" not in reported_dead:
+            node_failed("recorder", "exit_code", f"exited with code {rec.returncode}")
     return GraphRunResult(
         out_dir=out,
         bag_dir=bag_dir,
@@ -242,4 +343,6 @@ def run_graph(
         sim_wall_time_s=None
         if sim_started is None or sim_ended is None
         else sim_ended - sim_started,
+        node_failures=node_failures,
+        interrupted_by=signal.Signals(stop_by[0]).name if stop_by else None,
     )

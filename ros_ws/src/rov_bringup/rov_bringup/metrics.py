@@ -84,7 +84,7 @@ def compute_metrics(
     observer_step_n: float | None = None,
     settling_window_s: float | None = None,
     wall_time_s: float | None = None,
-    missed_deadlines: int = 0,
+    missed_deadlines: int | None = 0,
 ) -> dict[str, Any]:
     """docs/metrics.md metrics of one run.
 
@@ -244,7 +244,8 @@ def compute_metrics(
     out["observer_settling_s"] = observer["settling_s"]
 
     # --- lockstep health (docs/decisions.md, time) ---
-    out["missed_deadlines"] = int(missed_deadlines)
+    # None when unknown (no /sim/status recorded), never a made-up 0.
+    out["missed_deadlines"] = None if missed_deadlines is None else int(missed_deadlines)
     if wall_time_s is not None and wall_time_s > 0.0:
         out["realtime_factor"] = duration / float(wall_time_s)
         out["wall_time_s"] = float(wall_time_s)

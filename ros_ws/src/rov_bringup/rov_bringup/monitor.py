@@ -6,7 +6,7 @@ import json
 import os
 import threading
 import time
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -53,6 +53,7 @@ class GraphMonitor:
             QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT),
         )
         self.node.create_subscription(String, topics.SIM_STATUS, self._on_status, 10)
+        self._arrivals: dict[str, list[float]] = {}
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._stop = threading.Event()
@@ -81,6 +82,35 @@ class GraphMonitor:
             return
         with self._lock:
             self.state.status = status
+
+    def watch(self, topic_names: Iterable[str]) -> None:
+        """Count arrivals (and the wall time of the last) on each topic, raw (no decoding),
+        with the contract QoS: the launcher's liveness watchdog (docs/running.md)."""
+        from rov_msgs_py import mcap_io, qos
+
+        for topic in topic_names:
+            if topic in self._arrivals:
+                continue
+            self._arrivals[topic] = [0, 0.0]
+
+            def on_msg(_raw: Any, topic: str = topic) -> None:
+                with self._lock:
+                    entry = self._arrivals[topic]
+                    entry[0] += 1
+                    entry[1] = time.monotonic()
+
+            self.node.create_subscription(
+                mcap_io.message_class(topics.topic_type(topic)),
+                topic,
+                on_msg,
+                qos.to_rclpy(qos.qos_for(topic)),
+                raw=True,
+            )
+
+    def arrivals(self) -> dict[str, tuple[int, float]]:
+        """topic -> (messages received, monotonic time of the last one; 0.0 before any)."""
+        with self._lock:
+            return {t: (int(c), float(w)) for t, (c, w) in self._arrivals.items()}
 
     def counts(self, topic: str) -> tuple[int, int]:
         """(publishers, subscribers) of ``topic`` known to this participant."""

@@ -18,8 +18,12 @@ TIME_MODES = ("lockstep", "realtime")
 
 def _ros_value(value: Any) -> Any:
     """A YAML value rcl's params parser accepts: homogeneous lists (ints promoted to float)."""
-    if isinstance(value, Mapping):
-        return {str(k): _ros_value(v) for k, v in value.items()}
+    if isinstance(value, Mapping):  # rcl's parser refuses an empty mapping: leave it out
+        return {
+            str(k): _ros_value(v)
+            for k, v in value.items()
+            if not (isinstance(v, Mapping) and not v)
+        }
     if isinstance(value, list | tuple):
         items = [_ros_value(v) for v in value]
         nums = [v for v in items if isinstance(v, int | float) and not isinstance(v, bool)]

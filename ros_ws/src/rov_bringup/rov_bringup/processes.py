@@ -38,6 +38,8 @@ class NodeProcess:
     cpu_system_s: float = 0.0
     stopped_by_launcher: bool = False
     exited_wall: float | None = None
+    # The signal of :meth:`ProcessGroup.stop` that finally ended the node (SIGINT = clean).
+    stop_signal: int | None = None
 
     @property
     def pid(self) -> int:
@@ -178,6 +180,17 @@ class ProcessGroup:
             for n in live:
                 self.signal(n, sig)
             self.wait(live, timeout)
+            for n in live:
+                if not self.nodes[n].alive:
+                    self.nodes[n].stop_signal = sig
+
+    def escalated(self) -> dict[str, str]:
+        """Nodes that did not end on SIGINT at the stop: name -> the signal that ended them."""
+        return {
+            n: signal.Signals(p.stop_signal).name
+            for n, p in self.nodes.items()
+            if p.stop_signal is not None and p.stop_signal != signal.SIGINT
+        }
 
     def cpu_report(self) -> dict[str, dict[str, float]]:
         self.reap()

@@ -1,9 +1,10 @@
 """Scenario files: one YAML document per run, read into a plain mapping.
 
 A scenario file states the whole run (plant, reference, control). This module only reads it:
-YAML 1.2 floats (``6.4e10`` is a number, as every scenario author expects), an empty file is an
-empty scenario, and ``base: other.yaml`` inherits from another file key by key. What the keys
-mean and which values are allowed is the business of the sections that own them
+YAML 1.2 floats (``6.4e10`` is a number, as every scenario author expects), an empty file or an
+empty section (``control: {}``, ``control:``) is refused as the mistake it almost always is (omit
+a section to get its defaults), and ``base: other.yaml`` inherits from another file key by key.
+What the keys mean and which values are allowed is the business of the sections that own them
 (``rov_msgs_py.param_schema``). No ROS imports.
 """
 
@@ -77,12 +78,19 @@ def read_scenario_dict(path: str | Path, _chain: tuple[Path, ...] = ()) -> dict[
         mark = getattr(exc, "problem_mark", None)
         where = f" line {mark.line + 1}" if mark is not None else ""
         raise ScenarioFileError(f"scenario file {path}:{where} is not valid YAML") from None
-    d = {} if d is None else d
+    if d is None:
+        raise ScenarioFileError(f"scenario file {path}: is empty (no scenario in it)")
     if not isinstance(d, Mapping):
         raise ScenarioFileError(
             f"scenario file {path}: must hold a mapping, got {type(d).__name__}"
         )
     d = dict(d)
+    for key, value in d.items():
+        if value is None or (isinstance(value, Mapping) and not value):
+            raise ScenarioFileError(
+                f"scenario.{key} = {value!r} in {path}: an empty section; give its keys or"
+                " leave it out for the defaults"
+            )
     base = d.pop("base", None)
     if base is None:
         return d

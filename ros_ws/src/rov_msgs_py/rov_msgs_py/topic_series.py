@@ -61,15 +61,24 @@ def load_series(
     *,
     on_corrupt: str = "raise",
     stats: mcap_io.ReadStats | None = None,
+    invalid: dict[str, int] | None = None,
 ) -> dict[str, dict[str, np.ndarray]]:
     """Per-topic numpy series of a bag directory (or .mcap file).
 
     A damaged bag raises `mcap_io.BagCorruptError` (one line) before any value is used;
     on_corrupt='skip' drops CRC-failing chunks instead and counts them in `stats`.
+    A message that decodes but is not valid for its topic (an unknown frame_id, a malformed
+    /rov/cbf/state) is skipped and counted per topic in ``invalid`` (when given), never fatal:
+    one bad recorded message must not cost the rest of the run.
     """
     rows: dict[str, list[dict[str, Any]]] = {}
     for m in mcap_io.read_bag(path, topics, on_corrupt=on_corrupt, stats=stats):
-        r = _rows(m.msg_type, m.msg)
+        try:
+            r = _rows(m.msg_type, m.msg)
+        except (ValueError, IndexError, KeyError, AttributeError):
+            if invalid is not None:
+                invalid[m.topic] = invalid.get(m.topic, 0) + 1
+            continue
         if r is None:
             continue
         r["log_time_ns"] = m.log_time_ns

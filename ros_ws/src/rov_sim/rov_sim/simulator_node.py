@@ -31,6 +31,18 @@ but never changes it.
 Realtime: the plant is integrated against the wall clock in steps of 1 / ``realtime_rate_hz``,
 with the latest ``/rov/wrench`` held; stamps are the system clock; a tick that has to catch up
 more than one step counts as a missed deadline.
+
+Command integrity (docs/running.md, securing the graph): ``/rov/wrench`` is applied only while
+every writer matched to the simulator's subscription belongs to the node ``wrench_source_node``
+(the safety filter). rclpy 7.1 (Jazzy) gives no publisher GID in a message's MessageInfo, so a
+message cannot be attributed to its writer; while any other writer is matched (DDS match count
+above the configured node's publishers in the graph, or a publisher of another node in the
+graph), every ``/rov/wrench`` is refused and the thrusters are commanded zero (the filter's own
+safe command), with one warning naming the foreign node(s). Every accepted wrench is clipped to
+``wrench_limits``; in realtime only stamps within ``realtime_max_command_age_s`` of the system
+clock are accepted, and a held wrench older than that is replaced by zero. A plant integration
+error (a MoorDyn failure, a non-finite or diverged state) ends the run: error log, a
+``/sim/status`` with ``ok: false`` and ``error``, exit code 1.
 """
 
 from __future__ import annotations
@@ -72,6 +84,10 @@ from rov_sim.plant import DISTURBANCE_KEYS, Plant
 from rov_sim.plant_config import PlantConfig, load_plant_config
 
 NODE_NAME = "simulator"
+# docs/decisions.md D16 (scenario control.thrust_limits): N, N, N, N m, N m, N m.
+DEFAULT_WRENCH_LIMITS = (500.0, 500.0, 500.0, 100.0, 100.0, 100.0)
+# A vehicle position farther than this from the origin is a diverged integration.
+MAX_POSITION_M = 1.0e4
 TIME_MODES = ("lockstep", "realtime")
 # Lockstep: samples advance in the /rov/wrench callback; this timer only drives the start-up
 # wait, the resend and the deadline, so it can be coarse.
@@ -168,6 +184,30 @@ class SimulatorNode(Node):
             "lockstep: extra wall-clock wait after discovery for the DDS matches [s]",
             lambda v: v if isinstance(v, float) and v >= 0 else _raise("must be a number >= 0"),
         )
+        self.wrench_source_node = declare_value(
+            self,
+            "wrench_source_node",
+            "cbf_safety_filter",
+            "the only node whose /rov/wrench is applied ('' = any publisher)",
+            lambda v: v if isinstance(v, str) else _raise("must be a node name or ''"),
+        )
+        self.wrench_limits = np.array(
+            declare_value(
+                self,
+                "wrench_limits",
+                list(DEFAULT_WRENCH_LIMITS),
+                "|tau_i| bound of an applied /rov/wrench [N, N m], 6 values",
+                _check_limits,
+            )
+        )
+        self.max_command_age_s = declare_value(
+            self,
+            "realtime_max_command_age_s",
+            0.5,
+            "realtime: a /rov/wrench stamped more than this before (or 0.05 s after) the system"
+            " clock is refused, and a held one that old is replaced by zero [s]",
+            check_positive,
+        )
         self.scenario = build("scenario_file", load_scenario_with_seed, path, seed)
         self.startup_topics = declare_value(
             self,
@@ -213,6 +253,16 @@ class SimulatorNode(Node):
         self._finish_at: float | None = None
         self._rt_start_ns = 0
         self._resend_ns = 0
+        self.error: str | None = None
+        self.wrench_refused = 0
+        self.wrench_clipped = 0
+        self.wrench_stale = 0
+        self.foreign_publishers: list[str] = []
+        self._warned_foreign: set[str] = set()
+        self._sources_checked_ns = -1
+        self._sources_matched = -1
+        self._sources_ok = True
+        self._tau_wall_ns: int | None = None
 
         sim_qos = qos.to_rclpy(qos.qos_for(topics.SIM_GROUND_TRUTH))
         self._clock_pub = lean_publisher(
@@ -230,7 +280,7 @@ class SimulatorNode(Node):
         self._status_pub = lean_publisher(
             self, String, topics.SIM_STATUS, qos.to_rclpy(qos.DIAGNOSTIC)
         )
-        lean_subscription(
+        self._wrench_sub = lean_subscription(
             self,
             WrenchStamped,
             topics.ROV_WRENCH,
@@ -259,9 +309,60 @@ class SimulatorNode(Node):
         # The wrench that acted over the interval ending at t_k (achieved by the thrusters).
         self._achieved_pub.publish(conversions.wrench_to_msg(t_ns, out.tau_thrust))
 
-    def _step_plant(self, k: int) -> None:
+    def _step_plant(self, k: int) -> bool:
+        """One ZOH interval; False (and the run ends with an error status) if the plant failed."""
         dt_s = (sample_time_ns(k + 1, self.rate_hz) - sample_time_ns(k, self.rate_hz)) * 1e-9
-        self.plant.step(self.tau, dt_s)
+        t_s = sample_time_ns(k, self.rate_hz) * 1e-9
+        try:
+            out = self.plant.step(self.tau, dt_s)
+        except (RuntimeError, FloatingPointError, ValueError) as exc:
+            self._fail(f"plant integration failed at t = {t_s:.4f} s: {exc}")
+            return False
+        eta = np.asarray(out.eta) if out is not None else np.zeros(6)
+        if not np.all(np.isfinite(eta)) or np.max(np.abs(eta[:3])) > MAX_POSITION_M:
+            self._fail(f"plant state diverged at t = {t_s:.4f} s: eta[:3] = {eta[:3].tolist()}")
+            return False
+        return True
+
+    # ------------------------------------------------------------------ command integrity
+    def _wrench_sources_ok(self) -> bool:
+        """True while every writer matched to /rov/wrench belongs to ``wrench_source_node``."""
+        if not self.wrench_source_node:
+            return True
+        matched = self._wrench_sub.get_publisher_count()
+        now = time.monotonic_ns()
+        if matched == self._sources_matched and now - self._sources_checked_ns < 500_000_000:
+            return self._sources_ok
+        self._sources_matched, self._sources_checked_ns = matched, now
+        infos = self.get_publishers_info_by_topic(topics.ROV_WRENCH)
+        own = sum(1 for i in infos if i.node_name == self.wrench_source_node)
+        foreign = sorted(
+            {f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos}
+            - {f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos
+               if i.node_name == self.wrench_source_node}
+        )  # fmt: skip
+        if matched > own and not foreign:
+            foreign = [f"{matched - own} unidentified writer(s)"]
+        self.foreign_publishers = sorted(set(self.foreign_publishers) | set(foreign))
+        new = [f for f in foreign if f not in self._warned_foreign]
+        if new:
+            self._warned_foreign.update(new)
+            self.get_logger().error(
+                f"/rov/wrench: publisher(s) {', '.join(new)} besides {self.wrench_source_node!r}:"
+                " every /rov/wrench is refused and the thrusters held at zero while they exist"
+            )
+        self._sources_ok = not foreign
+        return self._sources_ok
+
+    def _clip(self, tau: np.ndarray) -> np.ndarray:
+        clipped = np.clip(tau, -self.wrench_limits, self.wrench_limits)
+        if np.any(clipped != tau):
+            self.wrench_clipped += 1
+            self.get_logger().warning(
+                f"/rov/wrench {tau.tolist()} clipped to the limits {self.wrench_limits.tolist()}",
+                throttle_duration_sec=1.0,
+            )
+        return clipped
 
     # ------------------------------------------------------------------ lockstep
     def _graph_ready(self) -> bool:
@@ -299,7 +400,8 @@ class SimulatorNode(Node):
 
     def _advance(self) -> None:
         self._waiting = False
-        self._step_plant(self.k)
+        if not self._step_plant(self.k):
+            return
         if self.k + 1 >= self.n_samples:
             self._finish()
         else:
@@ -316,8 +418,26 @@ class SimulatorNode(Node):
                 "/rov/wrench: non-finite wrench rejected", throttle_duration_sec=1.0
             )
             return
+        if self.done or self._finish_at is not None:
+            return
+        trusted = self._wrench_sources_ok()
+        if not trusted:
+            self.wrench_refused += 1
+            tau = np.zeros(6)  # the filter's safe command: thrusters off
+        else:
+            tau = self._clip(tau)
         if self.time_mode == "realtime":
+            if trusted:
+                age_ns = self.get_clock().now().nanoseconds - t_ns
+                if age_ns > self.max_command_age_s * 1e9 or age_ns < -50_000_000:
+                    self.wrench_stale += 1
+                    self.get_logger().warning(
+                        f"/rov/wrench stamped {age_ns * 1e-9:+.3f} s before now refused",
+                        throttle_duration_sec=1.0,
+                    )
+                    return
             self.tau = tau
+            self._tau_wall_ns = time.monotonic_ns()
             return
         if not self._waiting or t_ns != self._expected_stamp_ns():
             return  # a late answer to a sample already advanced past, or a stray stamp
@@ -375,9 +495,19 @@ class SimulatorNode(Node):
         elapsed_ns = int((time.monotonic() - self._wall_t0) * 1e9)
         start_ns = self._rt_start_ns
         steps = 0
+        if (
+            self._tau_wall_ns is not None
+            and time.monotonic_ns() - self._tau_wall_ns > self.max_command_age_s * 1e9
+        ):
+            self.get_logger().warning(
+                "no fresh /rov/wrench: thrusters held at zero", throttle_duration_sec=1.0
+            )
+            self.tau = np.zeros(6)
+            self._tau_wall_ns = None
         while self.k < self.n_samples and sample_time_ns(self.k, self.rate_hz) <= elapsed_ns:
             self._publish_sample(start_ns + sample_time_ns(self.k, self.rate_hz))
-            self._step_plant(self.k)
+            if not self._step_plant(self.k):
+                return
             self.k += 1
             steps += 1
         if steps > 1:
@@ -398,7 +528,20 @@ class SimulatorNode(Node):
             "wall_time_s": wall,
             "missed_deadlines": self.missed_deadlines,
             "realtime_factor": sim / wall if wall > 0 else math.inf,
+            "ok": self.error is None,
+            "error": self.error,
+            "wrench_refused": self.wrench_refused,
+            "wrench_clipped": self.wrench_clipped,
+            "wrench_stale": self.wrench_stale,
+            "foreign_wrench_publishers": list(self.foreign_publishers),
         }
+
+    def _fail(self, text: str) -> None:
+        """End the run on a plant failure: error log, ``/sim/status`` saying so, exit code 1."""
+        self.error = text
+        self.exit_code = 1
+        self.get_logger().error(text + "; stopping the simulation")
+        self._finish()
 
     def _finish(self) -> None:
         self._waiting = False
@@ -421,6 +564,16 @@ def _check_topics(value: Any) -> list[str]:
     for entry in value:
         parse_startup_topic(entry)
     return list(value)
+
+
+def _check_limits(value: Any) -> list[float]:
+    try:
+        limits = [float(v) for v in value]
+    except (TypeError, ValueError):
+        raise ValueError("must be 6 numbers > 0") from None
+    if len(limits) != 6 or not all(math.isfinite(v) and v > 0 for v in limits):
+        raise ValueError("must be 6 numbers > 0")
+    return limits
 
 
 def _raise(text: str) -> Any:
