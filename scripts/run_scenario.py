@@ -21,8 +21,7 @@ import time
 from pathlib import Path
 
 from rov_bringup import cli, graph_run, params_files
-from rov_bringup.bag_series import write_outputs
-from rov_msgs_py import mcap_io
+from rov_bringup.run_report import write_run_outputs
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -80,42 +79,10 @@ def main(argv: list[str] | None = None) -> int:
             f"  {name:<11} exit {result.exit_codes[name]!s:>4}  cpu {cpu['total_s']:7.2f} s",
             file=sys.stderr,
         )
-    extra: dict[str, object] = {
-        "graph_ok": result.ok,
-        "graph_failures": result.failures,
-        "node_failures": result.node_failures,
-        "interrupted_by": result.interrupted_by,
-        "node_exit_codes": result.exit_codes,
-        "node_cpu_s": {n: round(c["total_s"], 3) for n, c in result.cpu.items()},
-        "ros_domain_id": result.domain_id,
-        "bag_recovered": None,
-    }
-    # A recorder that had to be killed leaves only its .part file: recover what it wrote, and
-    # compute the summary from that.
-    try:
-        report = mcap_io.ensure_bag_closed(result.bag_dir)
-    except (OSError, ValueError) as exc:
-        report = None
-        extra["bag_error"] = cli.one_line(exc)
-        print(f"bag: {cli.one_line(exc)}", file=sys.stderr)
-    if report is not None:
-        extra["bag_recovered"] = report.line()
-        print(f"bag recovered: {report.line()}", file=sys.stderr)
-    try:
-        summary = write_outputs(
-            result.bag_dir,
-            result.scenario_file,
-            out,
-            runner=f"graph_{args.mode}",
-            extra=extra,
-            figures=not args.no_figures,
-        )
-    except (OSError, ValueError) as exc:  # no usable bag: still a summary of the graph run
-        extra["postprocessing_error"] = cli.one_line(exc)
-        extra["runner"] = f"graph_{args.mode}"
-        (out / "summary.json").write_text(json.dumps(extra, indent=1, default=str) + "\n")
-        print(f"post-processing failed: {cli.one_line(exc)}", file=sys.stderr)
-        print(f"wrote {out / 'summary.json'} (graph only)", file=sys.stderr)
+    summary, processed = write_run_outputs(
+        result, out, runner=f"graph_{args.mode}", figures=not args.no_figures
+    )
+    if not processed:
         return _exit_code(result) or 1
     keys = ("t_enter_s", "time_in_band_after_entry", "max_violation_m", "rms_error_m")
     keys += ("filter_active_fraction", "missed_deadlines", "realtime_factor")

@@ -204,13 +204,16 @@ def run_graph(
         assert sim_started is not None and watchdog_samples is not None
         now = time.monotonic()
         limit = watchdog_samples * period_s
-        if now - sim_started < limit + 3.0:  # start-up: the first samples are still on the way
-            return
+        t0 = monitor.first_arrival(topics.SIM_GROUND_TRUTH) if monitor is not None else None
+        if t0 is None or now - t0 < limit or (monitor is not None and monitor.snapshot().status):
+            return  # before sample 0 (start-up wait), or the simulator has finished
         for node, out_topic in NODE_OUTPUTS.items():
             if node in allowed or not group.nodes.get(node) or not group.nodes[node].alive:
                 continue
-            _n, last = arrivals.get(out_topic, (0, 0.0))
-            last = max(last, sim_started)
+            count, last = arrivals.get(out_topic, (0, 0.0))
+            if count == 0 and now - t0 < 30.0:
+                continue  # its first output is still on the way
+            last = max(last, t0)
             feeding = all(
                 now - arrivals.get(t, (0, 0.0))[1] < limit for t in inputs_of[node] if t in arrivals
             )
@@ -264,6 +267,8 @@ def run_graph(
             snap = monitor.snapshot()
             if mode == "lockstep":
                 t_sim = max(snap.clock_ns, 0) * 1e-9
+            elif supervise:
+                t_sim = monitor.realtime_elapsed_s()  # since sample 0, as the data's t_s
             else:
                 t_sim = time.monotonic() - sim_started
             while pending_hooks and t_sim >= pending_hooks[0][0]:

@@ -91,13 +91,15 @@ class GraphMonitor:
         for topic in topic_names:
             if topic in self._arrivals:
                 continue
-            self._arrivals[topic] = [0, 0.0]
+            self._arrivals[topic] = [0, 0.0, 0.0]
 
             def on_msg(_raw: Any, topic: str = topic) -> None:
                 with self._lock:
                     entry = self._arrivals[topic]
                     entry[0] += 1
                     entry[1] = time.monotonic()
+                    if entry[0] == 1:
+                        entry[2] = entry[1]
 
             self.node.create_subscription(
                 mcap_io.message_class(topics.topic_type(topic)),
@@ -110,7 +112,19 @@ class GraphMonitor:
     def arrivals(self) -> dict[str, tuple[int, float]]:
         """topic -> (messages received, monotonic time of the last one; 0.0 before any)."""
         with self._lock:
-            return {t: (int(c), float(w)) for t, (c, w) in self._arrivals.items()}
+            return {t: (int(c), float(w)) for t, (c, w, _f) in self._arrivals.items()}
+
+    def first_arrival(self, topic: str) -> float | None:
+        """Monotonic time of the first message on a watched topic (None before any)."""
+        with self._lock:
+            entry = self._arrivals.get(topic)
+            return None if entry is None or entry[0] == 0 else float(entry[2])
+
+    def realtime_elapsed_s(self) -> float:
+        """Realtime runs: wall seconds since the simulator's sample 0 (its first
+        /sim/ground_truth), -1 before it; the time base of fault hooks and of the data."""
+        first = self.first_arrival(topics.SIM_GROUND_TRUTH)
+        return -1.0 if first is None else time.monotonic() - first
 
     def counts(self, topic: str) -> tuple[int, int]:
         """(publishers, subscribers) of ``topic`` known to this participant."""

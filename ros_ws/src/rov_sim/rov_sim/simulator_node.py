@@ -262,6 +262,7 @@ class SimulatorNode(Node):
         self._sources_checked_ns = -1
         self._sources_matched = -1
         self._sources_ok = True
+        self._unknown_since_ns: int | None = None
         self._tau_wall_ns: int | None = None
 
         sim_qos = qos.to_rclpy(qos.qos_for(topics.SIM_GROUND_TRUTH))
@@ -336,13 +337,22 @@ class SimulatorNode(Node):
         self._sources_matched, self._sources_checked_ns = matched, now
         infos = self.get_publishers_info_by_topic(topics.ROV_WRENCH)
         own = sum(1 for i in infos if i.node_name == self.wrench_source_node)
-        foreign = sorted(
-            {f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos}
-            - {f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos
-               if i.node_name == self.wrench_source_node}
-        )  # fmt: skip
-        if matched > own and not foreign:
-            foreign = [f"{matched - own} unidentified writer(s)"]
+        # A writer whose node name discovery has not delivered yet (rmw's graph cache lags the
+        # DDS match) is refused too, but named only if it stays unidentified for 2 s.
+        named = {
+            f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+            for i in infos
+            if i.node_name != self.wrench_source_node and "_UNKNOWN_" not in i.node_name
+        }
+        unknown = max(matched - own - len(named), 0)
+        if unknown:
+            if self._unknown_since_ns is None:
+                self._unknown_since_ns = now
+        else:
+            self._unknown_since_ns = None
+        foreign = sorted(named)
+        if unknown and now - (self._unknown_since_ns or now) > 2_000_000_000:
+            foreign.append(f"{unknown} unidentified writer(s)")
         self.foreign_publishers = sorted(set(self.foreign_publishers) | set(foreign))
         new = [f for f in foreign if f not in self._warned_foreign]
         if new:
@@ -351,7 +361,7 @@ class SimulatorNode(Node):
                 f"/rov/wrench: publisher(s) {', '.join(new)} besides {self.wrench_source_node!r}:"
                 " every /rov/wrench is refused and the thrusters held at zero while they exist"
             )
-        self._sources_ok = not foreign
+        self._sources_ok = not named and not unknown
         return self._sources_ok
 
     def _clip(self, tau: np.ndarray) -> np.ndarray:
