@@ -172,11 +172,12 @@ def run_graph(
     def since_start() -> float | None:
         return None if sim_started is None else round(time.monotonic() - sim_started, 3)
 
-    def node_failed(node: str, what: str, detail: str) -> None:
-        node_failures.append(
-            {"node": node, "what": what, "wall_s": since_start(), "detail": detail}
-        )
-        when = "" if sim_started is None else f" at {since_start():.2f} s"
+    def node_failed(node: str, what: str, detail: str, at_wall: float | None = None) -> None:
+        wall_s = since_start()
+        if at_wall is not None and sim_started is not None:
+            wall_s = round(at_wall - sim_started, 3)
+        node_failures.append({"node": node, "what": what, "wall_s": wall_s, "detail": detail})
+        when = "" if wall_s is None else f" at {wall_s:.2f} s"
         failures.append(f"{node}: {detail}{when}")
         print(f"graph: FAILURE {node}: {detail}{when}", file=sys.stderr, flush=True)
 
@@ -332,7 +333,9 @@ def run_graph(
     rec = group.nodes.get("recorder")
     if rec is not None and rec.returncode not in (0, None) and "recorder" not in group.escalated():
         if "recorder" not in reported_dead:
-            node_failed("recorder", "exit_code", f"exited with code {rec.returncode}")
+            node_failed(
+                "recorder", "exit_code", f"exited with code {rec.returncode}", rec.exited_wall
+            )
     return GraphRunResult(
         out_dir=out,
         bag_dir=bag_dir,
