@@ -256,3 +256,59 @@ def test_run_scenario_cli_writes_outputs_from_the_bag(tmp_path: Path, mode: str)
     for node in wiring.GRAPH_NODES:
         assert (out / "logs" / f"{node}.log").is_file()
         assert (out / "params" / f"{node}.yaml").is_file()
+
+
+class _WrenchAttacker:
+    """A second /rov/wrench writer (the launcher's monitor node) sending 1e9 N in [t0, t1) s
+    after the simulator's sample 0, then destroyed."""
+
+    def __init__(self, t0_s: float, t1_s: float) -> None:
+        self.t0, self.t1 = t0_s, t1_s
+        self.pub: Any = None
+        self.sent = 0
+        self.closed = False
+
+    def __call__(self, group: processes.ProcessGroup, mon: monitor.GraphMonitor) -> None:
+        import time
+
+        from geometry_msgs.msg import WrenchStamped
+        from rov_msgs_py import qos
+
+        t = mon.realtime_elapsed_s()
+        if self.closed or t < self.t0:
+            return
+        if self.pub is None:
+            q = qos.to_rclpy(qos.qos_for(topics.ROV_WRENCH))
+            self.pub = mon.node.create_publisher(WrenchStamped, topics.ROV_WRENCH, q)
+        if t >= self.t1:
+            mon.node.destroy_publisher(self.pub)
+            self.closed = True
+            return
+        w = np.array([1e9, 0.0, 0.0, 0.0, 0.0, 0.0])
+        self.pub.publish(conversions.wrench_to_msg(time.time_ns(), w))
+        self.sent += 1
+
+
+def test_second_wrench_publisher_is_refused(tmp_path: Path) -> None:
+    """Command integrity (docs/running.md): only the safety filter's /rov/wrench is applied."""
+    attack = _WrenchAttacker(4.0, 6.0)
+    result = graph_run.run_graph(
+        PAPER,
+        tmp_path / "run",
+        mode="realtime",
+        duration_s=9.0,
+        domain_id=_domain(),
+        hooks=graph_run.RunHooks(while_running=attack),
+    )
+    assert attack.sent > 20
+    assert result.exit_codes["simulator"] == 0, result.failures
+    status = result.sim_status
+    assert status is not None and status["ok"] is True
+    assert status["wrench_refused"] > 0
+    assert any("graph_launcher" in f for f in status["foreign_wrench_publishers"])
+    per = topic_series.load_series(result.bag_dir)
+    achieved = per[topics.SIM_WRENCH_ACHIEVED]["tau"]
+    assert np.max(np.abs(achieved[:, :3])) <= 500.0 + 1e-9  # never the 1e9 N
+    assert np.max(np.abs(per[topics.SIM_GROUND_TRUTH]["eta"][:, 0])) < 2.0
+    log = (result.out_dir / "logs" / "simulator.log").read_text()
+    assert "graph_launcher" in log and "refused" in log
