@@ -219,7 +219,10 @@ def run_graph_fault(
     elif name == "controller_sigstop":
         kwargs["hooks"] = sigstop("nominal_controller", 2.0, t)
     elif name == "observer_sigkill":
-        kwargs["hooks"] = at(t, lambda g, m: g.kill("disturbance_observer"))
+        # An outside kill (os.kill), not group.kill, which marks the exit as the launcher's own.
+        kwargs["hooks"] = at(
+            t, lambda g, m: os.kill(g.nodes["disturbance_observer"].pid, signal.SIGKILL)
+        )
     elif name == "odometry_flood":
         kwargs["hooks"] = graph_run.RunHooks(while_running=OdometryFlood(t))
     elif name == "recorder_sigkill":
