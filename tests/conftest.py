@@ -57,6 +57,7 @@ GRAPH_MODULES = {
     "test_nodes_inputs",
     "test_msgs_recorder",
     "test_workspace_colcon",
+    "test_scripts_user_errors",
 }
 SLOW_MODULES = {"test_closed_loop_paper", "test_compare_filters"}
 

@@ -31,6 +31,7 @@ SUITES: dict[str, tuple[str, ...]] = {
         "test_graph_*.py",
         "test_nodes_graph_*.py",
         "test_workspace_*.py",
+        "test_scripts_*.py",
     ),
 }
 
