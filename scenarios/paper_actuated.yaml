@@ -11,6 +11,13 @@ actuation:
   time_constant_s: 0.15
   measurement_delay_s: 0.06666666666666667
 control:
+  # The observer is fed the thrust the vehicle received, modelled from the applied commands with
+  # the plant's lag and latency (docs/model_cbf_sampled.md, observer input); with the applied
+  # command itself the estimate absorbs the lag error F - u (RMS error 219 N instead of 9 N).
+  observer:
+    input: modelled_thrust
+    actuator_time_constant_s: 0.15
+    actuation_delay_s: 0.06666666666666667   # measurement latency + command latency (0)
   # The paper's filter (formulation: paper) stays the default; scripts/compare_filters.py runs
   # both. The sampled-data filter's model of the actuation matches the plant's.
   sampled_cbf:

@@ -13,7 +13,8 @@ prints as its last line (one line; wrapped here)
 
 Usage: compare_filters.py SCENARIO [--out DIR] [--duration S] [--lag S] [--delay-samples N]
 ``--lag`` / ``--delay-samples`` override the scenario's actuation (thrusters with that lag, that
-many samples of measurement latency) and tell the sampled filter the same.
+many samples of measurement latency) and tell the sampled filter and the observer's thrust model
+(``control.observer.input: modelled_thrust``) the same.
 """
 
 from __future__ import annotations
@@ -57,16 +58,25 @@ def variant(raw: dict[str, Any], controller: str) -> dict[str, Any]:
 def with_actuation(raw: dict[str, Any], lag_s: float | None, delay_samples: int | None) -> None:
     rate = float((raw.get("timing") or {}).get("sample_rate_hz", 15.0))
     act = dict(raw.get("actuation") or {})
-    sampled = dict((raw.setdefault("control", {}) or {}).get("sampled_cbf") or {})
+    control = raw.setdefault("control", {}) or {}
+    raw["control"] = control
+    sampled = dict(control.get("sampled_cbf") or {})
+    observer = dict(control.get("observer") or {})
+    observer["input"] = "modelled_thrust"
     if lag_s is not None:
         act["model"] = "thrusters"
         act["time_constant_s"] = float(lag_s)
         sampled["actuator_time_constant_s"] = float(lag_s)
+        observer["actuator_time_constant_s"] = float(lag_s)
     if delay_samples is not None:
         act["measurement_delay_s"] = delay_samples / rate
         sampled["measurement_delay_s"] = delay_samples / rate
-    raw["actuation"] = act
-    raw["control"]["sampled_cbf"] = sampled
+    # Latency from a command's stamp to its acting: measurement + command delay.
+    observer["actuation_delay_s"] = float(act.get("measurement_delay_s", 0.0)) + float(
+        act.get("command_delay_s", 0.0)
+    )
+    control["sampled_cbf"] = sampled
+    control["observer"] = observer
 
 
 def plot(

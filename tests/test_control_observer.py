@@ -13,6 +13,7 @@ from rov_control.observer import (
     STATUS_WARMING_UP,
     DisturbanceObserver,
     ObserverParams,
+    ThrustModel,
     surge_acceleration_from_imu,
 )
 from rov_control.surge_model import SurgeModelParams, drag_force, dynamics
@@ -121,6 +122,67 @@ def test_bad_inputs_hold_the_estimate() -> None:
     assert obs.update(0.0, 0.1, 0.0, 5.0) == tau0 and obs.status == STATUS_NON_INCREASING_TIME
 
 
+def _lagged_delayed_thrust(
+    commands: np.ndarray, ta: float, delay_s: float, t_query: np.ndarray
+) -> np.ndarray:
+    """Independent reference: fine-grid exact solution of T_a F' = u(t - D) - F, command j
+    held over [j T, (j + 1) T) before the delay (F = u(t - D) for T_a = 0)."""
+    sub = 240  # fine grid: D and the samples fall on it for the delays tested
+    h = DT / sub
+    n_fine = round(float(t_query[-1]) / h) + 1
+    f = np.zeros(n_fine)
+    u_at = np.zeros(n_fine)
+    for i in range(n_fine):
+        t = (i - 0.5) * h - delay_s  # mid-point of (t_{i-1}, t_i]
+        j = math.floor(t / DT)
+        u_at[i] = commands[j] if 0 <= j < len(commands) else 0.0
+    for i in range(1, n_fine):
+        u = u_at[i]  # the command acting over (t_{i-1}, t_i]
+        f[i] = u if ta == 0.0 else math.exp(-h / ta) * f[i - 1] + (1 - math.exp(-h / ta)) * u
+    return f[np.rint(t_query / h).astype(int)]
+
+
+@pytest.mark.parametrize(
+    ("ta", "delay_samples"), [(0.0, 0.0), (0.15, 0.0), (0.15, 1.0), (0.3, 1.25), (0.0, 2.0)]
+)
+def test_thrust_model_matches_the_lagged_delayed_command(ta: float, delay_samples: float) -> None:
+    rng = np.random.default_rng(11)
+    commands = rng.uniform(-500, 500, 60)
+    model = ThrustModel(ta, delay_samples * DT, DT)
+    # advance() at sample k gets the command stamped t_{k-1} (0 before the first) -> F(t_k).
+    got = np.array([model.advance(commands[k - 1] if k > 0 else 0.0) for k in range(60)])
+    ref = _lagged_delayed_thrust(commands, ta, delay_samples * DT, np.arange(60) * DT)
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-9)
+    if ta == 0.0 and delay_samples == 0.0:  # the applied input, exactly
+        np.testing.assert_array_equal(got[1:], commands[:59])
+
+
+def test_modelled_thrust_input_removes_the_lag_error() -> None:
+    """Lag 0.15 s + 1 sample latency, noise-free design model, constant 80 N disturbance: with
+    input modelled_thrust the estimate converges to it; with the applied command it absorbs
+    F - u (tens of newtons at this command amplitude)."""
+    ta, delay = 0.15, DT
+    rng = np.random.default_rng(3)
+    commands = rng.uniform(-300, 300, 150)
+    t = np.arange(150) * DT
+    thrust = _lagged_delayed_thrust(commands, ta, delay, t)
+    model = SurgeModelParams()
+    errors = {}
+    for inp in ("modelled_thrust", "applied"):
+        obs = DisturbanceObserver(
+            ObserverParams(input=inp, actuator_time_constant_s=ta, actuation_delay_s=delay), DT
+        )
+        err = []
+        for k in range(150):
+            u = 0.05  # velocity held: the acceleration is what the force balance says
+            u_dot = (thrust[k] + 80.0 - float(drag_force(model, u))) / model.mass_kg
+            tau = obs.update(t[k], u, u_dot, commands[k - 1] if k > 0 else 0.0)
+            err.append(tau - 80.0)
+        errors[inp] = np.abs(np.array(err[60:])).max()  # after 4 s = 40 / a
+    assert errors["modelled_thrust"] < 1e-9
+    assert errors["applied"] > 50.0
+
+
 @pytest.mark.parametrize(
     ("d", "key"),
     [
@@ -129,6 +191,8 @@ def test_bad_inputs_hold_the_estimate() -> None:
         ({"input": "commanded"}, "input"),
         ({"acceleration_source": "gps"}, "acceleration_source"),
         ({"a_per_s": math.nan}, "a_per_s"),
+        ({"actuator_time_constant_s": -0.1}, "actuator_time_constant_s"),
+        ({"actuation_delay_s": -0.1}, "actuation_delay_s"),
         ({"gain": 1.0}, "unknown key"),
     ],
 )

@@ -65,8 +65,11 @@ COEFFICIENT_EPS = 1e-15
 
 @dataclass(frozen=True)
 class SampledCbfParams(Section):
-    """Sampled-data adaptive CBF parameters (docs/model_cbf_sampled.md); defaults: 0.15 s
-    thruster lag, one sample (1/15 s) of measurement latency."""
+    """Sampled-data adaptive CBF parameters (docs/model_cbf_sampled.md); defaults: the paper's
+    ideal actuation (no thruster lag, no latency). A scenario with thrusters or latency sets
+    actuator_time_constant_s / measurement_delay_s (scenarios/paper_actuated.yaml), together with
+    control.observer.input: modelled_thrust (the estimate must not contain F - u: the predictor
+    already models the lag)."""
 
     SECTION: ClassVar[str] = "control.sampled_cbf"
     delta_1_m: float = param(-0.08, "forward band edge (from control.cbf.delta_1_m)", "m",
@@ -78,10 +81,10 @@ class SampledCbfParams(Section):
     lambda_2: float = param(0.7, "velocity-level decay rate (T2 = T / lambda_2)", gt=0, le=1)
     lambda_3: float = param(0.9, "thrust-level decay rate (with a lag only)", gt=0, le=1)
     actuator_time_constant_s: float = param(
-        0.15, "thruster lag T_a the filter assumes (0: F = u)", "s", ge=0
+        0.0, "thruster lag T_a the filter assumes (0: F = u)", "s", ge=0
     )
     measurement_delay_s: float = param(
-        1.0 / 15.0, "age of the measured state when the filter runs", "s", ge=0
+        0.0, "age of the measured state when the filter runs", "s", ge=0
     )
     command_delay_s: float = param(0.0, "from the filter's output to the command acting", "s", ge=0)
     # |tau_dis(t) - tau_hat_k| <= bound + rate |t - t_k| (includes the drag linearisation error).

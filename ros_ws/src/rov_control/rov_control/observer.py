@@ -25,6 +25,16 @@ the thrusters really produced); ``nominal`` uses the previous nominal command, t
 eq. (7). With ``nominal`` the estimate absorbs the filter's correction u_safe - u_nom as if it
 were a disturbance.
 
+Input ``modelled_thrust`` (docs/model_cbf_sampled.md, "observer input"): with a thruster lag T_a
+and a latency D between a command's stamp and the instant it starts to act (measurement plus
+command delay), the force behind the acceleration measured at t_k is not the previous command but
+the thrust F(t_k) of the first-order lag T_a F' = u(t - D) - F driven by the applied commands
+(the thruster model of docs/model_actuation.md, Fossen 2021 Ch. 11). Feeding the applied command
+instead makes tau_hat absorb F - u (a high-pass of the command) and closes a loop through the
+feed-forward. :class:`ThrustModel` reconstructs F(t_k) exactly for a piecewise-constant command
+history (D = N T + rho, the lag solved in closed form per piece); with T_a = 0 and D = 0 it is
+the ``applied`` input.
+
 Acceleration source (docs/decisions.md D8): ``imu`` derives u_dot from the accelerometer with
 :func:`surge_acceleration_from_imu`; ``differentiated_velocity`` uses the backward difference
 (u_k - u_{k-1}) / dt_k of the measured surge velocity (noisier: the velocity noise is divided by
@@ -45,7 +55,7 @@ from rov_msgs_py.param_schema import Section, param, subsection
 from rov_control.surge_model import SurgeModelParams, drag_force
 
 SECTION = "control.observer"
-INPUT_OPTIONS = ("applied", "nominal")
+INPUT_OPTIONS = ("applied", "nominal", "modelled_thrust")
 ACCELERATION_SOURCES = ("imu", "differentiated_velocity")
 
 # Observer status values (attribute DisturbanceObserver.status after each update).
@@ -65,8 +75,18 @@ class ObserverParams(Section):
     b_per_s: float = param(10.0, "observer gain b of eq. (7) (a = b: unbiased)", "1/s", gt=0,
                            runtime=True)  # fmt: skip
     input: str = param(
-        "applied", "force fed to eq. (7): the applied wrench or the nominal one (paper)",
+        "applied", "force fed to eq. (7): the applied wrench, the nominal one (paper) or the "
+        "modelled thrust (applied wrench through the assumed delay and lag)",
         choices=INPUT_OPTIONS,
+    )  # fmt: skip
+    # Input modelled_thrust only (docs/model_cbf_sampled.md, observer input): the thrust the
+    # vehicle received at the measured instant, reconstructed from the applied commands.
+    actuator_time_constant_s: float = param(
+        0.0, "thruster lag T_a assumed by input modelled_thrust (0: no lag)", "s", ge=0
+    )
+    actuation_delay_s: float = param(
+        0.0, "input modelled_thrust: from a command's stamp to the command acting "
+        "(measurement + command latency)", "s", ge=0,
     )  # fmt: skip
     acceleration_source: str = param(
         "imu", "surge acceleration from the IMU or from differentiated velocity",
@@ -103,6 +123,53 @@ def surge_acceleration_from_imu(
     return float(f[0] + gravity_body[0] - np.cross(omega, v)[0])
 
 
+class ThrustModel:
+    """Modelled surge thrust F(t_k) from the applied commands, one :meth:`advance` per sample.
+
+    The command stamped s (the time of the measurement it was computed from) acts over
+    [s + D, s + D + T); the lag T_a F' = u - F is solved exactly over each piece. Call
+    :meth:`advance` at sample k with the command stamped t_{k-1}; it returns F(t_k). Commands
+    before the first call are 0 (idle thrusters), as the plant holds them.
+    """
+
+    def __init__(self, time_constant_s: float, delay_s: float, sample_period_s: float) -> None:
+        self.time_constant_s = float(time_constant_s)
+        self.sample_period_s = float(sample_period_s)
+        t = self.sample_period_s
+        n = math.floor(delay_s / t + 1e-9)
+        rho = delay_s - n * t
+        if rho < 1e-9 * t:
+            rho = 0.0
+        self._n, self._rho = n, rho
+        self.reset()
+
+    def reset(self) -> None:
+        self.thrust_n: float = 0.0
+        # The last n + 2 commands, oldest first (index -1: stamped t_{k-1}).
+        self._hist: list[float] = [0.0] * (self._n + 2)
+
+    def _lag(self, f: float, u: float, h: float) -> float:
+        if h <= 0.0:
+            return f
+        if self.time_constant_s <= 0.0:
+            return u
+        a = math.exp(-h / self.time_constant_s)
+        return a * f + (1.0 - a) * u
+
+    def advance(self, command_prev_n: float) -> float:
+        """Record the command stamped t_{k-1} and return the modelled thrust F(t_k) [N]."""
+        self._hist.append(command_prev_n if math.isfinite(command_prev_n) else 0.0)
+        del self._hist[0]
+        n, rho, t = self._n, self._rho, self.sample_period_s
+        # Over (t_{k-1}, t_k]: the command stamped t_{k-2-n} for rho, then the one stamped
+        # t_{k-1-n} for T - rho.
+        u_new = self._hist[-1 - n]
+        u_old = self._hist[-2 - n]
+        f = self._lag(self.thrust_n, u_old, rho)
+        self.thrust_n = self._lag(f, u_new, t - rho)
+        return self.thrust_n
+
+
 class DisturbanceObserver:
     """Exact-ZOH discrete eq. (7); one :meth:`update` per sensor sample."""
 
@@ -118,6 +185,11 @@ class DisturbanceObserver:
         self.status: str = STATUS_OK
         self._t_prev: float | None = None
         self._u_prev: float | None = None
+        self.thrust_model = ThrustModel(
+            self.params.actuator_time_constant_s,
+            self.params.actuation_delay_s,
+            self.sample_period_s,
+        )
 
     def update(
         self,
@@ -131,8 +203,10 @@ class DisturbanceObserver:
 
         u_m_s: measured surge velocity u_k; u_dot_m_s2: surge acceleration (required for the
         ``imu`` source, ignored for ``differentiated_velocity``); tau_applied_prev_n /
-        tau_nominal_prev_n: the applied / nominal surge command issued at t_{k-1} (the one that
-        acted over (t_{k-1}, t_k]; ``tau_nominal_prev_n`` is required with input ``nominal``).
+        tau_nominal_prev_n: the applied / nominal surge command stamped t_{k-1} (without
+        latency the one that acted over (t_{k-1}, t_k]; ``tau_nominal_prev_n`` is required with
+        input ``nominal``; ``modelled_thrust`` passes the applied one through
+        :class:`ThrustModel`).
         Invalid input (NaN/Inf, time not increasing) leaves the estimate unchanged and sets
         :attr:`status`; the call never raises for bad *data*.
         """
@@ -141,6 +215,9 @@ class DisturbanceObserver:
             if tau_nominal_prev_n is None:
                 raise ValueError("observer input 'nominal' needs tau_nominal_prev_n")
             u_in = tau_nominal_prev_n
+        elif p.input == "modelled_thrust":
+            # Advanced once per sample whatever else happens: the command was issued.
+            u_in = self.thrust_model.advance(tau_applied_prev_n)
         else:
             u_in = tau_applied_prev_n
         uses_imu = p.acceleration_source == "imu"

@@ -63,7 +63,11 @@ def endpoints(options: WiringOptions) -> dict[str, tuple[tuple[str, ...], tuple[
         *(("nominal_controller",) if options.disturbance_feedforward else ()),
         *(("cbf_safety_filter",) if options.filter_uses_estimate else ()),
     )
-    observer_on = {"applied": t.ROV_WRENCH, "nominal": t.ROV_WRENCH_NOMINAL}[options.observer_input]
+    observer_on = {
+        "applied": t.ROV_WRENCH,
+        "modelled_thrust": t.ROV_WRENCH,  # the applied wrench through the thrust model
+        "nominal": t.ROV_WRENCH_NOMINAL,
+    }[options.observer_input]
     wiring: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
         t.SIM_GROUND_TRUTH: (("simulator",), ("sensors", *rec)),
         t.SIM_GROUND_TRUTH_ACCEL: (("simulator",), ("sensors", *rec)),
