@@ -65,11 +65,11 @@ tether:                       # Tab. II, docs/decisions.md D13
   normal_added_mass_coefficient: 1.0      # not in the paper: DNV-RP-C205 cylinder value
   tangential_added_mass_coefficient: 0.0
   # Fidelity settings (docs/model_tether.md, scripts/tether_convergence.py)
-  n_segments: 20
-  ea_scale: 1.0e-3            # axial softening of EA (1 = Tab. II stiffness)
-  moordyn_step_s: 2.0e-3      # MoorDyn dtM, capped by cfl x axial period
-  cfl: 0.03
-  time_scheme: RK2
+  n_segments: 8
+  ea_scale: 1.0               # axial softening of EA (1 = Tab. II stiffness)
+  moordyn_step_s: 1.0e-3      # MoorDyn dtM, capped by cfl x axial period
+  cfl: 0.18                   # RK4; RK2 needs <= 0.035 at full EA
+  time_scheme: RK4
   ic_max_time_s: 60.0
   ic_threshold: 1.0e-3
   spinup_s: 20.0

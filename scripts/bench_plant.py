@@ -4,7 +4,9 @@
 Cases (each over --duration simulated seconds, zero thrust, stepped at the 15 Hz sample rate the
 simulator node uses): vehicle only, + waves, + tether, and the full paper case (waves, current,
 tether, jet). Then a cProfile top-10 of the full case. The last line printed is exactly
-`full_paper_realtime_factor=<number>`.
+`full_paper_realtime_factor=<x> tether_ea_scale=<s>`, s the scenario's tether.ea_scale (1 = the
+paper's Tab. II stiffness). Each case line also gives the factor on process CPU time, which is
+less disturbed by other work on the machine than the wall-clock one.
 
 Usage: scripts/bench_plant.py [--duration 60] [--scenario scenarios/paper.yaml]
 """
@@ -23,6 +25,7 @@ from typing import Any
 import numpy as np
 from rov_bringup.scenario import Scenario, load_scenario, scenario_from_dict
 from rov_sim.plant import Plant
+from rov_sim.tether import TetherParams
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -41,20 +44,20 @@ def build(base: dict[str, Any], toggles: dict[str, bool]) -> Scenario:
     return scenario_from_dict(raw)
 
 
-def run(scenario: Scenario, duration_s: float) -> tuple[float, float]:
-    """(construction wall s, realtime factor of the stepping alone)."""
+def run(scenario: Scenario, duration_s: float) -> tuple[float, float, float]:
+    """(construction wall s, realtime factor of the stepping alone, the same on CPU time)."""
     t0 = time.perf_counter()
     plant = Plant(scenario)
     t1 = time.perf_counter()
     dt = scenario.timing.sample_period_s
     n = round(duration_s / dt)
     tau = np.zeros(6)
-    t2 = time.perf_counter()
+    c2, t2 = time.process_time(), time.perf_counter()
     for _ in range(n):
         plant.step(tau, dt)
-    t3 = time.perf_counter()
+    c3, t3 = time.process_time(), time.perf_counter()
     plant.close()
-    return t1 - t0, n * dt / (t3 - t2)
+    return t1 - t0, n * dt / (t3 - t2), n * dt / max(c3 - c2, 1e-9)
 
 
 def main() -> None:
@@ -68,9 +71,12 @@ def main() -> None:
 
     factors = {}
     for name, toggles in CASES.items():
-        setup_s, factor = run(build(base, toggles), args.duration)
+        setup_s, factor, cpu_factor = run(build(base, toggles), args.duration)
         factors[name] = factor
-        print(f"{name:16s} setup {setup_s:6.2f} s   realtime factor {factor:8.1f}x")
+        print(
+            f"{name:16s} setup {setup_s:6.2f} s   realtime factor {factor:8.1f}x   "
+            f"(CPU time {cpu_factor:8.1f}x)"
+        )
 
     prof = cProfile.Profile()
     sc = build(base, CASES["full_paper"])
@@ -81,7 +87,8 @@ def main() -> None:
     pstats.Stats(prof, stream=buf).sort_stats("tottime").print_stats(10)
     print("cProfile, full paper case, top 10 by own time:")
     print(buf.getvalue().strip())
-    print(f"full_paper_realtime_factor={factors['full_paper']:.2f}")
+    ea_scale = float(base.get("tether", {}).get("ea_scale", TetherParams().ea_scale))
+    print(f"full_paper_realtime_factor={factors['full_paper']:.2f} tether_ea_scale={ea_scale:g}")
 
 
 if __name__ == "__main__":

@@ -11,8 +11,8 @@ the relative RMS deviation of the force history from the finest setting (the fir
 Each setting runs in its own subprocess: MoorDyn aborts the whole process (uncaught C++
 exception) when an explicit step is unstable, and the study must survive that.
 
-    python scripts/tether_convergence.py            # full table (several minutes)
-    python scripts/tether_convergence.py --quick    # 60 s climb, coarse rows only
+    python scripts/tether_convergence.py            # full table (about ten minutes)
+    python scripts/tether_convergence.py --quick    # 60 s climb, same rows
 """
 
 from __future__ import annotations
@@ -33,18 +33,25 @@ START = np.array([-0.43, 0.0, 19.81])  # eta(0) + tether_attachment_body_m (pape
 CLIMB_M_S = 0.06  # Section V
 DT = 1.0 / 60.0  # plant physics step (timing.physics_step_s)
 
-# (label, n_segments, ea_scale, moordyn_step_s, time_scheme); first row = reference.
+# (label, n_segments, ea_scale, moordyn_step_s, time_scheme); first row = reference. All rows at
+# the paper's EA (Tab. II) except the last, the former softened default, for comparison. Steps of
+# the RK4 rows are about 0.18 of the segment's axial period 2 pi l sqrt(m / EA) = 28.2 ms / n_seg
+# (RK4's stability limit with this damping is about 0.28, measured: 5 segments at 1.6e-3 s already
+# inflates the peaks, 2e-3 s blows them up to kN).
 SETTINGS: list[tuple[str, int, float, float, str]] = [
-    ("finest", 40, 1.0, 1.0e-5, "RK2"),
-    ("full EA", 20, 1.0, 1.0e-5, "RK2"),
+    ("reference", 40, 1.0, 5.0e-5, "RK4"),
+    ("full EA", 40, 1.0, 1.0e-4, "RK4"),
+    ("full EA", 20, 1.0, 2.0e-4, "RK4"),
     ("full EA", 20, 1.0, 5.0e-5, "RK2"),
-    ("EA/100", 20, 1.0e-2, 6.0e-4, "RK2"),
-    ("EA/1000 (default)", 20, 1.0e-3, 2.0e-3, "RK2"),
-    ("EA/1000", 20, 1.0e-3, 2.0e-3, "RK4"),
-    ("EA/1000", 40, 1.0e-3, 1.0e-3, "RK2"),
-    ("EA/1000", 10, 1.0e-3, 2.0e-3, "RK2"),
-    ("EA/10^4", 20, 1.0e-4, 4.0e-3, "RK2"),
-    ("EA/10^4", 10, 1.0e-4, 8.0e-3, "RK2"),
+    ("full EA", 10, 1.0, 5.0e-4, "RK4"),
+    ("full EA (default, 6.34e-4 s)", 8, 1.0, 6.0e-4, "RK4"),
+    ("full EA", 6, 1.0, 8.0e-4, "RK4"),
+    ("full EA", 5, 1.0, 5.0e-4, "RK4"),
+    ("full EA", 5, 1.0, 1.0e-3, "RK4"),
+    ("full EA", 5, 1.0, 2.0e-4, "RK2"),
+    ("full EA", 4, 1.0, 1.25e-3, "RK4"),
+    ("full EA", 3, 1.0, 1.6e-3, "RK4"),
+    ("EA/1000 (old default)", 20, 1.0e-3, 1.34e-3, "RK2"),
 ]
 
 
@@ -102,7 +109,7 @@ def run_one(n_segments: int, ea_scale: float, step_s: float, scheme: str, durati
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    ap.add_argument("--quick", action="store_true", help="60 s climb, skip the full-EA rows")
+    ap.add_argument("--quick", action="store_true", help="60 s climb instead of 250 s")
     ap.add_argument("--worker", nargs=5, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.worker:
@@ -110,14 +117,15 @@ def main() -> None:
         print(json.dumps(run_one(int(n), float(ea), float(dt), scheme, float(dur))))
         return
     duration = 60.0 if args.quick else (20.0 - 5.0) / CLIMB_M_S
-    settings = [s for s in SETTINGS if not (args.quick and s[2] == 1.0)]
+    settings = SETTINGS
     ref = None
     print(f"climb {duration:.0f} s, coupling step {DT:.4f} s; |F| = vehicle-end force magnitude")
     print(
         "| setting | n_seg | ea_scale | dtM (s) | scheme | mean F_N | mean F_D | mean abs F "
-        "| std abs F | max abs F | rel. RMS dev. | wall (s) | sim s / wall s |"
+        "| mean F err | std abs F | p99 abs F | max abs F | max / ref | rel. RMS dev. | wall (s) "
+        "| sim s / wall s |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for label, n, ea, dt, scheme in settings:
         cmd = [
             sys.executable,
@@ -140,12 +148,16 @@ def main() -> None:
         mag = np.linalg.norm(f, axis=1)
         if ref is None:
             ref = f
+        ref_mean, ref_max = ref.mean(axis=0), np.linalg.norm(ref, axis=1).max()
+        # Mean vehicle-end force vector: deviation from the reference's, relative to its norm.
+        mean_err = np.linalg.norm(f.mean(axis=0) - ref_mean) / np.linalg.norm(ref_mean)
         dev = np.sqrt(np.mean(np.sum((f - ref) ** 2, axis=1))) / np.sqrt(
             np.mean(np.sum(ref**2, axis=1))
         )
         print(
             f"| {label} | {n} | {ea:g} | {dt:g} | {scheme} | {f[:, 0].mean():.3f} | "
-            f"{f[:, 2].mean():.3f} | {mag.mean():.3f} | {mag.std():.3f} | {mag.max():.3f} | "
+            f"{f[:, 2].mean():.3f} | {mag.mean():.3f} | {mean_err:.3f} | {mag.std():.3f} | "
+            f"{np.percentile(mag, 99):.2f} | {mag.max():.1f} | {mag.max() / ref_max:.2f} | "
             f"{dev:.4f} | {res['wall_s']:.1f} | {duration / res['wall_s']:.0f} |",
             flush=True,
         )

@@ -39,8 +39,11 @@ def scenario(**sections: dict[str, Any]) -> Scenario:
     return scenario_from_dict(raw)
 
 
-# The plant as it was before actuation and delays existed, recorded once (same scenario and
-# command sequence as the test below) with the pinned numpy/MoorDyn of requirements.txt.
+# The plant's ideal, zero-delay path, recorded (same scenario and command sequence as the test
+# below) with the pinned numpy/MoorDyn of requirements.txt. Re-recorded when the paper's tether
+# became the default (full EA, 8 segments, RK4) and the wave queries were batched; with the old
+# tether settings the new code stayed within 1.8e-6 m (pose) and 8e-4 N (tether force) of the
+# recording made before actuation existed (float32 rounding of the wave kinematics).
 BEFORE_ACTUATION = HERE / "data" / "plant_before_actuation_20s.npz"
 
 

@@ -132,7 +132,10 @@ def test_disturbances_sum_to_total_in_the_full_case() -> None:
             )
             np.testing.assert_allclose(d["total"], literal, atol=1e-9)
             # nu_dot is the matrix-form dynamics with the plant's water kinematics
-            v_w, a_w = p.water_kinematics(out.eta[:3], out.t_s)
+            # (the single-point query the plant uses at the origin; the batched node query
+            # agrees with it to float32 rounding, tests/test_waves_model.py)
+            v_w, a_w = p._waves.point_kinematics(out.eta[:3], (out.t_s,))
+            v_w = v_w + p._current_ned
             f = m.generalized_hydrodynamic_force(out.eta, nu, v_w[0], a_w[0])
             rhs = out.tau_thrust + f + d["tether"] + d["jet"]
             np.testing.assert_allclose(m.M @ out.nu_dot, rhs, atol=1e-9)
@@ -194,3 +197,23 @@ def test_hermite_midpoint_matches_the_wave_field() -> None:
     # m/s and m/s^2, against amplitudes of order 0.5 (float64 trig: the float32 default adds
     # ~1e-5 m/s^2 to the interpolated acceleration, its 3e-7 rounding divided by h)
     assert worst < 1e-7
+
+
+def test_compiled_rk4_is_bit_identical_to_the_python_rk4() -> None:
+    # rov_sim.vehicle_jit repeats the state derivative and the RK4 step operation for operation;
+    # with and without it the full paper case (waves, current, tether, jet) must agree to the bit.
+    from rov_sim import vehicle_jit
+
+    sc = scenario()
+    dt = sc.timing.sample_period_s
+    out = []
+    for use_jit in (True, False):
+        with Plant(sc, use_jit=use_jit) as plant:
+            assert (plant._jit_params is not None) == (use_jit and vehicle_jit.AVAILABLE)
+            rows = []
+            for k in range(45):
+                cmd = np.array([60 * math.sin(0.5 * k * dt), 20.0, -30.0, 1.0, -2.0, 3.0])
+                o = plant.step(cmd, dt)
+                rows.append(np.concatenate((o.eta, o.nu, o.nu_dot, o.tether_force_ned)))
+            out.append(np.array(rows))
+    np.testing.assert_array_equal(out[0], out[1])

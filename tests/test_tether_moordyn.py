@@ -272,7 +272,7 @@ def test_cfl_cap_uses_moordyn_axial_period() -> None:
     # 4e-4 relative).
     full = TetherParams(ea_scale=1.0, n_segments=20)
     assert full.axial_period_s(RHO) == pytest.approx(2.0e-3 / 1.41937, rel=1e-3)
-    assert full.integration_step_s(RHO) == pytest.approx(0.03 * 2.0e-3 / 1.41937, rel=1e-3)
+    assert full.integration_step_s(RHO) == pytest.approx(0.18 * 2.0e-3 / 1.41937, rel=1e-3)
     # Softening EA by 1e-3 lengthens the period by sqrt(1000).
     soft = TetherParams(ea_scale=1.0e-3, n_segments=20)
     assert soft.axial_period_s(RHO) == pytest.approx(math.sqrt(1e3) * full.axial_period_s(RHO))

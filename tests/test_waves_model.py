@@ -367,3 +367,29 @@ def test_long_crested_option_puts_all_energy_on_the_main_direction() -> None:
     np.testing.assert_array_equal(field.direction_rad, -0.7854)
     short = WaveField(WaveParams(), DEPTH, G, seed=5)
     assert field.variance_m2 == pytest.approx(short.variance_m2, rel=1e-12)
+
+
+def test_per_row_times_and_point_kinematics_match_the_scalar_call(paper_field: WaveField) -> None:
+    # The plant's batched query (one time per row) and its single-point query at two times must
+    # give the per-time scalar call's numbers to float32 rounding (a few 1e-6 of the magnitude).
+    ref = WaveField(
+        paper_field.params, paper_field.depth_m, paper_field.g, paper_field.seed,
+        trig_precision="float64",
+    )  # fmt: skip
+    point = np.array([-0.43, 0.2, 19.81])
+    times = np.array([12.0, 12.0 + 1.0 / 60.0])
+    rows = np.array([[3.0, -1.0, 2.0], point, point])
+    row_t = np.array([12.0, *times])
+    v_rows, a_rows = paper_field.kinematics(rows, row_t)
+    v_pt, a_pt = paper_field.point_kinematics(point, times)
+    for i, t in enumerate(row_t):
+        v_ref, a_ref = ref.kinematics(rows[i], float(t))
+        np.testing.assert_allclose(v_rows[i], v_ref[0], rtol=0, atol=2e-6)
+        np.testing.assert_allclose(a_rows[i], a_ref[0], rtol=0, atol=2e-6)
+    for i, t in enumerate(times):
+        v_ref, a_ref = ref.kinematics(point, float(t))
+        np.testing.assert_allclose(v_pt[i], v_ref[0], rtol=0, atol=2e-6)
+        np.testing.assert_allclose(a_pt[i], a_ref[0], rtol=0, atol=2e-6)
+    assert np.abs(v_pt).max() > 1e-3  # not trivially zero at 20 m
+    with pytest.raises(ValueError, match="t_s has shape"):
+        paper_field.kinematics(rows, np.zeros(2))

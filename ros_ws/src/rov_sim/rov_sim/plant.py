@@ -43,6 +43,7 @@ import numpy as np
 from rov_msgs_py.kinematics import cross, rotation_body_to_ned
 from rov_msgs_py.topics import DISTURBANCE_COMPONENTS
 
+from rov_sim import vehicle_jit
 from rov_sim.current import current_velocity_ned
 from rov_sim.jet import jet_force_n, jet_wrench_body
 from rov_sim.plant_config import PlantConfig
@@ -119,12 +120,25 @@ def _actuation_params(scenario: PlantConfig, override: ActuationParams | None) -
 class Plant:
     """Fixed-step RK4 plant of docs/CONTRACTS.md; bit-identical for the same scenario and seed."""
 
-    def __init__(self, scenario: PlantConfig, actuation: ActuationParams | None = None) -> None:
-        """``actuation`` overrides the scenario's `actuation` section (ideal when absent)."""
+    def __init__(
+        self,
+        scenario: PlantConfig,
+        actuation: ActuationParams | None = None,
+        *,
+        use_jit: bool = True,
+    ) -> None:
+        """``actuation`` overrides the scenario's `actuation` section (ideal when absent);
+        ``use_jit=False`` integrates with the Python state derivative (the same numbers)."""
         self.scenario = scenario
         env = scenario.environment
         self.model = VehicleModel(scenario.vehicle, env)
         self._m_diag = np.diag(self.model.M).copy()  # M is diagonal (Tab. III, Assumption 2-3)
+        self._jit_params = (
+            vehicle_jit.pack_params(self.model) if vehicle_jit.AVAILABLE and use_jit else None
+        )
+        if self._jit_params is not None:
+            # Compile (or load numba's on-disk cache) here rather than inside the first step.
+            vehicle_jit.rk4_step(np.zeros(12), np.zeros(36), 0.01, self._jit_params)
         self._h = float(scenario.timing.physics_step_s)
         self._n = 0  # physics steps taken; t = n h keeps sample instants exact (no drift)
         self._x: list[float] = [float(v) for v in (*scenario.initial.eta, *scenario.initial.nu)]
@@ -143,8 +157,11 @@ class Plant:
         self._jet = scenario.jet
 
         self._waves: Any = None
-        self._origin_request: tuple[float, np.ndarray] | None = None
+        # Water at the vehicle origin: the tether's batched query can carry the origin's rows
+        # (request: step-start time, point, times), and the last single-point value is kept.
+        self._origin_request: tuple[float, np.ndarray, np.ndarray] | None = None
         self._origin_kin: tuple[np.ndarray, np.ndarray] | None = None
+        self._origin_cache: tuple[tuple[float, ...], tuple[Vec, Vec]] | None = None
         if _is_enabled(scenario.waves):
             from rov_sim.waves import WaveField
 
@@ -212,12 +229,16 @@ class Plant:
             return np.tile(self._current_ned, (pts.shape[0], 1)), np.zeros_like(pts)
         req = self._origin_request
         if req is not None and req[0] == t_s:
-            # The tether asks at the step start t_n, when the vehicle origin is needed too: one
-            # batched evaluation instead of two (a call costs ~40 us, an extra point ~4 us).
+            # The tether asks at the step start t_n, when the vehicle origin is needed too (at t_n
+            # and/or t_n + h): one batched evaluation with one time per row instead of two calls.
             self._origin_request = None
-            vel, acc = self._waves.kinematics(np.vstack((pts, req[1])), t_s)
-            self._origin_kin = (vel[-1], acc[-1])
-            vel, acc = vel[:-1], acc[:-1]
+            _, origin, times = req
+            n = pts.shape[0]
+            rows = np.vstack((pts, np.tile(origin, (times.size, 1))))
+            row_t = np.concatenate((np.full(n, float(t_s)), times))
+            vel, acc = self._waves.kinematics(rows, row_t)
+            self._origin_kin = (vel[n:], acc[n:])
+            vel, acc = vel[:n], acc[:n]
         else:
             vel, acc = self._waves.kinematics(pts, t_s)
         return vel + self._current_ned, acc
@@ -225,8 +246,15 @@ class Plant:
     def _wave_at(
         self, point: np.ndarray, t_s: float
     ) -> tuple[tuple[float, ...], tuple[float, ...]]:
-        vel, acc = self._waves.kinematics(point, t_s)
-        return self._with_current(vel[0], acc[0])
+        """Water at the vehicle origin at t_s; remembered for the next physics step, which starts
+        at the same point and time when no step was taken in between (output -> step)."""
+        key = (t_s, *point.tolist())
+        if self._origin_cache is not None and self._origin_cache[0] == key:
+            return self._origin_cache[1]
+        vel, acc = self._waves.point_kinematics(point, (t_s,))
+        value = self._with_current(vel[0], acc[0])
+        self._origin_cache = (key, value)
+        return value
 
     def _with_current(self, vel: np.ndarray, acc: np.ndarray) -> tuple[tuple[float, ...], ...]:
         v = vel.tolist()
@@ -281,9 +309,18 @@ class Plant:
             base0, basem, base1 = w0.tolist(), wm.tolist(), w1.tolist()
             self._tau = list(base1)  # the achieved wrench at t + h (output's left limit)
         p = np.array(x[:3])
+        waves = self._waves
+        start = None
+        if waves is not None:
+            # Water at the step-start origin at t and t + h (module doc). The value at t is the
+            # one the last output() computed when no physics step came in between.
+            key = (t, *x[:3])
+            cache = self._origin_cache
+            start = cache[1] if cache is not None and cache[0] == key else None
+            times = np.array((t + h,) if start is not None else (t, t + h))
         self._origin_kin = None
-        if self._waves is not None and self._tether is not None:
-            self._origin_request = (t, p.reshape(1, 3))
+        if waves is not None and self._tether is not None:
+            self._origin_request = (t, p, times)
         if self._tether is not None:
             rot = rotation_body_to_ned(x[3], x[4], x[5])
             w = self._tether_wrench_body(rot).tolist()
@@ -297,12 +334,15 @@ class Plant:
             self._tether_force_ned = np.asarray(self._tether.step(pos, vel, t, h), dtype=float)
 
         self._origin_request = None
-        if self._waves is not None:
-            if self._origin_kin is not None:
-                vw0, aw0 = self._with_current(*self._origin_kin)
+        if waves is not None:
+            if self._origin_kin is None:
+                self._origin_kin = waves.point_kinematics(p, times)
+            vel_w, acc_w = self._origin_kin
+            if start is None:
+                vw0, aw0 = self._with_current(vel_w[0], acc_w[0])
             else:
-                vw0, aw0 = self._wave_at(p, t)
-            vw1, aw1 = self._wave_at(p, t + h)
+                vw0, aw0 = start
+            vw1, aw1 = self._with_current(vel_w[-1], acc_w[-1])
             vwm, awm = _hermite_midpoint(vw0, aw0, vw1, aw1, h)
         else:
             vw0 = vwm = vw1 = self._vc
@@ -316,15 +356,21 @@ class Plant:
         else:
             tau0, taum, tau1 = base0, basem, base1
 
-        k1 = f(x, vw0, aw0, tau0)
-        k2 = f([a + hh * b for a, b in zip(x, k1, strict=True)], vwm, awm, taum)
-        k3 = f([a + hh * b for a, b in zip(x, k2, strict=True)], vwm, awm, taum)
-        k4 = f([a + h * b for a, b in zip(x, k3, strict=True)], vw1, aw1, tau1)
-        h6 = h / 6.0
-        self._x = [
-            a + h6 * (b1 + 2.0 * (b2 + b3) + b4)
-            for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4, strict=True)
-        ]
+        if self._jit_params is not None:
+            # The same RK4 and state derivative compiled (rov_sim.vehicle_jit): equal to the
+            # Python lines below to the last bit (tests/test_vehicle_model.py), 15x cheaper.
+            inp = np.array((*vw0, *aw0, *vwm, *awm, *vw1, *aw1, *tau0, *taum, *tau1))
+            self._x = vehicle_jit.rk4_step(np.array(x), inp, h, self._jit_params).tolist()
+        else:
+            k1 = f(x, vw0, aw0, tau0)
+            k2 = f([a + hh * b for a, b in zip(x, k1, strict=True)], vwm, awm, taum)
+            k3 = f([a + hh * b for a, b in zip(x, k2, strict=True)], vwm, awm, taum)
+            k4 = f([a + h * b for a, b in zip(x, k3, strict=True)], vw1, aw1, tau1)
+            h6 = h / 6.0
+            self._x = [
+                a + h6 * (b1 + 2.0 * (b2 + b3) + b4)
+                for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4, strict=True)
+            ]
         self._n += 1
         if not math.isfinite(sum(self._x)):
             raise FloatingPointError(f"plant state became non-finite at t = {self.t_s} s")

@@ -130,15 +130,15 @@ class TetherParams(Section):
         (-20.0, 0.0, 0.0), "fixed topside end [N, E, D] (at the surface)", "m", length=3
     )
     # Fidelity settings (not in the paper), see docs/model_tether.md.
-    n_segments: int = param(20, "number of lumped-mass segments", ge=1, le=500)
-    moordyn_step_s: float = param(2.0e-3, "upper bound of MoorDyn's step dtM", "s", gt=0, le=0.1)
-    # Cap on dtM / (shortest axial natural period); the smaller step is used. Measured with RK2:
-    # full EA is accurate at 0.035 and wrong at 0.05-0.07 (docs/model_tether.md).
-    cfl: float = param(0.03, "cap on dtM / shortest axial natural period", gt=0, le=10)
-    ea_scale: float = param(
-        1.0e-3, "axial softening factor on EA (1 = Tab. II stiffness)", gt=0, le=1
-    )
-    time_scheme: str = param("RK2", "MoorDyn time scheme", choices=TIME_SCHEMES)
+    n_segments: int = param(8, "number of lumped-mass segments", ge=1, le=500)
+    moordyn_step_s: float = param(1.0e-3, "upper bound of MoorDyn's step dtM", "s", gt=0, le=0.1)
+    # Cap on dtM / (shortest axial natural period); the smaller step is used. Measured at full
+    # EA: RK4 is accurate up to about 0.25 and inflates the snap peaks from 0.28 on; RK2 (no
+    # stability on the imaginary axis, only the weak axial damper) needs <= 0.035
+    # (docs/model_tether.md). The default 0.18 is for RK4: lower it with RK2.
+    cfl: float = param(0.18, "cap on dtM / shortest axial natural period", gt=0, le=10)
+    ea_scale: float = param(1.0, "axial softening factor on EA (1 = Tab. II stiffness)", gt=0, le=1)
+    time_scheme: str = param("RK4", "MoorDyn time scheme", choices=TIME_SCHEMES)
     ic_max_time_s: float = param(
         60.0, "MoorDyn TmaxIC of the dynamic-relaxation initial condition", "s", gt=0, le=3600
     )
@@ -355,15 +355,18 @@ class Tether:
             raise RuntimeError("Tether.step() after close()")
         if not dt_s > 0.0:
             raise ValueError(f"dt_s = {dt_s!r}: must be > 0")
-        x_md = ned_to_moordyn(np.asarray(attachment_pos_ned, dtype=float).reshape(3))
-        v_md = ned_to_moordyn(np.asarray(attachment_vel_ned, dtype=float).reshape(3))
+        # x = N, y = -E, z = -D on plain floats (the same products as ned_to_moordyn).
+        pn, pe, pd = np.asarray(attachment_pos_ned, dtype=float).reshape(3).tolist()
+        vn, ve, vd = np.asarray(attachment_vel_ned, dtype=float).reshape(3).tolist()
         period = self.params.water_kinematics_period_s
         if self._kin_t_s is None or t_s - self._kin_t_s >= period - 1e-9:
             self._set_kinematics(float(t_s), self._kin)
             self._kin_t_s = float(t_s)
-        raw = cmoordyn.step(self._system, x_md.tolist(), v_md.tolist(), float(t_s), float(dt_s))
-        force = moordyn_to_ned(np.asarray(raw, dtype=float))
-        if not np.all(np.isfinite(force)):
+        fx, fy, fz = cmoordyn.step(
+            self._system, [pn, -pe, -pd], [vn, -ve, -vd], float(t_s), float(dt_s)
+        )
+        force = np.array((fx, -fy, -fz))
+        if not (math.isfinite(fx) and math.isfinite(fy) and math.isfinite(fz)):
             raise FloatingPointError(
                 f"MoorDyn returned a non-finite tether force at t = {t_s} s: reduce "
                 "tether.moordyn_step_s or tether.cfl"

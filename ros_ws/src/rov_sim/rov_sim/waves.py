@@ -338,6 +338,7 @@ class WaveField:
             w[i, 1, :, 2] = -sign * aw  # sin: w_D = -w_up = -a omega sinh/sinh sin(chi)
         self._dtype = np.float32 if trig_precision == "float32" else np.float64
         self._weights = w.reshape(4 * m, 6).astype(self._dtype)
+        self._weights_4 = self._weights.reshape(2, 2, m, 6)  # [exponential, trig, component, out]
         self._neg_k = (-self.k_rad_m).astype(self._dtype)
 
     @property
@@ -382,7 +383,9 @@ class WaveField:
             out[sl] = np.cos(_TWO_PI * cycles) @ self.amplitude_m
         return out.reshape(shape)
 
-    def kinematics(self, points_ned: np.ndarray, t_s: float) -> tuple[np.ndarray, np.ndarray]:
+    def kinematics(
+        self, points_ned: np.ndarray, t_s: float | np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Wave particle velocity and acceleration (NED, m/s and m/s^2) at points (n, 3) at t_s.
 
         Airy finite-depth theory (DNV-RP-C205 (2021) Table 3-1; Fossen 2021 section 10.2), per
@@ -391,7 +394,7 @@ class WaveField:
             up velocity       a omega sinh(k(d - D)) / sinh(kd) sin(chi)  (= d eta_w / dt at D = 0)
             accelerations     their partial time derivatives (linear theory: no convective term).
         The D components returned are minus the up components. A (3,) input is one point and
-        gives (1, 3) outputs.
+        gives (1, 3) outputs. t_s is one time for all points or one time per point, shape (n,).
         """
         pts = np.asarray(points_ned, dtype=np.float64)
         if pts.ndim == 1:
@@ -401,10 +404,17 @@ class WaveField:
         n = pts.shape[0]
         if not self._enabled:
             return np.zeros((n, 3)), np.zeros((n, 3))
+        t = np.asarray(t_s, dtype=np.float64)
+        if t.ndim == 0:
+            time_cyc = self._phase_cyc - self._omega_cyc * float(t)
+        elif t.shape == (n,):
+            time_cyc = self._phase_cyc - t[:, None] * self._omega_cyc
+        else:
+            raise ValueError(f"t_s has shape {t.shape}: must be a scalar or ({n},)")
         dtype = self._dtype
-        m = self.omega_rad_s.size
+        m = self._phase_cyc.size
         cycles = pts[:, :2] @ self._k_ne_cyc
-        cycles += self._phase_cyc - self._omega_cyc * t_s
+        cycles += time_cyc
         cycles -= np.rint(cycles)
         chi = cycles.astype(dtype)
         chi *= dtype(_TWO_PI)
@@ -418,4 +428,42 @@ class WaveField:
         e = np.exp(arg * self._neg_k)  # [e^{-kD}, e^{-k(2d - D)}], (n, 2, m)
         products = e[:, :, None, :] * trig  # (n, 2 exponentials, 2 trig, m)
         out = (products.reshape(n, 4 * m) @ self._weights).astype(np.float64)
+        return out[:, :3], out[:, 3:]
+
+    def point_kinematics(
+        self, point_ned: np.ndarray, times_s: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`kinematics` at ONE point (3,) for k times (k,): velocity and acceleration (k, 3).
+
+        The same numbers as ``kinematics(np.tile(point, (k, 1)), times)`` up to float32 rounding,
+        at about the cost of one call: the spatial phase and the two depth profiles are formed once
+        for the point and folded into the weights, leaving one (k, 2m) trig block and one product
+        with a (2m, 6) matrix. This is the plant's per-step query at the vehicle origin.
+        """
+        p = np.asarray(point_ned, dtype=np.float64).reshape(3)
+        times = np.asarray(times_s, dtype=np.float64).reshape(-1)
+        k = times.size
+        if not self._enabled:
+            return np.zeros((k, 3)), np.zeros((k, 3))
+        dtype = self._dtype
+        m = self._phase_cyc.size
+        kne = self._k_ne_cyc
+        space = p[0] * kne[0]
+        space += p[1] * kne[1]
+        space += self._phase_cyc
+        cycles = space - times[:, None] * self._omega_cyc
+        cycles -= np.rint(cycles)
+        chi = cycles.astype(dtype)
+        chi *= dtype(_TWO_PI)
+        trig = np.empty((k, 2, m), dtype=dtype)
+        np.cos(chi, out=trig[:, 0])
+        np.sin(chi, out=trig[:, 1])
+        depth = min(max(float(p[2]), 0.0), self.depth_m)
+        arg = np.array([[depth], [self._two_d - depth]], dtype=dtype)
+        e = np.exp(arg * self._neg_k)  # (2, m)
+        # Depth profiles folded into the weights: W_p[trig, j] = sum_exp e[exp, j] W[exp, trig, j].
+        w = self._weights_4
+        w_p = e[0, None, :, None] * w[0]
+        w_p += e[1, None, :, None] * w[1]
+        out = (trig.reshape(k, 2 * m) @ w_p.reshape(2 * m, 6)).astype(np.float64)
         return out[:, :3], out[:, 3:]
