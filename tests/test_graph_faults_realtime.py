@@ -139,7 +139,11 @@ def test_nominal_controller_stopped_filter_acts_within_the_deadline(tmp_path: Pa
         domain_id=_domain(),
         hooks=graph_run.RunHooks(at_sim_time=[(FAULT_AT_S, stop), (FAULT_AT_S + stop_s, cont)]),
     )
-    assert result.ok, result.failures
+    # The launcher reports the stopped controller (it went silent for 2 s) and nothing else.
+    assert result.failures, "a 2 s silent nominal controller must be reported"
+    assert all(
+        f.startswith("nominal_controller: no /rov/wrench_nominal") for f in result.failures
+    ), result.failures
     assert result.exit_codes["nominal_controller"] == 0
     per = topic_series.load_series(result.bag_dir)
     odom_ns = per[topics.ROV_ODOMETRY]["t_ns"]
