@@ -86,7 +86,9 @@ def test_sampled_filter_keeps_the_band_with_thrusters_lag_and_latency(actuated) 
 def test_modelled_thrust_observer_input_removes_the_lag_error(actuated) -> None:
     """With control.observer.input: modelled_thrust (paper_actuated) the estimate tracks the
     true surge disturbance; fed the applied command it absorbs F - u (docs/model_cbf_sampled.md,
-    observer input). Measured (60 s, nominal only, after 5 s): RMS error 8.7 N vs 219 N."""
+    observer input). Measured (60 s, nominal only, after 5 s, tether at the paper's EA): RMS
+    error 21.8 N vs 223 N (8.7 N vs 219 N with the earlier 1000x softer tether: the stiff line's
+    snap loads are what remains)."""
 
     def rmse(r: RunResult) -> float:
         s = r.series
@@ -97,8 +99,9 @@ def test_modelled_thrust_observer_input_removes_the_lag_error(actuated) -> None:
     raw = copy.deepcopy(_raw("paper_actuated"))
     raw["control"]["observer"] = {"input": "applied"}
     applied = _run(raw, "nominal")
-    assert rmse(actuated["nominal"]) < 15.0
+    assert rmse(actuated["nominal"]) < 30.0
     assert rmse(applied) > 100.0
+    assert rmse(applied) > 5.0 * rmse(actuated["nominal"])
 
 
 def test_sampled_filter_not_worse_than_the_paper_filter_on_the_ideal_case(ideal) -> None:
