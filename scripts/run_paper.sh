@@ -6,7 +6,7 @@ set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 bash "$root/scripts/setup_env.sh"
 cd "$root"
-. scripts/ros_env.sh
+. scripts/ros_env.sh --
 if [ -f scripts/run_scenario.py ]; then
   exec .venv/bin/python scripts/run_scenario.py scenarios/paper.yaml --out runs/paper "$@"
 else

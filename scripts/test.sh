@@ -5,7 +5,7 @@ set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 bash "$root/scripts/setup_env.sh"
 cd "$root"
-. scripts/ros_env.sh
+. scripts/ros_env.sh --
 .venv/bin/ruff check .
 .venv/bin/ruff format --check .
 # --fast: only the unit tier (no ROS process, no long simulation), for the edit-test loop.

@@ -1,7 +1,8 @@
 """Test-session environment for every test of the project.
 
 At import time (before any test module imports rclpy) it confines DDS to this machine and to a
-private domain, points ament_index at the venv, and makes matplotlib headless. Values already
+private domain, points ament_index at the workspace install (ros_ws/install) and the venv, and
+makes matplotlib headless. Values already
 set in the environment win (CI or a developer can pin ROS_DOMAIN_ID).
 """
 
@@ -34,12 +35,32 @@ def _configure_environment() -> None:
     existing = os.environ.get("AMENT_PREFIX_PATH", "")
     if prefix not in existing.split(os.pathsep):
         os.environ["AMENT_PREFIX_PATH"] = prefix + (os.pathsep + existing if existing else "")
+    # The workspace's colcon install (scripts/setup_env.sh): rov_interfaces and the project's
+    # packages in the ament index, for this process and its children (rov_msgs_py.workspace).
+    install = Path(os.environ.get("ROV_WS_INSTALL", REPO_ROOT / "ros_ws" / "install"))
+    site = install / "lib" / f"python{sys.version_info[0]}.{sys.version_info[1]}" / "site-packages"
+    for key, value in (
+        ("AMENT_PREFIX_PATH", install),
+        ("PYTHONPATH", site),
+        ("LD_LIBRARY_PATH", install / "lib"),
+    ):
+        parts = [p for p in os.environ.get(key, "").split(os.pathsep) if p and p != str(value)]
+        os.environ[key] = os.pathsep.join([str(value), *parts])
+    if str(site) not in sys.path:
+        sys.path.insert(0, str(site))
     os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
     os.environ["MPLBACKEND"] = "Agg"
     os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(*DOMAIN_RANGE)))
 
 
 _configure_environment()
+try:
+    # In-process: the type supports of rov_interfaces load without a startup LD_LIBRARY_PATH.
+    from rov_msgs_py.workspace import try_load_interfaces
+
+    try_load_interfaces()
+except ImportError:  # rov_msgs_py itself not importable: its tests fail on their own
+    pass
 _used_domains: set[int] = {int(os.environ["ROS_DOMAIN_ID"])}
 
 

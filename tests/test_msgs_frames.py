@@ -134,7 +134,7 @@ def test_topics_contract_and_namespace() -> None:
     assert len(topics.ALL_TOPICS) == 17
     assert topics.TOPIC_TYPES["/sim/ground_truth/accel"] == "geometry_msgs/msg/AccelStamped"
     assert topics.TOPIC_TYPES["/sim/status"] == "std_msgs/msg/String"
-    assert topics.TOPIC_TYPES["/rov/cbf/state"] == "std_msgs/msg/Float64MultiArray"
+    assert topics.TOPIC_TYPES["/rov/cbf/state"] == "rov_interfaces/msg/CbfState"
     assert set(topics.SIM_ONLY_TOPICS) == {
         "/sim/ground_truth",
         "/sim/ground_truth/accel",

@@ -34,7 +34,12 @@ def _write_bag(bag_dir: Path) -> dict[str, np.ndarray]:
             w.write_raw(topics.ROV_WRENCH, serialize_message(cv.wrench_to_msg(t, tau[k])), t, t + 1)
             values = {label: float(k) for label in cbf_state.CBF_STATE_LABELS}
             values["stamp_s"] = stamps.ns_to_seconds(t)
-            w.write_message(topics.ROV_CBF_STATE, cbf_state.to_msg(values), t, qos=qos.DIAGNOSTIC)
+            w.write_message(
+                topics.ROV_CBF_STATE,
+                cbf_state.to_msg(values, formulation="paper"),
+                t,
+                qos=qos.DIAGNOSTIC,
+            )
     return {"eta": eta, "nu": nu, "tau": tau}
 
 
@@ -68,6 +73,9 @@ def test_layout_and_metadata(bag: tuple[Path, dict]) -> None:
     assert text == msgdef.full_definition("nav_msgs/msg/Odometry")
     assert text.count("=" * 80 + "\nMSG: ") == 9
     assert "\nMSG: builtin_interfaces/Time\n" in text
+    state = next(s for s in summary.schemas.values() if s.name == "rov_interfaces/msg/CbfState")
+    assert state.data.decode() == msgdef.full_definition("rov_interfaces/msg/CbfState")
+    assert state.data.decode().count("=" * 80 + "\nMSG: ") == 2
     for ch in summary.channels.values():
         assert ch.message_encoding == "cdr"
         assert qos.parse_offered_qos_profiles(ch.metadata["offered_qos_profiles"]) == [
@@ -93,6 +101,10 @@ def test_own_reader_and_series(bag: tuple[Path, dict]) -> None:
     assert np.array_equal(series[topics.ROV_WRENCH]["tau"], ref["tau"])
     assert np.array_equal(series[topics.ROV_CBF_STATE]["gamma"], np.arange(K, dtype=float))
     assert np.array_equal(
+        series[topics.ROV_CBF_STATE]["t_ns"], [stamps.sample_time_ns(k, 15.0) for k in range(K)]
+    )
+    assert list(series[topics.ROV_CBF_STATE]["formulation"]) == ["paper"] * K
+    assert np.array_equal(
         series[topics.CLOCK]["t_ns"], [stamps.sample_time_ns(k, 15.0) for k in range(K)]
     )
 
@@ -105,9 +117,15 @@ def test_rosbags_reads_identical(bag: tuple[Path, dict]) -> None:
         conns = {c.topic: c for c in reader.connections}
         assert conns[topics.ROV_ODOMETRY].msgcount == K
         assert conns[topics.ROV_ODOMETRY].ext.offered_qos_profiles[0].depth == 10
-        nu, tau = [], []
+        assert conns[topics.ROV_CBF_STATE].msgtype == "rov_interfaces/msg/CbfState"
+        nu, tau, gamma = [], [], []
         for conn, t, raw in reader.messages():
             msg = reader.deserialize(raw, conn.msgtype)
+            if conn.topic == topics.ROV_CBF_STATE:
+                # rosbags knows the custom type only from the definition embedded in the bag.
+                gamma.append(msg.gamma)
+                assert msg.active is (len(gamma) > 1) and msg.formulation == "paper"
+                assert t == msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
             if conn.topic == topics.ROV_ODOMETRY:
                 lin, ang = msg.twist.twist.linear, msg.twist.twist.angular
                 nu.append([lin.x, lin.y, lin.z, ang.x, ang.y, ang.z])
@@ -116,6 +134,7 @@ def test_rosbags_reads_identical(bag: tuple[Path, dict]) -> None:
                 tau.append([f.x, f.y, f.z, m.x, m.y, m.z])
                 assert t == msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
     assert np.array_equal(np.array(nu), ref["nu"]) and np.array_equal(np.array(tau), ref["tau"])
+    assert gamma == list(map(float, range(K)))
 
 
 def test_mcap_ros2_decoder_reads_identical(bag: tuple[Path, dict]) -> None:
@@ -127,8 +146,10 @@ def test_mcap_ros2_decoder_reads_identical(bag: tuple[Path, dict]) -> None:
         for _, channel, _, msg in reader.iter_decoded_messages():
             counts[channel.topic] = counts.get(channel.topic, 0) + 1
             if channel.topic == topics.ROV_CBF_STATE:
-                assert [d.label for d in msg.layout.dim] == list(cbf_state.CBF_STATE_LABELS)
-                gamma.append(msg.data[cbf_state.CBF_STATE_INDEX["gamma"]])
+                # Decoded from the schema text embedded in the bag (no rov_interfaces needed).
+                assert type(msg).__name__ == "CbfState" and msg.formulation == "paper"
+                assert msg.header.frame_id == "base_link_fsd"
+                gamma.append(msg.gamma)
             if channel.topic == topics.ROV_ODOMETRY:
                 assert msg.header.frame_id == "map_ned"
     assert counts == {

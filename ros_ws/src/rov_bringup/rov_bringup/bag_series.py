@@ -3,11 +3,10 @@
 The graph runs' results are computed FROM THE BAG, never from a node's memory, so a recorded
 real-vehicle or replayed run is evaluated exactly like a simulated one. The sample grid is the
 stamps of ``/rov/odometry`` (one row per control sample t_k, docs/decisions.md, time); every other
-topic is
-joined on identical integer-nanosecond stamps (``/rov/cbf/state`` on its ``stamp_s``, rounded to
-the nanosecond), and a value that has no message with that stamp is NaN (a hole in the data is
-visible, never interpolated). Messages whose stamp is not a sample instant (the filter's stale
-safe command is stamped with its own clock) are kept apart in ``extra_*`` entries.
+topic is joined on identical integer-nanosecond header stamps (``/rov/cbf/state`` included), and a
+value that has no message with that stamp is NaN (a hole in the data is visible, never
+interpolated). Messages whose stamp is not a sample instant (the filter's stale safe command is
+stamped with its own clock) are kept apart in ``extra_*`` entries.
 
 Ground truth (``/sim/ground_truth``, ``/sim/disturbance/*``) is absent in a real-vehicle bag;
 those entries are then NaN, and the metrics that need them come out None.
@@ -62,20 +61,6 @@ def _join_truth(grid_ns: np.ndarray, t_ns: np.ndarray, values: np.ndarray) -> np
     return out
 
 
-def _snap_to_grid(grid_ns: np.ndarray, stamp_s: np.ndarray, tol_ns: int = 1000) -> np.ndarray:
-    """Integer-ns stamps of /rov/cbf/state's float ``stamp_s``: a float64 of seconds since the
-    epoch (realtime, system clock) resolves only ~0.2 us, so each is snapped to the nearest
-    sample stamp within ``tol_ns``; stamps farther from every sample stay as rounded."""
-    st_ns = np.round(stamp_s * 1e9).astype(np.int64)
-    if grid_ns.size == 0 or st_ns.size == 0:
-        return st_ns
-    j = np.searchsorted(grid_ns, st_ns)
-    lo = grid_ns[np.clip(j - 1, 0, grid_ns.size - 1)]
-    hi = grid_ns[np.clip(j, 0, grid_ns.size - 1)]
-    nearest = np.where(np.abs(st_ns - lo) <= np.abs(st_ns - hi), lo, hi)
-    return np.where(np.abs(st_ns - nearest) <= tol_ns, nearest, st_ns)
-
-
 def sim_status(bag: str | Path) -> dict[str, Any] | None:
     """The simulator's JSON end-of-run status, if it was recorded."""
     status = None
@@ -123,8 +108,8 @@ def series_from_bag(bag: str | Path) -> dict[str, np.ndarray]:
 
     state = per_topic.get(topics.ROV_CBF_STATE)
     labels = cbf_state.CBF_STATE_LABELS
-    if state is not None and "stamp_s" in state:
-        st_ns = _snap_to_grid(grid, np.asarray(state["stamp_s"], dtype=float))
+    if state is not None and "t_ns" in state:
+        st_ns = np.asarray(state["t_ns"], dtype=np.int64)  # header stamps: exact, no snapping
         on_grid = np.isin(st_ns, grid)
         for key in labels:
             series[key] = _join(grid, st_ns, np.asarray(state[key], dtype=float))

@@ -1,8 +1,9 @@
 """The ROS environment of a run: a private DDS domain that no traffic leaves.
 
 Discovery stays on loopback (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``), every run picks a
-``ROS_DOMAIN_ID`` that no local participant uses, and the ament index resolves inside the
-interpreter's prefix (the venv that carries the ROS wheels).
+``ROS_DOMAIN_ID`` that no local participant uses, and the ament index resolves in the workspace's
+colcon install (``rov_msgs_py.workspace``: AMENT_PREFIX_PATH, PYTHONPATH, LD_LIBRARY_PATH) and in
+the interpreter's prefix (the venv that carries the ROS wheels).
 """
 
 from __future__ import annotations
@@ -11,6 +12,8 @@ import os
 import random
 import sys
 from collections.abc import Mapping
+
+from rov_msgs_py import workspace
 
 # DDS (RTPS) port mapping: domain d uses UDP ports 7400 + 250 d ... + 249 (RTPS 2.x spec,
 # section 9.6.1.1), so domain ids above 232 overflow the port range.
@@ -78,6 +81,8 @@ def ros_env(domain_id: int, base: Mapping[str, str] | None = None) -> dict[str, 
     if prefix not in existing:
         existing.insert(0, prefix)
     env["AMENT_PREFIX_PATH"] = os.pathsep.join(existing)
+    # The colcon install of the workspace (rov_interfaces and the project's packages) in front.
+    workspace.prepend_paths(env)
     env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
     # Fast DDS writes in the publishing thread instead of handing each sample to its async
     # writer thread: one thread hand-off less per hop (4.9x vs 4.7x lockstep here, 60 s case).

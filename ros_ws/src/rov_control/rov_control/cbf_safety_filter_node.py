@@ -6,8 +6,8 @@ x2 = surge velocity u) and ``/rov/wrench_nominal`` (plus ``/rov/disturbance_esti
 ``control.cbf.use_disturbance_estimate`` is on). The computation is
 ``rov_control.control_chain.FilterStage.step``, the call the in-process runner makes; in
 ``control.mode`` ``nominal`` / ``observer_open_loop`` the command passes through clipped to the
-thrust limits. Outputs: ``/rov/wrench`` (stamped t_k, never NaN) and ``/rov/cbf/state`` (the
-labeled layout of ``rov_msgs_py.cbf_state``, ``stamp_s`` first).
+thrust limits. Outputs: ``/rov/wrench`` (stamped t_k, never NaN) and ``/rov/cbf/state``
+(``rov_interfaces/msg/CbfState``, built by ``rov_msgs_py.cbf_state.to_msg``, header stamp t_k).
 
 Faults (logged, throttled):
 
@@ -51,7 +51,6 @@ from rov_msgs_py.node_parameters import (
 )
 from rov_msgs_py.node_runtime import node_options, run_node
 from rov_msgs_py.sample_sync import StampSynchronizer, SyncedSample, sample_time_s
-from std_msgs.msg import Float64MultiArray
 
 from rov_control.cbf_filter import QP_NOT_SOLVED, CbfDiagnostics, CbfParams
 from rov_control.cbf_sampled import SampledCbfParams
@@ -82,6 +81,7 @@ def state_values(
             "B1b": diag.B1b,
             "B2b": diag.B2b,
             "gamma": diag.gamma,
+            "gamma_rate": diag.gamma_rate,
             "u_nom": diag.u_nom,
             "u_min": diag.u_min,
             "u_max": diag.u_max,
@@ -90,6 +90,8 @@ def state_values(
             "solve_time_us": diag.solve_time_us,
             "bounds_crossed": float(diag.bounds_crossed),
             "saturated": float(diag.saturated),
+            "cbf_infeasible": float(diag.cbf_infeasible),
+            "invalid_input": float(diag.invalid_input),
         }
         values.update(d)
         input_fault = input_fault or diag.invalid_input
@@ -151,7 +153,7 @@ class CbfSafetyFilterNode(Node):
         )
         self._state_pub = lean_publisher(
             self,
-            Float64MultiArray,
+            cbf_state.message_class(),
             topics.ROV_CBF_STATE,
             qos.to_rclpy(qos.qos_for(topics.ROV_CBF_STATE)),
         )
@@ -250,7 +252,9 @@ class CbfSafetyFilterNode(Node):
 
     def _publish(self, t_ns: int, tau: np.ndarray, values: dict[str, float]) -> None:
         self._wrench_pub.publish(conversions.wrench_to_msg(t_ns, tau))
-        self._state_pub.publish(cbf_state.to_msg(values))
+        self._state_pub.publish(
+            cbf_state.to_msg(values, stamp_ns=t_ns, formulation=self.control.cbf.formulation)
+        )
 
     def _check_staleness(self) -> None:
         now_ns = self.get_clock().now().nanoseconds
@@ -272,6 +276,7 @@ class CbfSafetyFilterNode(Node):
             t_s = sample_time_s(now_ns)
             values = state_values(t_s, None, 0.0, 0.0, True, False)
             values["qp_status"] = float(QP_NOT_SOLVED)
+            values["odometry_stale"] = 1.0
             self._publish(now_ns, np.zeros(6), values)
 
 

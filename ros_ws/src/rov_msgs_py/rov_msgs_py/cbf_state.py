@@ -1,79 +1,107 @@
-"""Labeled layout of /rov/cbf/state (std_msgs/Float64MultiArray, docs/decisions.md, topics).
+"""/rov/cbf/state: the typed message rov_interfaces/msg/CbfState <-> a flat mapping of floats.
 
-The message has no header, so the stamp of the sensor sample the filter step was computed from
-travels as the first element `stamp_s`. The layout has one MultiArrayDimension per element
-(label = field name, size = 1, stride = 1) so that any generic tool shows the names; a reader
-checks every label in order and rejects a mismatch naming the offending label. Flags are 0.0 /
-1.0, `qp_status` is the OSQP status value (osqp.SolverStatus), float64 keeps integers exact.
+The message (``ros_ws/src/rov_interfaces/msg/CbfState.msg``, docs/interface.md) has a header whose
+stamp is the sensor sample t_k the filter step was computed from, named float fields for the
+barrier values, gamma, bounds and commands, named bool flags, ``qp_status`` (int32, the OSQP
+status value), ``solve_time_us`` and ``formulation``. The Python side (series, metrics, the
+in-process runner) keeps the flat mapping label -> float of :data:`CBF_STATE_LABELS`:
+``stamp_s`` is the header stamp in seconds (``t_ns * 1e-9``, as the in-process runner computes
+it), flags are 0.0 / 1.0, ``qp_status`` an exact float. ROS field names are lower case, so the
+barrier labels ``B1f B2f B1b B2b`` map to the fields ``b1f b2f b1b b2b``.
 
 Field meaning (paper eq. (18)-(25), docs/decisions.md D9, D10, D16):
-  stamp_s        sample time t_k [s] (exactly representable to well below 1 ns for t < 1e6 s)
+  stamp_s        sample time t_k [s] (header.stamp)
   B1f, B2f       forward HOCBF values, eq. (18)-(19) [m], [m/s]
   B1b, B2b       backward HOCBF values, eq. (22)-(23) with docs/decisions.md D4 corrections
-  gamma          penalty term, eq. (21)
+  gamma          penalty term, eq. (21); gamma_rate its rate Gamma(x, gamma)
   u_nom, u_safe  nominal and filtered surge force [N], eq. (17), (25)
   u_min, u_max   lower (U_b) and upper (U_f) bound of the QP after thrust limits [N]
-  active         1 when |u_safe - u_nom| > 1e-6 N (docs/metrics.md, the paper's C)
-  qp_status      OSQP status value
+  active         |u_safe - u_nom| > 1e-6 N (docs/metrics.md, the paper's C)
+  qp_status      OSQP status value (OSQP_UNSOLVED = 11, osqp 1.x, when no QP was solved)
   solve_time_us  QP solve time [us]
-  bounds_crossed 1 when U_f and U_b do not intersect (forward constraint wins)
-  saturated      1 when a thrust limit binds
-  input_stale    1 when the filter ran on a sample older than one period
-  input_fault    1 when an input was non-finite / rejected and a fallback was used
+  bounds_crossed U_f and U_b do not intersect (forward constraint wins)
+  saturated      a thrust limit binds
+  cbf_infeasible the constraint interval lies outside the thrust limits
+  invalid_input  the filter math was handed a non-finite input and used its fallback
+  input_stale    the filter ran on a sample without a current nominal / odometry
+  input_fault    an input was non-finite / rejected and a fallback was used
+  nominal_late, estimate_stale, odometry_stale  degraded-mode flags (false unless reported)
+
+A mapping handed to :func:`to_msg` must hold every label of :data:`REQUIRED_LABELS`; the others
+default (:data:`OPTIONAL_DEFAULTS`). A NaN flag (a step without a filter computation) is sent as
+false, a NaN ``qp_status`` as OSQP_UNSOLVED.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 if TYPE_CHECKING:
-    from std_msgs.msg import Float64MultiArray
+    from rov_interfaces.msg import CbfState
 
-CBF_STATE_LABELS: tuple[str, ...] = (
-    "stamp_s",
+MSG_TYPE: str = "rov_interfaces/msg/CbfState"
+# osqp.SolverStatus.OSQP_UNSOLVED (rov_control.cbf_filter.QP_NOT_SOLVED; a test checks it).
+QP_STATUS_UNSOLVED: int = 11
+
+FLOAT_LABELS: tuple[str, ...] = (
     "B1f",
     "B2f",
     "B1b",
     "B2b",
     "gamma",
-    "u_nom",
-    "u_safe",
+    "gamma_rate",
     "u_min",
     "u_max",
-    "active",
-    "qp_status",
+    "u_nom",
+    "u_safe",
     "solve_time_us",
-    "bounds_crossed",
-    "saturated",
-    "input_stale",
-    "input_fault",
 )
-CBF_STATE_INDEX: dict[str, int] = {k: i for i, k in enumerate(CBF_STATE_LABELS)}
 FLAG_LABELS: tuple[str, ...] = (
     "active",
     "bounds_crossed",
     "saturated",
+    "cbf_infeasible",
+    "invalid_input",
     "input_stale",
     "input_fault",
+    "nominal_late",
+    "estimate_stale",
+    "odometry_stale",
 )
+CBF_STATE_LABELS: tuple[str, ...] = ("stamp_s", *FLOAT_LABELS, *FLAG_LABELS, "qp_status")
+CBF_STATE_INDEX: dict[str, int] = {k: i for i, k in enumerate(CBF_STATE_LABELS)}
+OPTIONAL_DEFAULTS: dict[str, float] = {
+    "gamma_rate": math.nan,
+    "cbf_infeasible": 0.0,
+    "invalid_input": 0.0,
+    "nominal_late": 0.0,
+    "estimate_stale": 0.0,
+    "odometry_stale": 0.0,
+}
+REQUIRED_LABELS: tuple[str, ...] = tuple(k for k in CBF_STATE_LABELS if k not in OPTIONAL_DEFAULTS)
+# Flat label -> message field (ROS field names are lower case).
+FIELD_OF_LABEL: dict[str, str] = {k: k.lower() for k in CBF_STATE_LABELS if k not in ("stamp_s",)}
 
 
-def values_from_dict(values: Mapping[str, float]) -> np.ndarray:
-    """Ordered float64 vector of a complete mapping; missing or unknown keys are an error."""
+def complete(values: Mapping[str, float]) -> dict[str, float]:
+    """Every label of a mapping, optional ones defaulted; unknown or missing labels are an error."""
     unknown = sorted(set(values) - set(CBF_STATE_LABELS))
     if unknown:
         raise ValueError(f"cbf state: unknown label {unknown[0]!r}; allowed: {CBF_STATE_LABELS}")
-    missing = [k for k in CBF_STATE_LABELS if k not in values]
+    missing = [k for k in REQUIRED_LABELS if k not in values]
     if missing:
         raise ValueError(f"cbf state: missing label {missing[0]!r}")
-    out = np.empty(len(CBF_STATE_LABELS))
-    for i, k in enumerate(CBF_STATE_LABELS):
-        v = values[k]
-        out[i] = float(v)  # bool -> 0.0/1.0, int status -> exact float
-    return out
+    return {k: float(values[k]) if k in values else OPTIONAL_DEFAULTS[k] for k in CBF_STATE_LABELS}
+
+
+def values_from_dict(values: Mapping[str, float]) -> np.ndarray:
+    """Ordered float64 vector (CBF_STATE_LABELS order) of a mapping."""
+    d = complete(values)
+    return np.array([d[k] for k in CBF_STATE_LABELS], dtype=np.float64)
 
 
 def dict_from_values(data: np.ndarray) -> dict[str, float]:
@@ -86,50 +114,65 @@ def dict_from_values(data: np.ndarray) -> dict[str, float]:
     return {k: float(a[i]) for i, k in enumerate(CBF_STATE_LABELS)}
 
 
-def check_labels(labels: list[str] | tuple[str, ...]) -> None:
-    """Raise ValueError naming the first label that differs from the layout."""
-    for i, expected in enumerate(CBF_STATE_LABELS):
-        if i >= len(labels):
-            raise ValueError(f"cbf state layout: label {expected!r} missing at index {i}")
-        if labels[i] != expected:
-            raise ValueError(
-                f"cbf state layout: label {labels[i]!r} at index {i}, expected {expected!r}"
-            )
-    if len(labels) > len(CBF_STATE_LABELS):
-        raise ValueError(
-            f"cbf state layout: unexpected label {labels[len(CBF_STATE_LABELS)]!r} "
-            f"at index {len(CBF_STATE_LABELS)}"
-        )
+def message_class() -> type:
+    """rov_interfaces.msg.CbfState (loads the built interface package on demand)."""
+    from .workspace import try_load_interfaces
+
+    try_load_interfaces()
+    from rov_interfaces.msg import CbfState
+
+    return CbfState
 
 
-def to_msg(values: Mapping[str, float]) -> Float64MultiArray:
-    """std_msgs/Float64MultiArray with the labeled layout (imports std_msgs lazily)."""
-    from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
+def to_msg(
+    values: Mapping[str, float],
+    *,
+    stamp_ns: int | None = None,
+    frame_id: str = "base_link_fsd",
+    formulation: str = "",
+) -> CbfState:
+    """The typed message of a mapping. ``stamp_ns`` (exact) wins over ``values['stamp_s']``."""
+    from .conversions import ns_to_time
+    from .stamps import seconds_to_ns
 
-    data = values_from_dict(values)
-    layout = MultiArrayLayout(
-        dim=[MultiArrayDimension(label=k, size=1, stride=1) for k in CBF_STATE_LABELS],
-        data_offset=0,
-    )
-    return Float64MultiArray(layout=layout, data=data)
+    d = complete(values)
+    msg = message_class()()
+    t_ns = seconds_to_ns(d["stamp_s"]) if stamp_ns is None else int(stamp_ns)
+    msg.header.stamp = ns_to_time(t_ns)
+    msg.header.frame_id = frame_id
+    for k in FLOAT_LABELS:
+        setattr(msg, FIELD_OF_LABEL[k], d[k])
+    for k in FLAG_LABELS:
+        v = d[k]
+        setattr(msg, FIELD_OF_LABEL[k], bool(v) if math.isfinite(v) else False)
+    status = d["qp_status"]
+    if not math.isfinite(status):
+        status = QP_STATUS_UNSOLVED
+    if status != int(status):
+        raise ValueError(f"cbf state: qp_status = {status!r}: must be an integer")
+    msg.qp_status = int(status)
+    msg.formulation = formulation
+    return msg
 
 
-def from_msg(msg: Float64MultiArray) -> dict[str, float]:
-    """Mapping label -> value; raises ValueError naming the label on a layout mismatch."""
-    check_labels([d.label for d in msg.layout.dim])
-    for d in msg.layout.dim:
-        if d.size != 1 or d.stride != 1:
-            raise ValueError(
-                f"cbf state layout: label {d.label!r} has size {d.size}, stride {d.stride}; "
-                "must be 1, 1"
-            )
-    if msg.layout.data_offset != 0:
-        raise ValueError(f"cbf state layout: data_offset = {msg.layout.data_offset}: must be 0")
-    return dict_from_values(np.asarray(msg.data, dtype=np.float64))
+def msg_stamp_ns(msg: Any) -> int:
+    """Integer-ns header stamp of a CbfState."""
+    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+
+
+def from_msg(msg: Any) -> dict[str, float]:
+    """Mapping label -> float of a CbfState (flags 0.0 / 1.0, stamp_s = t_ns * 1e-9)."""
+    out: dict[str, float] = {"stamp_s": msg_stamp_ns(msg) * 1e-9}
+    for k in FLOAT_LABELS:
+        out[k] = float(getattr(msg, FIELD_OF_LABEL[k]))
+    for k in FLAG_LABELS:
+        out[k] = 1.0 if getattr(msg, FIELD_OF_LABEL[k]) else 0.0
+    out["qp_status"] = float(msg.qp_status)
+    return {k: out[k] for k in CBF_STATE_LABELS}
 
 
 def stamp_ns(values: Mapping[str, float]) -> int:
-    """Integer-nanosecond stamp of a cbf state (stamp_s rounded to the nearest ns)."""
+    """Integer-nanosecond stamp of a cbf state mapping (stamp_s rounded to the nearest ns)."""
     from .stamps import seconds_to_ns
 
     return seconds_to_ns(values["stamp_s"])

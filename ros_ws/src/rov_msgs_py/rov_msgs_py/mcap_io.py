@@ -57,7 +57,7 @@ from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.summary import Summary
 from mcap.writer import CompressionType, Writer
 
-from . import msgdef
+from . import msgdef, workspace
 from .qos import QosSpec, offered_qos_profiles_yaml, parse_offered_qos_profiles
 
 PROFILE: str = "ros2"
@@ -351,6 +351,8 @@ def message_type_name(msg: Any) -> str:
 def message_class(msg_type: str) -> type:
     """The rclpy message class of 'pkg/msg/Name' (imported on demand)."""
     pkg, name = msgdef.split_type(msg_type)
+    if pkg == workspace.INTERFACE_PACKAGE:
+        workspace.try_load_interfaces()
     return getattr(importlib.import_module(f"{pkg}.msg"), name)
 
 

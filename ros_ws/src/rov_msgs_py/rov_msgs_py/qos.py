@@ -21,10 +21,12 @@ from . import topics
 if TYPE_CHECKING:
     from rclpy.qos import QoSProfile
 
-HISTORY_VALUES: tuple[str, ...] = ("keep_last", "keep_all", "system_default")
-RELIABILITY_VALUES: tuple[str, ...] = ("reliable", "best_effort", "system_default")
-DURABILITY_VALUES: tuple[str, ...] = ("volatile", "transient_local", "system_default")
-LIVELINESS_VALUES: tuple[str, ...] = ("automatic", "manual_by_topic", "system_default")
+# "unknown": what discovery reports for a remote endpoint's policy it does not carry (history,
+# and depth 0, of a discovered publisher); rosbag2 stores it like that.
+HISTORY_VALUES: tuple[str, ...] = ("keep_last", "keep_all", "system_default", "unknown")
+RELIABILITY_VALUES: tuple[str, ...] = ("reliable", "best_effort", "system_default", "unknown")
+DURABILITY_VALUES: tuple[str, ...] = ("volatile", "transient_local", "system_default", "unknown")
+LIVELINESS_VALUES: tuple[str, ...] = ("automatic", "manual_by_topic", "system_default", "unknown")
 
 
 @dataclass(frozen=True)

@@ -1,7 +1,10 @@
 """rclpy node `recorder`: raw subscriptions to the graph topics, written to a rosbag2 MCAP bag.
 
 Thin node: it holds parameters and subscriptions and hands the CDR bytes rclpy delivers
-(raw=True) to `mcap_io.BagWriter`. Log time = the node clock when the message is taken (sim time
+(raw=True) to `mcap_io.BagWriter`. Each topic's `offered_qos_profiles` are the QoS profiles its
+publishers offer, read from the graph (`get_publishers_info_by_topic`) when its first message
+arrives (as `ros2 bag record` does: discovery reports history `unknown`, depth 0), not the
+recorder's own subscription QoS. Log time = the node clock when the message is taken (sim time
 under use_sim_time, as rosbag2 does); publish time = the publisher's source timestamp.
 
 SIGINT and SIGTERM set a flag; the spin loop then closes the bag (summary, footer, rename,
@@ -35,7 +38,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from . import mcap_io, qos, topics
+from . import mcap_io, msgdef, qos, topics
 from .node_runtime import node_options
 
 
@@ -155,9 +158,14 @@ class RecorderNode(Node):
         )
         self._lock = threading.Lock()
         self._subs = []
+        # A topic's channel is registered with its first message, when its publishers are known
+        # (their offered QoS goes into the bag, as `ros2 bag record` does); topics that never
+        # delivered one are registered at close with the publishers seen then.
+        self._unregistered: dict[str, str] = {}
         for topic, msg_type, contract in self.params.topics:
             spec = _subscription_qos(contract, self.params.qos_depth)
-            self.writer.add_topic(topic, msg_type, spec)
+            self._unregistered[topic] = msg_type
+            msgdef.full_definition(msg_type)  # a missing .msg fails here, at start
             self._subs.append(
                 self.create_subscription(
                     mcap_io.message_class(msg_type),
@@ -171,12 +179,22 @@ class RecorderNode(Node):
             )
         self.get_logger().info(f"recording {len(self._subs)} topics to {bag_dir}")
 
+    def offered_qos(self, topic: str) -> list[qos.QosSpec]:
+        """The QoS profiles the live publishers of ``topic`` offer (from the ROS graph)."""
+        return [qos.from_rclpy(p.qos_profile) for p in self.get_publishers_info_by_topic(topic)]
+
+    def _register(self, topic: str) -> None:
+        msg_type = self._unregistered.pop(topic)
+        self.writer.add_topic(topic, msg_type, self.offered_qos(topic))
+
     def _callback(self, topic: str):
         def cb(data: bytes, info: dict[str, Any]) -> None:
             log_ns = self.get_clock().now().nanoseconds
             pub_ns = int(info["source_timestamp"]) if info else log_ns
             with self._lock:
                 if not self.writer._closed:
+                    if topic in self._unregistered:
+                        self._register(topic)
                     self.writer.write_raw(topic, data, max(log_ns, 0), pub_ns)
 
         return cb
@@ -184,6 +202,9 @@ class RecorderNode(Node):
     def close(self) -> None:
         """Close the bag (idempotent)."""
         with self._lock:
+            if not self.writer._closed:
+                for topic in list(self._unregistered):
+                    self._register(topic)
             n = self.writer.message_count
             self.writer.close()
         self.get_logger().info(f"closed bag {self.writer.bag_dir} with {n} messages")

@@ -7,7 +7,8 @@ Each topic maps to a dict of arrays with one row per message in log-time order. 
   geometry_msgs/WrenchStamped  tau (K, 6)  [base_link_fsd]
   rosgraph_msgs/Clock          t_ns, t_s
   MultiDOFJointTrajectory      eta_ref, eta_ref_dot, eta_ref_ddot (K, 6)
-  /rov/cbf/state               one (K,) array per label of `cbf_state.CBF_STATE_LABELS`
+  rov_interfaces/CbfState      t_ns (header), one (K,) float array per label of
+                               `cbf_state.CBF_STATE_LABELS`, formulation (K,) str
 Other types are skipped. Uses rclpy deserialisation (through `mcap_io.read_bag`).
 """
 
@@ -48,10 +49,11 @@ def _rows(msg_type: str, msg: Any) -> dict[str, Any] | None:
             "eta_ref_dot": r.eta_ref_dot,
             "eta_ref_ddot": r.eta_ref_ddot,
         }
-    if msg_type == "std_msgs/msg/Float64MultiArray":
-        labels = [d.label for d in msg.layout.dim]
-        if labels and labels[0] == cbf_state.CBF_STATE_LABELS[0]:
-            return dict(cbf_state.from_msg(msg))
+    if msg_type == cbf_state.MSG_TYPE:
+        row: dict[str, Any] = {"t_ns": cbf_state.msg_stamp_ns(msg)}
+        row.update(cbf_state.from_msg(msg))
+        row["formulation"] = msg.formulation
+        return row
     return None
 
 

@@ -44,7 +44,8 @@ CLOCK_TYPE: str = "rosgraph_msgs/msg/Clock"
 # A trajectory point carries pose, velocity and acceleration in one common_interfaces message;
 # see docs/interface.md for the field mapping.
 REFERENCE_TYPE: str = "trajectory_msgs/msg/MultiDOFJointTrajectory"
-CBF_STATE_TYPE: str = "std_msgs/msg/Float64MultiArray"
+# The typed filter state of the project's interface package (ros_ws/src/rov_interfaces).
+CBF_STATE_TYPE: str = "rov_interfaces/msg/CbfState"
 ACCEL_TYPE: str = "geometry_msgs/msg/AccelStamped"
 STATUS_TYPE: str = "std_msgs/msg/String"
 

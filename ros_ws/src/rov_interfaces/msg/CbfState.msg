@@ -1,0 +1,45 @@
+# One step of the adaptive HOCBF safety filter (paper eq. (18)-(25); docs/decisions.md D4, D9,
+# D10, D16), published on /rov/cbf/state by rov_control/cbf_safety_filter.
+# header.stamp is the stamp t_k of the sensor sample the step was computed from (the node clock
+# for the stale-odometry safe command); header.frame_id is the body frame of the surge force.
+# Values that a step did not compute (pass-through modes, the safe command) are NaN.
+std_msgs/Header header
+
+# Barrier values: forward eq. (18)-(19) [m], [m/s]; backward eq. (22)-(23) [m], [m/s]
+float64 b1f
+float64 b2f
+float64 b1b
+float64 b2b
+
+# Penalty term eq. (21) and its rate Gamma(x, gamma) [1/s^2], [1/s^3]
+float64 gamma
+float64 gamma_rate
+
+# QP bounds after the thrust limits: lower (U_b) and upper (U_f) surge force [N]
+float64 u_min
+float64 u_max
+
+# Nominal (eq. 17) and filtered (eq. 25) surge force [N]
+float64 u_nom
+float64 u_safe
+
+# Flags of the step
+bool active            # |u_safe - u_nom| > 1e-6 N (docs/metrics.md, the paper's C)
+bool bounds_crossed    # U_f and U_b do not intersect (the forward constraint wins)
+bool saturated         # a thrust limit binds
+bool cbf_infeasible    # the constraint interval lies outside the thrust limits
+bool invalid_input     # the filter was handed a non-finite input and used its fallback
+bool input_stale       # the filter ran without a current input (nominal timeout, stale odometry)
+bool input_fault       # an input was non-finite / rejected and a fallback was used
+
+# Degraded-mode flags (reserved: false unless the node reports them)
+bool nominal_late      # the nominal wrench arrived after its sample was released
+bool estimate_stale    # the disturbance estimate used is older than the sample
+bool odometry_stale    # no odometry within odometry_timeout_s: the safe command is published
+
+# OSQP status value (osqp.SolverStatus; OSQP_UNSOLVED when no QP was solved)
+int32 qp_status
+# QP solve time [us]
+float64 solve_time_us
+# Filter formulation: "paper" or "sampled" (control.cbf.formulation)
+string formulation
