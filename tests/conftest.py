@@ -77,6 +77,8 @@ GRAPH_MODULES = {
     "test_nodes_inputs",
     "test_msgs_recorder",
     "test_workspace_colcon",
+    "test_workspace_ament_index",
+    "test_graph_attach",
 }
 SLOW_MODULES = {"test_closed_loop_paper", "test_compare_filters"}
 

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 import yaml
 from rov_bringup import graph_run, params_files, processes, ros_environment
-from rov_msgs_py import wiring
+from rov_msgs_py import wiring, workspace
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER = REPO / "scenarios" / "paper.yaml"
@@ -66,7 +66,11 @@ def test_ros_env_confines_dds() -> None:
     assert env["ROS_DOMAIN_ID"] == "171"
     assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
     assert "ROS_STATIC_PEERS" not in env
-    assert env["AMENT_PREFIX_PATH"].split(":")[0] == sys.prefix
+    # The workspace's colcon install first, then the venv with the ROS wheels, then the caller's.
+    install = workspace.install_prefix()
+    assert env["AMENT_PREFIX_PATH"].split(":") == [str(install), sys.prefix, "/opt/x"]
+    assert env["PYTHONPATH"].split(":")[0] == str(workspace.python_site())
+    assert env["LD_LIBRARY_PATH"].split(":")[0] == str(install / "lib")
     with pytest.raises(ValueError, match="ROS_DOMAIN_ID"):
         ros_environment.ros_env(233)
 

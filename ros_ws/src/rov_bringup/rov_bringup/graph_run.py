@@ -35,6 +35,25 @@ def format_progress(t_s: float, total_s: float, wall_s: float, width: int = 30) 
     )
 
 
+DOMAIN_FILE = "ros_domain_id"
+
+
+def announce_domain(out_dir: Path, domain_id: int) -> Path:
+    """Before any node starts: write the run's ROS_DOMAIN_ID to ``out_dir/ros_domain_id`` (what
+    ``scripts/ros_env.sh RUN_DIR`` reads to attach a shell) and print it on stderr."""
+    path = Path(out_dir) / DOMAIN_FILE
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(f"{int(domain_id)}\n", encoding="ascii")
+    tmp.replace(path)
+    print(
+        f"ROS_DOMAIN_ID={int(domain_id)} (attach a shell: . scripts/ros_env.sh {out_dir})",
+        file=sys.stderr,
+        flush=True,
+    )
+    return path
+
+
 # ---------------------------------------------------------------- one run of the graph
 @dataclass
 class GraphRunResult:
@@ -89,7 +108,9 @@ def run_graph(
 ) -> GraphRunResult:
     """Run the whole graph once: params, processes, matching, simulation, clean stop.
 
-    The bag ends up in ``out_dir/bag`` and logs in ``out_dir/logs``; post-processing (Series,
+    The run's ROS_DOMAIN_ID is printed and written to ``out_dir/ros_domain_id`` before the
+    first node starts (:func:`announce_domain`). The bag ends up in ``out_dir/bag`` and logs in
+    ``out_dir/logs``; post-processing (Series,
     summary.json, figures) is :func:`rov_bringup.bag_series.write_outputs`. ``extra_processes``
     maps a name to (module, params) of additional nodes started with the graph (benchmark relays),
     ``extra_args`` their command-line arguments before ``--ros-args``.
@@ -111,6 +132,7 @@ def run_graph(
         files[name] = write_params_file(params_dir / f"{name}.yaml", p)
     domain = pick_domain_id() if domain_id is None else int(domain_id)
     env = ros_env(domain)
+    announce_domain(out, domain)
     group = ProcessGroup(out / "logs", env)
     hooks = hooks or RunHooks()
     pending_hooks = sorted(hooks.at_sim_time, key=lambda h: h[0])
