@@ -18,7 +18,12 @@ from rclpy.node import Node
 from rov_msgs_py import cbf_state, mcap_io, qos, topics
 from rov_msgs_py import conversions as cv
 
+INFINITE_NS = 2**63 - 1  # RMW_DURATION_INFINITE as rclpy reports a discovered endpoint's QoS
+
 N = 12
+# What the test's /rov/wrench publisher offers: not the recorder's own subscription QoS
+# (reliable, volatile, depth 100), so the bag shows whose QoS it stored.
+OFFERED = qos.QosSpec(depth=7, durability="transient_local", deadline_ns=2_000_000_000)
 
 
 def _start_recorder(out: Path, env: dict[str, str]) -> subprocess.Popen:
@@ -47,11 +52,10 @@ def test_recorder_records_and_closes_on_signal(tmp_path: Path, ros_domain_id, si
         ex = SingleThreadedExecutor(context=ctx)
         ex.add_node(node)
         from geometry_msgs.msg import WrenchStamped
-        from std_msgs.msg import Float64MultiArray
 
-        pub_w = node.create_publisher(WrenchStamped, topics.ROV_WRENCH, qos.to_rclpy(qos.COMMAND))
+        pub_w = node.create_publisher(WrenchStamped, topics.ROV_WRENCH, qos.to_rclpy(OFFERED))
         pub_c = node.create_publisher(
-            Float64MultiArray, topics.ROV_CBF_STATE, qos.to_rclpy(qos.DIAGNOSTIC)
+            cbf_state.message_class(), topics.ROV_CBF_STATE, qos.to_rclpy(qos.DIAGNOSTIC)
         )
         deadline = time.monotonic() + 30.0
         while (pub_w.get_subscription_count() == 0 or pub_c.get_subscription_count() == 0) and (
@@ -87,6 +91,28 @@ def test_recorder_records_and_closes_on_signal(tmp_path: Path, ros_domain_id, si
     meta = mcap_io.read_metadata_yaml(bag)
     assert meta["message_count"] == 2 * N
     assert len(meta["topics_with_message_count"]) == len(topics.ALL_TOPICS)
+    # Offered QoS as the publishers declared it, read from the graph (discovery does not carry
+    # history and depth: rosbag2 stores them as unknown / 0 too); no publisher -> no profile.
+    offered = mcap_io.bag_info(bag).qos
+    assert offered[topics.ROV_WRENCH] == [
+        qos.QosSpec(
+            history="unknown",
+            depth=0,
+            reliability="reliable",
+            durability="transient_local",
+            deadline_ns=2_000_000_000,
+            lifespan_ns=INFINITE_NS,
+            liveliness="automatic",
+            liveliness_lease_duration_ns=INFINITE_NS,
+        )
+    ]
+    assert offered[topics.ROV_CBF_STATE][0].durability == "volatile"
+    assert offered[topics.ROV_CBF_STATE][0].deadline_ns == INFINITE_NS
+    assert offered[topics.ROV_ODOMETRY] == []
+    by_name = {t["topic_metadata"]["name"]: t for t in meta["topics_with_message_count"]}
+    assert by_name[topics.ROV_WRENCH]["topic_metadata"]["offered_qos_profiles"] == [
+        offered[topics.ROV_WRENCH][0].to_rosbag2_dict()
+    ]
 
 
 def test_recorder_rejects_bad_parameters(tmp_path: Path, ros_domain_id) -> None:

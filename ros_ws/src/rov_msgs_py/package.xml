@@ -3,11 +3,12 @@
 <package format="3">
   <name>rov_msgs_py</name>
   <version>0.1.0</version>
-  <description>Interface contract of the ROV graph in Python: topic names, QoS, frame ids, message to numpy conversions (NED/FSD and ENU/FLU), the labeled /rov/cbf/state layout, MCAP record/replay helpers and the recorder node.</description>
+  <description>Interface contract of the ROV graph in Python: topic names, QoS, frame ids, message to numpy conversions (NED/FSD and ENU/FLU), /rov/cbf/state (rov_interfaces/CbfState) conversions, MCAP record/replay helpers and the recorder node.</description>
   <maintainer email="rov-cbf@example.org">ROV adaptive-CBF maintainers</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rov_interfaces</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
