@@ -126,8 +126,7 @@ def replay(
     try:
         pubs = {}
         for t in wanted:
-            profiles = info.qos.get(t) or []
-            spec = profiles[0] if profiles else qos.QosSpec()
+            spec = qos.playback_qos(info.qos.get(t) or [], t)
             pubs[t] = node.create_publisher(
                 mcap_io.message_class(info.topics[t]), t, qos.to_rclpy(spec)
             )
@@ -213,8 +212,7 @@ def replay_lockstep(
     try:
         pubs = {}
         for t in wanted:
-            profiles = info.qos.get(t) or []
-            spec = profiles[0] if profiles else qos.QosSpec()
+            spec = qos.playback_qos(info.qos.get(t) or [], t)
             pubs[t] = node.create_publisher(
                 mcap_io.message_class(info.topics[t]), t, qos.to_rclpy(spec)
             )

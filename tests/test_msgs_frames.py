@@ -191,3 +191,19 @@ def test_qos_contract_and_rosbag2_yaml_round_trip() -> None:
 def test_qos_rclpy_round_trip() -> None:
     spec = qos.QosSpec(depth=7, durability="transient_local", lifespan_ns=2_000_000_001)
     assert qos.from_rclpy(qos.to_rclpy(spec)) == spec
+
+
+def test_playback_qos_fills_what_discovery_did_not_carry() -> None:
+    """Bags store the publishers' offered QoS from discovery (history unknown, depth 0); a replay
+    republishes with the recorded policies and the contract's history and depth."""
+    recorded = qos.QosSpec(
+        history="unknown", depth=0, durability="transient_local", deadline_ns=2**63 - 1
+    )
+    assert qos.playback_qos([recorded], topics.ROV_WRENCH) == qos.QosSpec(
+        depth=10, durability="transient_local", deadline_ns=2**63 - 1
+    )
+    assert qos.playback_qos([], topics.SIM_GROUND_TRUTH) == qos.SIM_OUTPUT
+    assert qos.playback_qos(
+        [qos.QosSpec(reliability="unknown", history="unknown", depth=0)], "/x"
+    ) == (qos.QosSpec())
+    assert qos.playback_qos([qos.SENSOR.with_depth(3)], topics.ROV_ODOMETRY).depth == 3

@@ -56,7 +56,7 @@ def test_lockstep_graph_matches_in_process_runner(tmp_path: Path, ros_domain_id)
     from rov_bringup.closed_loop import run_closed_loop
     from rov_bringup.scenario import load_scenario
     from rov_msgs_py import cbf_state, conversions, qos, topics
-    from std_msgs.msg import Float64MultiArray, String
+    from std_msgs.msg import String
 
     scenario_file, params_file = _write_inputs(tmp_path)
     env = ros_domain_id.env
@@ -76,9 +76,9 @@ def test_lockstep_graph_matches_in_process_runner(tmp_path: Path, ros_domain_id)
         t_ns, tau = conversions.wrench_from_msg(msg)
         wrench[t_ns] = tau
 
-    def on_state(msg: Float64MultiArray) -> None:
+    def on_state(msg: object) -> None:
         d = cbf_state.from_msg(msg)
-        state[cbf_state.stamp_ns(d)] = d
+        state[cbf_state.msg_stamp_ns(msg)] = d
 
     status: list[dict] = []
     node.create_subscription(
@@ -86,7 +86,7 @@ def test_lockstep_graph_matches_in_process_runner(tmp_path: Path, ros_domain_id)
     )
     node.create_subscription(Odometry, topics.SIM_GROUND_TRUTH, on_truth, deep)
     node.create_subscription(WrenchStamped, topics.ROV_WRENCH, on_wrench, deep)
-    node.create_subscription(Float64MultiArray, topics.ROV_CBF_STATE, on_state, deep)
+    node.create_subscription(cbf_state.message_class(), topics.ROV_CBF_STATE, on_state, deep)
     executor = SingleThreadedExecutor(context=ctx)
     executor.add_node(node)
 

@@ -216,3 +216,20 @@ def from_rclpy(profile: QoSProfile) -> QosSpec:
         liveliness_lease_duration_ns=int(profile.liveliness_lease_duration.nanoseconds),
         avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions),
     )
+
+
+def playback_qos(profiles: list[QosSpec], topic: str) -> QosSpec:
+    """The QoS to republish a recorded topic with (as `ros2 bag play` adapts offered profiles):
+    the first recorded profile, with what discovery did not carry (history `unknown`, depth 0, any
+    other `unknown` policy) taken from the contract QoS of the topic (default profile otherwise)."""
+    base = qos_for(topic) if topic in TOPIC_QOS else QosSpec()
+    if not profiles:
+        return base
+    p = profiles[0]
+    fields = dict(p.__dict__)
+    if p.history == "unknown" or (p.history == "keep_last" and p.depth < 1):
+        fields["history"], fields["depth"] = base.history, base.depth
+    for name in ("reliability", "durability", "liveliness"):
+        if fields[name] == "unknown":
+            fields[name] = getattr(base, name)
+    return QosSpec(**fields)
