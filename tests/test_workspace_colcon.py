@@ -172,3 +172,24 @@ def test_interface_package_manifest() -> None:
         "rosidl_default_runtime",
     }
     assert [g.name for g in manifest.member_of_groups] == ["rosidl_interface_packages"]
+
+
+def test_setup_names_missing_build_tools_in_one_line(tmp_path: Path) -> None:
+    """Without cmake and compilers the set-up stops before touching anything: exit 2, one line."""
+    import shutil
+
+    (tmp_path / "bin").mkdir()
+    (tmp_path / "bin" / "dirname").symlink_to(shutil.which("dirname"))
+    res = subprocess.run(
+        [shutil.which("bash"), str(REPO / "scripts" / "setup_env.sh")],
+        env={"PATH": str(tmp_path / "bin"), "HOME": str(tmp_path)},
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert res.returncode == 2
+    assert res.stdout == ""
+    assert res.stderr == (
+        "[setup] missing: cmake, a C compiler (cc/gcc), a C++ compiler (c++/g++) "
+        "(Debian/Ubuntu: apt-get install cmake g++)\n"
+    )
