@@ -127,8 +127,7 @@ def replay(
     try:
         pubs = {}
         for t in wanted:
-            profiles = info.qos.get(t) or []
-            spec = profiles[0] if profiles else qos.QosSpec()
+            spec = qos.playback_qos(info.qos.get(t) or [], t)
             pubs[t] = node.create_publisher(
                 mcap_io.message_class(info.topics[t]), t, qos.to_rclpy(spec)
             )
@@ -214,8 +213,7 @@ def replay_lockstep(
     try:
         pubs = {}
         for t in wanted:
-            profiles = info.qos.get(t) or []
-            spec = profiles[0] if profiles else qos.QosSpec()
+            spec = qos.playback_qos(info.qos.get(t) or [], t)
             pubs[t] = node.create_publisher(
                 mcap_io.message_class(info.topics[t]), t, qos.to_rclpy(spec)
             )

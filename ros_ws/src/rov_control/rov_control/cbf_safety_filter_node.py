@@ -6,8 +6,8 @@ x2 = surge velocity u) and ``/rov/wrench_nominal`` (plus ``/rov/disturbance_esti
 ``control.cbf.use_disturbance_estimate`` is on). The computation is
 ``rov_control.control_chain.FilterStage.step``, the call the in-process runner makes; in
 ``control.mode`` ``nominal`` / ``observer_open_loop`` the command passes through clipped to the
-thrust limits. Outputs: ``/rov/wrench`` (stamped t_k, never NaN) and ``/rov/cbf/state`` (the
-labeled layout of ``rov_msgs_py.cbf_state``, ``stamp_s`` first).
+thrust limits. Outputs: ``/rov/wrench`` (stamped t_k, never NaN) and ``/rov/cbf/state``
+(``rov_interfaces/msg/CbfState``, built by ``rov_msgs_py.cbf_state.to_msg``, header stamp t_k).
 
 Faults and degraded modes (docs/nodes.md, "The safety filter as the last line of defence"):
 
@@ -64,7 +64,6 @@ from rov_msgs_py.sample_sync import (
     SyncedSample,
     sample_time_s,
 )
-from std_msgs.msg import Float64MultiArray
 
 from rov_control.cbf_filter import QP_NOT_SOLVED, CbfDiagnostics, CbfParams
 from rov_control.cbf_sampled import SampledCbfParams
@@ -109,6 +108,7 @@ def state_values(
             "B1b": diag.B1b,
             "B2b": diag.B2b,
             "gamma": diag.gamma,
+            "gamma_rate": diag.gamma_rate,
             "u_nom": diag.u_nom,
             "u_min": diag.u_min,
             "u_max": diag.u_max,
@@ -117,6 +117,8 @@ def state_values(
             "solve_time_us": diag.solve_time_us,
             "bounds_crossed": float(diag.bounds_crossed),
             "saturated": float(diag.saturated),
+            "cbf_infeasible": float(diag.cbf_infeasible),
+            "invalid_input": float(diag.invalid_input),
         }
         values.update(d)
         input_fault = input_fault or diag.invalid_input
@@ -230,7 +232,7 @@ class CbfSafetyFilterNode(Node):
         )
         self._state_pub = lean_publisher(
             self,
-            Float64MultiArray,
+            cbf_state.message_class(),
             topics.ROV_CBF_STATE,
             qos.to_rclpy(qos.qos_for(topics.ROV_CBF_STATE)),
         )
@@ -366,7 +368,9 @@ class CbfSafetyFilterNode(Node):
         for name, on in modes.items():
             values[name] = float(on)
         self._wrench_pub.publish(conversions.wrench_to_msg(t_ns, tau))
-        self._state_pub.publish(cbf_state.to_msg(values))
+        self._state_pub.publish(
+            cbf_state.to_msg(values, stamp_ns=t_ns, formulation=self.control.cbf.formulation)
+        )
 
     def _report_transitions(self, modes: dict[str, bool], t_ns: int) -> None:
         """One log line per degraded-mode transition (not per sample)."""
