@@ -57,7 +57,7 @@ GRAPH_MODULES = {
     "test_msgs_recorder",
     "test_workspace_colcon",
 }
-SLOW_MODULES = {"test_closed_loop_paper", "test_compare_filters"}
+SLOW_MODULES = {"test_closed_loop_paper", "test_compare_filters", "test_sweep"}
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:

@@ -19,7 +19,7 @@ from rov_control.cbf_sampled import SampledCbfSafetyFilter
 from rov_control.controller_params import ControlParams
 from rov_control.nominal_controller import nominal_surge_force
 from rov_control.observer import DisturbanceObserver, surge_acceleration_from_imu
-from rov_control.sliding_mode import SlidingModeController
+from rov_control.sliding_mode import SlidingModeController, surge_sliding_mode_force
 
 
 class ObserverStage:
@@ -82,6 +82,20 @@ class NominalStage:
         nu = np.asarray(nu, dtype=float)
         tau = self.sliding_mode.compute(eta, nu, eta_ref, eta_ref_dot, eta_ref_ddot).tau_body.copy()
         # Control design model (5): x1 = eta_1 (structure-relative surge position), x2 = nu_1.
+        if self.params.mode == "sliding_mode":
+            # Comparison study: the SMC law on surge in place of eq. (15)/(17) + filter.
+            ff = self.params.nominal.disturbance_feedforward
+            tau[0] = surge_sliding_mode_force(
+                self.params.sliding_mode,
+                self.params.surge_model,
+                float(eta[0]),
+                float(nu[0]),
+                float(np.asarray(eta_ref)[0]),
+                float(np.asarray(eta_ref_dot)[0]),
+                float(np.asarray(eta_ref_ddot)[0]),
+                tau_hat_surge_n if ff else 0.0,
+            )
+            return tau
         tau[0] = nominal_surge_force(
             self.params.nominal,
             float(eta[0]),

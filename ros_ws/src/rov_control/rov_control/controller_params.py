@@ -17,7 +17,7 @@ from rov_control.sliding_mode import SlidingModeParams
 from rov_control.surge_model import SurgeModelParams
 
 SECTION = "control"
-MODES = ("cbf", "nominal", "observer_open_loop")
+MODES = ("cbf", "nominal", "observer_open_loop", "sliding_mode")
 # Not published in the paper (docs/decisions.md, thrust limits): four vectored horizontal
 # thrusters of about 180 N give 500 N in surge and sway.
 DEFAULT_THRUST_LIMITS = (500.0, 500.0, 500.0, 100.0, 100.0, 100.0)
@@ -27,11 +27,13 @@ _SUBSECTIONS = ("surge_model", "observer", "nominal", "sliding_mode", "cbf", "sa
 @dataclass(frozen=True)
 class ControlParams(Section):
     """mode cbf: nominal + filter; nominal: no filter; observer_open_loop: no disturbance
-    feed-forward (Fig. 2) unless control.nominal.disturbance_feedforward says otherwise."""
+    feed-forward (Fig. 2) unless control.nominal.disturbance_feedforward says otherwise;
+    sliding_mode: sliding-mode surge law in place of nominal + filter (no filter)."""
 
     SECTION: ClassVar[str] = "control"
     mode: str = param("cbf", "cbf: nominal + safety filter; nominal: no filter; "
-                      "observer_open_loop: no feed-forward (Fig. 2)", choices=MODES)  # fmt: skip
+                      "observer_open_loop: no feed-forward (Fig. 2); sliding_mode: "
+                      "SMC surge law, no filter", choices=MODES)  # fmt: skip
     surge_model: SurgeModelParams = subsection(SurgeModelParams)
     observer: ObserverParams = subsection(ObserverParams)
     nominal: NominalParams = subsection(NominalParams)

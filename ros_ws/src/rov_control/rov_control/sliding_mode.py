@@ -23,6 +23,12 @@ Combination with the surge chain: the body-x entry of the returned wrench is 0. 
 Lyapunov law (15)-(17) filtered by the CBF (25); anything the SMC would put on body x (only
 non-zero for non-zero attitude) is reported as ``discarded_body_x_n`` and not applied, so that
 no surge force bypasses the safety filter. The full wrench is [u_safe, tau_smc[1:]].
+
+``control.mode: sliding_mode`` (the comparison study, docs/results.md) replaces the Lyapunov law
+and the filter on surge by the same law on x1 (:func:`surge_sliding_mode_force`): s = e_dot +
+lambda e, u = m (x1d_ddot + lambda e_dot) + d(x2) x2 + K sat(s / phi) - tau_hat, with the surge
+design model (5)-(6) for m and d and the observer's estimate fed forward as in eq. (17) (D3) when
+``control.nominal.disturbance_feedforward`` is on. Defaults: the sway row's lambda, K and phi.
 """
 
 from __future__ import annotations
@@ -35,6 +41,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from rov_msgs_py.kinematics import J, rotation_body_to_ned, wrap_angle
 from rov_msgs_py.param_schema import Section, param
+
+from rov_control.surge_model import SurgeModelParams, drag_force
 
 SECTION = "control.sliding_mode"
 DOFS = ("sway", "heave", "roll", "pitch", "yaw")
@@ -80,6 +88,16 @@ class SlidingModeParams(Section):
         (0.1, 0.1, 0.1, 0.1, 0.1), "boundary layer phi on s", "m/s, rad/s", gt=0, length=5,
         runtime=True,
     )  # fmt: skip
+    # Surge row, used only in control.mode: sliding_mode (the sway row's values).
+    surge_lambda_per_s: float = param(
+        1.0, "surge sliding-surface slope (mode sliding_mode)", "1/s", gt=0, runtime=True
+    )
+    surge_gain_n: float = param(
+        200.0, "surge robust gain K (mode sliding_mode)", "N", ge=0, runtime=True
+    )
+    surge_boundary_layer_m_s: float = param(
+        0.1, "surge boundary layer phi on s (mode sliding_mode)", "m/s", gt=0, runtime=True
+    )
     restoring_compensation: bool = param(True, "cancel the restoring forces g(eta)")
     weight_n: float = param(1315.2908, "W = m g (Tab. III)", "N", ge=0)
     buoyancy_n: float = param(1315.88, "B = rho g V (Tab. III)", "N", ge=0)
@@ -176,3 +194,28 @@ class SlidingModeController:
             saturated[_IDX] = np.abs(tau[_IDX]) >= lim
             tau[_IDX] = np.clip(tau[_IDX], -lim, lim)
         return SlidingModeOutput(tau, s, saturated, discarded)
+
+
+def surge_sliding_mode_force(
+    params: SlidingModeParams,
+    model: SurgeModelParams,
+    x1_m: float,
+    x2_m_s: float,
+    x1d_m: float,
+    x2d_m_s: float,
+    x2d_dot_m_s2: float,
+    tau_hat_n: float = 0.0,
+) -> float:
+    """Boundary-layer SMC of surge on the design model (5)-(6) [N] (``control.mode:
+    sliding_mode``): m (x1d_ddot + lambda e_dot) + d(x2) x2 + K sat(s / phi) - tau_hat."""
+    e = x1d_m - x1_m
+    e_dot = x2d_m_s - x2_m_s
+    lam = params.surge_lambda_per_s
+    s = e_dot + lam * e
+    sat = min(1.0, max(-1.0, s / params.surge_boundary_layer_m_s))
+    u = (
+        model.mass_kg * (x2d_dot_m_s2 + lam * e_dot)
+        + float(drag_force(model, x2_m_s))
+        + params.surge_gain_n * sat
+    )
+    return float(u - tau_hat_n)
