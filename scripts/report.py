@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import pickle
 import sys
 import tempfile
 import time
@@ -85,12 +86,22 @@ def depth_windows(series: dict[str, np.ndarray], d1: float, d2: float) -> dict[s
             "gamma_mean": float(gf.mean()) if gf.size else None,
             "gamma_max": float(gf.max()) if gf.size else None,
             "max_violation_m": float(viol[mask].max()),
+            "fwd_violation_m": float(max(0.0, (x1[mask] - d1).max())),
+            "back_violation_m": float(max(0.0, (d2 - x1[mask]).max())),
             "dist_std_n": float(np.std(dist)),
         }
     return out
 
 
-def overlay(name: str, runs: dict[str, dict], d2: float, d1: float, face: float, path: Path):
+def overlay(
+    name: str,
+    runs: dict[str, dict],
+    d2: float,
+    d1: float,
+    face: float,
+    path: Path,
+    window: tuple[float, float] | None = None,
+) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -115,9 +126,12 @@ def overlay(name: str, runs: dict[str, dict], d2: float, d1: float, face: float,
         ax.plot(s["t_s"], s["eta_true"][:, 0], color=COLORS[c], lw=0.7)
     ax.set_ylim(d2 - 0.02, d1 + 0.02)
     ax.set_ylabel("x1, band zoom [m]")
-    for c, r in runs.items():
+    for i, (c, r) in enumerate(runs.items()):
         s = r["series"]
-        axes[2].plot(s["t_s"], s["tau_applied"][:, 0], color=COLORS[c], lw=0.5)
+        # The sampled filter's bang-bang command would hide the others: drawn behind, faint.
+        z, alpha = (1, 0.35) if c == "sampled_cbf" else (2 + i, 0.9)
+        axes[2].plot(s["t_s"], s["tau_applied"][:, 0], color=COLORS[c], lw=0.5, zorder=z,
+                     alpha=alpha)  # fmt: skip
         if "gamma" in s and np.isfinite(s["gamma"]).any():
             axes[3].plot(s["t_s"], s["gamma"], color=COLORS[c], lw=0.8, label=LABELS[c])
     axes[2].set_ylabel("applied surge force u [N]")
@@ -126,6 +140,10 @@ def overlay(name: str, runs: dict[str, dict], d2: float, d1: float, face: float,
     axes[3].legend(loc="best", fontsize=7)
     for a in axes:
         a.grid(alpha=0.3)
+        if window is not None:
+            a.set_xlim(*window)
+    if window is not None:
+        axes[0].set_title(f"{axes[0].get_title()}, t = {window[0]:g}-{window[1]:g} s", fontsize=10)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
@@ -247,6 +265,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--scheduler", default=None)
     p.add_argument("--serial", action="store_true")
+    p.add_argument(
+        "--from-cache", action="store_true", help="re-render from runs/report_cache.pkl (no runs)"
+    )
     args = p.parse_args(argv)
 
     from rov_bringup.study import CONTROLLERS, LABELS, ROBUST_BOUND_N, robust_gamma, run_config
@@ -265,16 +286,24 @@ def main(argv: list[str] | None = None) -> int:
         if args.duration is not None:
             raw["duration_s"] = min(float(raw["duration_s"]), args.duration)
         tasks[("observer", fname)] = raw
-    t0 = time.perf_counter()
-    results = execute(tasks, args)
-    wall = time.perf_counter() - t0
-    print(f"report: {len(tasks)} runs in {wall:.0f} s", file=sys.stderr)
-    graph = None
-    if not args.no_graph:
-        try:
-            graph = graph_check(args, bases["paper"])
-        except Exception as exc:  # reported in the document, not hidden
-            graph = {"error": f"{type(exc).__name__}: {exc}"}
+    cache = REPO / "runs" / "report_cache.pkl"
+    if args.from_cache:
+        with cache.open("rb") as fh:
+            results, wall, graph = pickle.load(fh)
+    else:
+        t0 = time.perf_counter()
+        results = execute(tasks, args)
+        wall = time.perf_counter() - t0
+        print(f"report: {len(tasks)} runs in {wall:.0f} s", file=sys.stderr)
+        graph = None
+        if not args.no_graph:
+            try:
+                graph = graph_check(args, bases["paper"])
+            except Exception as exc:  # reported in the document, not hidden
+                graph = {"error": f"{type(exc).__name__}: {exc}"}
+        cache.parent.mkdir(parents=True, exist_ok=True)
+        with cache.open("wb") as fh:
+            pickle.dump((results, wall, graph), fh)
 
     args.fig_dir.mkdir(parents=True, exist_ok=True)
     paper_raw = bases["paper"]
@@ -291,6 +320,9 @@ def main(argv: list[str] | None = None) -> int:
     for s, runs in per_set.items():
         ok = {c: r for c, r in runs.items() if r["status"] == "ok"}
         overlay(s, ok, d2, d1, face, args.fig_dir / f"results_{s}.png")
+        t_end = max(float(r["series"]["t_s"][-1]) for r in ok.values()) if ok else 0.0
+        zoom = (max(0.0, t_end - 30.0), t_end)  # the shallow end of the climb
+        overlay(s, ok, d2, d1, face, args.fig_dir / f"results_{s}_end.png", window=zoom)
     obs = {f: r for (k, f), r in results.items() if k == "observer" and r["status"] == "ok"}
     if obs:
         observer_figure(obs, args.fig_dir / "results_observer.png")
@@ -347,12 +379,14 @@ def main(argv: list[str] | None = None) -> int:
         lines += [
             f"![{s}](figures/results_{s}.png)",
             "",
+            f"The last 30 s (depth 6.8 m to 5 m): ![{s} end](figures/results_{s}_end.png)",
+            "",
             f"Deep (D > {DEEP_M:g} m) vs shallow (D < {SHALLOW_M:g} m) part of the climb, t >= "
             "25 s (jet on):",
             "",
             "| controller | activity deep | activity shallow | gamma mean deep | gamma mean "
-            "shallow | max viol. deep [mm] | max viol. shallow [mm] | surge dist. std deep / "
-            "shallow [N] |",
+            "shallow | max viol. deep [mm] | max viol. shallow [mm] (toward pile / away) | "
+            "surge dist. std deep / shallow [N] |",
             "|---|---|---|---|---|---|---|---|",
         ]
         for c, w in windows[s].items():
@@ -363,7 +397,8 @@ def main(argv: list[str] | None = None) -> int:
             lines.append(
                 f"| {LABELS[c]} | {fmt(dp['activity'], '.4f')} | {fmt(sh['activity'], '.4f')} | "
                 f"{fmt(dp['gamma_mean'], '.3g')} | {fmt(sh['gamma_mean'], '.3g')} | "
-                f"{mm(dp['max_violation_m'])} | {mm(sh['max_violation_m'])} | "
+                f"{mm(dp['max_violation_m'])} | {mm(sh['max_violation_m'])} "
+                f"({mm(sh['fwd_violation_m'])} / {mm(sh['back_violation_m'])}) | "
                 f"{dp['dist_std_n']:.1f} / {sh['dist_std_n']:.1f} |"
             )
         lines.append("")

@@ -66,6 +66,25 @@ def parse_set(items: list[str]) -> dict[str, Any]:
     return out
 
 
+SHORT = {
+    "tp_s": ("Tp", "s"),
+    "current_speed_m_s": ("U", "m/s"),
+    "current_from_deg": ("from", "deg"),
+    "lag_s": ("lag", "s"),
+    "observer_rate_per_s": ("a=b", "1/s"),
+}
+
+
+def short_label(cell: dict[str, Any]) -> str:
+    parts = []
+    for k, v in cell.items():
+        if k == "hs_m":
+            continue
+        name, unit = SHORT.get(k, (k, ""))
+        parts.append(f"{name} {v:g} {unit}".strip() if isinstance(v, float | int) else f"{k}={v}")
+    return ", ".join(parts)
+
+
 def plot(rows: list[dict[str, Any]], controllers: list[str], path: Path) -> None:
     import matplotlib
 
@@ -73,47 +92,45 @@ def plot(rows: list[dict[str, Any]], controllers: list[str], path: Path) -> None
     import matplotlib.pyplot as plt
     import numpy as np
     from rov_bringup.study import LABELS
-    from rov_bringup.sweep import cell_label
 
     hs = sorted({float(r["cell"]["hs_m"]) for r in rows})
-    others = []
+    others: list[str] = []
     for r in rows:
-        lab = cell_label(r["cell"], skip=("hs_m",))
+        lab = short_label(r["cell"])
         if lab not in others:
             others.append(lab)
     n = len(controllers)
-    ncol = min(n, 3)
-    nrow = math.ceil(n / ncol)
     fig, axes = plt.subplots(
-        nrow,
-        ncol,
-        figsize=(4.2 * ncol, 0.5 * len(others) * nrow + 2.4 * nrow),
+        1,
+        n,
+        figsize=(3.5 + 0.55 * len(hs) * n, 1.6 + 0.32 * len(others)),
         squeeze=False,
         constrained_layout=True,
     )
     im = None
     for i, c in enumerate(controllers):
-        ax = axes[i // ncol][i % ncol]
+        ax = axes[0][i]
         grid = np.full((len(others), len(hs)), np.nan)
         for r in rows:
             if r["controller"] != c:
                 continue
-            y = others.index(cell_label(r["cell"], skip=("hs_m",)))
+            y = others.index(short_label(r["cell"]))
             x = hs.index(float(r["cell"]["hs_m"]))
             grid[y, x] = r["p_keep"]
             w = r["worst_violation_m"]
-            txt = "fail" if r["done"] == 0 else ("-" if w is None else f"{1000 * w:.1f}")
+            txt = "fail" if r["done"] == 0 else ("-" if w is None else f"{1000 * w:.0f}")
             ax.text(x, y, txt, ha="center", va="center", fontsize=7)
         im = ax.imshow(grid, vmin=0, vmax=1, cmap="RdYlGn", aspect="auto", origin="lower")
         ax.set_xticks(range(len(hs)), [f"{h:g}" for h in hs])
-        ax.set_yticks(range(len(others)), others, fontsize=7)
-        ax.set_xlabel("significant wave height Hs [m]")
+        ax.set_yticks(range(len(others)), others if i == 0 else [], fontsize=7)
+        ax.set_xlabel("Hs [m]")
         ax.set_title(LABELS.get(c, c), fontsize=9)
-    for j in range(n, nrow * ncol):
-        axes[j // ncol][j % ncol].axis("off")
     if im is not None:
         fig.colorbar(im, ax=axes, label="P(keep band) over seeds [-]", shrink=0.8)
-    fig.suptitle("Operability: fraction of seeds that keep the band (text: worst violation [mm])")
+    fig.suptitle(
+        "Operability: colour = fraction of seeds that keep the band; text = worst violation [mm]",
+        fontsize=10,
+    )
     fig.savefig(path, dpi=120)
     plt.close(fig)
 
@@ -177,7 +194,14 @@ def main(argv: list[str] | None = None) -> int:
 
     from rov_bringup import study
     from rov_bringup.study import CONTROLLERS
-    from rov_bringup.sweep import aggregate, max_safe_hs, plan_runs, run_serial, run_sweep
+    from rov_bringup.sweep import (
+        aggregate,
+        max_safe_hs,
+        max_safe_hs_by_rest,
+        plan_runs,
+        run_serial,
+        run_sweep,
+    )
     from rov_msgs_py.scenario_file import read_scenario_dict
 
     controllers = [c.strip() for c in args.controllers.split(",") if c.strip()]
@@ -237,15 +261,39 @@ def main(argv: list[str] | None = None) -> int:
         + f". This invocation: {stats.ran} runs in {stats.wall_s:.1f} s "
         f"({stats.skipped} already done, {stats.failed} failed)."
     )
-    (out / "operability.md").write_text(table_md(rows, header))
+    by_rest = {c: max_safe_hs_by_rest(rows, c) for c in controllers}
+    rests = list(next(iter(by_rest.values())).keys()) if by_rest else []
+    safe_lines = [
+        "",
+        "Largest Hs [m] up to which every seed keeps the band, per combination of the other axes "
+        "('none': not even the smallest Hs of the grid):",
+        "",
+        "| other axes | " + " | ".join(controllers) + " |",
+        "|---|" + "---|" * len(controllers),
+    ]
+    for rest in rests:
+        vals = [by_rest[c].get(rest) for c in controllers]
+        safe_lines.append(
+            f"| {rest} | " + " | ".join("none" if v is None else f"{v:g}" for v in vals) + " |"
+        )
+    (out / "operability.md").write_text(table_md(rows, header) + "\n".join(safe_lines) + "\n")
     (out / "operability.json").write_text(
-        json.dumps({"rows": rows, "max_safe_hs_m": safe, "header": header}, indent=1, default=str)
+        json.dumps(
+            {
+                "rows": rows,
+                "max_safe_hs_m": safe,
+                "max_safe_hs_by_rest_m": by_rest,
+                "header": header,
+            },
+            indent=1,
+            default=str,
+        )
     )
     try:
         plot(rows, controllers, out / "operability.png")
     except Exception as exc:  # the table is the result; a figure failure is reported only
         print(f"sweep: figure not written: {exc}", file=sys.stderr)
-    print(table_md(rows, header), file=sys.stderr)
+    print(table_md(rows, header) + "\n".join(safe_lines), file=sys.stderr)
 
     def hs_num(v: float | None) -> float:
         return 0.0 if v is None else v

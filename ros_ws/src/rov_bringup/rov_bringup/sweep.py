@@ -315,6 +315,15 @@ def max_safe_hs(rows: Sequence[Mapping[str, Any]], controller: str) -> float | N
     return best
 
 
+def max_safe_hs_by_rest(rows: Sequence[Mapping[str, Any]], controller: str) -> dict[str, Any]:
+    """:func:`max_safe_hs` for each combination of the other axes (label -> Hs or None)."""
+    groups: dict[str, list[Mapping[str, Any]]] = {}
+    for r in rows:
+        if r["controller"] == controller:
+            groups.setdefault(cell_label(r["cell"], skip=("hs_m",)), []).append(r)
+    return {label: max_safe_hs(rs, controller) for label, rs in groups.items()}
+
+
 __all__ = [
     "RunSpec",
     "SweepStats",
@@ -324,6 +333,7 @@ __all__ = [
     "grid_cells",
     "local_cluster",
     "max_safe_hs",
+    "max_safe_hs_by_rest",
     "pending",
     "plan_runs",
     "read_result",
