@@ -89,3 +89,23 @@ def test_failed_run_is_recorded_and_the_sweep_goes_on(base: dict, tmp_path: Path
     rec = read_result(tmp_path, bad[0].key)
     assert rec["status"] == "error" and "no_such_key" in rec["error"]
     assert read_result(tmp_path, good[0].key)["status"] == "ok"
+
+
+def test_surge_sliding_mode_law() -> None:
+    """control.mode sliding_mode: u = m (x1d_ddot + lambda e_dot) + d(x2) x2 + K sat(s/phi) -
+    tau_hat on the surge design model (rov_control.sliding_mode)."""
+    from rov_control.controller_params import ControlParams
+    from rov_control.sliding_mode import surge_sliding_mode_force
+
+    c = ControlParams.from_dict({"mode": "sliding_mode"})
+    assert not c.filter_enabled
+    smc, model = c.sliding_mode, c.surge_model
+    # On the reference at rest: only the feed-forward acts.
+    assert surge_sliding_mode_force(smc, model, -0.1, 0.0, -0.1, 0.0, 0.0, 40.0) == -40.0
+    # Far outside the boundary layer the robust term saturates at K.
+    far = surge_sliding_mode_force(smc, model, -0.5, 0.0, -0.1, 0.0, 0.0)
+    assert far == pytest.approx(smc.surge_gain_n)
+    # Inside the layer: K s / phi + m lambda e_dot (+ drag), here with e = 0.01 m, e_dot = 0.
+    near = surge_sliding_mode_force(smc, model, -0.11, 0.0, -0.1, 0.0, 0.0)
+    s = smc.surge_lambda_per_s * 0.01
+    assert near == pytest.approx(smc.surge_gain_n * s / smc.surge_boundary_layer_m_s)

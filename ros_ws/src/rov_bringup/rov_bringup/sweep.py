@@ -162,7 +162,8 @@ class SweepStats:
 
 
 def local_cluster(n_workers: int) -> Any:
-    """A LocalCluster of single-threaded worker processes, bound to 127.0.0.1, no dashboard."""
+    """A LocalCluster of single-threaded worker processes; scheduler, workers and dashboard
+    listen on 127.0.0.1 only."""
     from dask.distributed import LocalCluster
 
     return LocalCluster(
@@ -170,7 +171,7 @@ def local_cluster(n_workers: int) -> Any:
         threads_per_worker=1,
         processes=True,
         host="127.0.0.1",
-        dashboard_address=None,
+        dashboard_address="127.0.0.1:0",  # loopback only, a free port (no clash between sweeps)
         scheduler_port=0,
         silence_logs=40,
     )
