@@ -82,7 +82,7 @@ GRAPH_MODULES = {
     "test_workspace_ament_index",
     "test_graph_attach",
 }
-SLOW_MODULES = {"test_closed_loop_paper", "test_compare_filters"}
+SLOW_MODULES = {"test_closed_loop_paper", "test_compare_filters", "test_sweep"}
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
