@@ -27,7 +27,7 @@ def _values() -> dict[str, float]:
 
 def test_labels_and_message_fields() -> None:
     labels = cbf_state.CBF_STATE_LABELS
-    assert labels[0] == "stamp_s" and len(labels) == 23 and len(set(labels)) == 23
+    assert labels[0] == "stamp_s" and len(labels) == 24 and len(set(labels)) == 24
     cls = cbf_state.message_class()
     assert topics.TOPIC_TYPES[topics.ROV_CBF_STATE] == cbf_state.MSG_TYPE
     assert cls.__module__.startswith("rov_interfaces.msg")
@@ -105,7 +105,7 @@ def test_missing_unknown_and_bad_values_are_named() -> None:
         cbf_state.to_msg({**_values(), "gama": 1.0})
     with pytest.raises(ValueError, match=r"qp_status = 1\.5"):
         cbf_state.to_msg({**_values(), "qp_status": 1.5})
-    with pytest.raises(ValueError, match="23"):
+    with pytest.raises(ValueError, match="24"):
         cbf_state.dict_from_values(np.zeros(17))
     assert cbf_state.dict_from_values(cbf_state.values_from_dict(_values())) == _values()
 
