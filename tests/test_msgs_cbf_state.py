@@ -54,6 +54,7 @@ def test_labels_and_message_fields() -> None:
         "nominal_late",
         "estimate_stale",
         "odometry_stale",
+        "input_rejected",
         "qp_status",
         "solve_time_us",
         "formulation",
