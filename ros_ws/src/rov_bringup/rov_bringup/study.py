@@ -140,8 +140,12 @@ def apply_cell(raw: Mapping[str, Any], cell: Mapping[str, Any]) -> dict[str, Any
                 _set_path(d, "actuation.time_constant_s", lag)
             else:
                 _set_path(d, "actuation.model", "ideal")
-            # The sampled-data filter is told the plant's lag (docs/model_cbf_sampled.md).
+            # The sampled-data filter is told the plant's lag, and the observer is fed the
+            # thrust modelled with it (docs/model_cbf_sampled.md, observer input), as in
+            # scenarios/paper_actuated.yaml.
             _set_path(d, "control.sampled_cbf.actuator_time_constant_s", lag)
+            _set_path(d, "control.observer.input", "modelled_thrust" if lag > 0.0 else "applied")
+            _set_path(d, "control.observer.actuator_time_constant_s", lag)
         else:
             _set_path(d, axis, value)
     return d
