@@ -19,41 +19,20 @@ many samples of measurement latency) and tell the sampled filter and the observe
 
 from __future__ import annotations
 
-import copy
 import json
 import sys
 from pathlib import Path
 from typing import Any
 
 from rov_bringup import cli
+from rov_bringup.study import METRIC_KEYS, controller_variant
 
 CONTROLLERS = ("nominal", "paper_cbf", "sampled_cbf")
-METRIC_KEYS = (
-    "time_in_band_after_entry",
-    "max_violation_m",
-    "rms_error_m",
-    "chatter_N_per_s",
-    "effort_N2s",
-    "filter_active_fraction",
-    "gamma_min",
-    "gamma_max",
-)
 
 
 def variant(raw: dict[str, Any], controller: str) -> dict[str, Any]:
-    """The scenario mapping with the controller selected (everything else untouched)."""
-    d = copy.deepcopy(raw)
-    control = d.setdefault("control", {}) or {}
-    d["control"] = control
-    cbf = dict(control.get("cbf") or {})
-    if controller == "nominal":
-        control["mode"] = "nominal"
-    else:
-        control["mode"] = "cbf"
-        cbf["formulation"] = "paper" if controller == "paper_cbf" else "sampled"
-    control["cbf"] = cbf
-    d["name"] = f"{d.get('name', 'scenario')}_{controller}"
-    return d
+    """The scenario mapping with the controller selected (``rov_bringup.study``), named after it."""
+    return controller_variant(raw, controller)
 
 
 def with_actuation(raw: dict[str, Any], lag_s: float | None, delay_samples: int | None) -> None:

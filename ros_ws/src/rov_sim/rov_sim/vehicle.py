@@ -42,6 +42,7 @@ import numpy as np
 from rov_msgs_py.kinematics import cross, rotation_body_to_ned, skew
 from rov_msgs_py.param_schema import Section, param
 
+from rov_sim import vehicle_jit
 from rov_sim.environment import EnvironmentParams
 
 __all__ = ["InitialState", "VehicleModel", "VehicleParams"]
@@ -138,6 +139,7 @@ class VehicleModel:
         self._d_lin = np.array(p.damping_linear)
         self._d_quad = np.array(p.damping_quadratic)
         self._d_cub = np.array(p.damping_cubic)
+        self._jit_params: np.ndarray | None = None
         # scalar copies for state_derivative
         self._m = m
         self._ix, self._iy, self._iz = p.inertia_kg_m2
@@ -229,82 +231,20 @@ class VehicleModel:
         aw: tuple[float, float, float],
         tau: list[float],
     ) -> list[float]:
-        """[eta_dot; nu_dot] for state x = [eta; nu] (Python floats), water velocity/acceleration
-        vw/aw in NED and the total external body wrench tau (thrust + tether + jet).
+        """[eta_dot; nu_dot] for state x = [eta; nu], water velocity/acceleration vw/aw in NED
+        and the total external body wrench tau (thrust + tether + jet).
 
-        Identical model to J(eta) nu (eq. (1)) and M^-1 (tau + F_hydro) (eq. (2)).
+        Identical model to J(eta) nu (eq. (1)) and M^-1 (tau + F_hydro) (eq. (2)); the one
+        implementation is the scalar form in ``rov_sim.vehicle_jit`` (compiled with numba when it
+        imports, the same arithmetic in Python otherwise).
         """
-        _, _, _, phi, th, psi, u, v, w, p, q, r = x
-        cf, sf = math.cos(phi), math.sin(phi)
-        ct, st = math.cos(th), math.sin(th)
-        cp, sp = math.cos(psi), math.sin(psi)
-        # R_b^n, zyx (Fossen 2021 Sec. 2.2.1)
-        r11, r12, r13 = cp * ct, -sp * cf + cp * st * sf, sp * sf + cp * cf * st
-        r21, r22, r23 = sp * ct, cp * cf + sf * st * sp, -cp * sf + st * sp * cf
-        r31, r32, r33 = -st, ct * sf, ct * cf
-        # eq. (1): eta_dot = J(eta) nu
-        n_d = r11 * u + r12 * v + r13 * w
-        e_d = r21 * u + r22 * v + r23 * w
-        d_d = r31 * u + r32 * v + r33 * w
-        qr = sf * q + cf * r
-        phi_d = p + qr * st / ct
-        th_d = cf * q - sf * r
-        psi_d = qr / ct
-        # water velocity and acceleration in the body frame: R^T v_w, R^T a_w
-        vx, vy, vz = vw
-        ax, ay, az = aw
-        cx = r11 * vx + r21 * vy + r31 * vz
-        cy = r12 * vx + r22 * vy + r32 * vz
-        cz = r13 * vx + r23 * vy + r33 * vz
-        bx = r11 * ax + r21 * ay + r31 * az
-        by = r12 * ax + r22 * ay + r32 * az
-        bz = r13 * ax + r23 * ay + r33 * az
-        ur, vr, wr = u - cx, v - cy, w - cz
-        m = self._m
-        xu, yv, zw = self._xu, self._yv, self._zw
-        kp, mq, nr = self._kp, self._mq, self._nr
-        ix, iy, iz = self._ix, self._iy, self._iz
-        dl, dq, dc = self._dl, self._dq, self._dc
-        a1, a2, a3 = xu * ur, yv * vr, zw * wr  # A11 v_r
-        # -C_RB(nu) nu - C_A(nu_r) nu_r (Fossen 2021 Sec. 3.3, 6.3)
-        f1 = -m * (q * w - r * v) - (q * a3 - r * a2)
-        f2 = -m * (r * u - p * w) - (r * a1 - p * a3)
-        f3 = -m * (p * v - q * u) - (p * a2 - q * a1)
-        f4 = -(iz - iy) * q * r - (vr * a3 - wr * a2) - (nr - mq) * q * r
-        f5 = -(ix - iz) * r * p - (wr * a1 - ur * a3) - (kp - nr) * r * p
-        f6 = -(iy - ix) * p * q - (ur * a2 - vr * a1) - (mq - kp) * p * q
-        # -D(nu_r) nu_r (Tab. IV)
-        f1 -= (dl[0] + dq[0] * abs(ur) + dc[0] * ur * ur) * ur
-        f2 -= (dl[1] + dq[1] * abs(vr) + dc[1] * vr * vr) * vr
-        f3 -= (dl[2] + dq[2] * abs(wr) + dc[2] * wr * wr) * wr
-        f4 -= (dl[3] + dq[3] * abs(p) + dc[3] * p * p) * p
-        f5 -= (dl[4] + dq[4] * abs(q) + dc[4] * q * q) * q
-        f6 -= (dl[5] + dq[5] * abs(r) + dc[5] * r * r) * r
-        # -g(eta) (Fossen 2021 eq. (4.6))
-        wmb = self.weight_n - self.buoyancy_n
-        zbb = self._zb_b
-        f1 -= wmb * st
-        f2 += wmb * ct * sf
-        f3 += wmb * ct * cf
-        f4 += zbb * ct * sf
-        f5 += zbb * st
-        # Froude-Krylov + added mass on the water acceleration seen in the body frame
-        rv = self._rho_v
-        f1 += rv * bx + xu * (bx - (q * cz - r * cy))
-        f2 += rv * by + yv * (by - (r * cx - p * cz))
-        f3 += rv * bz + zw * (bz - (p * cy - q * cx))
-        mi = self._minv
-        return [
-            n_d,
-            e_d,
-            d_d,
-            phi_d,
-            th_d,
-            psi_d,
-            (tau[0] + f1) * mi[0],
-            (tau[1] + f2) * mi[1],
-            (tau[2] + f3) * mi[2],
-            (tau[3] + f4) * mi[3],
-            (tau[4] + f5) * mi[4],
-            (tau[5] + f6) * mi[5],
-        ]
+        if self._jit_params is None:
+            self._jit_params = vehicle_jit.pack_params(self)
+        out = vehicle_jit.state_derivative(
+            np.asarray(x, dtype=np.float64),
+            np.asarray(vw, dtype=np.float64),
+            np.asarray(aw, dtype=np.float64),
+            np.asarray(tau, dtype=np.float64),
+            self._jit_params,
+        )
+        return [float(v) for v in out]

@@ -1,12 +1,12 @@
-"""Compiled copy of ``VehicleModel.state_derivative`` and of the plant's RK4 step (numba).
+"""The vehicle's state derivative in scalar form and the plant's RK4 step, compiled with numba.
 
 The plant's fixed-step RK4 calls the vehicle's state derivative four times per physics step; in
 Python floats one call costs about 12 us, which is a fifth of the plant's time budget for the
-paper case. This module holds the SAME arithmetic, operation for operation and in the same order
-(IEEE double, no fast-math, so no reassociation or fused multiply-add), compiled with numba, and
-a whole RK4 step around it: one call per physics step. tests/test_vehicle_model.py holds it equal
-to the Python form to the last bit; the plant uses it when numba imports and falls back to the
-Python form (the same numbers) otherwise.
+paper case. This module is the one scalar implementation (``VehicleModel.state_derivative`` calls
+it), compiled with numba (IEEE double, no fast-math, so no reassociation or fused multiply-add),
+with a whole RK4 step around it: one call per physics step. tests/test_vehicle_model.py holds it
+equal to the readable matrix form of ``VehicleModel`` to 1e-12; without numba the same functions
+run as Python.
 
 Parameter vector (``pack_params``): m, X_u, Y_v, Z_w, K_p, M_q, N_r (added), I_x, I_y, I_z,
 damping linear (6), quadratic (6), cubic (6), W - B, z_b B, rho V, 1 / M_ii (6).
