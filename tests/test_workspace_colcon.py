@@ -115,6 +115,9 @@ ROSDEP_KEYS = {
     "osqp": "python3-osqp-pip",
     "moordyn": "python3-moordyn-pip",
     "cmoordyn": "python3-moordyn-pip",
+    "numba": "python3-numba",
+    "dask": "python3-dask",
+    "distributed": "python3-distributed",
 }
 ROS_PACKAGES = {
     "rclpy",
