@@ -50,6 +50,22 @@ def _stop_profiler(profiler: Any, name: str) -> None:
     profiler.dump_stats(out)
 
 
+def spin_until_done(executor: Any, future: Any) -> None:
+    """Spin ``executor`` until ``future`` is done (or the context shuts down), in bounded memory.
+
+    rclpy 7.1's (Jazzy) ``Executor.spin_until_future_complete`` calls
+    ``spin_once_until_future_complete``, which adds one more ``lambda: executor.wake()`` to the
+    future's done callbacks on EVERY wake-up; the list is released only when the future
+    completes. A node that wakes ~100 times a second (the realtime simulator: a 60 Hz timer plus
+    the wrench subscription) grows by ~20 KB/s for its whole life (issue 8, item 7). Here the
+    wake-up callback is registered once, and the loop checks the future after each callback.
+    """
+    future.add_done_callback(lambda _f: executor.wake())
+    context = executor.context
+    while context.ok() and not future.done() and not future.cancelled():
+        executor.spin_once(timeout_sec=None)
+
+
 def run_node(
     node_factory: Callable[[], Any], args: Sequence[str] | None = None, name: str = "node"
 ) -> int:
@@ -84,7 +100,7 @@ def run_node(
             if done is None:
                 executor.spin()
             else:
-                executor.spin_until_future_complete(done)
+                spin_until_done(executor, done)
         finally:
             _stop_profiler(profiler, name)
         code = int(getattr(node, "exit_code", 0))
