@@ -71,6 +71,7 @@ GRAPH_MODULES = {
     "test_graph_faults",
     "test_graph_faults_realtime",
     "test_graph_realtime",
+    "test_graph_realtime_load",
     "test_graph_scenarios",
     "test_graph_launch",
     "test_nodes_graph_lockstep",

@@ -183,6 +183,11 @@ def write_outputs(
     )
     if "realtime_factor" in status:
         metrics["realtime_factor"] = status["realtime_factor"]
+    from rov_bringup.deadlines import deadline_report
+
+    metrics["deadlines"] = deadline_report(
+        bag, scenario.timing.sample_period_s, status, series.get("nominal_late")
+    )
     info = mcap_io.bag_info(bag)
     meta: dict[str, Any] = {
         "scenario": scenario.name,

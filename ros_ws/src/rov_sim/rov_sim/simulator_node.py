@@ -29,8 +29,13 @@ synchronisation timeouts (4 stages x 5 s on sim time), so a slow hop under load 
 but never changes it.
 
 Realtime: the plant is integrated against the wall clock in steps of 1 / ``realtime_rate_hz``,
-with the latest ``/rov/wrench`` held; stamps are the system clock; a tick that has to catch up
-more than one step counts as a missed deadline.
+with the latest ``/rov/wrench`` held; stamps are the system clock. A step published more than
+one step after its due time (the timer ran late, e.g. a CPU-starved process) is a missed
+deadline of the simulator ("tick late by > 1 physics step"); a ``/rov/wrench`` that arrives more
+than one control sample period after its stamp (the measurement it answers) is a late command of
+the chain, counted for the filter (the wrench's source) ("wrench older than 1 sample period on
+arrival"). ``/sim/status`` carries both in ``deadlines`` (node -> missed, cause, worst lateness)
+besides the simulator's own ``missed_deadlines`` (docs/running.md, missed deadlines).
 
 Command integrity (docs/running.md, securing the graph): ``/rov/wrench`` is applied only while
 every writer matched to the simulator's subscription belongs to the node ``wrench_source_node``
@@ -240,6 +245,10 @@ class SimulatorNode(Node):
 
         self.k = 0
         self.missed_deadlines = 0
+        self.max_tick_late_ns = 0
+        self.late_commands = 0
+        self.max_command_age_ns = 0
+        self.commands_received = 0
         self.tau = np.zeros(6)
         self.done = False
         self.done_future = Future()
@@ -439,6 +448,10 @@ class SimulatorNode(Node):
         if self.time_mode == "realtime":
             if trusted:
                 age_ns = self.get_clock().now().nanoseconds - t_ns
+                self.commands_received += 1
+                if age_ns > self.scenario.timing.sample_period_s * 1e9:
+                    self.late_commands += 1
+                self.max_command_age_ns = max(self.max_command_age_ns, age_ns)
                 if age_ns > self.max_command_age_s * 1e9 or age_ns < -50_000_000:
                     self.wrench_stale += 1
                     self.get_logger().warning(
@@ -514,18 +527,50 @@ class SimulatorNode(Node):
             )
             self.tau = np.zeros(6)
             self._tau_wall_ns = None
+        step_ns = sample_time_ns(1, self.rate_hz)
         while self.k < self.n_samples and sample_time_ns(self.k, self.rate_hz) <= elapsed_ns:
-            self._publish_sample(start_ns + sample_time_ns(self.k, self.rate_hz))
+            due_ns = sample_time_ns(self.k, self.rate_hz)
+            late_ns = elapsed_ns - due_ns
+            if late_ns > step_ns:
+                # Published more than one step after its due time: the tick ran late.
+                self.missed_deadlines += 1
+            self.max_tick_late_ns = max(self.max_tick_late_ns, late_ns)
+            self._publish_sample(start_ns + due_ns)
             if not self._step_plant(self.k):
                 return
             self.k += 1
             steps += 1
-        if steps > 1:
-            self.missed_deadlines += steps - 1
         if self.k >= self.n_samples:
             self._finish()
 
     # ------------------------------------------------------------------ end
+    def deadlines(self) -> dict[str, dict[str, Any]]:
+        """Missed deadlines per node as the simulator measures them (docs/running.md)."""
+        if self.time_mode == "lockstep":
+            return {
+                NODE_NAME: {
+                    "missed": self.missed_deadlines,
+                    "cause": f"no /rov/wrench for the sample within wrench_timeout_s ="
+                    f" {self.wrench_timeout_s:g} s (previous wrench held)",
+                }
+            }
+        step_ms = 1e3 / self.rate_hz
+        period_ms = self.scenario.timing.sample_period_s * 1e3
+        return {
+            NODE_NAME: {
+                "missed": self.missed_deadlines,
+                "cause": f"tick late by > 1 physics step ({step_ms:.1f} ms)",
+                "max_late_s": self.max_tick_late_ns * 1e-9,
+            },
+            self.wrench_source_node or "wrench_source": {
+                "missed": self.late_commands,
+                "cause": f"/rov/wrench older than 1 sample period ({period_ms:.1f} ms) on arrival"
+                " at the simulator",
+                "received": self.commands_received,
+                "max_age_s": self.max_command_age_ns * 1e-9,
+            },
+        }
+
     def status(self) -> dict[str, Any]:
         wall = time.monotonic() - (self._wall_t0 or time.monotonic())
         sim = self.plant.t_s
@@ -537,6 +582,7 @@ class SimulatorNode(Node):
             "sim_time_s": sim,
             "wall_time_s": wall,
             "missed_deadlines": self.missed_deadlines,
+            "deadlines": self.deadlines(),
             "realtime_factor": sim / wall if wall > 0 else math.inf,
             "ok": self.error is None,
             "error": self.error,
