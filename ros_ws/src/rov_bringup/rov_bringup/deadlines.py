@@ -12,8 +12,7 @@ which ``/sim/status`` counts):
   the bag's ``commands_late``), plus samples flagged ``nominal_late`` in ``/rov/cbf/state`` (the
   nominal wrench missed the filter's ``nominal_deadline_s``; the held one or zero acted), and
   ``/rov/wrench`` published (source timestamp) more than one sample period after the
-  measurement stamp it
-  answers.
+  measurement stamp it answers.
 """
 
 from __future__ import annotations
