@@ -321,8 +321,8 @@ def bad_scenarios(out_root: Path) -> list[Outcome]:
 
 EXPECTED = {
     "future_stamp": "rejected by the nodes; control unchanged, vehicle in band",
-    "second_wrench_publisher": "simulator refuses /rov/wrench while the foreign writer exists"
-    " (thrust 0, flagged), clips to 500 N; no divergence",
+    "second_wrench_publisher": "simulator follows the filter's stream (writer sequence number)"
+    " and refuses the foreign writer's messages (flagged), clips to 500 N; vehicle in band",
     "controller_sigstop": "filter's stale safe command; launcher flags nominal_controller silent",
     "observer_sigkill": "launcher flags the observer, stops cleanly, summary and bag",
     "odometry_flood": "stale-stamped flood rejected; 15 Hz control keeps up, vehicle in band",
@@ -374,9 +374,10 @@ Notes (launcher failures as recorded in summary.json `graph_failures`):
 
 What the campaign does not show: it runs one seed per fault on a loaded 2-core machine, so
 timing-dependent outcomes (the SIGSTOP and flood cases) can differ between runs; the command
-integrity check refuses *every* /rov/wrench while a foreign writer is matched (rclpy 7.1 cannot
-attribute a message to its writer), which makes a foreign publisher a denial of service that
-holds the thrusters at zero; only SROS2 / DDS security prevents it (docs/running.md).
+integrity check attributes each /rov/wrench to the stream it followed before the foreign writer
+appeared (the DDS writer's sequence number; rclpy 7.1 gives no writer id), which stops an
+accidental second publisher but not one that imitates the stream: only SROS2 / DDS security
+does (docs/running.md).
 """
     path.write_text(text)
 

@@ -290,7 +290,8 @@ class _WrenchAttacker:
 
 
 def test_second_wrench_publisher_is_refused(tmp_path: Path) -> None:
-    """Command integrity (docs/running.md): only the safety filter's /rov/wrench is applied."""
+    """Command integrity (docs/running.md): only the safety filter's /rov/wrench stream is
+    applied while a second writer publishes 1e9 N."""
     attack = _WrenchAttacker(4.0, 6.0)
     result = graph_run.run_graph(
         PAPER,
@@ -309,6 +310,12 @@ def test_second_wrench_publisher_is_refused(tmp_path: Path) -> None:
     per = topic_series.load_series(result.bag_dir)
     achieved = per[topics.SIM_WRENCH_ACHIEVED]["tau"]
     assert np.max(np.abs(achieved[:, :3])) <= 500.0 + 1e-9  # never the 1e9 N
-    assert np.max(np.abs(per[topics.SIM_GROUND_TRUTH]["eta"][:, 0])) < 2.0
+    # The foreign writer's messages are refused, the filter's keep acting: the vehicle (in the
+    # band by ~3 s) never reaches the structure side of the band during or after the attack.
+    truth = per[topics.SIM_GROUND_TRUTH]
+    t_s = (truth["t_ns"] - truth["t_ns"][0]) * 1e-9
+    assert np.max(truth["eta"][t_s > 3.5, 0]) <= -0.08
+    # Hardly any of the filter's own commands were lost (each refusal is a foreign message).
+    assert status["wrench_refused"] >= attack.sent - 5
     log = (result.out_dir / "logs" / "simulator.log").read_text()
     assert "graph_launcher" in log and "refused" in log

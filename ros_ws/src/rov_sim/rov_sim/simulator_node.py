@@ -39,11 +39,11 @@ besides the simulator's own ``missed_deadlines`` (docs/running.md, missed deadli
 
 Command integrity (docs/running.md, securing the graph): ``/rov/wrench`` is applied only while
 every writer matched to the simulator's subscription belongs to the node ``wrench_source_node``
-(the safety filter). rclpy 7.1 (Jazzy) gives no publisher GID in a message's MessageInfo, so a
-message cannot be attributed to its writer; while any other writer is matched (DDS match count
-above the configured node's publishers in the graph, or a publisher of another node in the
-graph), every ``/rov/wrench`` is refused and the thrusters are commanded zero (the filter's own
-safe command), with one warning naming the foreign node(s). Every accepted wrench is clipped to
+(the safety filter). rclpy 7.1 (Jazzy) gives no publisher GID in a message's MessageInfo; while
+any other writer is matched (DDS match count above the configured node's publishers in the graph,
+or a publisher of another node in the graph), only the continuation of the stream followed so far
+(the writer's publication sequence number, +1 per message) is applied and every other message is
+refused, with one warning naming the foreign node(s). Every accepted wrench is clipped to
 ``wrench_limits``; in realtime only stamps within ``realtime_max_command_age_s`` of the system
 clock are accepted, and a held wrench older than that is replaced by zero. A plant integration
 error (a MoorDyn failure, a non-finite or diverged state) ends the run: error log, a
@@ -267,6 +267,7 @@ class SimulatorNode(Node):
         self.wrench_clipped = 0
         self.wrench_stale = 0
         self.foreign_publishers: list[str] = []
+        self._stream_seq: int | None = None
         self._warned_foreign: set[str] = set()
         self._sources_checked_ns = -1
         self._sources_matched = -1
@@ -426,7 +427,26 @@ class SimulatorNode(Node):
         else:
             self._emit(self.k + 1)
 
-    def _on_wrench(self, msg: WrenchStamped) -> None:
+    def _follows_source_stream(self, info: Any, trusted_writers: bool) -> bool:
+        """Attribute a /rov/wrench to its writer by the writer's sequence number.
+
+        rclpy 7.1 gives no writer GID, but each DDS writer numbers its samples 1, 2, 3, ...
+        (``publication_sequence_number``). While only the configured node writes, every message
+        is accepted and its number remembered; while a foreign writer is matched, only the next
+        number of the stream followed so far is accepted, so the foreign writer's messages are
+        refused and the filter's keep acting. A writer that imitates the stream (stamps and
+        sequence) is not stopped by this: that needs DDS security (docs/running.md).
+        """
+        seq = info.get("publication_sequence_number") if isinstance(info, dict) else None
+        if trusted_writers:
+            self._stream_seq = seq
+            return True
+        if seq is None or self._stream_seq is None or seq != self._stream_seq + 1:
+            return False
+        self._stream_seq = seq
+        return True
+
+    def _on_wrench(self, msg: WrenchStamped, info: Any) -> None:
         try:
             t_ns, tau = conversions.wrench_from_msg(msg)
         except ValueError as exc:
@@ -439,12 +459,11 @@ class SimulatorNode(Node):
             return
         if self.done or self._finish_at is not None:
             return
-        trusted = self._wrench_sources_ok()
+        trusted = self._follows_source_stream(info, self._wrench_sources_ok())
         if not trusted:
             self.wrench_refused += 1
-            tau = np.zeros(6)  # the filter's safe command: thrusters off
-        else:
-            tau = self._clip(tau)
+            return  # a foreign writer's message: ignored, the filter's stream keeps acting
+        tau = self._clip(tau)
         if self.time_mode == "realtime":
             if trusted:
                 age_ns = self.get_clock().now().nanoseconds - t_ns
