@@ -228,7 +228,9 @@ def test_stale_odometry_gives_safe_command_and_flag(tmp_path: Path) -> None:
     assert np.all(state["input_stale"][stale] == 1.0)
     assert np.all(state["u_safe"][stale] == 0.0)
     wrench = per[topics.ROV_WRENCH]
-    after = wrench["t_ns"] * 1e-9 > last_odom_s
+    # A sample in flight when the sensors process is SIGKILLed can reach the filter but not the
+    # recorder, so the filter may answer one odometry stamp later than the bag's last one.
+    after = wrench["t_ns"] * 1e-9 > last_odom_s + 1.5 / 15.0
     assert after.sum() >= 5
     np.testing.assert_array_equal(wrench["tau"][after], 0.0)
     log = (result.out_dir / "logs" / "cbf_safety_filter.log").read_text()
