@@ -131,6 +131,10 @@ def _xyz_panel(ax: Axes, t: np.ndarray, w: np.ndarray | None, what: str) -> None
         ax.plot(t, w[:, j], color=_COLORS[j], lw=0.9, label=_AXES[j])
 
 
+# Pile face in the frame of eta_1: +L/2 of the ACOMAR vehicle, L = 0.46 m (Tab. III, D17).
+PILE_FACE_M = 0.23
+
+
 def figure_3(
     series: Mapping[str, Any],
     delta_2_m: float,
@@ -172,6 +176,19 @@ def figure_3(
         lo = min(lo, float(np.nanmin(x1)) - 0.1 * span)
         hi = max(hi, float(np.nanmax(x1)) + 0.1 * span)
     ax.set_ylim(lo, hi)
+    # The structure (docs/decisions.md D17): the pile face at N = +L/2 in the frame of eta_1.
+    if PILE_FACE_M <= hi:
+        ax.axhline(PILE_FACE_M, color="k", lw=2.5, label="pile face (N = +L/2)")
+    else:
+        ax.annotate(
+            f"pile face at N = +{PILE_FACE_M:g} m (above the plot, off scale)",
+            (0.99, 0.04),
+            xycoords="axes fraction",
+            ha="right",
+            va="bottom",
+            fontsize="small",
+            bbox={"boxstyle": "round", "fc": "white", "ec": "k", "lw": 0.8},
+        )
 
     _xyz_panel(axes[1], t, _get(series, "dist_waves"), "dist_waves")
     axes[1].set_ylabel("wave force [N]")
@@ -234,7 +251,7 @@ def figure_4(
         axes[1].axhline(0.0, color="k", lw=0.5)
     else:
         _not_recorded(axes[1], "gamma")
-    axes[1].set_ylabel(r"penalty $\gamma$ [-]")
+    axes[1].set_ylabel(r"penalty $\gamma$ [m/s$^2$]")
 
     ax = axes[2]
     active = _get(series, "active")
