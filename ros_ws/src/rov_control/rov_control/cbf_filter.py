@@ -278,6 +278,34 @@ def step_diagnostics(
     )  # fmt: skip
 
 
+def finite_inputs(u_nom_n: float, tau_hat_n: float) -> tuple[float, float, bool]:
+    """(u_nom, tau_hat, invalid): a NaN/Inf nominal or estimate is replaced by 0 N (the CBF
+    constraints still apply) and flagged ``invalid_input``."""
+    invalid = not (math.isfinite(u_nom_n) and math.isfinite(tau_hat_n))
+    u_nom = u_nom_n if math.isfinite(u_nom_n) else 0.0
+    tau_hat = tau_hat_n if math.isfinite(tau_hat_n) else 0.0
+    return u_nom, tau_hat, invalid
+
+
+def held_gamma_step(
+    gamma: float,
+    rate_prev: float,
+    t_prev: float | None,
+    t_s: float,
+    gamma_min: float | None = None,
+    gamma_max: float | None = None,
+) -> tuple[float, float]:
+    """(gamma, t_prev) at t_s: eq. (21) with the rate of the previous sample held over the
+    interval (exact for a piecewise-constant rate), optional clamps; time never goes back."""
+    if t_prev is not None and t_s > t_prev:
+        gamma += (t_s - t_prev) * rate_prev
+        if gamma_min is not None:
+            gamma = max(gamma, gamma_min)
+        if gamma_max is not None:
+            gamma = min(gamma, gamma_max)
+    return gamma, (t_s if t_prev is None else max(t_prev, t_s))
+
+
 def invalid_state_diagnostics(t_s: float, gamma: float, u_nom_n: float) -> CbfDiagnostics:
     """A step on a NaN/Inf state or time: 0 N commanded (thrusters idle, the fallback that adds
     no energy), gamma held, ``invalid_input`` set."""
@@ -307,13 +335,9 @@ class CbfSafetyFilter:
 
     def _integrate_gamma(self, t_s: float) -> None:
         p = self.params
-        if self._t_prev is not None and t_s > self._t_prev:
-            self.gamma += (t_s - self._t_prev) * self._gamma_rate_prev
-            if p.gamma_min is not None:
-                self.gamma = max(self.gamma, p.gamma_min)
-            if p.gamma_max is not None:
-                self.gamma = min(self.gamma, p.gamma_max)
-        self._t_prev = t_s if self._t_prev is None else max(self._t_prev, t_s)
+        self.gamma, self._t_prev = held_gamma_step(
+            self.gamma, self._gamma_rate_prev, self._t_prev, t_s, p.gamma_min, p.gamma_max
+        )
 
     def step(
         self, t_s: float, x1_m: float, x2_m_s: float, u_nom_n: float, tau_hat_n: float = 0.0
@@ -322,9 +346,7 @@ class CbfSafetyFilter:
         p = self.params
         if not (math.isfinite(t_s) and math.isfinite(x1_m) and math.isfinite(x2_m_s)):
             return 0.0, invalid_state_diagnostics(t_s, self.gamma, u_nom_n)
-        invalid = not (math.isfinite(u_nom_n) and math.isfinite(tau_hat_n))
-        u_nom = u_nom_n if math.isfinite(u_nom_n) else 0.0
-        tau_hat = tau_hat_n if math.isfinite(tau_hat_n) else 0.0
+        u_nom, tau_hat, invalid = finite_inputs(u_nom_n, tau_hat_n)
 
         self._integrate_gamma(t_s)
         b1f, b2f, b1b, b2b = barrier_values(p, x1_m, x2_m_s)

@@ -49,6 +49,8 @@ from rov_control.cbf_filter import (
     SurgeQp,
     closed_form_safe_input,
     feasible_interval,
+    finite_inputs,
+    held_gamma_step,
     invalid_state_diagnostics,
     step_diagnostics,
 )
@@ -465,9 +467,10 @@ class SampledCbfSafetyFilter:
         return Prediction(z, kernel)
 
     def _integrate_gamma(self, t_s: float) -> None:
-        if self._t_prev is not None and t_s > self._t_prev:
-            self.gamma += (t_s - self._t_prev) * self._gamma_rate_prev  # eq. (21), held rate
-        self._t_prev = t_s if self._t_prev is None else max(self._t_prev, t_s)
+        # eq. (21), the rate of the previous sample held over the interval
+        self.gamma, self._t_prev = held_gamma_step(
+            self.gamma, self._gamma_rate_prev, self._t_prev, t_s
+        )
 
     def step(
         self, t_s: float, x1_m: float, x2_m_s: float, u_nom_n: float, tau_hat_n: float = 0.0
@@ -477,9 +480,7 @@ class SampledCbfSafetyFilter:
         if not (math.isfinite(t_s) and math.isfinite(x1_m) and math.isfinite(x2_m_s)):
             self._record(0.0)  # 0 N is what is issued; the predictor must know it
             return 0.0, invalid_state_diagnostics(t_s, self.gamma, u_nom_n)
-        invalid = not (math.isfinite(u_nom_n) and math.isfinite(tau_hat_n))
-        u_nom = u_nom_n if math.isfinite(u_nom_n) else 0.0
-        tau_hat = tau_hat_n if math.isfinite(tau_hat_n) else 0.0
+        u_nom, tau_hat, invalid = finite_inputs(u_nom_n, tau_hat_n)
 
         self._integrate_gamma(t_s)
         pred = self._predict(x1_m, x2_m_s, tau_hat)
