@@ -41,6 +41,7 @@ def _bad_inputs(tmp: Path, write: bool = True) -> dict[str, list[str]]:
         "bench_control.py": ["--steps", "many"],
         "bench_graph.py": ["--lockstep-s", "long"],
         "bench_plant.py": ["--scenario", missing],
+        "bench_memory.py": ["--duration-s", "5"],
         "fault_campaign.py": ["--only", "no_such_fault", "--report", str(tmp / "r.md")],
     }
 
