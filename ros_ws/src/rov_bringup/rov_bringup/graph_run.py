@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from rov_msgs_py import topics, wiring
+from rov_msgs_py.shutdown_watchdog import EXIT_SHUTDOWN_WATCHDOG
 
 from rov_bringup.monitor import GraphMonitor
 from rov_bringup.params_files import (
@@ -97,6 +98,9 @@ class GraphRunResult:
     # started; None before), "detail"}; ``failures`` holds the same as text.
     node_failures: list[dict[str, Any]] = field(default_factory=list)
     interrupted_by: str | None = None  # "SIGINT" | "SIGTERM" when the launcher was stopped
+    # Degraded but not failed: e.g. a node whose shutdown watchdog ended it at the stop
+    # (rov_msgs_py.shutdown_watchdog; its log holds the stacks of where it hung).
+    warnings: list[str] = field(default_factory=list)
 
 
 @dataclass
@@ -352,6 +356,14 @@ def run_graph(
                 signal.signal(sig, handler)
     for name, sig_name in group.escalated().items():
         node_failed(name, "killed_at_stop", f"did not stop on SIGINT; ended with {sig_name}")
+    warnings = [
+        f"{name}: shutdown hung; its watchdog ended it with status {EXIT_SHUTDOWN_WATCHDOG} "
+        f"(stacks in {proc.log_path})"
+        for name, proc in group.nodes.items()
+        if proc.stopped_by_launcher and proc.returncode == EXIT_SHUTDOWN_WATCHDOG
+    ]
+    for line in warnings:
+        print(f"WARNING: {line}", file=sys.stderr, flush=True)
     rec = group.nodes.get("recorder")
     if rec is not None and rec.returncode not in (0, None) and "recorder" not in group.escalated():
         if "recorder" not in reported_dead:
@@ -375,4 +387,5 @@ def run_graph(
         else sim_ended - sim_started,
         node_failures=node_failures,
         interrupted_by=signal.Signals(stop_by[0]).name if stop_by else None,
+        warnings=warnings,
     )

@@ -23,6 +23,7 @@ def graph_facts(result: GraphRunResult) -> dict[str, Any]:
         "graph_ok": result.ok,
         "graph_failures": result.failures,
         "node_failures": result.node_failures,
+        "graph_warnings": result.warnings,
         "interrupted_by": result.interrupted_by,
         "node_exit_codes": result.exit_codes,
         "node_cpu_s": {n: round(c["total_s"], 3) for n, c in result.cpu.items()},

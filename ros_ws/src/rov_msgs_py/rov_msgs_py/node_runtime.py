@@ -7,6 +7,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 from .node_parameters import EXIT_CONFIG_ERROR
+from .shutdown_watchdog import ShutdownWatchdog
 
 # Environment switch for rclpy's parameter services (off by default: the parameters are
 # read-only and fixed at start, and six services per node are six more entities in every wait).
@@ -80,6 +81,8 @@ def run_node(
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
     rclpy.init(args=list(args) if args is not None else sys.argv)
+    # Bounds the exit once the shutdown began (a stop signal, or the spin ended by itself).
+    watchdog = ShutdownWatchdog(name, rclpy.get_default_context().ok)
     node = None
     code = 0
     try:
@@ -107,6 +110,7 @@ def run_node(
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 0
     finally:
+        watchdog.begin()
         if node is not None:
             close = getattr(node, "close", None)
             if callable(close):
@@ -114,4 +118,5 @@ def run_node(
             node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
+        watchdog.finished()
     return code
