@@ -357,10 +357,14 @@ def run_graph(
     for name, sig_name in group.escalated().items():
         node_failed(name, "killed_at_stop", f"did not stop on SIGINT; ended with {sig_name}")
     warnings = [
-        f"{name}: shutdown hung; its watchdog ended it with status {EXIT_SHUTDOWN_WATCHDOG} "
+        f"{name}: shutdown hung; its watchdog ended it with status {proc.returncode} "
         f"(stacks in {proc.log_path})"
         for name, proc in group.nodes.items()
-        if proc.stopped_by_launcher and proc.returncode == EXIT_SHUTDOWN_WATCHDOG
+        if name != "recorder"
+        and proc.stopped_by_launcher
+        and proc.stop_signal == signal.SIGINT
+        # 1: faulthandler's GIL-free backstop of the same watchdog
+        and proc.returncode in (EXIT_SHUTDOWN_WATCHDOG, 1)
     ]
     for line in warnings:
         print(f"WARNING: {line}", file=sys.stderr, flush=True)

@@ -9,6 +9,10 @@ so once the shutdown has begun the node's exit is bounded: if the process is sti
 log: where it hung) and ends the process with :data:`EXIT_SHUTDOWN_WATCHDOG`. The launcher
 reports that exit as a warning naming the node and its log, not as a failure of the run.
 
+The watchdog itself is Python and needs the GIL; should the hang hold the GIL (a C call that
+never returns without releasing it), faulthandler's C-level timer, armed at the same moment for
+``timeout_s`` + 2 s, dumps the stacks and exits with status 1 without needing it.
+
 The shutdown counts as begun when the rclpy context is no longer ok (SIGINT / SIGTERM through
 rclpy's signal handlers, which fire even while the executor blocks in its wait) or when the
 runner says so with :meth:`ShutdownWatchdog.begin` (a node that ended its spin by itself).
@@ -74,7 +78,15 @@ class ShutdownWatchdog:
                     break
             except Exception:  # a destroyed context: its shutdown has begun
                 break
+        backstop = self._exit_fn is os._exit
+        if backstop:
+            try:
+                faulthandler.dump_traceback_later(self.timeout_s + 2.0, exit=True)
+            except (OSError, ValueError, RuntimeError):
+                backstop = False
         if self._finished.wait(self.timeout_s):
+            if backstop:
+                faulthandler.cancel_dump_traceback_later()
             return
         self.fired = True
         print(
