@@ -22,6 +22,7 @@ from pathlib import Path
 
 from rov_bringup import cli, graph_run, params_files
 from rov_bringup.run_report import write_run_outputs
+from rov_msgs_py import topics
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -36,6 +37,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument(
         "--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: a free random one)"
     )
+    p.add_argument(
+        "--namespace",
+        default="",
+        help="ROS namespace of the whole graph (default '/': the contract names as they are)",
+    )
     p.add_argument("--no-figures", action="store_true", help="skip the PNGs")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     args = p.parse_args(argv)
@@ -43,6 +49,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         p.error(f"--seed = {args.seed}: must be >= 0")
     if args.duration_s is not None and not args.duration_s > 0:
         p.error(f"--duration-s = {args.duration_s}: must be > 0")
+    try:
+        topics.validate_namespace(args.namespace)
+    except ValueError as exc:
+        p.error(f"--{exc}")
     return args
 
 
@@ -66,6 +76,7 @@ def main(argv: list[str] | None = None) -> int:
             duration_s=args.duration_s,
             domain_id=args.domain_id,
             progress=not args.quiet,
+            namespace=args.namespace,
         )
     except (ValueError, FileExistsError, FileNotFoundError) as exc:  # a user error: one line
         print(f"run_scenario: {cli.one_line(exc)}", file=sys.stderr)

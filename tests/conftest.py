@@ -83,6 +83,7 @@ GRAPH_MODULES = {
     "test_workspace_ament_index",
     "test_graph_attach",
     "test_graph_node_shutdown",
+    "test_graph_namespaces",
 }
 SLOW_MODULES = {"test_closed_loop_paper", "test_compare_filters", "test_sweep"}
 

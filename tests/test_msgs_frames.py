@@ -143,7 +143,13 @@ def test_topics_contract_and_namespace() -> None:
     } | {f"/sim/disturbance/{c}" for c in ("total", "waves", "tether", "current", "jet")}
     assert topics.namespaced("/rov/wrench", "rov1") == "/rov1/rov/wrench"
     assert topics.namespaced("/rov/wrench", "/a/b/") == "/a/b/rov/wrench"
-    assert topics.namespaced("/clock", "rov1") == "/clock"
+    assert topics.namespaced("/clock", "rov1") == "/rov1/clock"
+    assert topics.namespaced("/clock", "") == "/clock"
+    assert topics.relative("/rov/wrench") == "rov/wrench"
+    assert topics.relative("/sim/ground_truth") == "sim/ground_truth"
+    assert topics.relative("/clock") == "/clock"
+    assert topics.ros_namespace_args("") == []
+    assert topics.ros_namespace_args("rov2") == ["-r", "__ns:=/rov2", "-r", "/clock:=/rov2/clock"]
     assert topics.strip_namespace("/rov1/rov/wrench", "rov1") == "/rov/wrench"
     assert topics.topic_type("/rov1/rov/imu", "rov1") == "sensor_msgs/msg/Imu"
     with pytest.raises(ValueError, match="namespace"):

@@ -64,7 +64,8 @@ def _join_truth(grid_ns: np.ndarray, t_ns: np.ndarray, values: np.ndarray) -> np
 def sim_status(bag: str | Path) -> dict[str, Any] | None:
     """The simulator's JSON end-of-run status, if it was recorded."""
     status = None
-    for m in mcap_io.read_bag(bag, [topics.SIM_STATUS]):
+    name = topics.namespaced(topics.SIM_STATUS, topic_series.bag_namespace(bag))
+    for m in mcap_io.read_bag(bag, [name]):
         try:
             status = json.loads(m.msg.data)
         except (ValueError, AttributeError):

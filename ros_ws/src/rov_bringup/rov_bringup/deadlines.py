@@ -22,12 +22,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from rov_msgs_py import conversions, mcap_io, topics
+from rov_msgs_py import conversions, mcap_io, topic_series, topics
 
 
 def _stamps_and_publish_times(bag: str | Path, topic: str) -> tuple[np.ndarray, np.ndarray]:
     stamps, pub = [], []
-    for m in mcap_io.read_bag(bag, [topic]):
+    name = topics.namespaced(topic, topic_series.bag_namespace(bag))
+    for m in mcap_io.read_bag(bag, [name]):
         try:
             stamps.append(conversions.stamp_ns(m.msg))
         except (TypeError, AttributeError):

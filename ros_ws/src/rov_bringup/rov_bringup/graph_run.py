@@ -138,6 +138,7 @@ def run_graph(
     allowed_exits: Iterable[str] = (),
     extra_args: Mapping[str, Sequence[str]] | None = None,
     watchdog_samples: int | None = 15,
+    namespace: str = "",
 ) -> GraphRunResult:
     """Run the whole graph once: params, processes, matching, simulation, clean stop.
 
@@ -148,6 +149,9 @@ def run_graph(
     maps a name to (module, params) of additional nodes started with the graph (benchmark relays),
     ``extra_args`` their command-line arguments before ``--ros-args``.
     ``allowed_exits`` names nodes whose early exit is not a failure (a fault test kills them).
+    ``namespace`` runs the whole graph under a ROS namespace (docs/interface.md, namespaces):
+    every contract topic, ``/clock`` included, is prefixed with it, so several graphs can share
+    one domain; the bag records the prefixed names.
 
     Supervision (docs/running.md): a node that exits before the stop, or has to be ended with
     SIGTERM / SIGKILL at the stop, is a failure; in realtime a node whose output topic
@@ -161,9 +165,12 @@ def run_graph(
     bag_dir = out / "bag"
     if bag_dir.exists() and any(bag_dir.iterdir()):
         raise FileExistsError(f"{bag_dir} exists and is not empty: choose another --out")
+    ns = topics.validate_namespace(namespace)
+    ros_args = topics.ros_namespace_args(ns)
     scenario, scenario_file = prepare_scenario(Path(scenario_path), out, seed, duration_s)
     total_s = scenario.duration_s
     params = node_parameters(scenario, scenario_file.resolve(), mode, bag_dir.resolve(), overrides)
+    params["recorder"]["namespace"] = ns
     params_dir = out / "params"
     files = {n: write_params_file(params_dir / f"{n}.yaml", p) for n, p in params.items()}
     extra = dict(extra_processes or {})
@@ -257,14 +264,14 @@ def run_graph(
                 silent_now.discard(node)
 
     try:
-        monitor = GraphMonitor(domain)
+        monitor = GraphMonitor(domain, namespace=ns)
         supervise = mode == "realtime" and watchdog_samples is not None
         if supervise:
             watched = set(NODE_OUTPUTS.values()) | {t for ts in inputs_of.values() for t in ts}
             monitor.watch(sorted(watched))
         for name in wiring.GRAPH_NODES:
             if name != "simulator":
-                group.start(name, wiring.NODE_MODULES[name], files[name])
+                group.start(name, wiring.NODE_MODULES[name], files[name], ros_args=ros_args)
         for name, (module, _p) in extra.items():
             group.start(name, module, files[name], (extra_args or {}).get(name, ()))
         counts = wiring.endpoint_counts(scenario.wiring, without=("simulator",))
@@ -274,7 +281,9 @@ def run_graph(
         if not ok:
             failures.append(f"graph not matched within {startup_timeout_s} s: {missing}")
             raise _Interrupted
-        group.start("simulator", wiring.NODE_MODULES["simulator"], files["simulator"])
+        group.start(
+            "simulator", wiring.NODE_MODULES["simulator"], files["simulator"], ros_args=ros_args
+        )
         sim_started = time.monotonic()
         first_clock: float | None = None
         tty = sys.stderr.isatty()

@@ -31,7 +31,9 @@ class GraphMonitor:
     stays a plain polling loop.
     """
 
-    def __init__(self, domain_id: int, name: str = "graph_launcher") -> None:
+    def __init__(self, domain_id: int, name: str = "graph_launcher", namespace: str = "") -> None:
+        # Topics are named by their contract names here and watched under the graph's namespace.
+        self._ns = topics.validate_namespace(namespace)
         os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
         os.environ.setdefault("AMENT_PREFIX_PATH", venv_prefix())
         import rclpy
@@ -43,22 +45,25 @@ class GraphMonitor:
         self._rclpy = rclpy
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=int(domain_id))
-        self.node = rclpy.create_node(name, context=self.context)
+        self.node = rclpy.create_node(name, context=self.context, namespace=self._ns or None)
         self.state = MonitorState()
         self._lock = threading.Lock()
         self.node.create_subscription(
             Clock,
-            topics.CLOCK,
+            self._full(topics.CLOCK),
             self._on_clock,
             QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT),
         )
-        self.node.create_subscription(String, topics.SIM_STATUS, self._on_status, 10)
+        self.node.create_subscription(String, self._full(topics.SIM_STATUS), self._on_status, 10)
         self._arrivals: dict[str, list[float]] = {}
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
+
+    def _full(self, topic: str) -> str:
+        return topics.namespaced(topic, self._ns)
 
     def _spin(self) -> None:
         while not self._stop.is_set() and self.context.ok():
@@ -103,7 +108,7 @@ class GraphMonitor:
 
             self.node.create_subscription(
                 mcap_io.message_class(topics.topic_type(topic)),
-                topic,
+                self._full(topic),
                 on_msg,
                 qos.to_rclpy(qos.qos_for(topic)),
                 raw=True,
@@ -128,7 +133,8 @@ class GraphMonitor:
 
     def counts(self, topic: str) -> tuple[int, int]:
         """(publishers, subscribers) of ``topic`` known to this participant."""
-        return self.node.count_publishers(topic), self.node.count_subscribers(topic)
+        full = self._full(topic)
+        return self.node.count_publishers(full), self.node.count_subscribers(full)
 
     def node_names(self) -> set[str]:
         return set(self.node.get_node_names())
@@ -154,11 +160,11 @@ class GraphMonitor:
                     return False, f"node(s) exited during start-up: {', '.join(dead)}"
             lacking = []
             for topic, n in publishers.items():
-                have = self.node.count_publishers(topic)
+                have = self.node.count_publishers(self._full(topic))
                 if have < n:
                     lacking.append(f"{topic} publishers {have}/{n}")
             for topic, n in subscribers.items():
-                have = self.node.count_subscribers(topic)
+                have = self.node.count_subscribers(self._full(topic))
                 if have < n:
                     lacking.append(f"{topic} subscribers {have}/{n}")
             if not lacking:

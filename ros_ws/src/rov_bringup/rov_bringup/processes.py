@@ -82,12 +82,17 @@ class ProcessGroup:
         module: str,
         params_file: Path | None = None,
         extra_args: Sequence[str] = (),
+        ros_args: Sequence[str] = (),
     ) -> NodeProcess:
+        """Start ``python -m module [extra_args] --ros-args [--params-file F] [ros_args]``."""
         if name in self.nodes and self.nodes[name].alive:
             raise RuntimeError(f"node {name!r} already running")
         cmd = [sys.executable, "-m", module, *extra_args]
+        if params_file is not None or ros_args:
+            cmd.append("--ros-args")
         if params_file is not None:
-            cmd += ["--ros-args", "--params-file", str(params_file)]
+            cmd += ["--params-file", str(params_file)]
+        cmd += list(ros_args)
         log_path = self.log_dir / f"{name}.log"
         log = open(log_path, "ab")
         log.write(f"$ {' '.join(cmd)}\n".encode())

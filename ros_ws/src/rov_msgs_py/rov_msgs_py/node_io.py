@@ -6,16 +6,19 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+from . import topics
+
 
 def lean_publisher(node: Any, msg_type: Any, topic: str, qos_profile: Any) -> Any:
     """A publisher without rclpy's default QoS event handlers (incompatible QoS / type); the
     graph's QoS comes from one table (rov_msgs_py.qos), and each handler is one more waitable
-    the executor walks through in Python on every wake-up."""
+    the executor walks through in Python on every wake-up. ``topic`` is the contract name; the
+    endpoint is created relative to the node's namespace (rov_msgs_py.topics.relative)."""
     from rclpy.event_handler import PublisherEventCallbacks
 
     return node.create_publisher(
         msg_type,
-        topic,
+        topics.relative(topic),
         qos_profile,
         event_callbacks=PublisherEventCallbacks(use_default_callbacks=False),
     )
@@ -29,11 +32,17 @@ def lean_subscription(
 
     return node.create_subscription(
         msg_type,
-        topic,
+        topics.relative(topic),
         callback,
         qos_profile,
         event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False),
     )
+
+
+def graph_topic(node: Any, topic: str) -> str:
+    """The fully qualified name ``node`` resolves a contract topic to (its namespace and remaps
+    applied): what graph queries (publisher / subscriber counts and infos) need."""
+    return str(node.resolve_topic_name(topics.relative(topic)))
 
 
 class ReceiverClock:

@@ -22,6 +22,7 @@ import numpy as np
 
 from . import cbf_state, mcap_io
 from . import conversions as cv
+from . import topics as _topics
 
 
 def _rows(msg_type: str, msg: Any) -> dict[str, Any] | None:
@@ -57,6 +58,15 @@ def _rows(msg_type: str, msg: Any) -> dict[str, Any] | None:
     return None
 
 
+def bag_namespace(path: str | Path) -> str:
+    """The graph namespace a bag was recorded under ('' for the default), from its channels."""
+    for topic in mcap_io.bag_info(path).topics:
+        split = _topics.split_namespace(topic)
+        if split is not None and split[1] != _topics.CLOCK:
+            return split[0]
+    return ""
+
+
 def load_series(
     path: str | Path,
     topics: Iterable[str] | None = None,
@@ -74,6 +84,11 @@ def load_series(
     one bad recorded message must not cost the rest of the run.
     """
     rows: dict[str, list[dict[str, Any]]] = {}
+    # A bag recorded under a graph namespace names the contract topics with it
+    # (docs/interface.md, namespaces): the series are keyed by the contract names.
+    if topics is not None:
+        ns = bag_namespace(path)
+        topics = [_topics.namespaced(t, ns) if t in _topics.TOPIC_TYPES else t for t in topics]
     for m in mcap_io.read_bag(path, topics, on_corrupt=on_corrupt, stats=stats):
         try:
             r = _rows(m.msg_type, m.msg)
@@ -84,7 +99,8 @@ def load_series(
         if r is None:
             continue
         r["log_time_ns"] = m.log_time_ns
-        rows.setdefault(m.topic, []).append(r)
+        split = _topics.split_namespace(m.topic)
+        rows.setdefault(m.topic if split is None else split[1], []).append(r)
     out: dict[str, dict[str, np.ndarray]] = {}
     for topic, rs in rows.items():
         series = {k: np.array([r[k] for r in rs]) for k in rs[0]}

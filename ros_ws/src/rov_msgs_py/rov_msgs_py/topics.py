@@ -1,8 +1,12 @@
 """Topic names and message types of the graph contract (docs/decisions.md, topics).
 
-Names are absolute so that one table is the single source of truth; `namespaced` inserts a
-namespace in front of a name (names may gain a namespace, never lose one). `/clock` stays global
-because ROS 2 time sources only ever listen to the root `/clock`.
+Names are absolute so that one table is the single source of truth. A graph may run under a
+namespace (docs/interface.md, namespaces): every node then lives in that node namespace and
+creates its endpoints with :func:`relative` names, so the namespace prefixes each contract name
+(`/rov/odometry` -> `/rov2/rov/odometry`); with the default namespace `/` the names are exactly
+the table's. `/clock` is the one absolute name (ROS 2 time sources subscribe to `/clock`
+whatever the node namespace); a namespaced graph remaps it to `<namespace>/clock` for all its
+nodes (:func:`ros_namespace_args`) so that two lockstep graphs keep two simulation clocks.
 """
 
 from __future__ import annotations
@@ -89,13 +93,31 @@ def validate_namespace(namespace: str) -> str:
 
 
 def namespaced(topic: str, namespace: str) -> str:
-    """Put `topic` (absolute) under `namespace`; `/clock` is never namespaced."""
+    """Put `topic` (absolute) under `namespace`: the name the graph's nodes resolve it to
+    (`/clock` included, through the remap of :func:`ros_namespace_args`)."""
     if not topic.startswith("/"):
         raise ValueError(f"topic = {topic!r}: must be absolute (start with '/')")
     ns = validate_namespace(namespace)
-    if topic == CLOCK or not ns:
+    if not ns:
         return topic
     return ns + topic
+
+
+def relative(topic: str) -> str:
+    """The name a node creates an endpoint with: the contract name relative to the node's
+    namespace (`/rov/odometry` -> `rov/odometry`), except `/clock` (see the module note)."""
+    if not topic.startswith("/"):
+        raise ValueError(f"topic = {topic!r}: must be absolute (start with '/')")
+    return topic if topic == CLOCK else topic[1:]
+
+
+def ros_namespace_args(namespace: str) -> list[str]:
+    """The ``--ros-args`` rules that put a node into the graph's namespace: the node namespace
+    and, under a namespace, `/clock` -> `<namespace>/clock`. Empty for the default namespace."""
+    ns = validate_namespace(namespace)
+    if not ns:
+        return []
+    return ["-r", f"__ns:={ns}", "-r", f"{CLOCK}:={ns}{CLOCK}"]
 
 
 def strip_namespace(topic: str, namespace: str) -> str:
@@ -104,6 +126,20 @@ def strip_namespace(topic: str, namespace: str) -> str:
     if ns and topic.startswith(ns + "/"):
         return topic[len(ns) :]
     return topic
+
+
+def split_namespace(topic: str) -> tuple[str, str] | None:
+    """(namespace, contract name) of a possibly namespaced contract topic, as a bag recorded
+    under a namespace names it (`/rov2/rov/odometry` -> ('/rov2', '/rov/odometry')); None for
+    a topic outside the contract."""
+    if topic in TOPIC_TYPES:
+        return "", topic
+    cut = topic.find("/", 1)
+    while cut > 0:
+        if topic[cut:] in TOPIC_TYPES:
+            return topic[:cut], topic[cut:]
+        cut = topic.find("/", cut + 1)
+    return None
 
 
 def topic_type(topic: str, namespace: str = "") -> str:

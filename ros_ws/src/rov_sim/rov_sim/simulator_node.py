@@ -69,7 +69,7 @@ from rclpy.parameter import Parameter
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
 from rov_msgs_py import conversions, frames, qos, topics
-from rov_msgs_py.node_io import lean_publisher, lean_subscription
+from rov_msgs_py.node_io import graph_topic, lean_publisher, lean_subscription
 from rov_msgs_py.node_parameters import (
     LOCKSTEP_WRENCH_TIMEOUT_S,
     ConfigError,
@@ -345,14 +345,21 @@ class SimulatorNode(Node):
         if matched == self._sources_matched and now - self._sources_checked_ns < 500_000_000:
             return self._sources_ok
         self._sources_matched, self._sources_checked_ns = matched, now
-        infos = self.get_publishers_info_by_topic(topics.ROV_WRENCH)
-        own = sum(1 for i in infos if i.node_name == self.wrench_source_node)
+        infos = self.get_publishers_info_by_topic(graph_topic(self, topics.ROV_WRENCH))
+        # The source is the named node of this graph's namespace (a same-named node of another
+        # graph remapped onto our topic is foreign).
+        ns = self.get_namespace()
+
+        def is_source(i: Any) -> bool:
+            return i.node_name == self.wrench_source_node and i.node_namespace == ns
+
+        own = sum(1 for i in infos if is_source(i))
         # A writer whose node name discovery has not delivered yet (rmw's graph cache lags the
         # DDS match) is refused too, but named only if it stays unidentified for 2 s.
         named = {
             f"{i.node_namespace.rstrip('/')}/{i.node_name}"
             for i in infos
-            if i.node_name != self.wrench_source_node and "_UNKNOWN_" not in i.node_name
+            if not is_source(i) and "_UNKNOWN_" not in i.node_name
         }
         unknown = max(matched - own - len(named), 0)
         if unknown:
@@ -391,7 +398,8 @@ class SimulatorNode(Node):
     def _graph_missing(self) -> list[str]:
         missing = []
         for topic, pubs, subs in self._startup_expect:
-            have_p, have_s = self.count_publishers(topic), self.count_subscribers(topic)
+            name = graph_topic(self, topic)
+            have_p, have_s = self.count_publishers(name), self.count_subscribers(name)
             if have_p < pubs or have_s < subs:
                 missing.append(f"{topic} {have_p}/{pubs} publishers {have_s}/{subs} subscribers")
         return missing
