@@ -128,6 +128,7 @@ ROS_PACKAGES = {
     "nav_msgs",
     "sensor_msgs",
     "rosgraph_msgs",
+    "diagnostic_msgs",
     "trajectory_msgs",
     "ament_index_python",
     "rov_interfaces",

@@ -88,8 +88,10 @@ class CbfParams(Section):
     k2: float = param(25.0, "k2 of eq. (21) (Tab. V)", "m/s^2 per m/s", ge=0, runtime=True)
     k3: float = param(100.0, "k3 of eq. (21) (Tab. V)", "m/s^2 per m", ge=0, runtime=True)
     gamma0: float = param(1.0, "gamma(0) (Tab. V)", "m/s^2")
-    gamma_min: float | None = param(None, "lower clamp on gamma (the paper: none)", "m/s^2")
-    gamma_max: float | None = param(None, "upper clamp on gamma (the paper: none)", "m/s^2")
+    gamma_min: float | None = param(None, "lower clamp on gamma (the paper: none)", "m/s^2",
+                                    runtime=True)  # fmt: skip
+    gamma_max: float | None = param(None, "upper clamp on gamma (the paper: none)", "m/s^2",
+                                    runtime=True)  # fmt: skip
     # Add the observer estimate to the constraints (u + tau_hat in eq. 20, 24). Off: the paper
     # leaves tau_dis out of the CBF and relies on gamma for robustness.
     use_disturbance_estimate: bool = param(

@@ -43,6 +43,8 @@ from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rov_msgs_py import cbf_state, conversions, qos, stamps, topics
+from rov_msgs_py.diagnostics import ERROR, WARN, Condition, NodeHealth
+from rov_msgs_py.node_health import NodeDiagnostics
 from rov_msgs_py.node_io import ReceiverClock, lean_publisher, synced_subscription
 from rov_msgs_py.node_parameters import (
     LOCKSTEP_SYNC_TIMEOUT_S,
@@ -57,6 +59,7 @@ from rov_msgs_py.node_parameters import (
     declare_value,
 )
 from rov_msgs_py.node_runtime import node_options, run_node
+from rov_msgs_py.runtime_params import RuntimeParameters
 from rov_msgs_py.sample_sync import (
     REJECT_DUPLICATE,
     REJECT_LATE,
@@ -65,7 +68,7 @@ from rov_msgs_py.sample_sync import (
     sample_time_s,
 )
 
-from rov_control.cbf_filter import QP_NOT_SOLVED, CbfDiagnostics, CbfParams
+from rov_control.cbf_filter import QP_NOT_SOLVED, QP_SOLVED, CbfDiagnostics, CbfParams
 from rov_control.cbf_sampled import SampledCbfParams
 from rov_control.control_chain import FilterStage
 from rov_control.controller_params import ControlParams
@@ -82,6 +85,16 @@ DEGRADED_MODES: dict[str, str] = {
     "odometry_stale": "no odometry accepted for odometry_timeout_s; publishing the safe command "
     "(zero wrench)",
     "input_rejected": "input messages rejected (non-finite, implausible stamp, out of order)",
+}
+# /diagnostics conditions (rov_msgs_py.diagnostics): the degraded modes plus the QP's health;
+# input_rejected is reported by the rejection counts themselves.
+HEALTH_CONDITIONS: dict[str, Condition] = {
+    "odometry_stale": Condition(ERROR, "odometry stale: publishing the safe command"),
+    "nominal_late": Condition(WARN, "nominal wrench late: acting on the last one or zero"),
+    "estimate_stale": Condition(WARN, "disturbance estimate stale: last one or worst case"),
+    "qp_not_solved": Condition(WARN, "last QP not solved: closed-form clip used"),
+    "cbf_infeasible": Condition(WARN, "CBF constraints infeasible within the thrust limits"),
+    "input_fault": Condition(WARN, "last sample had a faulty (non-finite) input"),
 }
 
 
@@ -230,6 +243,8 @@ class CbfSafetyFilterNode(Node):
         self._wrench_pub = lean_publisher(
             self, WrenchStamped, topics.ROV_WRENCH, qos.to_rclpy(qos.qos_for(topics.ROV_WRENCH))
         )
+        self.health = NodeHealth(HEALTH_CONDITIONS)
+        self.diagnostics = NodeDiagnostics(self, "safety filter", self.health)
         self._state_pub = lean_publisher(
             self,
             cbf_state.message_class(),
@@ -250,7 +265,14 @@ class CbfSafetyFilterNode(Node):
             clock=Clock(clock_type=ClockType.STEADY_TIME),
         )
         self._deadline_timer.cancel()
-        self.create_timer(check_period, self._check_staleness, clock=self.clock.arrival_clock())
+        # Steady timer, so that it fires with use_sim_time and no /clock too; staleness is still
+        # measured on the arrival clock (sim time in lockstep).
+        self.create_timer(
+            check_period, self._check_staleness, clock=Clock(clock_type=ClockType.STEADY_TIME)
+        )
+        self.runtime = RuntimeParameters(
+            self, lambda t: ControlParams.from_dict(t.get("control", {})), tree
+        )
         self.get_logger().info(
             f"cbf_safety_filter ready: mode {self.control.mode} (filter "
             f"{'on' if self.control.filter_enabled else 'off'}), band "
@@ -276,6 +298,7 @@ class CbfSafetyFilterNode(Node):
         )
 
     def _on_accepted(self, channel: str, t_ns: int) -> None:
+        self.health.seen(channel, time.monotonic())
         if channel == "odometry":
             self._last_odometry_arrival_ns = self.clock.arrival_ns()
             # Arm the deadline for a sample that is now the oldest pending one.
@@ -288,6 +311,7 @@ class CbfSafetyFilterNode(Node):
         # (nominal_late says that) are not faults of the input.
         if reason not in (REJECT_DUPLICATE, REJECT_LATE):
             self._rejected_since_publish.append(f"{channel} {reason}")
+            self.health.reject(channel, reason)
 
     def _reject_non_finite(self, channel: str, t_ns: int) -> None:
         self.get_logger().warning(
@@ -295,6 +319,7 @@ class CbfSafetyFilterNode(Node):
             throttle_duration_sec=1.0,
         )
         self._rejected_since_publish.append(f"{channel} non-finite")
+        self.health.reject(channel, "non-finite")
         if channel == "nominal":
             # Remembered (bounded) so that the sample, if it then times out, says why.
             self._faulted_nominal.add(t_ns)
@@ -318,6 +343,10 @@ class CbfSafetyFilterNode(Node):
         return entry[1]
 
     def _process(self, sample: SyncedSample) -> None:
+        changed = self.runtime.take()  # parameters set at run time: from this sample on
+        if changed is not None:
+            self.control = changed
+            self.stage.update_params(changed)
         odom = sample.values["odometry"]
         nominal_late = "nominal" in sample.missing
         fault = nominal_late and sample.stamp_ns in self._faulted_nominal
@@ -371,6 +400,30 @@ class CbfSafetyFilterNode(Node):
         self._state_pub.publish(
             cbf_state.to_msg(values, stamp_ns=t_ns, formulation=self.control.cbf.formulation)
         )
+        self._update_health(values, modes)
+
+    def _update_health(self, values: dict[str, float], modes: dict[str, bool]) -> None:
+        """/diagnostics from the published state (after publishing: never delays a command)."""
+        h = self.health
+        for name in ("odometry_stale", "nominal_late", "estimate_stale"):
+            h.set(name, modes[name])
+        status = values["qp_status"]
+        filtered = self.control.filter_enabled and not modes["odometry_stale"]
+        h.set("qp_not_solved", filtered and math.isfinite(status) and status != QP_SOLVED)
+        h.set("cbf_infeasible", values["cbf_infeasible"] == 1.0)
+        h.set("input_fault", values["input_fault"] == 1.0)
+        v = h.values
+        v["samples"] = v.get("samples", 0) + 1
+        v["filter active samples"] = v.get("filter active samples", 0) + int(
+            values["active"] == 1.0
+        )
+        v["active constraints"] = "yes" if values["active"] == 1.0 else "no"
+        v["last QP status"] = "n/a" if math.isnan(status) else int(status)
+        v["last solve time [us]"] = values["solve_time_us"]
+        v["u_nom [N]"] = values["u_nom"]
+        v["u_safe [N]"] = values["u_safe"]
+        v["gamma [m/s^2]"] = values["gamma"]
+        self.diagnostics.update()
 
     def _report_transitions(self, modes: dict[str, bool], t_ns: int) -> None:
         """One log line per degraded-mode transition (not per sample)."""

@@ -29,6 +29,12 @@ class ObserverStage:
         self.params = params
         self.observer = DisturbanceObserver(params.observer, sample_period_s)
 
+    def update_params(self, params: ControlParams) -> None:
+        """Parameters changed at run time (only ``runtime`` fields differ: the gains); the
+        estimate and the thrust-model state carry on."""
+        self.params = params
+        self.observer.params = params.observer
+
     def update(
         self,
         t_s: float,
@@ -66,6 +72,11 @@ class NominalStage:
     control of the other five DOFs (paper Section IV, refs [26], [28])."""
 
     def __init__(self, params: ControlParams) -> None:
+        self.params = params
+        self.sliding_mode = SlidingModeController(params.sliding_mode)
+
+    def update_params(self, params: ControlParams) -> None:
+        """Parameters changed at run time (gains, limits); both laws are stateless."""
         self.params = params
         self.sliding_mode = SlidingModeController(params.sliding_mode)
 
@@ -127,6 +138,16 @@ class FilterStage:
             self.filter = SampledCbfSafetyFilter(params.sampled_cbf, sample_period_s)
         else:
             self.filter = CbfSafetyFilter(params.cbf, sample_period_s)
+        self._limits = np.asarray(params.thrust_limits, dtype=float)
+
+    def update_params(self, params: ControlParams) -> None:
+        """Parameters changed at run time (only ``runtime`` fields differ: band edges, gains,
+        gamma clamps, thrust limits); gamma, the command history and the QP carry on."""
+        self.params = params
+        if isinstance(self.filter, SampledCbfSafetyFilter):
+            self.filter.params = params.sampled_cbf
+        else:
+            self.filter.params = params.cbf
         self._limits = np.asarray(params.thrust_limits, dtype=float)
 
     def step(

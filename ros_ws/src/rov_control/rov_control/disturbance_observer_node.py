@@ -26,6 +26,8 @@ from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rov_msgs_py import conversions, qos, stamps, topics
+from rov_msgs_py.diagnostics import WARN, Condition, NodeHealth
+from rov_msgs_py.node_health import NodeDiagnostics
 from rov_msgs_py.node_io import ReceiverClock, lean_publisher, lean_subscription
 from rov_msgs_py.node_parameters import (
     build,
@@ -37,6 +39,7 @@ from rov_msgs_py.node_parameters import (
     declare_value,
 )
 from rov_msgs_py.node_runtime import node_options, run_node
+from rov_msgs_py.runtime_params import RuntimeParameters
 from rov_msgs_py.sample_sync import StampSynchronizer, SyncedSample, sample_time_s
 from sensor_msgs.msg import Imu
 
@@ -46,6 +49,10 @@ from rov_control.observer import ObserverParams
 from rov_control.surge_model import SurgeModelParams
 
 NODE_NAME = "disturbance_observer"
+HEALTH_CONDITIONS: dict[str, Condition] = {
+    "inputs_late": Condition(WARN, "last sample incomplete within sync_timeout_s: latest used"),
+    "observer_degraded": Condition(WARN, "observer status not ok: estimate held"),
+}
 
 
 class DisturbanceObserverNode(Node):
@@ -72,6 +79,7 @@ class DisturbanceObserverNode(Node):
         future_tol_ns, window_ns = declare_stamp_checks(self, rate)
         self.clock = ReceiverClock(self)
         control = build("control", ControlParams.from_dict, tree.get("control", {}), g)
+        self.control: ControlParams = control
         self.params: ObserverParams = control.observer
         self.stage = ObserverStage(control, 1.0 / rate)
         self._input_topic = (
@@ -92,6 +100,8 @@ class DisturbanceObserverNode(Node):
             topics.ROV_DISTURBANCE_ESTIMATE,
             qos.to_rclpy(qos.qos_for(topics.ROV_DISTURBANCE_ESTIMATE)),
         )
+        self.health = NodeHealth(HEALTH_CONDITIONS)
+        self.diagnostics = NodeDiagnostics(self, "disturbance observer", self.health)
         lean_subscription(
             self,
             Odometry,
@@ -113,6 +123,9 @@ class DisturbanceObserverNode(Node):
         self.create_timer(
             check_period_s(timeout), self._poll, clock=Clock(clock_type=ClockType.STEADY_TIME)
         )
+        self.runtime = RuntimeParameters(
+            self, lambda t: ControlParams.from_dict(t.get("control", {}), g), tree
+        )
         self.get_logger().info(
             f"disturbance_observer ready: input {self.params.input} from {self._input_topic}, "
             f"acceleration {self.params.acceleration_source}, a = {self.params.a_per_s} 1/s, "
@@ -125,18 +138,22 @@ class DisturbanceObserverNode(Node):
             self.get_logger().warning(
                 f"{channel}: non-finite message rejected", throttle_duration_sec=1.0
             )
+            self.health.reject(channel, "non-finite")
             return
         try:
             t_ns, value = convert(msg)  # type: ignore[operator]
         except ValueError as exc:
             self.get_logger().warning(f"{channel}: {exc}", throttle_duration_sec=1.0)
+            self.health.reject(channel, "unconvertible")
             return
         result = self.sync.add(channel, t_ns, value, time.monotonic_ns(), self.clock.stamp_ns())
         if not result.accepted:
             self.get_logger().warning(
                 f"{channel}: stamp {t_ns} ns rejected ({result.reason})", throttle_duration_sec=1.0
             )
+            self.health.reject(channel, result.reason)
             return
+        self.health.seen(channel, time.monotonic())
         self._poll()
 
     def _on_odometry(self, msg: Odometry) -> None:
@@ -156,6 +173,12 @@ class DisturbanceObserverNode(Node):
             self._process(sample)
 
     def _process(self, sample: SyncedSample) -> None:
+        changed = self.runtime.take()  # parameters set at run time: from this sample on
+        if changed is not None:
+            self.control = changed
+            self.params = changed.observer
+            self.stage.update_params(changed)
+        self.diagnostics.set("inputs_late", bool(sample.missing))
         if sample.missing:
             self.get_logger().warning(
                 f"sample {sample.stamp_ns} ns: no {', '.join(sample.missing)} within the timeout;"
@@ -179,6 +202,9 @@ class DisturbanceObserverNode(Node):
             tau_prev_surge,
         )
         status = self.stage.observer.status
+        self.diagnostics.set("observer_degraded", status not in ("ok", "warming_up"))
+        self.health.values["observer status"] = status
+        self.health.values["tau_hat [N]"] = tau_hat
         if status not in ("ok", "warming_up"):
             self.get_logger().warning(
                 f"sample {sample.stamp_ns} ns: observer status {status}",

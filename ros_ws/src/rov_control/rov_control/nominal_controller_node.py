@@ -28,6 +28,8 @@ from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rov_msgs_py import conversions, qos, stamps, topics
+from rov_msgs_py.diagnostics import WARN, Condition, NodeHealth
+from rov_msgs_py.node_health import NodeDiagnostics
 from rov_msgs_py.node_io import ReceiverClock, lean_publisher, synced_subscription
 from rov_msgs_py.node_parameters import (
     build,
@@ -37,6 +39,7 @@ from rov_msgs_py.node_parameters import (
     declare_tree,
 )
 from rov_msgs_py.node_runtime import node_options, run_node
+from rov_msgs_py.runtime_params import RuntimeParameters
 from rov_msgs_py.sample_sync import StampSynchronizer, SyncedSample
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
@@ -47,6 +50,10 @@ from rov_control.sliding_mode import SlidingModeParams
 from rov_control.surge_model import SurgeModelParams
 
 NODE_NAME = "nominal_controller"
+HEALTH_CONDITIONS: dict[str, Condition] = {
+    "inputs_late": Condition(WARN, "last sample incomplete within sync_timeout_s: latest used"),
+    "no_reference": Condition(WARN, "no reference yet: no nominal command"),
+}
 
 
 class NominalControllerNode(Node):
@@ -87,6 +94,8 @@ class NominalControllerNode(Node):
             topics.ROV_WRENCH_NOMINAL,
             qos.to_rclpy(qos.qos_for(topics.ROV_WRENCH_NOMINAL)),
         )
+        self.health = NodeHealth(HEALTH_CONDITIONS)
+        self.diagnostics = NodeDiagnostics(self, "nominal controller", self.health)
         self._subscribe(Odometry, topics.ROV_ODOMETRY, "odometry", conversions.odometry_from_msg)
         self._subscribe(
             MultiDOFJointTrajectory,
@@ -105,6 +114,9 @@ class NominalControllerNode(Node):
         self.create_timer(
             check_period_s(timeout), self._poll, clock=Clock(clock_type=ClockType.STEADY_TIME)
         )
+        self.runtime = RuntimeParameters(
+            self, lambda t: ControlParams.from_dict(t.get("control", {})), tree
+        )
         self.get_logger().info(
             f"nominal_controller ready: mode {self.control.mode}, kp = {self.control.nominal.kp}, "
             f"kd = {self.control.nominal.kd}, disturbance feed-forward {self.feedforward}"
@@ -120,15 +132,32 @@ class NominalControllerNode(Node):
             topic,
             channel,
             convert,
-            lambda _c, _t: self._poll(),
+            self._on_accepted,
             clock=self.clock.stamp_ns,
+            on_rejected=lambda c, _t, reason: self.health.reject(c, reason),
+            on_non_finite=self._on_non_finite,
         )
+
+    def _on_accepted(self, channel: str, _t_ns: int) -> None:
+        self.health.seen(channel, time.monotonic())
+        self._poll()
+
+    def _on_non_finite(self, channel: str, _t_ns: int) -> None:
+        self.get_logger().warning(
+            f"{channel}: non-finite message rejected", throttle_duration_sec=1.0
+        )
+        self.health.reject(channel, "non-finite")
 
     def _poll(self) -> None:
         for sample in self.sync.poll(time.monotonic_ns()):
             self._process(sample)
 
     def _process(self, sample: SyncedSample) -> None:
+        changed = self.runtime.take()  # parameters set at run time: from this sample on
+        if changed is not None:
+            self.control = changed
+            self.stage.update_params(changed)
+        self.diagnostics.set("inputs_late", bool(sample.missing))
         if sample.missing:
             self.get_logger().warning(
                 f"sample {sample.stamp_ns} ns: no {', '.join(sample.missing)} within the timeout;"
@@ -137,6 +166,7 @@ class NominalControllerNode(Node):
             )
         odom = sample.values["odometry"]
         ref = sample.values["reference"]
+        self.diagnostics.set("no_reference", ref is None)
         if ref is None:
             self.get_logger().warning(
                 f"sample {sample.stamp_ns} ns: no reference yet, no nominal command",
@@ -149,6 +179,7 @@ class NominalControllerNode(Node):
             odom.eta, odom.nu, ref.eta_ref, ref.eta_ref_dot, ref.eta_ref_ddot, tau_hat
         )
         self._pub.publish(conversions.wrench_to_msg(sample.stamp_ns, tau_nom))
+        self.health.values["samples"] = self.health.values.get("samples", 0) + 1
 
 
 def main(args: Sequence[str] | None = None) -> None:

@@ -20,6 +20,8 @@ from typing import Any
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rov_msgs_py import conversions, qos, stamps, topics
+from rov_msgs_py.diagnostics import NodeHealth
+from rov_msgs_py.node_health import NodeDiagnostics
 from rov_msgs_py.node_io import ReceiverClock, lean_publisher, lean_subscription
 from rov_msgs_py.node_parameters import (
     build,
@@ -29,6 +31,7 @@ from rov_msgs_py.node_parameters import (
     declare_sync_timeout,
 )
 from rov_msgs_py.node_runtime import node_options, run_node
+from rov_msgs_py.runtime_params import RuntimeParameters
 from rov_msgs_py.sample_sync import StampSynchronizer, sample_time_s
 
 from rov_control.reference import ReferenceParams, reference_at
@@ -63,6 +66,11 @@ class ReferenceSourceNode(Node):
             topics.ROV_REFERENCE,
             qos.to_rclpy(qos.qos_for(topics.ROV_REFERENCE)),
         )
+        self.health = NodeHealth({})
+        self.diagnostics = NodeDiagnostics(self, "reference", self.health)
+        # No runtime parameters (the reference is a function of time fixed at start-up); this
+        # refuses use_sim_time at run time.
+        self.runtime = RuntimeParameters(self)
         lean_subscription(
             self,
             Odometry,
@@ -79,6 +87,7 @@ class ReferenceSourceNode(Node):
                 f"odometry stamped {t_ns} ns: non-finite message rejected",
                 throttle_duration_sec=1.0,
             )
+            self.health.reject("odometry", "non-finite")
             return
         result = self.sync.add("odometry", t_ns, None, time.monotonic_ns(), self.clock.stamp_ns())
         if not result.accepted:
@@ -86,7 +95,9 @@ class ReferenceSourceNode(Node):
                 f"odometry stamp {t_ns} ns rejected ({result.reason})",
                 throttle_duration_sec=1.0,
             )
+            self.health.reject("odometry", result.reason)
             return
+        self.health.seen("odometry", time.monotonic())
         self.sync.poll(time.monotonic_ns())
         eta, eta_dot, eta_ddot = reference_at(self.params, sample_time_s(t_ns))
         self._pub.publish(conversions.reference_to_msg(t_ns, eta, eta_dot, eta_ddot))

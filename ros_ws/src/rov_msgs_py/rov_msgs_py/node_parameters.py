@@ -20,7 +20,7 @@ import math
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Any
 
-from .param_schema import ParamSpec, spec_of
+from .param_schema import ParamSpec, field_kind, spec_of
 
 EXIT_CONFIG_ERROR = 2
 
@@ -48,32 +48,77 @@ class ConfigError(ValueError):
     """A parameter value was rejected at start-up; the message names the parameter."""
 
 
-def _descriptor(
-    name: str, description: str, read_only: bool = True, spec: ParamSpec | None = None
-) -> Any:
-    """A ParameterDescriptor; with a :class:`ParamSpec` it carries the unit, the allowed values
-    and (for numbers) the range that ``ros2 param describe`` shows. Exclusive bounds (``> 0``)
-    are given as the closed range; the section's own validation then refuses the end point."""
-    from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+# ``ros2 param dump`` writes a NOT_SET parameter as ``null``, which a ``--params-file`` refuses;
+# an optional float ("off" when None in the scenario) is therefore declared as NaN, and a NaN read
+# back (from a params file, ``-p``, or SetParameters) means None again (docs/nodes.md).
+UNSET_FLOAT = math.nan
+# IntegerRange needs int64 end points; "no bound" is the int64 extreme.
+_INT64_MAX = 2**63 - 1
+FIXED_REASON = (
+    "read-only: fixed at start-up because it shapes the node's wiring, state or time base "
+    "(restart the node to change it)"
+)
 
+
+def _range_ends(spec: ParamSpec) -> tuple[float | None, float | None]:
+    lo = spec.ge if spec.ge is not None else spec.gt
+    hi = spec.le if spec.le is not None else spec.lt
+    return lo, hi
+
+
+def _descriptor(
+    name: str,
+    description: str,
+    read_only: bool = True,
+    spec: ParamSpec | None = None,
+    kind: Any = None,
+) -> Any:
+    """A ParameterDescriptor; with a :class:`ParamSpec` it carries the unit, the allowed values,
+    (for numbers) the range that ``ros2 param describe`` shows, and ``read_only`` unless the
+    field is marked ``runtime`` (settable while the node runs). Exclusive bounds (``> 0``) are
+    given as the closed range; the section's own validation then refuses the end point. An
+    optional float has no range in the descriptor: its "unset" value NaN is in no range."""
+    from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+
+    if spec is not None:
+        read_only = not spec.runtime
     descriptor = ParameterDescriptor(
         name=name, description=description, dynamic_typing=True, read_only=read_only
     )
-    if spec is not None:
-        lo = spec.ge if spec.ge is not None else spec.gt
-        hi = spec.le if spec.le is not None else spec.lt
-        allowed = spec.bounds_text() or (", ".join(spec.choices) if spec.choices else "")
-        unit = f" [{spec.unit}]" if spec.unit else ""
-        descriptor.description = f"{spec.doc}{unit}" + (f"; allowed: {allowed}" if allowed else "")
-        descriptor.additional_constraints = allowed
-        if (lo is not None or hi is not None) and spec.length is None:
-            descriptor.floating_point_range = [
-                FloatingPointRange(
-                    from_value=float(lo) if lo is not None else -math.inf,
-                    to_value=float(hi) if hi is not None else math.inf,
-                    step=0.0,
-                )
-            ]
+    if spec is None:
+        descriptor.additional_constraints = (
+            "settable at run time" if not read_only else (FIXED_REASON)
+        )
+        return descriptor
+    lo, hi = _range_ends(spec)
+    allowed = spec.bounds_text() or (", ".join(spec.choices) if spec.choices else "")
+    if spec.optional:
+        allowed = (allowed + "; " if allowed else "") + "NaN = unset (off)"
+    unit = f" [{spec.unit}]" if spec.unit else ""
+    when = "settable at run time" if spec.runtime else FIXED_REASON
+    descriptor.description = (
+        f"{spec.doc}{unit}" + (f"; allowed: {allowed}" if allowed else "") + f"; {when}"
+    )
+    descriptor.additional_constraints = allowed
+    if (lo is None and hi is None) or spec.optional:
+        return descriptor
+    if kind is int:
+        descriptor.integer_range = [
+            IntegerRange(
+                from_value=math.ceil(lo) if lo is not None else -_INT64_MAX,
+                to_value=math.floor(hi) if hi is not None else _INT64_MAX,
+                step=0,
+            )
+        ]
+    elif kind in (float, tuple, None):
+        # Arrays: rclpy checks the range on DOUBLE values only, describe still shows it.
+        descriptor.floating_point_range = [
+            FloatingPointRange(
+                from_value=float(lo) if lo is not None else -math.inf,
+                to_value=float(hi) if hi is not None else math.inf,
+                step=0.0,
+            )
+        ]
     return descriptor
 
 
@@ -95,8 +140,11 @@ def _field_default(f: dataclasses.Field[Any]) -> Any:
     return None
 
 
-def _ros_default(value: Any) -> Any:
-    """Map a dataclass default onto a value rclpy can declare (tuples become lists)."""
+def _ros_default(value: Any, spec: ParamSpec | None = None, kind: Any = None) -> Any:
+    """Map a dataclass default onto a value rclpy can declare (tuples become lists, an unset
+    optional float becomes NaN: see UNSET_FLOAT)."""
+    if value is None and spec is not None and spec.optional and kind is float:
+        return UNSET_FLOAT
     if isinstance(value, tuple | list):
         items = list(value)
         if items and all(isinstance(v, int | float) and not isinstance(v, bool) for v in items):
@@ -106,12 +154,15 @@ def _ros_default(value: Any) -> Any:
     return value
 
 
-def _normalise(value: Any, default: Any) -> Any:
-    """Undo the ROS typing of a value read back (array.array, int for a float default, ...)."""
+def _normalise(value: Any, default: Any, spec: ParamSpec | None = None) -> Any:
+    """Undo the ROS typing of a value read back (array.array, int for a float default, NaN for
+    an unset optional float, ...)."""
     if value is None:
         return None
     if hasattr(value, "tolist") and not isinstance(value, str | bytes):
         value = value.tolist()
+    if spec is not None and spec.optional and isinstance(value, float) and math.isnan(value):
+        return None
     if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
         return float(value)
     if isinstance(default, tuple) and isinstance(value, list):
@@ -121,6 +172,32 @@ def _normalise(value: Any, default: Any) -> Any:
             )
         return tuple(value)
     return value
+
+
+@dataclasses.dataclass(frozen=True)
+class DeclaredField:
+    """A parameter declared from a dataclass field: what SetParameters needs to validate it."""
+
+    name: str  # the full ROS name, ``control.cbf.k1``
+    default: Any
+    spec: ParamSpec
+
+
+def declared_fields(node: Any) -> dict[str, DeclaredField]:
+    """The dataclass-field parameters :func:`declare_dataclass` declared on ``node``."""
+    fields = getattr(node, "_rov_declared_fields", None)
+    if fields is None:
+        fields = {}
+        node._rov_declared_fields = fields
+    return fields
+
+
+def ros_to_field_value(node: Any, name: str, value: Any) -> Any:
+    """A ROS parameter value as the math's ``from_dict`` takes it (see :func:`_normalise`)."""
+    field = declared_fields(node).get(name)
+    if field is None:
+        return _normalise(value, None)
+    return _normalise(value, field.default, field.spec)
 
 
 def declare_value(
@@ -236,8 +313,15 @@ def declare_dataclass(
         spec = spec_of(f)
         if spec.derived:
             continue
-        _declare(node, name, _ros_default(default), _descriptor(name, text, spec=spec))
-        value = _normalise(node.get_parameter(name).value, default)
+        kind = field_kind(cls, f)
+        _declare(
+            node,
+            name,
+            _ros_default(default, spec, kind),
+            _descriptor(name, text, spec=spec, kind=kind),
+        )
+        declared_fields(node)[name] = DeclaredField(name, default, spec)
+        value = _normalise(node.get_parameter(name).value, default, spec)
         if only_overrides and not is_overridden(node, name):
             continue
         if value is None and default is None:

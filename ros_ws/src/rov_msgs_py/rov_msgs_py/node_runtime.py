@@ -8,8 +8,9 @@ from typing import Any
 
 from .node_parameters import EXIT_CONFIG_ERROR
 
-# Environment switch for rclpy's parameter services (off by default: the parameters are
-# read-only and fixed at start, and six services per node are six more entities in every wait).
+# Environment switch for rclpy's parameter services: on by default (``ros2 param list/get/
+# describe/set/dump`` work, runtime parameters can be set); ``ROV_PARAMETER_SERVICES=0`` turns
+# them off for a benchmark (six services per node are six more entities in every wait).
 PARAMETER_SERVICES_ENV = "ROV_PARAMETER_SERVICES"
 PROFILE_ENV = "ROV_PROFILE_DIR"
 
@@ -20,7 +21,7 @@ def node_options(**kwargs: Any) -> dict[str, Any]:
     import os
 
     options: dict[str, Any] = {
-        "start_parameter_services": os.environ.get(PARAMETER_SERVICES_ENV, "0") == "1"
+        "start_parameter_services": os.environ.get(PARAMETER_SERVICES_ENV, "1") != "0"
     }
     options.update(kwargs)
     return options

@@ -30,6 +30,7 @@ __all__ = [
     "ParamSpec",
     "Section",
     "fail",
+    "field_kind",
     "param",
     "section_rows",
     "spec_of",
@@ -144,6 +145,12 @@ def _base_type(hint: Any) -> Any:
         hint = rest[0] if len(rest) == 1 else hint
     origin = typing.get_origin(hint)
     return origin if origin is not None else hint
+
+
+def field_kind(cls: type, f: dataclasses.Field[Any]) -> Any:
+    """The base type of a field of ``cls``: ``float | None`` -> float, ``tuple[float, ...]`` ->
+    tuple (what a ROS parameter descriptor needs to know)."""
+    return _base_type(_hints(cls)[f.name])
 
 
 def _is_number(value: Any) -> bool:

@@ -39,7 +39,10 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from . import mcap_io, msgdef, qos, topics
+from .diagnostics import NodeHealth
+from .node_health import NodeDiagnostics
 from .node_runtime import node_options
+from .runtime_params import RuntimeParameters
 
 
 @dataclass(frozen=True)
@@ -177,7 +180,19 @@ class RecorderNode(Node):
                     event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False),
                 )
             )
+        self.health = NodeHealth({})
+        self.diagnostics = NodeDiagnostics(self, "bag recorder", self.health, self._refresh_health)
+        self.runtime = RuntimeParameters(self)  # no runtime parameters; refuses use_sim_time
         self.get_logger().info(f"recording {len(self._subs)} topics to {bag_dir}")
+
+    def _refresh_health(self, now_s: float) -> None:
+        self.health.values.update(
+            {
+                "bag": str(self.writer.bag_dir),
+                "topics": len(self._subs),
+                "messages written": self.writer.message_count,
+            }
+        )
 
     def offered_qos(self, topic: str) -> list[qos.QosSpec]:
         """The QoS profiles the live publishers of ``topic`` offer (from the ROS graph)."""

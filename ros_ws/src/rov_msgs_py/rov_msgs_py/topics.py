@@ -37,6 +37,11 @@ ROV_WRENCH_NOMINAL: str = "/rov/wrench_nominal"
 ROV_WRENCH: str = "/rov/wrench"
 ROV_CBF_STATE: str = "/rov/cbf/state"
 
+# Node health (rov_msgs_py.node_health): the ROS-wide diagnostics topic, global like /clock
+# because the ROS tools (rqt_robot_monitor, diagnostic_aggregator) look for it at the root. Not a
+# data path of the graph: neither in TOPIC_TYPES nor recorded by default (docs/nodes.md).
+DIAGNOSTICS: str = "/diagnostics"
+DIAGNOSTICS_TYPE: str = "diagnostic_msgs/msg/DiagnosticArray"
 ODOMETRY_TYPE: str = "nav_msgs/msg/Odometry"
 IMU_TYPE: str = "sensor_msgs/msg/Imu"
 WRENCH_TYPE: str = "geometry_msgs/msg/WrenchStamped"

@@ -28,6 +28,8 @@ from geometry_msgs.msg import AccelStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rov_msgs_py import conversions, qos, stamps, topics
+from rov_msgs_py.diagnostics import WARN, Condition, NodeHealth
+from rov_msgs_py.node_health import NodeDiagnostics
 from rov_msgs_py.node_io import lean_publisher, lean_subscription
 from rov_msgs_py.node_parameters import (
     LOCKSTEP_SYNC_TIMEOUT_S,
@@ -41,6 +43,7 @@ from rov_msgs_py.node_parameters import (
     declare_value,
 )
 from rov_msgs_py.node_runtime import node_options, run_node
+from rov_msgs_py.runtime_params import RuntimeParameters
 from rov_msgs_py.sample_sync import StampSynchronizer, SyncedSample, sample_time_s
 from sensor_msgs.msg import Imu
 
@@ -52,6 +55,9 @@ from rov_sim.simulator_node import (
 )
 
 NODE_NAME = "sensors"
+HEALTH_CONDITIONS: dict[str, Condition] = {
+    "accel_late": Condition(WARN, "last truth sample without its accel: latest used"),
+}
 
 
 def odometry_msg(t_ns: int, m: Measurement) -> Odometry:
@@ -118,6 +124,9 @@ class SensorsNode(Node):
         self._imu_pub = lean_publisher(
             self, Imu, topics.ROV_IMU, qos.to_rclpy(qos.qos_for(topics.ROV_IMU))
         )
+        self.health = NodeHealth(HEALTH_CONDITIONS)
+        self.diagnostics = NodeDiagnostics(self, "sensor models", self.health)
+        self.runtime = RuntimeParameters(self)  # no runtime parameters; refuses use_sim_time
         sim_qos = qos.to_rclpy(qos.qos_for(topics.SIM_GROUND_TRUTH))
         lean_subscription(self, Odometry, topics.SIM_GROUND_TRUTH, self._on_truth, sim_qos)
         lean_subscription(
@@ -143,13 +152,16 @@ class SensorsNode(Node):
             self.get_logger().warning(
                 f"{channel}: stamp {t_ns} ns rejected ({result.reason})", throttle_duration_sec=1.0
             )
+            self.health.reject(channel, result.reason)
             return
+        self.health.seen(channel, time.monotonic())
         for sample in self.sync.poll(time.monotonic_ns()):
             self._process(sample)
 
     def _on_truth(self, msg: Odometry) -> None:
         if not conversions.is_finite_message(msg):
             self.get_logger().warning("ground truth: non-finite", throttle_duration_sec=1.0)
+            self.health.reject("truth", "non-finite")
             return
         odom = conversions.odometry_from_msg(msg)
         self._latest = (odom, self._latest_accel if self._latest_accel is not None else None)
@@ -159,6 +171,7 @@ class SensorsNode(Node):
     def _on_accel(self, msg: AccelStamped) -> None:
         if not conversions.is_finite_message(msg):
             self.get_logger().warning("accel: non-finite", throttle_duration_sec=1.0)
+            self.health.reject("accel", "non-finite")
             return
         try:
             t_ns, nu_dot = accel_from_msg(msg)
@@ -170,6 +183,7 @@ class SensorsNode(Node):
             self._add("accel", t_ns, nu_dot)
 
     def _process(self, sample: SyncedSample) -> None:
+        self.diagnostics.set("accel_late", bool(sample.missing))
         if sample.missing:
             self.get_logger().warning(
                 f"truth {sample.stamp_ns} ns: no matching accel, using the latest",

@@ -69,6 +69,8 @@ from rclpy.parameter import Parameter
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
 from rov_msgs_py import conversions, frames, qos, topics
+from rov_msgs_py.diagnostics import ERROR, OK, WARN, Condition, NodeHealth
+from rov_msgs_py.node_health import NodeDiagnostics
 from rov_msgs_py.node_io import lean_publisher, lean_subscription
 from rov_msgs_py.node_parameters import (
     LOCKSTEP_WRENCH_TIMEOUT_S,
@@ -81,6 +83,7 @@ from rov_msgs_py.node_parameters import (
     declare_value,
 )
 from rov_msgs_py.node_runtime import node_options, run_node
+from rov_msgs_py.runtime_params import RuntimeParameters
 from rov_msgs_py.stamps import sample_count, sample_time_ns
 from rov_msgs_py.wiring import WiringOptions, startup_entries
 from std_msgs.msg import String
@@ -97,6 +100,15 @@ TIME_MODES = ("lockstep", "realtime")
 # Lockstep: samples advance in the /rov/wrench callback; this timer only drives the start-up
 # wait, the resend and the deadline, so it can be coarse.
 TIMER_PERIOD_S = 0.05
+# A missed deadline keeps /diagnostics at WARN for this long (steady clock).
+MISSED_DEADLINE_WARN_S = 5.0
+HEALTH_CONDITIONS: dict[str, Condition] = {
+    "waiting_for_graph": Condition(OK, "waiting for the graph before sample 0"),
+    "finished": Condition(OK, "simulation finished"),
+    "deadline_missed": Condition(WARN, "deadline(s) missed in the last few seconds"),
+    "wrench_refused": Condition(ERROR, "foreign /rov/wrench publisher(s): commands refused"),
+    "plant_failed": Condition(ERROR, "plant integration failed: run stopped"),
+}
 
 
 def parse_startup_topic(entry: str) -> tuple[str, int, int]:
@@ -298,12 +310,43 @@ class SimulatorNode(Node):
             self._on_wrench,
             qos.to_rclpy(qos.qos_for(topics.ROV_WRENCH)),
         )
+        self.health = NodeHealth(HEALTH_CONDITIONS)
+        self._missed_seen = (0, -math.inf)  # (missed deadlines, steady time of the last increase)
+        self.diagnostics = NodeDiagnostics(self, "plant", self.health, self._refresh_health)
+        self.runtime = RuntimeParameters(self)  # no runtime parameters; refuses use_sim_time
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         period = TIMER_PERIOD_S if self.time_mode == "lockstep" else 1.0 / self.realtime_rate_hz
         self.create_timer(period, self._on_timer, clock=steady)
         self.get_logger().info(
             f"simulator ready: scenario {self.scenario.name!r}, seed {self.scenario.seed}, "
             f"{self.time_mode}, {self.n_samples} samples at {self.rate_hz} Hz"
+        )
+
+    def _refresh_health(self, now_s: float) -> None:
+        """/diagnostics conditions and values from the run's counters (steady time now_s)."""
+        h = self.health
+        missed, since = self._missed_seen
+        if self.missed_deadlines > missed:
+            missed, since = self.missed_deadlines, now_s
+            self._missed_seen = (missed, since)
+        h.set("waiting_for_graph", not self._started)
+        h.set("finished", self._finish_at is not None and self.error is None)
+        h.set("deadline_missed", now_s - since < MISSED_DEADLINE_WARN_S)
+        h.set("wrench_refused", bool(self.foreign_publishers))
+        h.set("plant_failed", self.error is not None)
+        h.values.update(
+            {
+                "time mode": self.time_mode,
+                "sample": self.k,
+                "samples": self.n_samples,
+                "sim time [s]": float(self.plant.t_s),
+                "missed deadlines": self.missed_deadlines,
+                "late commands": self.late_commands,
+                "wrench refused": self.wrench_refused,
+                "wrench clipped": self.wrench_clipped,
+                "wrench stale": self.wrench_stale,
+                "foreign publishers": ", ".join(self.foreign_publishers),
+            }
         )
 
     # ------------------------------------------------------------------ outputs

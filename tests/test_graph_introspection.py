@@ -1,0 +1,379 @@
+"""What the ROS CLI shows of the graph's nodes, through rclpy's own clients (the same services
+``ros2 param list/describe/get/set/dump`` call, and a /diagnostics subscription).
+
+The nodes under test run in this process on a private ROS_DOMAIN_ID (conftest, LOCALHOST only),
+spun by a background executor; the client talks to them over DDS like the CLI does. One test
+starts the safety filter as its own process from a dumped params file.
+"""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from geometry_msgs.msg import WrenchStamped  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
+from rcl_interfaces.msg import ParameterType  # noqa: E402
+from rclpy.context import Context  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from rclpy.parameter import Parameter, parameter_value_to_python  # noqa: E402
+from rclpy.parameter_client import AsyncParameterClient  # noqa: E402
+from rov_msgs_py import conversions, qos, topics  # noqa: E402
+from rov_msgs_py.wiring import NODE_MODULES  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[1]
+SCENARIO = REPO / "scenarios" / "paper.yaml"
+
+
+def _node_class(name: str) -> type:
+    import importlib
+
+    module = importlib.import_module(NODE_MODULES[name])
+    classes = [
+        v
+        for v in vars(module).values()
+        if isinstance(v, type) and issubclass(v, Node) and v is not Node
+        and v.__module__ == module.__name__
+    ]  # fmt: skip
+    assert len(classes) == 1, classes
+    return classes[0]
+
+
+def _required(name: str, tmp: Path) -> list[Parameter]:
+    """The parameters a node cannot start without (and a simulator that never starts)."""
+    if name in ("simulator", "sensors"):
+        extra = [Parameter("scenario_file", value=str(SCENARIO))]
+        if name == "simulator":
+            extra.append(Parameter("startup_settle_s", value=100.0))
+        return extra
+    if name == "recorder":
+        return [Parameter("output_dir", value=str(tmp / "bags"))]
+    return []
+
+
+class Graph:
+    """Nodes + one client node in a private context, spun in a background thread."""
+
+    def __init__(self, domain_id: int) -> None:
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.client = Node("introspection_client", context=self.context)
+        self.executor.add_node(self.client)
+        self.nodes: list[Node] = []
+        self._stop = False
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        while not self._stop and self.context.ok():
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def add(self, cls: type, **kwargs: Any) -> Any:
+        node = cls(context=self.context, **kwargs)
+        self.nodes.append(node)
+        self.executor.add_node(node)
+        return node
+
+    def remove(self, node: Node) -> None:
+        self.executor.remove_node(node)
+        self.nodes.remove(node)
+        close = getattr(node, "close", None)
+        if callable(close):
+            close()
+        node.destroy_node()
+
+    def params(self, remote: str) -> AsyncParameterClient:
+        client = AsyncParameterClient(self.client, remote)
+        assert client.wait_for_services(timeout_sec=10.0), f"{remote}: no parameter services"
+        return client
+
+    def shutdown(self) -> None:
+        self._stop = True
+        self._thread.join(timeout=5)
+        for node in list(self.nodes):
+            self.remove(node)
+        self.client.destroy_node()
+        rclpy.shutdown(context=self.context)
+
+
+def wait(future: Any, timeout_s: float = 10.0) -> Any:
+    end = time.monotonic() + timeout_s
+    while not future.done() and time.monotonic() < end:
+        time.sleep(0.01)
+    assert future.done(), "service call timed out"
+    return future.result()
+
+
+def wait_for(cond: Callable[[], bool], timeout_s: float) -> bool:
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        if cond():
+            return True
+        time.sleep(0.02)
+    return cond()
+
+
+@pytest.fixture
+def graph(ros_domain_id: Any) -> Iterator[Graph]:
+    g = Graph(ros_domain_id.domain_id)
+    try:
+        yield g
+    finally:
+        g.shutdown()
+
+
+def _dump(graph: Graph, remote: str) -> dict[str, Any]:
+    """name -> value of every parameter, as ``ros2 param dump`` reads them (list + get)."""
+    client = graph.params(remote)
+    names = list(wait(client.list_parameters()).result.names)
+    values = wait(client.get_parameters(names)).values
+    return {n: parameter_value_to_python(v) for n, v in zip(names, values, strict=True)}
+
+
+def _dump_yaml(node_name: str, values: dict[str, Any], path: Path) -> None:
+    """A params file in ``ros2 param dump`` format: the dotted names nested."""
+    import yaml
+
+    tree: dict[str, Any] = {}
+    for name, value in sorted(values.items()):
+        *parents, key = name.split(".")
+        leaf = tree
+        for part in parents:
+            leaf = leaf.setdefault(part, {})
+        leaf[key] = list(value) if isinstance(value, list | tuple) else value
+    path.write_text(yaml.dump({f"/{node_name}": {"ros__parameters": tree}}, sort_keys=False))
+
+
+def _same(a: Any, b: Any) -> bool:
+    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
+        return True
+    if isinstance(a, list | tuple) and isinstance(b, list | tuple):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b, strict=True))
+    return type(a) is type(b) and a == b
+
+
+def test_describe_shows_ranges_units_and_read_only(graph: Graph) -> None:
+    graph.add(_node_class("cbf_safety_filter"))
+    client = graph.params("cbf_safety_filter")
+    names = ["control.cbf.t1_s", "control.cbf.gamma_min", "control.mode", "control.thrust_limits"]
+    d = {x.name: x for x in wait(client.describe_parameters(names)).descriptors}
+    t1 = d["control.cbf.t1_s"]
+    assert not t1.read_only
+    assert "[s]" in t1.description and "settable at run time" in t1.description
+    assert [(r.from_value, r.to_value) for r in t1.floating_point_range] == [(0.0, math.inf)]
+    assert t1.additional_constraints == "> 0"
+    gmin = d["control.cbf.gamma_min"]
+    assert not gmin.read_only and "NaN = unset" in gmin.additional_constraints
+    assert list(gmin.floating_point_range) == []  # NaN ("unset") is in no range
+    mode = d["control.mode"]
+    assert mode.read_only and "read-only: fixed at start-up because" in mode.description
+    assert mode.additional_constraints == "cbf, nominal, observer_open_loop, sliding_mode"
+    limits = d["control.thrust_limits"]
+    assert not limits.read_only
+    assert [(r.from_value, r.to_value) for r in limits.floating_point_range] == [(0.0, math.inf)]
+    value = wait(client.get_parameters(["control.cbf.gamma_min"])).values[0]
+    assert value.type == ParameterType.PARAMETER_DOUBLE and math.isnan(value.double_value)
+
+
+def _result(graph: Graph, remote: str, params: list[Parameter]) -> Any:
+    return wait(graph.params(remote).set_parameters(params)).results[0]
+
+
+def test_set_runtime_parameters_validated_and_refused(graph: Graph) -> None:
+    node = graph.add(_node_class("cbf_safety_filter"))
+    ok = _result(graph, "cbf_safety_filter", [Parameter("control.cbf.k2", value=30.0)])
+    assert ok.successful, ok.reason
+    # Below the descriptor's range: rclpy's own range check names it.
+    low = _result(graph, "cbf_safety_filter", [Parameter("control.cbf.t1_s", value=-1.0)])
+    assert not low.successful and "Min: 0.0" in low.reason and "control.cbf.t1_s" in low.reason
+    # The open end point passes the closed descriptor range; the section's rule refuses it.
+    zero = _result(graph, "cbf_safety_filter", [Parameter("control.cbf.t1_s", value=0.0)])
+    assert not zero.successful
+    assert zero.reason == "control.cbf.t1_s = 0.0: must be a finite number > 0"
+    # Cross-field rule, the same as at start-up.
+    cross = _result(graph, "cbf_safety_filter", [Parameter("control.cbf.delta_2_m", value=-0.05)])
+    assert not cross.successful
+    assert cross.reason == "control.cbf.delta_2_m = -0.05: must be < control.cbf.delta_1_m = -0.08"
+    fixed = _result(graph, "cbf_safety_filter", [Parameter("control.mode", value="nominal")])
+    assert not fixed.successful and "read-only" in fixed.reason
+    sim = _result(graph, "cbf_safety_filter", [Parameter("use_sim_time", value=True)])
+    assert not sim.successful and sim.reason.startswith("use_sim_time: read-only at run time")
+    values = _dump(graph, "cbf_safety_filter")
+    assert values["control.cbf.k2"] == 30.0 and values["control.cbf.t1_s"] == 0.01
+    assert values["control.cbf.delta_2_m"] == -0.15 and values["use_sim_time"] is False
+    assert node.runtime.changed == {"control.cbf.k2": 30.0}
+    # A gamma clamp set to a number and back to NaN (unset).
+    on = _result(graph, "cbf_safety_filter", [Parameter("control.cbf.gamma_max", value=2.0)])
+    assert on.successful, on.reason
+    off = _result(graph, "cbf_safety_filter", [Parameter("control.cbf.gamma_max", value=math.nan)])
+    assert off.successful, off.reason
+    assert node.runtime.changed["control.cbf.gamma_max"] is None
+
+
+def test_runtime_thrust_limit_takes_effect_at_the_next_sample(graph: Graph) -> None:
+    """Mode nominal: the filter passes the nominal surge force through, clipped to
+    control.thrust_limits; a new limit set at run time clips the next sample."""
+    graph.add(
+        _node_class("cbf_safety_filter"),
+        parameter_overrides=[
+            Parameter("control.mode", value="nominal"),
+            Parameter("nominal_deadline_s", value=0.05),
+        ],
+    )
+    out: list[float] = []
+    graph.client.create_subscription(
+        WrenchStamped,
+        topics.ROV_WRENCH,
+        lambda m: out.append(m.wrench.force.x),
+        qos.to_rclpy(qos.qos_for(topics.ROV_WRENCH)),
+    )
+    nominal_pub = graph.client.create_publisher(
+        WrenchStamped, topics.ROV_WRENCH_NOMINAL, qos.to_rclpy(qos.qos_for(topics.ROV_WRENCH))
+    )
+    odom_pub = graph.client.create_publisher(
+        Odometry, topics.ROV_ODOMETRY, qos.to_rclpy(qos.qos_for(topics.ROV_ODOMETRY))
+    )
+    import numpy as np
+
+    assert wait_for(
+        lambda: nominal_pub.get_subscription_count() > 0 and odom_pub.get_subscription_count() > 0,
+        10.0,
+    )
+
+    def sample() -> float:
+        n = len(out)
+        t_ns = time.time_ns()
+        tau = np.zeros(6)
+        tau[0] = 300.0
+        nominal_pub.publish(conversions.wrench_to_msg(t_ns, tau))
+        odom_pub.publish(conversions.odometry_to_msg(t_ns, np.zeros(6), np.zeros(6)))
+        assert wait_for(lambda: len(out) > n, 5.0), "no /rov/wrench"
+        return out[-1]
+
+    assert wait_for(lambda: graph.client.count_subscribers(topics.ROV_WRENCH) > 0, 5.0)
+    time.sleep(0.3)  # the filter's /rov/wrench writer matches our reader
+    assert sample() == 300.0
+    res = _result(graph, "cbf_safety_filter", [Parameter("control.thrust_limits", value=[100.0] * 6)])
+    assert res.successful, res.reason
+    assert sample() == 100.0
+    bad = _result(graph, "cbf_safety_filter", [Parameter("control.thrust_limits", value=[1.0] * 5)])
+    assert not bad.successful and "a list of 6 numbers" in bad.reason
+    assert sample() == 100.0
+
+
+@pytest.mark.parametrize("name", list(NODE_MODULES))
+def test_dump_loads_back_unchanged(name: str, graph: Graph, tmp_path: Path) -> None:
+    cls = _node_class(name)
+    node = graph.add(cls, parameter_overrides=_required(name, tmp_path))
+    dumped = _dump(graph, name)
+    assert dumped, name
+    graph.remove(node)
+    if name == "recorder":  # the same bag directory again: the first one must be gone
+        import shutil
+
+        shutil.rmtree(tmp_path / "bags")
+    path = tmp_path / f"{name}.yaml"
+    _dump_yaml(name, dumped, path)
+    again = graph.add(cls, cli_args=["--ros-args", "--params-file", str(path)])
+    reloaded = {n: again.get_parameter(n).value for n in dumped}
+    reloaded = {n: list(v) if hasattr(v, "tolist") or isinstance(v, tuple) else v
+                for n, v in reloaded.items()}  # fmt: skip
+    diff = {n: (dumped[n], reloaded[n]) for n in dumped if not _same(dumped[n], reloaded[n])}
+    assert not diff, diff
+    assert sorted(_dump(graph, name)) == sorted(dumped)
+
+
+def test_dumped_filter_params_start_the_node_process(ros_domain_id: Any, tmp_path: Path) -> None:
+    """The params file of a dump (a None-valued optional as NaN) starts the real executable."""
+    path = tmp_path / "filter.yaml"
+    path.write_text(
+        "/cbf_safety_filter:\n  ros__parameters:\n    control:\n      cbf:\n"
+        "        gamma_min: .nan\n        gamma_max: 3.0\n        k2: 20.0\n"
+    )
+    proc = subprocess.Popen(
+        [sys.executable, "-m", NODE_MODULES["cbf_safety_filter"], "--ros-args",
+         "--params-file", str(path)],
+        env=ros_domain_id.env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )  # fmt: skip
+    g = Graph(ros_domain_id.domain_id)
+    try:
+        values = _dump(g, "cbf_safety_filter")
+        assert math.isnan(values["control.cbf.gamma_min"])
+        assert values["control.cbf.gamma_max"] == 3.0 and values["control.cbf.k2"] == 20.0
+    finally:
+        g.shutdown()
+        proc.terminate()
+        out = proc.communicate(timeout=20)[0]
+    assert proc.returncode in (0, -15), out
+
+
+def _collect_diagnostics(graph: Graph) -> dict[str, Any]:
+    seen: dict[str, Any] = {}
+
+    def cb(msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            seen[status.name] = status
+
+    graph.client.create_subscription(
+        DiagnosticArray, topics.DIAGNOSTICS, cb, qos.to_rclpy(qos.DIAGNOSTIC)
+    )
+    return seen
+
+
+def test_diagnostics_from_every_node(graph: Graph, tmp_path: Path) -> None:
+    seen = _collect_diagnostics(graph)
+    for name in NODE_MODULES:
+        graph.add(_node_class(name), parameter_overrides=_required(name, tmp_path))
+    names = {n.get_name() for n in graph.nodes}
+    assert wait_for(lambda: {s.split(":")[0] for s in seen} >= names, 6.0), sorted(seen)
+    # No odometry ever came: after odometry_timeout_s the filter publishes the safe command and
+    # says so (ERROR); every other node is OK (the simulator waits for its graph).
+    assert wait_for(lambda: seen["cbf_safety_filter: safety filter"].level == b"\x02", 3.0)
+    levels = {s.name: s.level for s in seen.values()}
+    assert levels == {
+        "recorder: bag recorder": b"\x00",
+        "sensors: sensor models": b"\x00",
+        "reference_source: reference": b"\x00",
+        "disturbance_observer: disturbance observer": b"\x00",
+        "nominal_controller: nominal controller": b"\x00",
+        "cbf_safety_filter: safety filter": b"\x02",
+        "simulator: plant": b"\x00",
+    }
+    filt = {kv.key: kv.value for kv in seen["cbf_safety_filter: safety filter"].values}
+    assert filt["odometry_stale"] == "true" and filt["last QP status"] == "11"
+    assert seen["simulator: plant"].hardware_id == "rov"
+    sim = {kv.key: kv.value for kv in seen["simulator: plant"].values}
+    assert sim["waiting_for_graph"] == "true" and sim["missed deadlines"] == "0"
+
+
+def test_sim_time_without_clock_warns(graph: Graph) -> None:
+    seen = _collect_diagnostics(graph)
+    t0 = time.monotonic()
+    node = graph.add(
+        _node_class("nominal_controller"),
+        parameter_overrides=[Parameter("use_sim_time", value=True)],
+    )
+    key = "nominal_controller: nominal controller"
+    assert wait_for(lambda: key in seen and seen[key].level == b"\x01", 5.0)
+    # The condition is raised CLOCK_GRACE_S after start-up, checked every TICK_S.
+    assert node.health.active["clock_missing"]
+    values = {kv.key: kv.value for kv in seen[key].values}
+    assert values["clock_missing"] == "true"
+    assert "no /clock received" in seen[key].message
+    assert time.monotonic() - t0 > 0.5  # not before the grace period
