@@ -31,13 +31,19 @@ def render() -> str:
         "naming the key.",
         "`actuation.layout` (a list of thrusters) is described in model_actuation.md.",
         "",
-        "| key | default | unit | allowed | meaning |",
-        "|---|---|---|---|---|",
+        "Column *run time*: `settable` marks the parameters a running node accepts through",
+        "SetParameters (`ros2 param set`), validated with the same rules as at start-up and",
+        "applied from the next sample; every other ROS parameter is read-only (docs/nodes.md,",
+        "parameters at run time). An optional float that is null (off) in a scenario is NaN as a",
+        "ROS parameter, so that `ros2 param dump` output loads back as a params file.",
+        "",
+        "| key | default | unit | allowed | run time | meaning |",
+        "|---|---|---|---|---|---|",
     ]
     rows = section_rows(Scenario, "")
     rows += section_rows(ReferenceParams) + section_rows(ControlParams)
-    for key, default, unit, allowed, doc in rows:
-        out.append(f"| `{key.lstrip('.')}` | {default} | {unit} | {allowed} | {doc} |")
+    for key, default, unit, allowed, runtime, doc in rows:
+        out.append(f"| `{key.lstrip('.')}` | {default} | {unit} | {allowed} | {runtime} | {doc} |")
     return "\n".join(out) + "\n"
 
 

@@ -266,7 +266,8 @@ def test_runtime_thrust_limit_takes_effect_at_the_next_sample(graph: Graph) -> N
     assert wait_for(lambda: graph.client.count_subscribers(topics.ROV_WRENCH) > 0, 5.0)
     time.sleep(0.3)  # the filter's /rov/wrench writer matches our reader
     assert sample() == 300.0
-    res = _result(graph, "cbf_safety_filter", [Parameter("control.thrust_limits", value=[100.0] * 6)])
+    limit = Parameter("control.thrust_limits", value=[100.0] * 6)
+    res = _result(graph, "cbf_safety_filter", [limit])
     assert res.successful, res.reason
     assert sample() == 100.0
     bad = _result(graph, "cbf_safety_filter", [Parameter("control.thrust_limits", value=[1.0] * 5)])

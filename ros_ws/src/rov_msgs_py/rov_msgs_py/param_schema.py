@@ -263,10 +263,11 @@ def validate(obj: Any) -> None:
             object.__setattr__(obj, f.name, checked)
 
 
-def section_rows(cls: type, prefix: str | None = None) -> list[tuple[str, str, str, str, str]]:
-    """(key, default, unit, allowed, description) for every user field, nested ones expanded."""
+def section_rows(cls: type, prefix: str | None = None) -> list[tuple[str, str, str, str, str, str]]:
+    """(key, default, unit, allowed, run time, description) for every user field, nested ones
+    expanded; ``run time`` is ``"settable"`` for a ``runtime`` field, else ``""``."""
     prefix = cls.SECTION if prefix is None else prefix
-    rows: list[tuple[str, str, str, str, str]] = []
+    rows: list[tuple[str, str, str, str, str, str]] = []
     hints = _hints(cls)
     for f in cls.user_fields():
         spec = spec_of(f)
@@ -281,13 +282,13 @@ def section_rows(cls: type, prefix: str | None = None) -> list[tuple[str, str, s
         if spec.length:
             allowed = f"{spec.length} values" + (f", each {allowed}" if allowed else "")
         if spec.optional:
-            allowed = (allowed + "; " if allowed else "") + "null = off"
-        if spec.runtime:
-            allowed = (allowed + "; " if allowed else "") + "settable at run time"
+            unset = "null = off" + (" (NaN as a ROS parameter)" if kind is float else "")
+            allowed = (allowed + "; " if allowed else "") + unset
         shown = (
             "null"
             if default is None
             else _fmt(list(default) if isinstance(default, tuple) else default)
         )
-        rows.append((f"{prefix}.{f.name}", shown, spec.unit, allowed, spec.doc))
+        runtime = "settable" if spec.runtime else ""
+        rows.append((f"{prefix}.{f.name}", shown, spec.unit, allowed, runtime, spec.doc))
     return rows
