@@ -40,7 +40,7 @@ def test_level_is_the_highest_active_condition_and_message_lists_them() -> None:
     assert h.report(0.0).level == WARN
     h.set("odometry_stale", True)
     r = h.report(0.0)
-    assert r.level == ERROR
+    assert r.level == ERROR == h.level(0.0)
     assert r.message == "odometry stale; nominal late"
     h.set("odometry_stale", False)
     h.set("nominal_late", False)
@@ -60,6 +60,7 @@ def test_rejections_warn_until_the_next_periodic_report_and_are_counted_by_reaso
     h.reject("nominal", "non-finite")
     h.reject("odometry", "future stamp")
     r = h.report(1.0)
+    assert h.level(1.0) == WARN
     assert r.level == WARN and r.message == "3 input message(s) rejected"
     assert r.value("rejected nominal non-finite") == "2"
     assert r.value("rejected odometry future stamp") == "1"
@@ -74,6 +75,7 @@ def test_an_input_that_stops_is_stale_on_the_steady_clock() -> None:
     h.seen("odometry", 10.0)
     assert h.report(12.0).level == OK
     r = h.report(12.5)
+    assert h.level(12.5) == WARN
     assert r.level == WARN and r.value("stale inputs") == "odometry"
     assert r.value("input age odometry [s]") == "2.5"
 

@@ -96,6 +96,15 @@ class NodeHealth:
     def stale_inputs(self, now_s: float) -> list[str]:
         return sorted(c for c, t in self._last_seen_s.items() if now_s - t > self.stale_after_s)
 
+    def level(self, now_s: float) -> int:
+        """The level :meth:`report` would give, without building the key-values (per sample)."""
+        level = max((c.level for n, c in self.conditions.items() if self.active.get(n)), default=OK)
+        if level < WARN and (
+            sum(self.rejected.values()) > self._rejected_at_report or self.stale_inputs(now_s)
+        ):
+            level = WARN
+        return level
+
     def report(self, now_s: float, periodic: bool = False) -> Report:
         """The report at steady time ``now_s``; ``periodic`` (the once-a-second one) starts a new
         window for "inputs rejected recently"."""

@@ -116,9 +116,8 @@ class NodeDiagnostics:
     def update(self) -> None:
         """Publish now if the level changed since the last report."""
         now = time.monotonic()
-        report = self.health.report(now)
-        if report.level != self._last_level:
-            self._publish(now, report=report)
+        if self.health.level(now) != self._last_level:
+            self._publish(now, report=self.health.report(now))
 
     def _publish(self, now: float, periodic: bool = False, report: Report | None = None) -> None:
         if report is None or periodic:
