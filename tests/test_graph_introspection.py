@@ -184,6 +184,10 @@ def test_describe_shows_ranges_units_and_read_only(graph: Graph) -> None:
     limits = d["control.thrust_limits"]
     assert not limits.read_only
     assert [(r.from_value, r.to_value) for r in limits.floating_point_range] == [(0.0, math.inf)]
+    # A node-level parameter validated by check_positive: its range too, read-only.
+    (deadline,) = wait(client.describe_parameters(["nominal_deadline_s"])).descriptors
+    assert deadline.read_only and deadline.additional_constraints == "> 0"
+    assert [(r.from_value, r.to_value) for r in deadline.floating_point_range] == [(0.0, math.inf)]
     value = wait(client.get_parameters(["control.cbf.gamma_min"])).values[0]
     assert value.type == ParameterType.PARAMETER_DOUBLE and math.isnan(value.double_value)
 

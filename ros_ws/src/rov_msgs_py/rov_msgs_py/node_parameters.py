@@ -212,7 +212,8 @@ def declare_value(
     ``check`` receives the value and returns the converted value or raises ValueError; the
     message is re-raised as :class:`ConfigError` prefixed with the parameter name.
     """
-    _declare(node, name, _ros_default(default), _descriptor(name, description))
+    spec, kind = _spec_of_check(check, description)
+    _declare(node, name, _ros_default(default), _descriptor(name, "", spec=spec, kind=kind))
     value = _normalise(node.get_parameter(name).value, default)
     if check is None:
         return value
@@ -220,6 +221,22 @@ def declare_value(
         return check(value)
     except ValueError as exc:
         raise ConfigError(f"parameter {name} = {value!r}: {exc}") from None
+
+
+def _spec_of_check(check: Callable[[Any], Any] | None, doc: str) -> tuple[ParamSpec, Any]:
+    """The range a ``check_*`` validator enforces, as a read-only ParamSpec for the descriptor
+    (``ros2 param describe`` shows it); other validators give the description only."""
+    if check is check_positive:
+        return ParamSpec(doc=doc, gt=0), float
+    if check is check_non_negative:
+        return ParamSpec(doc=doc, ge=0), float
+    lower = getattr(check, "int_at_least", None)
+    if lower is not None:
+        return ParamSpec(doc=doc, ge=lower), int
+    choices = getattr(check, "choices", None)
+    if choices is not None:
+        return ParamSpec(doc=doc, choices=tuple(choices)), str
+    return ParamSpec(doc=doc), None
 
 
 def uses_sim_time(node: Any) -> bool:
@@ -399,6 +416,7 @@ def check_choice(choices: Sequence[str]) -> Callable[[Any], str]:
             raise ValueError(f"must be one of {', '.join(choices)}")
         return value
 
+    _check.choices = tuple(choices)  # type: ignore[attr-defined]  # for the descriptor
     return _check
 
 
@@ -408,6 +426,7 @@ def check_int_at_least(lower: int) -> Callable[[Any], int]:
             raise ValueError(f"must be an integer >= {lower}")
         return int(value)
 
+    _check.int_at_least = lower  # type: ignore[attr-defined]  # for the descriptor
     return _check
 
 
