@@ -279,6 +279,28 @@ def test_runtime_thrust_limit_takes_effect_at_the_next_sample(graph: Graph) -> N
     assert sample() == 100.0
 
 
+def test_controller_and_observer_gains_settable(graph: Graph) -> None:
+    """Each control node validates its own runtime parameters; the rebuilt parameters wait for
+    the next sample (none here, so the live ones are unchanged)."""
+    ctrl = graph.add(_node_class("nominal_controller"))
+    obs = graph.add(_node_class("disturbance_observer"))
+    res = _result(graph, "nominal_controller", [Parameter("control.nominal.kp", value=12.0)])
+    assert res.successful, res.reason
+    assert ctrl.runtime._pending.nominal.kp == 12.0 and ctrl.control.nominal.kp == 10.0
+    bad = _result(graph, "nominal_controller", [Parameter("control.nominal.kd", value=-1.0)])
+    assert not bad.successful and "control.nominal.kd" in bad.reason
+    res = _result(graph, "disturbance_observer", [Parameter("control.observer.a_per_s", value=5.0)])
+    assert res.successful, res.reason
+    assert obs.runtime._pending.observer.a_per_s == 5.0
+    fixed = _result(
+        graph, "disturbance_observer", [Parameter("control.observer.input", value="nominal")]
+    )
+    assert not fixed.successful and "read-only" in fixed.reason
+    for remote in ("nominal_controller", "disturbance_observer"):
+        sim = _result(graph, remote, [Parameter("use_sim_time", value=True)])
+        assert not sim.successful and sim.reason.startswith("use_sim_time: read-only")
+
+
 @pytest.mark.parametrize("name", list(NODE_MODULES))
 def test_dump_loads_back_unchanged(name: str, graph: Graph, tmp_path: Path) -> None:
     cls = _node_class(name)

@@ -41,6 +41,7 @@ from rclpy.signals import SignalHandlerOptions
 from . import mcap_io, msgdef, qos, topics
 from .diagnostics import NodeHealth
 from .node_health import NodeDiagnostics
+from .node_parameters import FIXED_REASON
 from .node_runtime import node_options
 from .runtime_params import RuntimeParameters
 
@@ -122,7 +123,10 @@ class RecorderNode(Node):
         super().__init__("recorder", **node_options(**kwargs))
 
         def desc(text: str, kind: int) -> ParameterDescriptor:
-            return ParameterDescriptor(description=text, type=kind, read_only=True)
+            # Read-only: the bag is opened and the subscriptions made at start-up.
+            return ParameterDescriptor(
+                description=f"{text}; {FIXED_REASON}", type=kind, read_only=True
+            )
 
         s, sa = ParameterType.PARAMETER_STRING, ParameterType.PARAMETER_STRING_ARRAY
         self.declare_parameter("output_dir", "", desc("directory receiving the bag", s))
