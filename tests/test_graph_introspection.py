@@ -404,3 +404,29 @@ def test_sim_time_without_clock_warns(graph: Graph) -> None:
     assert values["clock_missing"] == "true"
     assert "no /clock received" in seen[key].message
     assert time.monotonic() - t0 > 0.5  # not before the grace period
+
+
+def test_sim_time_without_clock_logs_one_warning(ros_domain_id: Any) -> None:
+    """The real executable on sim time with nobody publishing /clock: one warning line, not one
+    per tick, and the node keeps running."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", NODE_MODULES["disturbance_observer"], "--ros-args",
+         "-p", "use_sim_time:=true"],
+        env=ros_domain_id.env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )  # fmt: skip
+    lines: list[str] = []
+    reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)
+    reader.start()
+    try:
+        assert wait_for(lambda: any("ready" in line for line in lines), 30.0), lines
+        assert wait_for(lambda: any("no /clock received" in line for line in lines), 5.0), lines
+        time.sleep(2.0)  # eight more watchdog ticks
+        assert proc.poll() is None, lines
+    finally:
+        proc.terminate()
+        proc.wait(timeout=20)
+    warnings = [line for line in lines if "no /clock received" in line]
+    assert len(warnings) == 1 and warnings[0].startswith("[WARN]"), warnings
