@@ -87,7 +87,7 @@ def _descriptor(
     )
     if spec is None:
         descriptor.additional_constraints = (
-            "settable at run time" if not read_only else (FIXED_REASON)
+            "settable at run time" if not read_only else FIXED_REASON
         )
         return descriptor
     lo, hi = _range_ends(spec)
