@@ -430,3 +430,18 @@ def test_sim_time_without_clock_logs_one_warning(ros_domain_id: Any) -> None:
         proc.wait(timeout=20)
     warnings = [line for line in lines if "no /clock received" in line]
     assert len(warnings) == 1 and warnings[0].startswith("[WARN]"), warnings
+
+
+def test_launcher_params_file_with_null_optional_loads(graph: Graph, tmp_path: Path) -> None:
+    """A scenario's explicit ``gamma_min: null`` reaches the node as NaN (unset), not as the
+    string 'null' rcl would make of it."""
+    from rov_bringup import params_files
+
+    path = params_files.write_params_file(
+        tmp_path / "filter.yaml", {"control": {"cbf": {"gamma_min": None, "gamma_max": 2.0}}}
+    )
+    node = graph.add(
+        _node_class("cbf_safety_filter"), cli_args=["--ros-args", "--params-file", str(path)]
+    )
+    assert math.isnan(node.get_parameter("control.cbf.gamma_min").value)
+    assert node.control.cbf.gamma_min is None and node.control.cbf.gamma_max == 2.0

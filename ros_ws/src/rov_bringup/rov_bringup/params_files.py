@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
@@ -17,7 +18,11 @@ TIME_MODES = ("lockstep", "realtime")
 
 
 def _ros_value(value: Any) -> Any:
-    """A YAML value rcl's params parser accepts: homogeneous lists (ints promoted to float)."""
+    """A YAML value rcl's params parser accepts: homogeneous lists (ints promoted to float), and
+    NaN for None (rcl reads ``null`` as the string 'null'; NaN is the nodes' "unset" optional
+    float, docs/nodes.md, parameters at run time)."""
+    if value is None:
+        return math.nan
     if isinstance(value, Mapping):  # rcl's parser refuses an empty mapping: leave it out
         return {
             str(k): _ros_value(v)
