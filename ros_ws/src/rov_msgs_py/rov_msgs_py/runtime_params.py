@@ -66,11 +66,6 @@ class RuntimeParameters:
         node.add_on_set_parameters_callback(self._on_set)
         node.add_post_set_parameters_callback(self._on_post_set)
 
-    def runtime_names(self) -> list[str]:
-        if self._rebuild is None:
-            return []
-        return sorted(n for n, f in declared_fields(self.node).items() if f.spec.runtime)
-
     def _on_set(self, params: Iterable[Any]) -> Any:
         from rcl_interfaces.msg import SetParametersResult
 
