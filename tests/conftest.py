@@ -84,6 +84,7 @@ GRAPH_MODULES = {
     "test_graph_attach",
     "test_graph_node_shutdown",
     "test_graph_namespaces",
+    "test_graph_introspection",
 }
 SLOW_MODULES = {"test_closed_loop_paper", "test_compare_filters", "test_sweep"}
 

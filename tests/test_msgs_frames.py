@@ -148,6 +148,7 @@ def test_topics_contract_and_namespace() -> None:
     assert topics.relative("/rov/wrench") == "rov/wrench"
     assert topics.relative("/sim/ground_truth") == "sim/ground_truth"
     assert topics.relative("/clock") == "/clock"
+    assert topics.relative("/diagnostics") == "/diagnostics"
     assert topics.ros_namespace_args("") == []
     assert topics.ros_namespace_args("rov2") == ["-r", "__ns:=/rov2", "-r", "/clock:=/rov2/clock"]
     assert topics.strip_namespace("/rov1/rov/wrench", "rov1") == "/rov/wrench"

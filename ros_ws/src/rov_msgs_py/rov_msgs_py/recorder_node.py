@@ -39,7 +39,11 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from . import mcap_io, msgdef, qos, topics
+from .diagnostics import NodeHealth
+from .node_health import NodeDiagnostics
+from .node_parameters import FIXED_REASON
 from .node_runtime import node_options
+from .runtime_params import RuntimeParameters
 
 
 @dataclass(frozen=True)
@@ -119,7 +123,10 @@ class RecorderNode(Node):
         super().__init__("recorder", **node_options(**kwargs))
 
         def desc(text: str, kind: int) -> ParameterDescriptor:
-            return ParameterDescriptor(description=text, type=kind, read_only=True)
+            # Read-only: the bag is opened and the subscriptions made at start-up.
+            return ParameterDescriptor(
+                description=f"{text}; {FIXED_REASON}", type=kind, read_only=True
+            )
 
         s, sa = ParameterType.PARAMETER_STRING, ParameterType.PARAMETER_STRING_ARRAY
         self.declare_parameter("output_dir", "", desc("directory receiving the bag", s))
@@ -177,7 +184,19 @@ class RecorderNode(Node):
                     event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False),
                 )
             )
+        self.health = NodeHealth({})
+        self.diagnostics = NodeDiagnostics(self, "bag recorder", self.health, self._refresh_health)
+        self.runtime = RuntimeParameters(self)  # no runtime parameters; refuses use_sim_time
         self.get_logger().info(f"recording {len(self._subs)} topics to {bag_dir}")
+
+    def _refresh_health(self, now_s: float) -> None:
+        self.health.values.update(
+            {
+                "bag": str(self.writer.bag_dir),
+                "topics": len(self._subs),
+                "messages written": self.writer.message_count,
+            }
+        )
 
     def offered_qos(self, topic: str) -> list[qos.QosSpec]:
         """The QoS profiles the live publishers of ``topic`` offer (from the ROS graph)."""

@@ -41,6 +41,11 @@ ROV_WRENCH_NOMINAL: str = "/rov/wrench_nominal"
 ROV_WRENCH: str = "/rov/wrench"
 ROV_CBF_STATE: str = "/rov/cbf/state"
 
+# Node health (rov_msgs_py.node_health): the ROS-wide diagnostics topic, global like /clock
+# because the ROS tools (rqt_robot_monitor, diagnostic_aggregator) look for it at the root. Not a
+# data path of the graph: neither in TOPIC_TYPES nor recorded by default (docs/nodes.md).
+DIAGNOSTICS: str = "/diagnostics"
+DIAGNOSTICS_TYPE: str = "diagnostic_msgs/msg/DiagnosticArray"
 ODOMETRY_TYPE: str = "nav_msgs/msg/Odometry"
 IMU_TYPE: str = "sensor_msgs/msg/Imu"
 WRENCH_TYPE: str = "geometry_msgs/msg/WrenchStamped"
@@ -105,10 +110,12 @@ def namespaced(topic: str, namespace: str) -> str:
 
 def relative(topic: str) -> str:
     """The name a node creates an endpoint with: the contract name relative to the node's
-    namespace (`/rov/odometry` -> `rov/odometry`), except `/clock` (see the module note)."""
+    namespace (`/rov/odometry` -> `rov/odometry`), except `/clock` (see the module note) and
+    `/diagnostics`, which stays at the root for the ROS tools (its statuses carry the node's
+    namespace in their names instead)."""
     if not topic.startswith("/"):
         raise ValueError(f"topic = {topic!r}: must be absolute (start with '/')")
-    return topic if topic == CLOCK else topic[1:]
+    return topic if topic in (CLOCK, DIAGNOSTICS) else topic[1:]
 
 
 def ros_namespace_args(namespace: str) -> list[str]:
