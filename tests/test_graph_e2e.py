@@ -186,6 +186,9 @@ def test_replay_reproduces_recorded_wrench(run_a: graph_run.GraphRunResult, tmp_
         cmd += ["--topics", topics.ROV_ODOMETRY, topics.ROV_IMU, "--lockstep"]
         cmd += ["--min-subscribers", "1", "--expect", *REPLAY_EXPECT]
         cmd += ["--wait-matched-s", "60", "--ack-out", str(acks), "--domain-id", str(domain)]
+        # After the counts match, let the remaining endpoint pairs of DDS discovery finish (each
+        # node serves parameter services too): a match still in flight at sample 0 loses it.
+        cmd += ["--settle-s", "3"]
         done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=180)
         assert done.returncode == 0, done.stderr
         assert group.alive() == list(wiring.CONTROL_NODES)
