@@ -257,3 +257,163 @@ def test_short_deadline_keeps_an_early_matched_message_for_the_expiry() -> None:
     sync.add("odom", t(0), 0, 1_000)
     (s,) = sync.poll(1_000)
     assert s.complete and s.values["nom"] == "n0"
+
+
+# ---------------------------------------------------------------- approximate (IMU) channel
+MS = 1_000_000
+TOL_NS = 50 * MS  # imu_tolerance_s default: below the 66.7 ms odometry period
+
+
+def imu_sync(**kwargs: int) -> StampSynchronizer:
+    return StampSynchronizer(
+        key="odom", approximate={"imu": TOL_NS}, timeout_ns=TIMEOUT_NS, **kwargs
+    )
+
+
+def test_imu_is_the_latest_at_or_before_the_odometry_stamp() -> None:
+    sync = imu_sync()
+    base = 10_000 * MS
+    for s in (-23, -13, -3, 7):  # 100 Hz, the last one after t_k
+        assert sync.add("imu", base + s * MS, s, 0).accepted
+    assert sync.add("odom", base, "o0", 0).accepted
+    (s0,) = sync.poll(0)
+    assert s0.complete and s0.values["imu"] == -3 and s0.stamps["imu"] == base - 3 * MS
+    # Released t_k keeps the +7 ms message (after t_k, never used for it) and the newest one at
+    # or before t_k (-3 ms); the older two are gone.
+    assert sync.buffered_count("imu") == 2
+    # The next odometry 66.7 ms later: the +7 ms message is 59.7 ms old, beyond the tolerance:
+    # the sample waits, and the next IMU (+67 ms, after t_{k+1}) does not qualify either.
+    t1 = base + t(1)
+    sync.add("odom", t1, "o1", 0)
+    assert sync.add("imu", base + 67 * MS, 67, 0).accepted
+    assert sync.poll(0) == []
+    sync.add("imu", base + 57 * MS, 57, 0)  # 9.7 ms before t_{k+1}, arrives late: taken
+    (s1,) = sync.poll(0)
+    assert s1.complete and s1.values["imu"] == 57
+    assert sync.timed_out_count == 0
+
+
+def test_imu_stamped_after_the_sample_is_kept_for_the_next_one() -> None:
+    sync = imu_sync()
+    sync.add("odom", t(0), "o0", 0)
+    sync.add("imu", t(0) + 20 * MS, "after", 20 * MS)  # after t_0: not for t_0
+    sync.add("odom", t(1), "o1", 67 * MS)  # t_1 - 46.7 ms: within the tolerance of t_1
+    assert sync.poll(TIMEOUT_NS - 1) == []  # samples go out in stamp order: t_0 first
+    s0, s1 = sync.poll(TIMEOUT_NS)
+    assert s0.missing == ("imu",) and s0.values["imu"] is None and s0.stamps["imu"] is None
+    assert s1.complete and s1.values["imu"] == "after"
+    assert s1.stamps["imu"] == t(0) + 20 * MS
+
+
+def test_imu_with_the_odometry_stamp_waits_for_the_exact_one() -> None:
+    # The simulator's sensors node stamps the IMU exactly like the odometry: the previous IMU is
+    # one period (66.7 ms) old, beyond the 50 ms tolerance, so every sample waits for its own.
+    sync = imu_sync()
+    for k in range(30):
+        # Both arrival orders: IMU after its odometry (even k), before it (odd k).
+        if k % 2:
+            sync.add("imu", t(k), k, 0)
+        sync.add("odom", t(k), k, 0)
+        if not k % 2:
+            assert sync.poll(0) == []  # the IMU of t_{k-1} does not qualify
+            sync.add("imu", t(k), k, 0)
+        (s,) = sync.poll(0)
+        assert s.complete and s.values["imu"] == k and s.stamps["imu"] == t(k)
+    assert sync.buffered_count("imu") <= 2 and sync.timed_out_count == 0
+
+
+def test_imu_at_1khz_with_jitter_bounded_memory_exact_choices() -> None:
+    rng = np.random.default_rng(3)
+    sync = imu_sync()
+    imu_stamps = np.sort(np.arange(1, 10_000) * MS + rng.integers(-400_000, 400_000, 9_999))
+    odom_stamps = [t(k) + int(rng.integers(-5 * MS, 5 * MS)) for k in range(1, 149)]
+    i = 0
+    most = 0
+    for k, tk in enumerate(odom_stamps):
+        # Every IMU measured up to 2 ms after t_k has arrived when the odometry t_k does.
+        while i < len(imu_stamps) and imu_stamps[i] <= tk + 2 * MS:
+            assert sync.add("imu", int(imu_stamps[i]), int(imu_stamps[i]), k).accepted
+            most = max(most, sync.buffered_count("imu"))
+            i += 1
+        sync.add("odom", tk, k, k)
+        (s,) = sync.poll(k)
+        expected = int(imu_stamps[imu_stamps <= tk].max())
+        assert s.complete and s.values["imu"] == expected and s.stamps["imu"] == expected
+    # 1000 Hz against 15 Hz: about 67 messages between two odometry samples, never thousands.
+    assert most <= 80 and sync.buffered_count("imu") <= 4
+    assert sync.expired_count == 0 and sync.rejected_count == 0
+
+
+def test_imu_stops_samples_time_out_with_the_last_imu() -> None:
+    sync = imu_sync()
+    sync.add("imu", t(0), "i0", 0)
+    sync.add("odom", t(0), 0, 0)
+    assert sync.poll(0)[0].complete
+    now = 0
+    for k in range(1, 4):  # the IMU has stopped; odometry goes on
+        now += PERIOD_NS
+        sync.add("odom", t(k), k, now)
+        assert sync.poll(now + TIMEOUT_NS - 1) == []
+        (s,) = sync.poll(now + TIMEOUT_NS)
+        # Released after the timeout, flagged, with the last IMU (the node logs its age).
+        assert s.missing == ("imu",) and s.values["imu"] == "i0" and s.stamps["imu"] == t(0)
+    assert sync.timed_out_count == 3
+
+
+def test_odometry_stops_no_samples_and_the_imu_buffer_is_bounded() -> None:
+    sync = imu_sync(max_buffered=100)
+    sync.add("imu", t(0), "i0", 0)
+    sync.add("odom", t(0), 0, 0)
+    sync.poll(0)
+    for j in range(1, 301):  # 300 ms of 1 kHz IMU, no odometry
+        assert sync.add("imu", t(0) + j * MS, j, j * MS).accepted
+        assert sync.poll(j * MS) == []
+    assert sync.buffered_count("imu") == 100  # oldest dropped first
+    assert sync.expired_count == 201  # 301 held - 100 (the t_0 message counts too)
+    # After the expiry (the timeout) without odometry, the waiting messages are dropped.
+    assert sync.poll(300 * MS + TIMEOUT_NS) == []
+    assert sync.buffered_count("imu") == 0
+    assert sync.released_count == 1
+
+
+def test_imu_stragglers_late_rejected_and_stale_duplicates() -> None:
+    sync = imu_sync()
+    sync.add("imu", t(10) - 5 * MS, "a", 0)
+    sync.add("odom", t(10), 10, 0)
+    assert sync.poll(0)[0].values["imu"] == "a"
+    # At or before (t_10 - tolerance): no later sample can pick it.
+    r = sync.add("imu", t(10) - TOL_NS, "old", 0)
+    assert not r.accepted and r.reason == "late"
+    # Within the tolerance of t_10 but older than the kept one: accepted, then pruned.
+    assert sync.add("imu", t(10) - 8 * MS, "older", 0).accepted
+    assert sync.buffered_count("imu") == 1
+    # Newer than the kept one, still before t_10 (it was in flight): it replaces it.
+    assert sync.add("imu", t(10) - 1 * MS, "newer", 0).accepted
+    assert sync.buffered_count("imu") == 1
+    assert sync.add("imu", t(10) - 1 * MS, "again", 0).reason == "duplicate"
+    # Out-of-order IMU stamps ahead of the key are fine: the choice is by stamp.
+    sync.add("imu", t(11) - 2 * MS, "b", 0)
+    sync.add("imu", t(11) - 9 * MS, "c", 0)
+    sync.add("odom", t(11), 11, 0)
+    assert sync.poll(0)[0].values["imu"] == "b"
+
+
+def test_imu_future_stamp_rejected_against_the_clock() -> None:
+    sync = imu_sync(future_tolerance_ns=PERIOD_NS, max_age_ns=WINDOW_NS)
+    clock = t(30)
+    r = sync.add("imu", clock + 1_000 * 1_000_000_000, "bogus", 0, clock_ns=clock)
+    assert not r.accepted and r.reason == "future_stamp"
+    r = sync.add("imu", clock - WINDOW_NS - 1, "old", 0, clock_ns=clock)
+    assert not r.accepted and r.reason == "too_old"
+    assert sync.buffered_count("imu") == 0
+
+
+def test_approximate_channel_arguments_are_checked() -> None:
+    import pytest
+
+    with pytest.raises(ValueError, match="tolerance must be >= 0"):
+        StampSynchronizer(key="odom", approximate={"imu": -1})
+    with pytest.raises(ValueError, match="unique"):
+        StampSynchronizer(key="odom", matched=("imu",), approximate={"imu": 1})
+    with pytest.raises(ValueError, match="max_buffered"):
+        StampSynchronizer(key="odom", approximate={"imu": 1}, max_buffered=0)

@@ -7,7 +7,8 @@ stages of ``rov_control.control_chain`` for the control computation, in this ord
 1. the plant's true state at t_k (acceleration under the thrust held over (t_{k-1}, t_k]);
 2. the sensor sample stamped t_k (the controllers never see the truth);
 3. observer (eq. 7) with the surge commands of sample k-1;
-4. reference at t_k, nominal wrench (eq. 15/17 + sliding mode);
+4. reference at t_k (time origin: the first sensor stamp, as the reference node), nominal
+   wrench (eq. 15/17 + sliding mode);
 5. safety filter (eq. 18-25) and thrust limits: the applied wrench;
 6. the plant integrates [t_k, t_{k+1}) with that wrench held (zero-order hold).
 """
@@ -26,7 +27,7 @@ import yaml
 from rov_control.cbf_filter import CbfDiagnostics
 from rov_control.control_chain import FilterStage, NominalStage, ObserverStage
 from rov_control.controller_params import ControlParams
-from rov_control.reference import reference_at
+from rov_control.reference import ReferenceClock, reference_at
 from rov_msgs_py.enu_ned import euler_to_quaternion, quaternion_to_euler
 from rov_msgs_py.stamps import sample_count, sample_time_ns
 from rov_msgs_py.topics import DISTURBANCE_COMPONENTS as DISTURBANCE_KEYS
@@ -112,6 +113,7 @@ def run_closed_loop(
 
     prev_applied = np.zeros(6)
     prev_nominal = np.zeros(6)
+    reference_clock = ReferenceClock()
     wall0 = time.perf_counter()
     try:
         for k in range(n):
@@ -144,7 +146,10 @@ def run_closed_loop(
                 float(prev_applied[0]),
                 float(prev_nominal[0]),
             )
-            eta_ref, eta_ref_dot, eta_ref_ddot = reference_at(scenario.reference, t)
+            # The stamp the sensors node publishes (round(t_s * 1e9)), on the reference node's
+            # clock: seconds since the first sensor stamp.
+            t_ref = reference_clock.time_s(round(meas.t_s * 1e9))
+            eta_ref, eta_ref_dot, eta_ref_ddot = reference_at(scenario.reference, t_ref)
             eta_ref = as_published(eta_ref)
             tau_nom = nominal.compute(
                 meas_eta, meas.nu, eta_ref, eta_ref_dot, eta_ref_ddot, tau_hat

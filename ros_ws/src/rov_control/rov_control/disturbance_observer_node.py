@@ -1,16 +1,22 @@
 """disturbance_observer node: eq. (7) on the sensor samples (docs/decisions.md, topics, 6.6-6.8).
 
-Inputs, paired by stamp (:mod:`rov_msgs_py.sample_sync`): ``/rov/odometry`` and ``/rov/imu``
-stamped t_k, and the surge command that acted over (t_{k-1}, t_k], i.e. the wrench stamped
+Inputs (:mod:`rov_msgs_py.sample_sync`): ``/rov/odometry`` stamped t_k defines the sample; the
+IMU is an independent stream at its own rate (a real driver: 100-1000 Hz, its own stamps): the
+latest ``/rov/imu`` stamped in [t_k - ``imu_tolerance_s``, t_k] (never one stamped after t_k);
+and the surge command that acted over (t_{k-1}, t_k], i.e. the wrench stamped
 t_{k-1} (zero at the first sample): ``/rov/wrench`` (input ``applied``, default, docs/decisions.md
 D6) or
 ``/rov/wrench_nominal`` (input ``nominal``, the paper's literal eq. 7). A sample whose inputs do
 not all arrive within ``sync_timeout_s`` (steady wall clock) is processed with the latest values
-and logged. Output: ``/rov/disturbance_estimate`` (WrenchStamped, body; surge force = tau_hat,
-other entries 0) stamped t_k.
+and logged (an IMU that stopped: the last IMU, its age in the log line; the filter meanwhile
+flags the late estimate ``estimate_stale``). ``imu_tolerance_s`` must stay below one sample
+period: the simulator's sensors stamp the IMU exactly like the odometry, so the previous IMU is
+then never close enough and every sample waits for its own (lockstep stays deterministic).
+Output: ``/rov/disturbance_estimate`` (WrenchStamped, body; surge force = tau_hat, other entries
+0) stamped t_k.
 
 Parameters: ``control.observer.*``, ``control.surge_model.*``, ``environment.gravity_m_s2``,
-``timing.sample_rate_hz`` (as in the scenario) and ``sync_timeout_s``.
+``timing.sample_rate_hz`` (as in the scenario), ``sync_timeout_s`` and ``imu_tolerance_s``.
 """
 
 from __future__ import annotations
@@ -29,6 +35,7 @@ from rov_msgs_py import conversions, qos, stamps, topics
 from rov_msgs_py.node_io import ReceiverClock, lean_publisher, lean_subscription
 from rov_msgs_py.node_parameters import (
     build,
+    check_non_negative,
     check_period_s,
     check_positive,
     declare_stamp_checks,
@@ -46,6 +53,17 @@ from rov_control.observer import ObserverParams
 from rov_control.surge_model import SurgeModelParams
 
 NODE_NAME = "disturbance_observer"
+# Below the simulator's 1/15 s sensor period (see the module docstring) and above the jitter of a
+# 100 Hz IMU (10 ms period plus a few ms of stamp/transport jitter).
+IMU_TOLERANCE_S = 0.05
+
+
+def check_below_period(value: Any, period_s: float) -> float:
+    """imu_tolerance_s: a finite number in [0, period_s)."""
+    v = check_non_negative(value)
+    if v >= period_s:
+        raise ValueError(f"must be >= 0 and < one sample period ({period_s:.6g} s)")
+    return v
 
 
 class DisturbanceObserverNode(Node):
@@ -69,6 +87,15 @@ class DisturbanceObserverNode(Node):
             "sync_timeout_s",
             "wall-clock wait for a complete sample before using the latest inputs [s]",
         )
+        period_s = 1.0 / rate
+        imu_tolerance = declare_value(
+            self,
+            "imu_tolerance_s",
+            IMU_TOLERANCE_S if IMU_TOLERANCE_S < period_s else 0.5 * period_s,
+            "the IMU of sample t_k is the latest stamped in [t_k - this, t_k] [s] (default "
+            f"{IMU_TOLERANCE_S} s; allowed: >= 0 and below one sample period)",
+            lambda v: check_below_period(v, period_s),
+        )
         future_tol_ns, window_ns = declare_stamp_checks(self, rate)
         self.clock = ReceiverClock(self)
         control = build("control", ControlParams.from_dict, tree.get("control", {}), g)
@@ -79,7 +106,7 @@ class DisturbanceObserverNode(Node):
         )
         self.sync = StampSynchronizer(
             key="odometry",
-            matched=("imu",),
+            approximate={"imu": stamps.seconds_to_ns(imu_tolerance)},
             lagged=("wrench",),
             lagged_initial={"wrench": np.zeros(6)},
             timeout_ns=stamps.seconds_to_ns(timeout),
@@ -157,9 +184,15 @@ class DisturbanceObserverNode(Node):
 
     def _process(self, sample: SyncedSample) -> None:
         if sample.missing:
+            imu_stamp = sample.stamps.get("imu")
+            age = (
+                f" (latest imu {(sample.stamp_ns - imu_stamp) * 1e-9:.3f} s older)"
+                if "imu" in sample.missing and imu_stamp is not None
+                else ""
+            )
             self.get_logger().warning(
                 f"sample {sample.stamp_ns} ns: no {', '.join(sample.missing)} within the timeout;"
-                " using the latest",
+                f" using the latest{age}",
                 throttle_duration_sec=1.0,
             )
         odom = sample.values["odometry"]

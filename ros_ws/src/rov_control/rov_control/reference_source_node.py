@@ -3,6 +3,9 @@
 
 Thin node: it publishes ``rov_control.reference.reference_at`` for the stamp of every odometry
 sample, so that the nominal controller can pair reference and measurement by identical stamp.
+The reference's time origin is the first accepted odometry stamp
+(:class:`rov_control.reference.ReferenceClock`): against a wall-clock driver the climb starts at
+the first sample, not at t = 0 of the system clock.
 The reference depends on time only; the odometry content is not used, but a non-finite odometry
 message is rejected before its stamp is looked at (a NaN sample with a bogus future stamp must
 not move the stamp floor and block every later sample).
@@ -29,9 +32,9 @@ from rov_msgs_py.node_parameters import (
     declare_sync_timeout,
 )
 from rov_msgs_py.node_runtime import node_options, run_node
-from rov_msgs_py.sample_sync import StampSynchronizer, sample_time_s
+from rov_msgs_py.sample_sync import StampSynchronizer
 
-from rov_control.reference import ReferenceParams, reference_at
+from rov_control.reference import ReferenceClock, ReferenceParams, reference_at
 
 NODE_NAME = "reference_source"
 
@@ -50,6 +53,7 @@ class ReferenceSourceNode(Node):
         )
         future_tol_ns, window_ns = declare_stamp_checks(self)
         self.clock = ReceiverClock(self)
+        self.reference_clock = ReferenceClock()
         # Key channel only: stamp order, plausibility against the clock, reset when blocked.
         self.sync = StampSynchronizer(
             key="odometry",
@@ -88,7 +92,10 @@ class ReferenceSourceNode(Node):
             )
             return
         self.sync.poll(time.monotonic_ns())
-        eta, eta_dot, eta_ddot = reference_at(self.params, sample_time_s(t_ns))
+        first = self.reference_clock.origin_ns is None
+        eta, eta_dot, eta_ddot = reference_at(self.params, self.reference_clock.time_s(t_ns))
+        if first:
+            self.get_logger().info(f"reference time origin: first odometry stamp {t_ns} ns")
         self._pub.publish(conversions.reference_to_msg(t_ns, eta, eta_dot, eta_ddot))
 
 

@@ -10,7 +10,19 @@ ROS:
 - *lagged* channels must carry the stamp of the previous key sample t_{k-1}: the zero-order-hold
   command that acted over (t_{k-1}, t_k] (``/rov/wrench`` for the observer, docs/decisions.md D6).
   The
-  first sample uses a given initial value (the vehicle starts with zero thrust).
+  first sample uses a given initial value (the vehicle starts with zero thrust);
+- *approximate* channels are independent streams at their own rate (``/rov/imu`` from a real
+  driver at 100-1000 Hz, never stamped like the odometry): sample t_k takes the latest message
+  stamped in [t_k - tolerance, t_k]. A message stamped after t_k is never used for t_k but is
+  kept for the later samples; once t_k is released only the newest message at or before t_k is
+  kept (the only one of them a later sample can still pick), so memory stays bounded at any
+  rate. With a tolerance below the key period, a stream stamped exactly like the key (the
+  simulator's sensors node) can only ever match its own sample: the previous one is a whole
+  period old, so the sample waits for the exact stamp and the choice is deterministic.
+  Latest-at-or-before rather than an average over the window: it is released the moment one
+  qualifying message is there (an average would have to wait for the window to close, up to
+  one stream period of extra latency), it never looks into the future of t_k, and it is the
+  point sample the observer's eq. (7) is written for.
 
 Samples are released strictly in stamp order. The oldest pending sample is released as soon as
 all its inputs are present; if it has waited longer than the timeout (measured on whatever clock
@@ -65,11 +77,14 @@ class SyncedSample:
 
     ``missing`` lists the channels whose value for t_k never arrived before the timeout; their
     entry in ``values`` is the latest older value of that channel, or None if there was none.
+    ``stamps`` holds the stamp of the message each channel's value came from (None: none, or
+    the lagged initial value), so a node can log how old an approximate channel's value was.
     """
 
     stamp_ns: int
     values: Mapping[str, Any]
     missing: tuple[str, ...] = ()
+    stamps: Mapping[str, int | None] = field(default_factory=dict)
 
     @property
     def complete(self) -> bool:
@@ -100,7 +115,12 @@ class StampSynchronizer:
       message on its channel carried a newer (possibly bogus, far-future) stamp;
     - a non-key message stamped after the newest key stamp waits for its key in a pending set
       bounded to ``max_pending`` per channel (the farthest-future entry goes first) and expires
-      after ``expiry_ns`` (default ``timeout_ns``) if no key message with its stamp arrived.
+      after ``expiry_ns`` (default ``timeout_ns``) if no key message with its stamp arrived;
+    - an approximate channel (``approximate``: name -> tolerance in ns) holds at most
+      ``max_buffered`` messages (the oldest goes first: at 1 kHz the newest are the ones the
+      next key sample needs); a message stamped at or before (last released - tolerance) can
+      serve no later sample and is rejected as late, like a matched message for a released
+      sample.
     """
 
     def __init__(
@@ -109,22 +129,32 @@ class StampSynchronizer:
         matched: Sequence[str] = (),
         lagged: Sequence[str] = (),
         lagged_initial: Mapping[str, Any] | None = None,
+        approximate: Mapping[str, int] | None = None,
         timeout_ns: int = 500_000_000,
         max_pending: int = 64,
         future_tolerance_ns: int | None = None,
         max_age_ns: int | None = None,
         expiry_ns: int | None = None,
+        max_buffered: int = 2048,
     ) -> None:
-        names = [key, *matched, *lagged]
+        approx = {name: int(tol) for name, tol in (approximate or {}).items()}
+        names = [key, *matched, *lagged, *approx]
         if len(set(names)) != len(names):
             raise ValueError(f"channel names must be unique, got {names}")
         if timeout_ns <= 0:
             raise ValueError(f"timeout_ns = {timeout_ns}: must be > 0")
         if max_pending < 1:
             raise ValueError(f"max_pending = {max_pending}: must be >= 1")
+        if max_buffered < 1:
+            raise ValueError(f"max_buffered = {max_buffered}: must be >= 1")
+        for name, tol in approx.items():
+            if tol < 0:
+                raise ValueError(f"approximate[{name!r}] = {tol} ns: tolerance must be >= 0")
         self.key = key
         self.matched = tuple(matched)
         self.lagged = tuple(lagged)
+        self.approximate: dict[str, int] = approx
+        self.max_buffered = int(max_buffered)
         initial = dict(lagged_initial or {})
         unknown = sorted(set(initial) - set(self.lagged))
         if unknown:
@@ -140,7 +170,9 @@ class StampSynchronizer:
         self.max_pending = int(max_pending)
         self.future_tolerance_ns = None if future_tolerance_ns is None else int(future_tolerance_ns)
         self.max_age_ns = None if max_age_ns is None else int(max_age_ns)
-        self._channels: dict[str, _Channel] = {n: _Channel() for n in (*self.matched, *self.lagged)}
+        self._channels: dict[str, _Channel] = {
+            n: _Channel() for n in (*self.matched, *self.lagged, *self.approximate)
+        }
         self._lagged_set = frozenset(self.lagged)
         self._pending: list[_Pending] = []
         self._last_key_stamp_ns: int | None = None
@@ -240,14 +272,28 @@ class StampSynchronizer:
         ch = self._channels[channel]
         # A lagged message stamped t_{k-1} is still needed after sample k-1 was released.
         floor = self._last_released_ns
+        tolerance = self.approximate.get(channel)
         if floor is not None:
-            too_old = stamp_ns < floor if channel in self._lagged_set else stamp_ns <= floor
+            if tolerance is not None:
+                # Any later sample t > floor picks from [t - tolerance, t]: older is useless.
+                too_old = stamp_ns <= floor - tolerance
+            elif channel in self._lagged_set:
+                too_old = stamp_ns < floor
+            else:
+                too_old = stamp_ns <= floor
             if too_old:
                 return self._reject(REJECT_LATE)
         if stamp_ns in ch.by_stamp:
             return self._reject(REJECT_DUPLICATE)
         ch.by_stamp[stamp_ns] = (value, int(now_ns))
-        self._bound(ch)
+        if tolerance is not None:
+            # A straggler at or before the last release only survives if it is the newest there.
+            self._prune(ch)
+            while len(ch.by_stamp) > self.max_buffered:
+                del ch.by_stamp[min(ch.by_stamp)]
+                self.expired_count += 1
+        else:
+            self._bound(ch)
         return AddResult(True, ACCEPTED)
 
     def poll(self, now_ns: int) -> list[SyncedSample]:
@@ -274,9 +320,20 @@ class StampSynchronizer:
             return pending.prev_key_stamp_ns
         return pending.stamp_ns
 
+    def _approximate_stamp(self, name: str, ch: _Channel, stamp_ns: int) -> int | None:
+        """Stamp of the message an approximate channel gives sample ``stamp_ns``: the latest in
+        [stamp_ns - tolerance, stamp_ns], None when there is none (yet)."""
+        lo = stamp_ns - self.approximate[name]
+        window = [s for s in ch.by_stamp if lo <= s <= stamp_ns]
+        return max(window) if window else None
+
     def _missing(self, pending: _Pending) -> tuple[str, ...]:
         missing = []
         for name, ch in self._channels.items():
+            if name in self.approximate:
+                if self._approximate_stamp(name, ch, pending.stamp_ns) is None:
+                    missing.append(name)
+                continue
             stamp = self._needed_stamp(name, pending)
             if stamp is None:
                 if name not in self._lagged_initial:
@@ -287,26 +344,31 @@ class StampSynchronizer:
 
     def _release(self, pending: _Pending, missing: tuple[str, ...]) -> SyncedSample:
         values: dict[str, Any] = {self.key: pending.key_value}
+        used: dict[str, int | None] = {self.key: pending.stamp_ns}
         for name, ch in self._channels.items():
             stamp = self._needed_stamp(name, pending)
-            if name in missing:
-                values[name] = self._latest_not_after(ch, pending.stamp_ns)
+            if name in missing or name in self.approximate:
+                # Approximate and complete: the latest at or before t_k is the one in the window.
+                used[name] = self._latest_stamp_not_after(ch, pending.stamp_ns)
             elif stamp is None:
+                used[name] = None
                 values[name] = self._lagged_initial[name]
+                continue
             else:
-                values[name] = ch.by_stamp[stamp][0]
+                used[name] = stamp
+            values[name] = None if used[name] is None else ch.by_stamp[used[name]][0]
         self._last_released_ns = pending.stamp_ns
         for ch in self._channels.values():
             self._prune(ch)
         self.released_count += 1
         if missing:
             self.timed_out_count += 1
-        return SyncedSample(pending.stamp_ns, values, missing)
+        return SyncedSample(pending.stamp_ns, values, missing, used)
 
     @staticmethod
-    def _latest_not_after(ch: _Channel, stamp_ns: int) -> Any:
+    def _latest_stamp_not_after(ch: _Channel, stamp_ns: int) -> int | None:
         older = [s for s in ch.by_stamp if s <= stamp_ns]
-        return ch.by_stamp[max(older)][0] if older else None
+        return max(older) if older else None
 
     def _prune(self, ch: _Channel) -> None:
         # Keep the newest value at or before the last release (needed by a lagged channel and
