@@ -36,6 +36,7 @@ naming the parameter): ``odometry_rate_hz`` (15, in (0, 1000]), ``imu_rate_hz`` 
 from __future__ import annotations
 
 import heapq
+import math
 import sys
 import threading
 import time
@@ -48,12 +49,13 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rov_msgs_py import conversions, frames, qos, topics
 from rov_msgs_py.node_parameters import (
+    EXIT_CONFIG_ERROR,
     check_int_at_least,
     check_non_negative,
     check_positive,
     declare_value,
 )
-from rov_msgs_py.node_runtime import node_options, run_node
+from rov_msgs_py.node_runtime import node_options
 from sensor_msgs.msg import Imu
 
 NODE_NAME = "example_vehicle_driver"
@@ -71,17 +73,23 @@ SPECIFIC_FORCE_VARIANCE = np.full(3, 1e-3)  # (m/s^2)^2
 
 def check_rate_hz(value: Any) -> float:
     """A rate in (0, MAX_RATE_HZ]."""
-    v = check_positive(value)
-    if v > MAX_RATE_HZ:
-        raise ValueError(f"must be > 0 and <= {MAX_RATE_HZ:g}")
+    try:
+        v = check_positive(value)
+    except ValueError:
+        v = math.nan
+    if not 0.0 < v <= MAX_RATE_HZ:
+        raise ValueError(f"must be a number > 0 and <= {MAX_RATE_HZ:g}")
     return v
 
 
 def check_jitter_s(value: Any) -> float:
     """A publish jitter in [0, MAX_JITTER_S]."""
-    v = check_non_negative(value)
-    if v > MAX_JITTER_S:
-        raise ValueError(f"must be >= 0 and <= {MAX_JITTER_S:g}")
+    try:
+        v = check_non_negative(value)
+    except ValueError:
+        v = math.nan
+    if not 0.0 <= v <= MAX_JITTER_S:
+        raise ValueError(f"must be a number >= 0 and <= {MAX_JITTER_S:g}")
     return v
 
 
@@ -245,13 +253,34 @@ class ExampleVehicleDriver(Node):
         )
 
     def close(self) -> None:
-        """Stop the publishing thread before the node is destroyed (run_node calls this)."""
+        """Stop the publishing thread before the node is destroyed."""
         self._stop.set()
         self._thread.join(timeout=2.0)
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    return run_node(ExampleVehicleDriver, args, NODE_NAME)
+    """Init rclpy, build the driver, spin until Ctrl-C / SIGTERM; exit 2 on a bad parameter."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    rclpy.init(args=list(args) if args is not None else sys.argv)
+    node = None
+    try:
+        try:
+            node = ExampleVehicleDriver()
+        except ValueError as exc:  # a parameter out of range: one line, status 2
+            print(f"{NODE_NAME}: invalid parameter: {exc}", file=sys.stderr, flush=True)
+            return EXIT_CONFIG_ERROR
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return 0
 
 
 if __name__ == "__main__":

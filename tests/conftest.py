@@ -82,6 +82,7 @@ GRAPH_MODULES = {
     "test_scripts_user_errors",
     "test_workspace_ament_index",
     "test_graph_attach",
+    "test_graph_vehicle_driver",
 }
 SLOW_MODULES = {"test_closed_loop_paper", "test_compare_filters", "test_sweep"}
 

@@ -42,6 +42,8 @@ def _bad_inputs(tmp: Path, write: bool = True) -> dict[str, list[str]]:
         "bench_graph.py": ["--lockstep-s", "long"],
         "bench_plant.py": ["--scenario", missing],
         "fault_campaign.py": ["--only", "no_such_fault", "--report", str(tmp / "r.md")],
+        # A node (ROS parameters): refused while it declares them, before it publishes anything.
+        "example_vehicle_driver.py": ["--ros-args", "-p", "imu_rate_hz:=2000.0"],
     }
 
 
@@ -64,7 +66,6 @@ def test_user_error_is_one_line_exit_2(case: str, tmp_path: Path) -> None:
     assert len(lines) == 1, done.stderr[-2000:]
     assert "Traceback" not in done.stderr
     # The line names the file or the key.
-    assert any(s in lines[0] for s in ("yaml", "duration", "surge_m", "control", "--", "run")), (
-        lines[0]
-    )
+    keys = ("yaml", "duration", "surge_m", "control", "--", "run", "imu_rate_hz")
+    assert any(s in lines[0] for s in keys), lines[0]
     assert not (tmp_path / "o1" / "logs").exists()  # nothing was started
