@@ -91,6 +91,22 @@ def test_reference_profile() -> None:
     assert reference_at(p, 250.0 - 1e-9)[0][2] == pytest.approx(5.0, abs=1e-6)
 
 
+def test_reference_clock_origin_is_the_first_stamp() -> None:
+    from rov_control.reference import ReferenceClock
+
+    clock = ReferenceClock()
+    t0 = 1_765_000_000_123_456_789  # a system-clock stamp [ns]
+    assert clock.time_s(t0) == 0.0 and clock.origin_ns == t0
+    assert clock.time_s(t0 + 1_500_000_000) == 1.5
+    assert clock.time_s(t0 - 10**9) == -1.0  # before the origin: reference_at holds the start
+    assert reference_at(ReferenceParams(), clock.time_s(t0 - 10**9))[0][2] == 20.0
+    # Lockstep: the first stamp is sim time 0, so the times are the plain sample times.
+    lockstep = ReferenceClock()
+    assert [lockstep.time_s(k * 66_666_667) for k in range(3)] == [
+        k * 66_666_667 * 1e-9 for k in range(3)
+    ]
+
+
 def test_paper_scenario_parses() -> None:
     d = yaml.safe_load(SCENARIO.read_text())
     c = ControlParams.from_dict(d["control"])

@@ -340,3 +340,76 @@ def test_filter_refuses_bad_deadline_parameters(context: Any, name: str, value: 
     realtime = [Parameter(name, Parameter.Type.DOUBLE, value)]
     with pytest.raises(ConfigError, match=name):
         CbfSafetyFilterNode(context=context, parameter_overrides=realtime)
+
+
+def test_reference_starts_at_the_first_odometry_stamp_on_the_wall_clock(context: Any) -> None:
+    import time
+
+    from rov_control.reference import ReferenceParams, reference_at
+    from rov_control.reference_source_node import ReferenceSourceNode
+    from rov_msgs_py import conversions
+
+    # Realtime (no sim time): a driver stamps with the system clock, ~1.8e9 s. The reference
+    # must start at the start reference, not 1.8e9 s into the climb (5 m, a 15 m step).
+    node = ReferenceSourceNode(context=context)
+    out = _Capture()
+    node._pub = out
+    cbs = _callbacks(node)
+    t0 = time.time_ns()
+    assert t0 > 1_700_000_000 * 1_000_000_000
+    cbs["/rov/odometry"](_odom(t0 + 5, math.nan, 0.0))  # rejected: must not set the origin
+    for k in range(10):
+        cbs["/rov/odometry"](_odom(t0 + t_ns(k), -0.1, 0.0))
+    refs = [conversions.reference_from_msg(m) for m in out.msgs]
+    assert [r.t_ns for r in refs] == [t0 + t_ns(k) for k in range(10)]
+    assert node.reference_clock.origin_ns == t0
+    params = ReferenceParams.from_dict({})
+    assert refs[0].eta_ref.tolist() == [-0.1, 0.0, 20.0, 0.0, 0.0, 0.0]
+    assert refs[0].eta_ref_dot[2] == -0.06
+    for k, r in enumerate(refs):
+        np.testing.assert_array_equal(r.eta_ref, reference_at(params, t_ns(k) * 1e-9)[0])
+    assert refs[-1].eta_ref[2] == pytest.approx(20.0 - 0.06 * 9 / RATE_HZ, abs=1e-12)
+    node.destroy_node()
+
+
+def test_observer_takes_the_latest_imu_at_or_before_each_odometry_sample(context: Any) -> None:
+    from rclpy.parameter import Parameter
+    from rov_control.disturbance_observer_node import DisturbanceObserverNode
+    from rov_msgs_py import conversions
+
+    # A real driver's streams: IMU at 100 Hz on its own grid (offset 3 ms), odometry at 15 Hz;
+    # every sample is answered the moment its odometry arrives (the IMU 3-13 ms older is there).
+    sim_time = [Parameter("use_sim_time", Parameter.Type.BOOL, True)]
+    node = DisturbanceObserverNode(context=context, parameter_overrides=sim_time)
+    assert node.sync.approximate == {"imu": 50_000_000}
+    out = _Capture()
+    node._pub = out
+    cbs = _callbacks(node)
+    imu_ns = [3_000_000 + j * 10_000_000 for j in range(100)]
+    picked: list[int] = []
+    i = 0
+    for k in range(12):
+        tk = t_ns(k) + 100_000_000
+        _set_clock(cbs, tk)
+        while imu_ns[i] <= tk + 5_000_000:  # an IMU stamped after t_k arrives before it, too
+            imu = conversions.imu_to_msg(
+                imu_ns[i], np.zeros(3), np.zeros(3), np.array([0.0, 0.0, -9.82])
+            )
+            cbs["/rov/imu"](imu)
+            i += 1
+        n_before = len(out.msgs)
+        cbs["/rov/odometry"](_odom(tk, -0.1, 0.0))
+        assert len(out.msgs) == n_before + 1  # released at once, no wait for an exact stamp
+        picked.append(max(s for s in imu_ns[:i] if s <= tk))
+        cbs["/rov/wrench"](_wrench(tk, 0.0))
+    stamps = [conversions.wrench_from_msg(m)[0] for m in out.msgs]
+    assert stamps == [t_ns(k) + 100_000_000 for k in range(12)]
+    assert node.sync.timed_out_count == 0 and node.sync.rejected_count == 0
+    # The choice, exactly: the latest IMU at or before t_k (t_k = 100 ms + k / 15 s).
+    assert [tk - p for tk, p in zip(stamps, picked, strict=True)][:4] == [
+        7_000_000,
+        3_666_667,
+        333_333,
+        7_000_000,
+    ]
+    node.destroy_node()

@@ -15,6 +15,8 @@ CASES = [
         "control.observer.a_per_s:=0.0",
         "control.observer.a_per_s",
     ),
+    # One sample period (1/15 s) or more would let the previous IMU serve the next sample.
+    ("rov_control.disturbance_observer_node", "imu_tolerance_s:=0.07", "imu_tolerance_s"),
     ("rov_control.nominal_controller_node", "control.cbf_typo:=1.0", "control.cbf_typo"),
     ("rov_control.reference_source_node", "reference.heave_speed_m_s:=-0.06", "heave_speed_m_s"),
     ("rov_sim.simulator_node", "time_mode:=lockstep", "scenario_file"),  # no scenario given
