@@ -413,3 +413,37 @@ def test_observer_takes_the_latest_imu_at_or_before_each_odometry_sample(context
         7_000_000,
     ]
     node.destroy_node()
+
+
+def test_observer_imu_stops_samples_released_after_the_timeout(context: Any) -> None:
+    import time
+
+    from rclpy.parameter import Parameter
+    from rov_control.disturbance_observer_node import DisturbanceObserverNode
+    from rov_msgs_py import conversions
+
+    overrides = [
+        Parameter("use_sim_time", Parameter.Type.BOOL, True),
+        Parameter("sync_timeout_s", Parameter.Type.DOUBLE, 0.05),
+    ]
+    node = DisturbanceObserverNode(context=context, parameter_overrides=overrides)
+    out = _Capture()
+    node._pub = out
+    cbs = _callbacks(node)
+    g = np.array([0.0, 0.0, -9.82])
+    for k in range(3):  # both streams, one IMU per sample
+        _set_clock(cbs, t_ns(k))
+        cbs["/rov/imu"](conversions.imu_to_msg(t_ns(k), np.zeros(3), np.zeros(3), g))
+        cbs["/rov/odometry"](_odom(t_ns(k), -0.1, 0.0))
+        cbs["/rov/wrench"](_wrench(t_ns(k), 0.0))
+    assert len(out.msgs) == 3
+    # The IMU stops: sample 3 waits for the timeout (steady clock), then goes out, finite.
+    _set_clock(cbs, t_ns(3))
+    cbs["/rov/odometry"](_odom(t_ns(3), -0.1, 0.0))
+    assert len(out.msgs) == 3
+    time.sleep(0.06)
+    node._poll()
+    assert [conversions.wrench_from_msg(m)[0] for m in out.msgs] == [t_ns(k) for k in range(4)]
+    assert node.sync.timed_out_count == 1
+    assert all(np.isfinite(conversions.wrench_from_msg(m)[1]).all() for m in out.msgs)
+    node.destroy_node()

@@ -8,8 +8,9 @@ t_{k-1} (zero at the first sample): ``/rov/wrench`` (input ``applied``, default,
 D6) or
 ``/rov/wrench_nominal`` (input ``nominal``, the paper's literal eq. 7). A sample whose inputs do
 not all arrive within ``sync_timeout_s`` (steady wall clock) is processed with the latest values
-and logged (an IMU that stopped: the last IMU, its age in the log line; the filter meanwhile
-flags the late estimate ``estimate_stale``). ``imu_tolerance_s`` must stay below one sample
+and logged (an IMU that stopped: the last IMU, its age in the log line; the safety filter
+meanwhile acts on every sample within its own deadline, docs/interface.md, vehicle driver
+contract). ``imu_tolerance_s`` must stay below one sample
 period: the simulator's sensors stamp the IMU exactly like the odometry, so the previous IMU is
 then never close enough and every sample waits for its own (lockstep stays deterministic).
 Output: ``/rov/disturbance_estimate`` (WrenchStamped, body; surge force = tau_hat, other entries
