@@ -10,9 +10,9 @@ It stands where the simulator and its sensors node stand in a simulated run: it 
 - ``/rov/odometry`` (nav_msgs/Odometry) at ``odometry_rate_hz``: the navigation solution (a
   DVL/EKF on a real vehicle). This is the control rate: every odometry message is one control
   sample t_k, and ``timing.sample_rate_hz`` of the control nodes must equal this rate;
-- ``/rov/imu`` (sensor_msgs/Imu) at ``imu_rate_hz`` (up to 1000 Hz), independent of the
-  odometry: its own ticks, its own stamps. The observer takes, for sample t_k, the latest IMU
-  stamped in [t_k - imu_tolerance_s, t_k];
+- ``/rov/imu`` (sensor_msgs/Imu) at ``imu_rate_hz`` (up to 1000 Hz, at least the odometry
+  rate), independent of the odometry: its own ticks, its own stamps. The observer takes, for
+  sample t_k, the latest IMU stamped in (t_{k-1}, t_k] and not before t_k - imu_tolerance_s;
 
 both stamped with the system clock at the instant of the measurement, and both published a
 random delay in [0, ``jitter_s``] after it (seeded with ``seed``), the way a real driver's

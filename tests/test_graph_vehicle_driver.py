@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -44,6 +45,7 @@ DRIVER = REPO / "scripts" / "example_vehicle_driver.py"
 RUN_S = 12.0
 ODOMETRY_RATE_HZ, IMU_RATE_HZ, JITTER_S = 15.0, 100.0, 0.01
 LATENCY_P99_S = 0.020
+OBSERVER_LOG = "disturbance_observer.log"
 # Flags that no timing can excuse: a sample without current inputs, a rejected or faulty input.
 STALE_FLAGS = ("input_stale", "odometry_stale", "input_fault", "input_rejected", "invalid_input")
 # Flags of the filter's 20 ms deadline (nominal_deadline_s): timing, like the p99 latency.
@@ -234,8 +236,6 @@ def test_control_nodes_meet_the_driver_contract(tmp_path: Path, ros_domain_id: A
     answered = [t for t in stamps[:-2] if t in wrench]
     assert answered == stamps[:-2], f"unanswered samples: {sorted(set(stamps[:-2]) - set(wrench))}"
     # Every command stamped with a sensor stamp (no safe command with a foreign stamp), finite.
-    # (The driver is a new participant: this process may match its writer a few samples after
-    # the control nodes did, so the comparison starts at the first odometry seen here.)
     # At the stop the last messages may reach one reader and not the other: the window ends
     # two samples before the last odometry seen.
     assert {t for t in wrench if stamps[0] <= t <= stamps[-3]} <= set(odom)
@@ -261,8 +261,13 @@ def test_control_nodes_meet_the_driver_contract(tmp_path: Path, ros_domain_id: A
         timing += [f"{flag} on {n} samples"] if n else []
     for label in ("u_nom", "u_safe", "gamma"):
         assert all(math.isfinite(s[label]) for s in states), label
-    # The observer found an IMU within the tolerance for every sample.
-    assert "within the timeout" not in logs["disturbance_observer.log"]
+    # The observer found an IMU within the tolerance for every sample of the window (its log
+    # names the stamp of a sample it had to release without one).
+    timed_out = [
+        int(m.group(1))
+        for m in re.finditer(r"sample (\d+) ns: no (.*) within the timeout", logs[OBSERVER_LOG])
+    ]
+    assert not [t for t in timed_out if t >= start_ns], timed_out
 
     # Reference: its time origin is the first odometry stamp, so the first reference is the
     # start reference (20 m), not the end of a climb 1.8e9 s old (5 m), and it climbs at

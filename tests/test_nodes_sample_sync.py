@@ -381,21 +381,46 @@ def test_imu_stragglers_late_rejected_and_stale_duplicates() -> None:
     sync.add("imu", t(10) - 5 * MS, "a", 0)
     sync.add("odom", t(10), 10, 0)
     assert sync.poll(0)[0].values["imu"] == "a"
-    # At or before (t_10 - tolerance): no later sample can pick it.
-    r = sync.add("imu", t(10) - TOL_NS, "old", 0)
-    assert not r.accepted and r.reason == "late"
-    # Within the tolerance of t_10 but older than the kept one: accepted, then pruned.
-    assert sync.add("imu", t(10) - 8 * MS, "older", 0).accepted
-    assert sync.buffered_count("imu") == 1
-    # Newer than the kept one, still before t_10 (it was in flight): it replaces it.
-    assert sync.add("imu", t(10) - 1 * MS, "newer", 0).accepted
-    assert sync.buffered_count("imu") == 1
-    assert sync.add("imu", t(10) - 1 * MS, "again", 0).reason == "duplicate"
+    # At or before the released t_10: no later sample can pick it (each picks after its own
+    # previous odometry stamp), so it is late, like a matched message.
+    for stamp in (t(10) - TOL_NS, t(10) - 1 * MS, t(10)):
+        r = sync.add("imu", stamp, "old", 0)
+        assert not r.accepted and r.reason == "late"
+    assert sync.buffered_count("imu") == 1  # "a", the fallback of a sample that times out
     # Out-of-order IMU stamps ahead of the key are fine: the choice is by stamp.
     sync.add("imu", t(11) - 2 * MS, "b", 0)
     sync.add("imu", t(11) - 9 * MS, "c", 0)
+    assert sync.add("imu", t(11) - 2 * MS, "again", 0).reason == "duplicate"
     sync.add("odom", t(11), 11, 0)
     assert sync.poll(0)[0].values["imu"] == "b"
+
+
+def test_imu_stamped_like_jittered_odometry_waits_for_its_own() -> None:
+    # The simulator's sensors in realtime: IMU and odometry share the stamp of a timer that can
+    # fire late, so two samples may be only 20 ms apart, well within the tolerance. The IMU of
+    # sample k-1 is still never taken for sample k (it is not after t_{k-1}).
+    sync = imu_sync()
+    stamps = [0, 90 * MS, 110 * MS, 200 * MS, 215 * MS]
+    for k, tk in enumerate(stamps):
+        sync.add("odom", tk, k, 0)  # the odometry first, its IMU right behind it
+        assert sync.poll(0) == []
+        sync.add("imu", tk, k, 0)
+        (s,) = sync.poll(0)
+        assert s.complete and s.values["imu"] == k and s.stamps["imu"] == tk
+    assert sync.timed_out_count == 0
+
+
+def test_imu_slower_than_the_odometry_leaves_samples_without_one() -> None:
+    # One IMU at 10 ms serves sample t_1 = 20 ms; sample t_2 = 40 ms (30 ms later than it, within
+    # the tolerance) may not reuse it: it waits and times out with it as the latest.
+    sync = imu_sync()
+    sync.add("imu", 10 * MS, "i", 0)
+    sync.add("odom", 20 * MS, 1, 0)
+    assert sync.poll(0)[0].values["imu"] == "i"
+    sync.add("odom", 40 * MS, 2, 0)
+    assert sync.poll(TIMEOUT_NS - 1) == []
+    (s,) = sync.poll(TIMEOUT_NS)
+    assert s.missing == ("imu",) and s.values["imu"] == "i"
 
 
 def test_imu_future_stamp_rejected_against_the_clock() -> None:

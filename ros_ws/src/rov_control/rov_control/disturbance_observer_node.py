@@ -2,7 +2,8 @@
 
 Inputs (:mod:`rov_msgs_py.sample_sync`): ``/rov/odometry`` stamped t_k defines the sample; the
 IMU is an independent stream at its own rate (a real driver: 100-1000 Hz, its own stamps): the
-latest ``/rov/imu`` stamped in [t_k - ``imu_tolerance_s``, t_k] (never one stamped after t_k);
+latest ``/rov/imu`` stamped in (t_{k-1}, t_k] and not before t_k - ``imu_tolerance_s`` (never one
+stamped after t_k, never the one of the previous sample);
 and the surge command that acted over (t_{k-1}, t_k], i.e. the wrench stamped
 t_{k-1} (zero at the first sample): ``/rov/wrench`` (input ``applied``, default, docs/decisions.md
 D6) or
@@ -10,9 +11,9 @@ D6) or
 not all arrive within ``sync_timeout_s`` (steady wall clock) is processed with the latest values
 and logged (an IMU that stopped: the last IMU, its age in the log line; the safety filter
 meanwhile acts on every sample within its own deadline, docs/interface.md, vehicle driver
-contract). ``imu_tolerance_s`` must stay below one sample
-period: the simulator's sensors stamp the IMU exactly like the odometry, so the previous IMU is
-then never close enough and every sample waits for its own (lockstep stays deterministic).
+contract). ``imu_tolerance_s`` must stay below one sample period. With the simulator's sensors
+(IMU stamped exactly like the odometry) every sample waits for its own IMU, so lockstep stays
+deterministic.
 Output: ``/rov/disturbance_estimate`` (WrenchStamped, body; surge force = tau_hat, other entries
 0) stamped t_k.
 
@@ -54,8 +55,9 @@ from rov_control.observer import ObserverParams
 from rov_control.surge_model import SurgeModelParams
 
 NODE_NAME = "disturbance_observer"
-# Below the simulator's 1/15 s sensor period (see the module docstring) and above the jitter of a
-# 100 Hz IMU (10 ms period plus a few ms of stamp/transport jitter).
+# The oldest IMU a sample may use: above a 100 Hz IMU's period plus a few ms of stamp/transport
+# jitter, below one 15 Hz sample period. The window never reaches before the previous sample
+# anyway; the tolerance bounds the IMU's age after a gap in the odometry.
 IMU_TOLERANCE_S = 0.05
 
 
@@ -160,6 +162,10 @@ class DisturbanceObserverNode(Node):
             self.get_logger().warning(f"{channel}: {exc}", throttle_duration_sec=1.0)
             return
         result = self.sync.add(channel, t_ns, value, time.monotonic_ns(), self.clock.stamp_ns())
+        if not result.accepted and channel == "imu" and result.reason == "late":
+            # An independent IMU stream: a message measured before a sample that was already
+            # processed (transport jitter) is normal, not a fault; counted in sync.rejected.
+            return
         if not result.accepted:
             self.get_logger().warning(
                 f"{channel}: stamp {t_ns} ns rejected ({result.reason})", throttle_duration_sec=1.0

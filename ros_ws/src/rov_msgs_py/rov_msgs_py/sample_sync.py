@@ -13,12 +13,17 @@ ROS:
   first sample uses a given initial value (the vehicle starts with zero thrust);
 - *approximate* channels are independent streams at their own rate (``/rov/imu`` from a real
   driver at 100-1000 Hz, never stamped like the odometry): sample t_k takes the latest message
-  stamped in [t_k - tolerance, t_k]. A message stamped after t_k is never used for t_k but is
-  kept for the later samples; once t_k is released only the newest message at or before t_k is
-  kept (the only one of them a later sample can still pick), so memory stays bounded at any
-  rate. With a tolerance below the key period, a stream stamped exactly like the key (the
-  simulator's sensors node) can only ever match its own sample: the previous one is a whole
-  period old, so the sample waits for the exact stamp and the choice is deterministic.
+  stamped in (t_{k-1}, t_k] and not older than t_k - tolerance, where t_{k-1} is the previous
+  key stamp (none for the first sample). A message stamped after t_k is never used for t_k but
+  is kept for the later samples; a message stamped at or before the last released sample can
+  serve no later one and is rejected as late, like a matched message; once t_k is released
+  only the newest message at or before t_k is kept (the "latest" of a timed-out sample), so
+  memory stays bounded at any rate. The lower end t_{k-1} makes a stream stamped exactly like
+  the key (the simulator's sensors node, lockstep and realtime) match only its own sample,
+  whatever the spacing of the stamps: the sample waits for the exact stamp, so lockstep stays
+  deterministic, and a jittered realtime timer (two stamps less than the tolerance apart)
+  cannot hand sample k the IMU of sample k-1. It also means every sample gets a measurement
+  taken after the previous one: the stream must run at least at the key rate.
   Latest-at-or-before rather than an average over the window: it is released the moment one
   qualifying message is there (an average would have to wait for the window to close, up to
   one stream period of extra latency), it never looks into the future of t_k, and it is the
@@ -118,9 +123,7 @@ class StampSynchronizer:
       after ``expiry_ns`` (default ``timeout_ns``) if no key message with its stamp arrived;
     - an approximate channel (``approximate``: name -> tolerance in ns) holds at most
       ``max_buffered`` messages (the oldest goes first: at 1 kHz the newest are the ones the
-      next key sample needs); a message stamped at or before (last released - tolerance) can
-      serve no later sample and is rejected as late, like a matched message for a released
-      sample.
+      next key sample needs).
     """
 
     def __init__(
@@ -274,21 +277,15 @@ class StampSynchronizer:
         floor = self._last_released_ns
         tolerance = self.approximate.get(channel)
         if floor is not None:
-            if tolerance is not None:
-                # Any later sample t > floor picks from [t - tolerance, t]: older is useless.
-                too_old = stamp_ns <= floor - tolerance
-            elif channel in self._lagged_set:
-                too_old = stamp_ns < floor
-            else:
-                too_old = stamp_ns <= floor
+            # An approximate message at or before the last released sample is useless too: every
+            # later sample picks from after its own previous key stamp, >= that release.
+            too_old = stamp_ns < floor if channel in self._lagged_set else stamp_ns <= floor
             if too_old:
                 return self._reject(REJECT_LATE)
         if stamp_ns in ch.by_stamp:
             return self._reject(REJECT_DUPLICATE)
         ch.by_stamp[stamp_ns] = (value, int(now_ns))
         if tolerance is not None:
-            # A straggler at or before the last release only survives if it is the newest there.
-            self._prune(ch)
             while len(ch.by_stamp) > self.max_buffered:
                 del ch.by_stamp[min(ch.by_stamp)]
                 self.expired_count += 1
@@ -320,18 +317,20 @@ class StampSynchronizer:
             return pending.prev_key_stamp_ns
         return pending.stamp_ns
 
-    def _approximate_stamp(self, name: str, ch: _Channel, stamp_ns: int) -> int | None:
-        """Stamp of the message an approximate channel gives sample ``stamp_ns``: the latest in
-        [stamp_ns - tolerance, stamp_ns], None when there is none (yet)."""
-        lo = stamp_ns - self.approximate[name]
-        window = [s for s in ch.by_stamp if lo <= s <= stamp_ns]
+    def _approximate_stamp(self, name: str, ch: _Channel, pending: _Pending) -> int | None:
+        """Stamp of the message an approximate channel gives a pending sample t_k: the latest
+        in (t_{k-1}, t_k] and >= t_k - tolerance; None when there is none (yet)."""
+        t_k = pending.stamp_ns
+        lo = t_k - self.approximate[name]
+        prev = pending.prev_key_stamp_ns
+        window = [s for s in ch.by_stamp if lo <= s <= t_k and (prev is None or s > prev)]
         return max(window) if window else None
 
     def _missing(self, pending: _Pending) -> tuple[str, ...]:
         missing = []
         for name, ch in self._channels.items():
             if name in self.approximate:
-                if self._approximate_stamp(name, ch, pending.stamp_ns) is None:
+                if self._approximate_stamp(name, ch, pending) is None:
                     missing.append(name)
                 continue
             stamp = self._needed_stamp(name, pending)
@@ -347,8 +346,9 @@ class StampSynchronizer:
         used: dict[str, int | None] = {self.key: pending.stamp_ns}
         for name, ch in self._channels.items():
             stamp = self._needed_stamp(name, pending)
-            if name in missing or name in self.approximate:
-                # Approximate and complete: the latest at or before t_k is the one in the window.
+            if name in self.approximate and name not in missing:
+                used[name] = self._approximate_stamp(name, ch, pending)
+            elif name in missing:
                 used[name] = self._latest_stamp_not_after(ch, pending.stamp_ns)
             elif stamp is None:
                 used[name] = None
