@@ -8,16 +8,16 @@ own system-clock stamps, each message delayed by a seeded random 0-10 ms. The te
 records the arrival of every /rov/odometry, /rov/wrench, /rov/cbf/state and /rov/reference on
 one steady clock and checks:
 
-- every odometry sample is answered, no stale flag in /rov/cbf/state (input_stale,
-  odometry_stale, input_fault, input_rejected, invalid_input), no NaN, and the observer never
-  timed out waiting for an IMU;
+- every odometry sample is answered, no odometry_stale / input_fault / input_rejected /
+  invalid_input in /rov/cbf/state, no NaN, and the observer never timed out waiting for an IMU;
 - the reference starts at the start reference (depth 20 m), not 15 m away at the end of the climb
   (the driver's stamps are ~1.8e9 s of system time), and climbs at 0.06 m/s from there;
 - latency (the one timed assertion, an explicit requirement of issue 10): arrival of /rov/wrench
-  stamped t minus arrival of /rov/odometry stamped t, p99 under 20 ms, and no nominal_late /
-  estimate_stale (the filter's 20 ms deadline); p50 / p99 are printed. When the machine was
-  oversubscribed during the run (1-min load average above the core count: other sessions on
-  the same two cores) a miss is reported as a skip with the numbers instead of a failure.
+  stamped t minus arrival of /rov/odometry stamped t, p99 under 20 ms, and no input_stale /
+  nominal_late / estimate_stale (the filter's 20 ms deadline); p50 / p99 are printed. When the
+  machine was oversubscribed during the run (1-min load average above the core count: other
+  sessions on the same two cores) a miss is reported as a skip with the numbers instead of a
+  failure, but the deadline flags must still stay under 5 % of the samples.
 """
 
 from __future__ import annotations
@@ -46,10 +46,14 @@ RUN_S = 12.0
 ODOMETRY_RATE_HZ, IMU_RATE_HZ, JITTER_S = 15.0, 100.0, 0.01
 LATENCY_P99_S = 0.020
 OBSERVER_LOG = "disturbance_observer.log"
-# Flags that no timing can excuse: a sample without current inputs, a rejected or faulty input.
-STALE_FLAGS = ("input_stale", "odometry_stale", "input_fault", "input_rejected", "invalid_input")
-# Flags of the filter's 20 ms deadline (nominal_deadline_s): timing, like the p99 latency.
-DEADLINE_FLAGS = ("nominal_late", "estimate_stale")
+# Flags that no timing can excuse: no odometry, a rejected or faulty input.
+STALE_FLAGS = ("odometry_stale", "input_fault", "input_rejected", "invalid_input")
+# Flags of the filter's 20 ms deadline (nominal_deadline_s; input_stale = nominal_late or
+# estimate_stale): timing, like the p99 latency. Even on an oversubscribed machine they stay
+# rare: the defect this test guards against (odometry and IMU paired on identical stamps only)
+# flagged every other sample.
+DEADLINE_FLAGS = ("input_stale", "nominal_late", "estimate_stale")
+DEADLINE_FLAG_FRACTION_MAX = 0.05
 # Internal topics of the chain and (publishers, subscribers) it needs before the driver starts.
 CHAIN_ENDPOINTS = {
     topics.ROV_REFERENCE: (1, 1),
@@ -130,10 +134,10 @@ class _Probe:
             self.references.append((r.t_ns, r.eta_ref))
 
     def first_clean_stamp(self) -> int | None:
-        """Stamp [ns] of the first filter state without any flag of STALE_FLAGS, or None."""
+        """Stamp [ns] of the first filter state without any stale or deadline flag, or None."""
         with self.lock:
             for st in self.states:
-                if not any(st[f] == 1.0 for f in STALE_FLAGS):
+                if not any(st[f] == 1.0 for f in (*STALE_FLAGS, *DEADLINE_FLAGS)):
                     return round(st["stamp_s"] * 1e9)
         return None
 
@@ -258,6 +262,7 @@ def test_control_nodes_meet_the_driver_contract(tmp_path: Path, ros_domain_id: A
     )
     for flag in DEADLINE_FLAGS:
         n = sum(s[flag] == 1.0 for s in states)
+        assert n <= DEADLINE_FLAG_FRACTION_MAX * len(states), f"{flag} on {n}/{len(states)}"
         timing += [f"{flag} on {n} samples"] if n else []
     for label in ("u_nom", "u_safe", "gamma"):
         assert all(math.isfinite(s[label]) for s in states), label
