@@ -85,6 +85,7 @@ GRAPH_MODULES = {
     "test_graph_node_shutdown",
     "test_graph_namespaces",
     "test_graph_introspection",
+    "test_graph_vehicle_driver",
 }
 SLOW_MODULES = {"test_closed_loop_paper", "test_compare_filters", "test_sweep"}
 

@@ -1,16 +1,24 @@
 """disturbance_observer node: eq. (7) on the sensor samples (docs/decisions.md, topics, 6.6-6.8).
 
-Inputs, paired by stamp (:mod:`rov_msgs_py.sample_sync`): ``/rov/odometry`` and ``/rov/imu``
-stamped t_k, and the surge command that acted over (t_{k-1}, t_k], i.e. the wrench stamped
+Inputs (:mod:`rov_msgs_py.sample_sync`): ``/rov/odometry`` stamped t_k defines the sample; the
+IMU is an independent stream at its own rate (a real driver: 100-1000 Hz, its own stamps): the
+latest ``/rov/imu`` stamped in (t_{k-1}, t_k] and not before t_k - ``imu_tolerance_s`` (never one
+stamped after t_k, never the one of the previous sample);
+and the surge command that acted over (t_{k-1}, t_k], i.e. the wrench stamped
 t_{k-1} (zero at the first sample): ``/rov/wrench`` (input ``applied``, default, docs/decisions.md
 D6) or
 ``/rov/wrench_nominal`` (input ``nominal``, the paper's literal eq. 7). A sample whose inputs do
 not all arrive within ``sync_timeout_s`` (steady wall clock) is processed with the latest values
-and logged. Output: ``/rov/disturbance_estimate`` (WrenchStamped, body; surge force = tau_hat,
-other entries 0) stamped t_k.
+and logged (an IMU that stopped: the last IMU, its age in the log line; the safety filter
+meanwhile acts on every sample within its own deadline, docs/interface.md, vehicle driver
+contract). ``imu_tolerance_s`` must stay below one sample period. With the simulator's sensors
+(IMU stamped exactly like the odometry) every sample waits for its own IMU, so lockstep stays
+deterministic.
+Output: ``/rov/disturbance_estimate`` (WrenchStamped, body; surge force = tau_hat, other entries
+0) stamped t_k.
 
 Parameters: ``control.observer.*``, ``control.surge_model.*``, ``environment.gravity_m_s2``,
-``timing.sample_rate_hz`` (as in the scenario) and ``sync_timeout_s``.
+``timing.sample_rate_hz`` (as in the scenario), ``sync_timeout_s`` and ``imu_tolerance_s``.
 """
 
 from __future__ import annotations
@@ -31,6 +39,7 @@ from rov_msgs_py.node_health import NodeDiagnostics
 from rov_msgs_py.node_io import ReceiverClock, lean_publisher, lean_subscription
 from rov_msgs_py.node_parameters import (
     build,
+    check_non_negative,
     check_period_s,
     check_positive,
     declare_stamp_checks,
@@ -54,6 +63,19 @@ HEALTH_CONDITIONS: dict[str, Condition] = {
     "observer_degraded": Condition(WARN, "observer status not ok: estimate held"),
 }
 
+# The oldest IMU a sample may use: above a 100 Hz IMU's period plus a few ms of stamp/transport
+# jitter, below one 15 Hz sample period. The window never reaches before the previous sample
+# anyway; the tolerance bounds the IMU's age after a gap in the odometry.
+IMU_TOLERANCE_S = 0.05
+
+
+def check_below_period(value: Any, period_s: float) -> float:
+    """imu_tolerance_s: a finite number in [0, period_s)."""
+    v = check_non_negative(value)
+    if v >= period_s:
+        raise ValueError(f"must be >= 0 and < one sample period ({period_s:.6g} s)")
+    return v
+
 
 class DisturbanceObserverNode(Node):
     def __init__(self, **kwargs: Any) -> None:
@@ -76,6 +98,15 @@ class DisturbanceObserverNode(Node):
             "sync_timeout_s",
             "wall-clock wait for a complete sample before using the latest inputs [s]",
         )
+        period_s = 1.0 / rate
+        imu_tolerance = declare_value(
+            self,
+            "imu_tolerance_s",
+            IMU_TOLERANCE_S if IMU_TOLERANCE_S < period_s else 0.5 * period_s,
+            "the IMU of sample t_k is the latest stamped in [t_k - this, t_k] [s] (default "
+            f"{IMU_TOLERANCE_S} s; allowed: >= 0 and below one sample period)",
+            lambda v: check_below_period(v, period_s),
+        )
         future_tol_ns, window_ns = declare_stamp_checks(self, rate)
         self.clock = ReceiverClock(self)
         control = build("control", ControlParams.from_dict, tree.get("control", {}), g)
@@ -87,7 +118,7 @@ class DisturbanceObserverNode(Node):
         )
         self.sync = StampSynchronizer(
             key="odometry",
-            matched=("imu",),
+            approximate={"imu": stamps.seconds_to_ns(imu_tolerance)},
             lagged=("wrench",),
             lagged_initial={"wrench": np.zeros(6)},
             timeout_ns=stamps.seconds_to_ns(timeout),
@@ -147,6 +178,10 @@ class DisturbanceObserverNode(Node):
             self.health.reject(channel, "unconvertible")
             return
         result = self.sync.add(channel, t_ns, value, time.monotonic_ns(), self.clock.stamp_ns())
+        if not result.accepted and channel == "imu" and result.reason == "late":
+            # An independent IMU stream: a message measured before a sample that was already
+            # processed (transport jitter) is normal, not a fault; counted in sync.rejected.
+            return
         if not result.accepted:
             self.get_logger().warning(
                 f"{channel}: stamp {t_ns} ns rejected ({result.reason})", throttle_duration_sec=1.0
@@ -180,9 +215,15 @@ class DisturbanceObserverNode(Node):
             self.stage.update_params(changed)
         self.diagnostics.set("inputs_late", bool(sample.missing))
         if sample.missing:
+            imu_stamp = sample.stamps.get("imu")
+            age = (
+                f" (latest imu {(sample.stamp_ns - imu_stamp) * 1e-9:.3f} s older)"
+                if "imu" in sample.missing and imu_stamp is not None
+                else ""
+            )
             self.get_logger().warning(
                 f"sample {sample.stamp_ns} ns: no {', '.join(sample.missing)} within the timeout;"
-                " using the latest",
+                f" using the latest{age}",
                 throttle_duration_sec=1.0,
             )
         odom = sample.values["odometry"]
