@@ -12,6 +12,14 @@ from .node_parameters import EXIT_CONFIG_ERROR
 # read-only and fixed at start, and six services per node are six more entities in every wait).
 PARAMETER_SERVICES_ENV = "ROV_PARAMETER_SERVICES"
 PROFILE_ENV = "ROV_PROFILE_DIR"
+# Environment switch for the executor of a node process (``run_node``): "events" or "single".
+EXECUTOR_ENV = "ROV_EXECUTOR"
+EXECUTORS = ("events", "single")
+DEFAULT_EXECUTOR = "events"
+# rclpy 7.1's EventsExecutor.spin() (no timeout) neither delivers a message nor returns on SIGINT
+# (docs/executors.md): every EventsExecutor here is driven by spin_once with this bound, which
+# only limits how late a stop is noticed; it costs no wake-up while callbacks arrive.
+EVENTS_SPIN_ONCE_S = 0.5
 
 
 def node_options(**kwargs: Any) -> dict[str, Any]:
@@ -50,6 +58,42 @@ def _stop_profiler(profiler: Any, name: str) -> None:
     profiler.dump_stats(out)
 
 
+def make_executor(kind: str | None = None) -> Any:
+    """The executor of a node process: ``kind`` or ``$ROV_EXECUTOR`` (default "events").
+
+    "events" is ``rclpy.experimental.EventsExecutor`` (no wait set: the middleware pushes each
+    event into a queue), "single" the ``SingleThreadedExecutor`` (rebuilds its wait set on every
+    wake-up, in Python). See docs/executors.md for the measurements behind the default.
+    """
+    import os
+
+    kind = kind or os.environ.get(EXECUTOR_ENV) or DEFAULT_EXECUTOR
+    if kind not in EXECUTORS:
+        raise ValueError(f"{EXECUTOR_ENV} = {kind!r}: must be one of {EXECUTORS}")
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor()
+    from rclpy.executors import SingleThreadedExecutor
+
+    return SingleThreadedExecutor()
+
+
+def needs_message_info(node: Any) -> bool:
+    """True if a subscription of ``node`` takes (msg, MessageInfo): rclpy 7.1.5's EventsExecutor
+    raises ``SystemError: null argument to internal routine`` on such a callback
+    (docs/executors.md), so that node keeps the SingleThreadedExecutor."""
+    from rclpy.subscription import Subscription
+
+    return any(
+        s._callback_type == Subscription.CallbackType.WithMessageInfo for s in node.subscriptions
+    )
+
+
+def is_events_executor(executor: Any) -> bool:
+    return type(executor).__name__ == "EventsExecutor"
+
+
 def spin_until_done(executor: Any, future: Any) -> None:
     """Spin ``executor`` until ``future`` is done (or the context shuts down), in bounded memory.
 
@@ -60,10 +104,19 @@ def spin_until_done(executor: Any, future: Any) -> None:
     the wrench subscription) grows by ~20 KB/s for its whole life (issue 8, item 7). Here the
     wake-up callback is registered once, and the loop checks the future after each callback.
     """
+    import rclpy
+
+    events = is_events_executor(executor)
+    # The EventsExecutor has no ``context`` attribute: it runs on the default one.
+    context = rclpy.get_default_context() if events else executor.context
+    timeout = EVENTS_SPIN_ONCE_S if events else None
+    if future is None:  # spin until shutdown (SIGINT / SIGTERM)
+        while context.ok():
+            executor.spin_once(timeout_sec=timeout)
+        return
     future.add_done_callback(lambda _f: executor.wake())
-    context = executor.context
     while context.ok() and not future.done() and not future.cancelled():
-        executor.spin_once(timeout_sec=None)
+        executor.spin_once(timeout_sec=timeout)
 
 
 def run_node(
@@ -71,13 +124,14 @@ def run_node(
 ) -> int:
     """Init rclpy, build the node, spin until it is done or interrupted; return the exit code.
 
-    A :class:`ConfigError` (or ValueError) raised while the node is built is logged as an error
+    The executor is :func:`make_executor`'s (``$ROV_EXECUTOR``). A :class:`ConfigError` (or
+    ValueError) raised while the node is built is logged as an error
     naming the parameter and gives exit code 2. A node ends the spin by completing its
     ``done_future`` (an ``rclpy.task.Future``) and chooses its code with ``exit_code`` (default
     0); without one it spins until shutdown (SIGINT / SIGTERM).
     """
     import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.executors import ExternalShutdownException
 
     rclpy.init(args=list(args) if args is not None else sys.argv)
     node = None
@@ -90,17 +144,13 @@ def run_node(
             rclpy.logging.get_logger(name).error(msg)
             print(f"[{name}] ERROR: {msg}", file=sys.stderr, flush=True)
             return EXIT_CONFIG_ERROR
-        executor = SingleThreadedExecutor()
+        executor = make_executor("single" if needs_message_info(node) else None)
         executor.add_node(node)
         profiler = _start_profiler()
         try:
-            # Block in the wait until work arrives (no periodic wake-ups of our own); a node that
-            # ends by itself completes its ``done_future``.
-            done = getattr(node, "done_future", None)
-            if done is None:
-                executor.spin()
-            else:
-                spin_until_done(executor, done)
+            # Block until work arrives (no periodic wake-ups of our own but the events
+            # executor's stop check); a node that ends by itself completes its ``done_future``.
+            spin_until_done(executor, getattr(node, "done_future", None))
         finally:
             _stop_profiler(profiler, name)
         code = int(getattr(node, "exit_code", 0))
