@@ -36,6 +36,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument(
         "--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: a free random one)"
     )
+    p.add_argument(
+        "--compose",
+        action="store_true",
+        help="run the six nodes besides the recorder in ONE process on one EventsExecutor"
+        " (default: one process per node, for realtime and fault isolation)",
+    )
     p.add_argument("--no-figures", action="store_true", help="skip the PNGs")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     args = p.parse_args(argv)
@@ -66,6 +72,7 @@ def main(argv: list[str] | None = None) -> int:
             duration_s=args.duration_s,
             domain_id=args.domain_id,
             progress=not args.quiet,
+            compose=args.compose,
         )
     except (ValueError, FileExistsError, FileNotFoundError) as exc:  # a user error: one line
         print(f"run_scenario: {cli.one_line(exc)}", file=sys.stderr)
@@ -79,6 +86,8 @@ def main(argv: list[str] | None = None) -> int:
             f"  {name:<11} exit {result.exit_codes[name]!s:>4}  cpu {cpu['total_s']:7.2f} s",
             file=sys.stderr,
         )
+    for name, cpu_s in result.cpu_callbacks.items():  # --compose: inside the composed process
+        print(f"    {name:<20} callbacks cpu {cpu_s:7.2f} s", file=sys.stderr)
     summary, processed = write_run_outputs(
         result, out, runner=f"graph_{args.mode}", figures=not args.no_figures
     )

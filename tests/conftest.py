@@ -68,6 +68,7 @@ _used_domains: set[int] = {int(os.environ["ROS_DOMAIN_ID"])}
 # other test module is the fast unit tier.
 GRAPH_MODULES = {
     "test_graph_e2e",
+    "test_graph_compose",
     "test_graph_faults",
     "test_graph_faults_realtime",
     "test_graph_realtime",

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 import signal
 import sys
@@ -14,6 +15,7 @@ from typing import Any
 
 from rov_msgs_py import topics, wiring
 
+from rov_bringup import composition
 from rov_bringup.monitor import GraphMonitor
 from rov_bringup.params_files import (
     TIME_MODES,
@@ -97,6 +99,10 @@ class GraphRunResult:
     # started; None before), "detail"}; ``failures`` holds the same as text.
     node_failures: list[dict[str, Any]] = field(default_factory=list)
     interrupted_by: str | None = None  # "SIGINT" | "SIGTERM" when the launcher was stopped
+    composed: bool = False
+    # --compose: CPU seconds in each composed node's callbacks (rov_bringup.composition), and
+    # the composed process's remainder under "executor" (executor + middleware); {} otherwise.
+    cpu_callbacks: dict[str, float] = field(default_factory=dict)
 
 
 @dataclass
@@ -134,6 +140,7 @@ def run_graph(
     allowed_exits: Iterable[str] = (),
     extra_args: Mapping[str, Sequence[str]] | None = None,
     watchdog_samples: int | None = 15,
+    compose: bool = False,
 ) -> GraphRunResult:
     """Run the whole graph once: params, processes, matching, simulation, clean stop.
 
@@ -150,6 +157,11 @@ def run_graph(
     (:data:`NODE_OUTPUTS`) is silent for ``watchdog_samples`` sample periods while all its inputs
     deliver is one too (recorded once per silence, the run goes on; None disables it). SIGINT
     and SIGTERM to the launcher both stop the graph cleanly.
+
+    ``compose``: the six nodes other than the recorder run in ONE process on one EventsExecutor
+    (:mod:`rov_bringup.composition`, named ``composed`` in the logs, exit codes and CPU); it
+    ends when the simulator does. The recorder stays its own process. A node of the composed
+    process cannot die alone: its failure is the process's.
     """
     if mode not in TIME_MODES:
         raise ValueError(f"mode = {mode!r}: must be one of {TIME_MODES}")
@@ -162,6 +174,9 @@ def run_graph(
     params = node_parameters(scenario, scenario_file.resolve(), mode, bag_dir.resolve(), overrides)
     params_dir = out / "params"
     files = {n: write_params_file(params_dir / f"{n}.yaml", p) for n, p in params.items()}
+    # The process that carries the simulator (and with it the end of the run).
+    sim_name = composition.PROCESS_NAME if compose else "simulator"
+    cpu_file = out / "logs" / f"{composition.PROCESS_NAME}_cpu.json"
     extra = dict(extra_processes or {})
     for name, (_module, p) in extra.items():
         files[name] = write_params_file(params_dir / f"{name}.yaml", p)
@@ -210,7 +225,7 @@ def run_graph(
         dead = [
             n
             for n, p in group.nodes.items()
-            if not p.alive and not p.stopped_by_launcher and n not in allowed and n != "simulator"
+            if not p.alive and not p.stopped_by_launcher and n not in allowed and n != sim_name
         ]
         for n in dead:
             if n not in reported_dead:
@@ -231,7 +246,8 @@ def run_graph(
         if t0 is None or now - t0 < limit or (monitor is not None and monitor.snapshot().status):
             return  # before sample 0 (start-up wait), or the simulator has finished
         for node, out_topic in NODE_OUTPUTS.items():
-            if node in allowed or not group.nodes.get(node) or not group.nodes[node].alive:
+            proc = group.nodes.get(sim_name if compose else node)
+            if node in allowed or not proc or not proc.alive:
                 continue
             count, last = arrivals.get(out_topic, (0, 0.0))
             if count == 0 and now - t0 < 30.0:
@@ -258,19 +274,35 @@ def run_graph(
         if supervise:
             watched = set(NODE_OUTPUTS.values()) | {t for ts in inputs_of.values() for t in ts}
             monitor.watch(sorted(watched))
+        composed = [n for n in wiring.GRAPH_NODES if compose and n in composition.COMPOSABLE]
         for name in wiring.GRAPH_NODES:
-            if name != "simulator":
+            if name != "simulator" and name not in composed:
                 group.start(name, wiring.NODE_MODULES[name], files[name])
         for name, (module, _p) in extra.items():
             group.start(name, module, files[name], (extra_args or {}).get(name, ()))
-        counts = wiring.endpoint_counts(scenario.wiring, without=("simulator",))
+        if compose:
+            # The simulator is built with the others and waits for the whole graph (the
+            # recorder's subscriptions included) before sample 0, as it does on its own.
+            group.start(
+                sim_name,
+                composition.MODULE,
+                None,
+                [
+                    *(f"--node={n}={files[n]}" for n in composed),
+                    f"--cpu-report={cpu_file}",
+                ],
+            )
+            counts = wiring.endpoint_counts(scenario.wiring)
+        else:
+            counts = wiring.endpoint_counts(scenario.wiring, without=("simulator",))
         pubs = {topic: p for topic, (p, _s) in counts.items() if p}
         subs = {topic: s for topic, (_p, s) in counts.items() if s}
         ok, missing = monitor.wait_for(pubs, subs, startup_timeout_s, alive=dead_early)
         if not ok:
             failures.append(f"graph not matched within {startup_timeout_s} s: {missing}")
             raise _Interrupted
-        group.start("simulator", wiring.NODE_MODULES["simulator"], files["simulator"])
+        if not compose:
+            group.start("simulator", wiring.NODE_MODULES["simulator"], files["simulator"])
         sim_started = time.monotonic()
         first_clock: float | None = None
         tty = sys.stderr.isatty()
@@ -286,7 +318,7 @@ def run_graph(
                 raise _Interrupted
             if supervise:
                 watchdog(monitor.arrivals())
-            sim = group.nodes["simulator"]
+            sim = group.nodes[sim_name]
             snap = monitor.snapshot()
             if mode == "lockstep":
                 t_sim = max(snap.clock_ns, 0) * 1e-9
@@ -316,8 +348,8 @@ def run_graph(
                 sim_ended = sim.exited_wall
                 if sim.returncode != 0:
                     failures.append(f"simulator exited with code {sim.returncode}")
-                    why = (snap.status or {}).get("error") or "see logs/simulator.log"
-                    node_failed("simulator", "exit_code", f"exit code {sim.returncode}: {why}")
+                    why = (snap.status or {}).get("error") or f"see logs/{sim_name}.log"
+                    node_failed(sim_name, "exit_code", f"exit code {sim.returncode}: {why}")
                 break
             if time.monotonic() - sim_started > cap:
                 failures.append(f"run exceeded {cap:.0f} s wall")
@@ -358,6 +390,10 @@ def run_graph(
             node_failed(
                 "recorder", "exit_code", f"exited with code {rec.returncode}", rec.exited_wall
             )
+    cpu_callbacks: dict[str, float] = {}
+    if compose and cpu_file.is_file():
+        report = json.loads(cpu_file.read_text())
+        cpu_callbacks = {**report["callback_cpu_s"], "executor": report["executor_cpu_s"]}
     return GraphRunResult(
         out_dir=out,
         bag_dir=bag_dir,
@@ -375,4 +411,6 @@ def run_graph(
         else sim_ended - sim_started,
         node_failures=node_failures,
         interrupted_by=signal.Signals(stop_by[0]).name if stop_by else None,
+        composed=compose,
+        cpu_callbacks=cpu_callbacks,
     )
