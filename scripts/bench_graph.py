@@ -4,18 +4,24 @@
     bench_graph.py [--scenario scenarios/paper.yaml] [--lockstep-s 60] [--realtime-s 20]
                    [--out DIR]
 
-1. Lockstep: the scenario through the whole graph for ``--lockstep-s`` simulated seconds (the
-   paper's case is 250 s; 60 s by default to keep the benchmark short). Realtime factor =
-   simulated seconds / wall seconds as the simulator measures it (first sample to last).
+1. Lockstep, twice: the scenario through the whole graph for ``--lockstep-s`` simulated seconds
+   (the paper's case is 250 s; 60 s by default to keep the benchmark short), every contract
+   topic recorded, default fidelity; once composed (``--compose``: six nodes in one process on
+   one EventsExecutor, the recorder its own process) and once one process per node. Realtime
+   factor = simulated seconds / wall seconds as the simulator measures it (first sample to
+   last).
 2. Realtime: the graph against the wall clock for ``--realtime-s``, and in the same run a bare
    relay chain of the same hop count (source -> relay -> relay -> relay, trivial rclpy nodes, one
    process each, same QoS and message types). Latency of a sample = arrival of the /rov/wrench
    stamped t at this process - arrival of the /rov/odometry stamped t at this process (both
    measured on one steady clock, so neither clock offsets nor the stamping clock enter);
    likewise /bench/wrench - /bench/odometry for the bare chain.
-3. CPU: user + system seconds of every node process (rusage at reaping, /proc while running).
+3. CPU: user + system seconds of every node process (rusage at reaping, /proc while running),
+   printed as ms per sample; composed, each node's callback CPU (thread CPU clock around every
+   callback) and the remainder of the process (executor + middleware, ``executor``).
 
-The last line is exactly ``graph_lockstep_realtime_factor=<n> latency_p99_over_bare=<n>``.
+The last line is exactly
+``composed_lockstep_rtf=<x> processes_lockstep_rtf=<y> latency_p99_over_bare=<z>``.
 This module is also the relay/source node of the bare chain (``--relay`` / ``--source``).
 """
 
@@ -138,6 +144,17 @@ def _stats(x: np.ndarray) -> dict[str, float]:
     }
 
 
+def _sample_rate_hz(scenario_file: Path) -> float:
+    from rov_bringup.scenario import load_scenario
+
+    return float(load_scenario(scenario_file).timing.sample_rate_hz)
+
+
+def _per_sample(cpu_s: dict[str, float], samples: int) -> dict[str, float]:
+    """CPU seconds -> ms per sample (nan without samples)."""
+    return {n: round(1e3 * c / samples, 3) if samples else float("nan") for n, c in cpu_s.items()}
+
+
 def main(argv: list[str] | None = None) -> int:
     p = cli.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--scenario", type=Path, default=REPO / "scenarios" / "paper.yaml")
@@ -151,30 +168,48 @@ def main(argv: list[str] | None = None) -> int:
     args, _ros = p.parse_known_args(argv)
     if args.relay:
         return _relay_main(args.relay)
+    for opt, value in (("--lockstep-s", args.lockstep_s), ("--realtime-s", args.realtime_s)):
+        if not value > 0:
+            p.error(f"{opt} = {value}: must be > 0")
     from rov_bringup import graph_run
 
     out = args.out or Path(tempfile.mkdtemp(prefix="bench_graph_"))
     report: dict[str, object] = {"machine_cpus": os.cpu_count()}
 
-    # 1. lockstep
-    lock = graph_run.run_graph(
-        args.scenario,
-        out / "lockstep",
-        duration_s=args.lockstep_s,
-        progress=True,
-        domain_id=args.domain_id,
-    )
-    status = lock.sim_status or {}
-    rtf = float(status.get("realtime_factor", float("nan")))
-    report["lockstep"] = {
-        "ok": lock.ok,
-        "failures": lock.failures,
-        "sim_s": status.get("sim_time_s"),
-        "wall_s": status.get("wall_time_s"),
-        "realtime_factor": rtf,
-        "missed_deadlines": status.get("missed_deadlines"),
-        "cpu_s": {n: round(c["total_s"], 2) for n, c in lock.cpu.items()},
-    }
+    report["load_average_start"] = os.getloadavg()
+    # 1. lockstep, composed and one process per node
+    rtf: dict[str, float] = {}
+    lock_ok = True
+    for label, compose in (("composed", True), ("processes", False)):
+        lock = graph_run.run_graph(
+            args.scenario,
+            out / f"lockstep_{label}",
+            duration_s=args.lockstep_s,
+            progress=True,
+            domain_id=args.domain_id,
+            compose=compose,
+        )
+        status = lock.sim_status or {}
+        rtf[label] = float(status.get("realtime_factor", float("nan")))
+        samples = int(status.get("samples") or 0) or round(
+            float(status.get("sim_time_s") or 0.0) * _sample_rate_hz(lock.scenario_file)
+        )
+        lock_ok = lock_ok and lock.ok
+        report[f"lockstep_{label}"] = {
+            "ok": lock.ok,
+            "failures": lock.failures,
+            "sim_s": status.get("sim_time_s"),
+            "wall_s": status.get("wall_time_s"),
+            "samples": samples,
+            "realtime_factor": rtf[label],
+            "missed_deadlines": status.get("missed_deadlines"),
+            "cpu_s": {n: round(c["total_s"], 2) for n, c in lock.cpu.items()},
+            "cpu_ms_per_sample": _per_sample(
+                {n: c["total_s"] for n, c in lock.cpu.items()}, samples
+            ),
+            "callback_cpu_ms_per_sample": _per_sample(lock.cpu_callbacks, samples),
+            "load_average_after": os.getloadavg(),
+        }
 
     # 2. realtime with the bare chain beside it
     os.environ["PYTHONPATH"] = os.pathsep.join(
@@ -211,11 +246,23 @@ def main(argv: list[str] | None = None) -> int:
         "bare_chain_latency": bare_lat,
         "cpu_s": {n: round(c["total_s"], 2) for n, c in rt.cpu.items()},
     }
+    report["load_average_end"] = os.getloadavg()
     (out / "bench_graph.json").write_text(json.dumps(report, indent=2, default=str))
     print(json.dumps(report, indent=2, default=str))
+    for label in ("composed", "processes"):
+        lr = report[f"lockstep_{label}"]
+        assert isinstance(lr, dict)
+        print(f"lockstep {label}: CPU ms per sample ({lr['samples']} samples)")
+        for name, ms in {**lr["cpu_ms_per_sample"], **lr["callback_cpu_ms_per_sample"]}.items():
+            where = "callbacks" if name in lr["callback_cpu_ms_per_sample"] else "process"
+            print(f"  {name:<22} {ms:7.3f} ms  ({where})")
+    print(f"load average (1, 5, 15 min) at the end: {report['load_average_end']}")
     print(f"results in {out}", file=sys.stderr)
-    print(f"graph_lockstep_realtime_factor={rtf:.3g} latency_p99_over_bare={ratio:.3g}")
-    return 0 if lock.ok and rt.ok else 1
+    print(
+        f"composed_lockstep_rtf={rtf['composed']:.3g} processes_lockstep_rtf={rtf['processes']:.3g}"
+        f" latency_p99_over_bare={ratio:.3g}"
+    )
+    return 0 if lock_ok and rt.ok else 1
 
 
 if __name__ == "__main__":
