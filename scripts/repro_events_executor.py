@@ -42,10 +42,14 @@ def _publisher(seconds: float) -> int:
 
     node.create_timer(1.0 / 15.0, tick)
     ex = SingleThreadedExecutor()
+    t_match = time.monotonic() + 10.0
+    while pub.get_subscription_count() == 0 and time.monotonic() < t_match:
+        time.sleep(0.05)  # publish only once the subscriber is matched: none is lost to discovery
     ex.add_node(node)
     t_end = time.monotonic() + seconds
     while time.monotonic() < t_end:
         ex.spin_once(timeout_sec=0.05)
+    time.sleep(0.5)  # the last messages on their way
     print(f"sent={sent[0]}", flush=True)
     return 0
 
