@@ -1,7 +1,7 @@
 """The graph's nodes composed into one process on one executor (``--compose``).
 
     python -m rov_bringup.composition --node sensors=PARAMS.yaml ... --node simulator=PARAMS.yaml
-        [--executor events|single] [--cpu-report FILE.json]
+        [--executor events|single (default $ROV_EXECUTOR or events)] [--cpu-report FILE.json]
 
 The same node classes as the one-process-per-node graph, each a separate rclpy node with its own
 name, its own params file (``cli_args``, so a ``/**`` file reaches only its node) and its own
@@ -216,14 +216,26 @@ def _write_cpu_report(path: Path, clock: CallbackClock) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     p = cli.ArgumentParser(prog="composition", description=__doc__)
     p.add_argument("--node", action="append", default=[], help="NAME=PARAMS_FILE (repeatable)")
-    p.add_argument("--executor", choices=node_runtime.EXECUTORS, default="events")
+    p.add_argument(
+        "--executor",
+        choices=node_runtime.EXECUTORS,
+        default=None,
+        help=f"default ${node_runtime.EXECUTOR_ENV} or {node_runtime.DEFAULT_EXECUTOR!r}",
+    )
     p.add_argument("--cpu-report", type=Path, default=None)
     args = p.parse_args(list(argv) if argv is not None else None)
     nodes = _parse_nodes(args.node)
     for name, path in nodes:
         if not path.is_file():
             raise ValueError(f"--node {name}: params file {path} does not exist")
-    return run_composed(nodes, args.executor, args.cpu_report)
+    kind = (
+        args.executor or os.environ.get(node_runtime.EXECUTOR_ENV) or node_runtime.DEFAULT_EXECUTOR
+    )
+    if kind not in node_runtime.EXECUTORS:
+        raise ValueError(
+            f"{node_runtime.EXECUTOR_ENV} = {kind!r}: must be one of {node_runtime.EXECUTORS}"
+        )
+    return run_composed(nodes, kind, args.cpu_report)
 
 
 if __name__ == "__main__":

@@ -111,6 +111,9 @@ def spin_until_done(executor: Any, future: Any) -> None:
     context = rclpy.get_default_context() if events else executor.context
     timeout = EVENTS_SPIN_ONCE_S if events else None
     if future is None:  # spin until shutdown (SIGINT / SIGTERM)
+        if not events:
+            executor.spin()  # the SingleThreadedExecutor's own loop, as before the events one
+            return
         while context.ok():
             executor.spin_once(timeout_sec=timeout)
         return
