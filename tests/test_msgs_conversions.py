@@ -126,3 +126,54 @@ def test_validation_helpers() -> None:
     assert not cv.check_stamp_order(1, cv.wrench_to_msg(1, np.zeros(6)))
     assert cv.check_stamp_order(1, cv.wrench_to_msg(1, np.zeros(6)), strict=False)
     assert cv.stamp_ns(cv.clock_to_msg(9)) == 9
+
+
+def test_finite_check_finds_a_non_finite_value_in_every_float_field() -> None:
+    """The per-class plan of ``is_finite_message`` covers every float of the graph's messages:
+    a NaN / inf planted in any one of them is found (and the clean message passes)."""
+    import math
+
+    from rov_msgs_py import cbf_state
+
+    def float_slots(msg: object, prefix: str = "") -> list[tuple[object, str, int | None]]:
+        out: list[tuple[object, str, int | None]] = []
+        for field, kind in msg.get_fields_and_field_types().items():  # type: ignore[attr-defined]
+            value = getattr(msg, field)
+            if kind in ("float", "double"):
+                out.append((msg, field, None))
+            elif kind.startswith(("float[", "double[", "sequence<float", "sequence<double")):
+                out.extend((msg, field, i) for i in range(len(value)))
+            elif isinstance(value, list):
+                for v in value:
+                    if hasattr(v, "get_fields_and_field_types"):
+                        out.extend(float_slots(v))
+            elif hasattr(value, "get_fields_and_field_types"):
+                out.extend(float_slots(value))
+        return out
+
+    z = np.zeros(6)
+    makers = [
+        lambda: cv.odometry_to_msg(1, z, z),
+        lambda: cv.wrench_to_msg(1, z),
+        lambda: cv.reference_to_msg(1, z, z, z),
+        lambda: cbf_state.to_msg(
+            {"stamp_s": 1.0, **dict.fromkeys(cbf_state.FLOAT_LABELS, 0.0)}
+            | dict.fromkeys(cbf_state.FLAG_LABELS, 0.0)
+            | {"qp_status": 0.0}
+        ),
+    ]
+    checked = 0
+    for make in makers:
+        assert cv.is_finite_message(make())
+        for n, bad in enumerate((math.nan, math.inf, -math.inf)):
+            for k in range(len(float_slots(make()))):
+                msg = make()
+                owner, field, index = float_slots(msg)[k]
+                if index is None:
+                    setattr(owner, field, bad)
+                else:
+                    getattr(owner, field)[index] = bad
+                assert not cv.is_finite_message(msg), (type(msg).__name__, field, index, n)
+                checked += 1
+    # Odometry 7 + 7 + 72, wrench 6, reference 7 + 6 + 6, cbf state 10 floats, each 3 times.
+    assert checked == 3 * (86 + 6 + 19 + 10)

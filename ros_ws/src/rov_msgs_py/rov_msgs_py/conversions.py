@@ -374,19 +374,96 @@ def reference_from_msg(msg: MultiDOFJointTrajectory) -> ReferenceSample:
 
 # ---------------------------------------------------------------- validation
 def is_finite_message(msg: Any) -> bool:
-    """True when every floating-point field of a ROS message (recursively) is finite."""
-    if isinstance(msg, float):
-        return math.isfinite(msg)
-    if isinstance(msg, np.ndarray):
-        return bool(np.all(np.isfinite(msg))) if msg.dtype.kind == "f" else True
-    if isinstance(msg, (list, tuple)):
-        return all(is_finite_message(m) for m in msg)
-    if hasattr(msg, "get_fields_and_field_types"):
-        return all(is_finite_message(getattr(msg, f)) for f in msg.get_fields_and_field_types())
+    """True when every floating-point field of a ROS message (recursively) is finite.
+
+    Every input of every node passes through this, so a ROS message is checked with a plan built
+    once per message class (:func:`_finite_plan`): its float fields read in one C call and its
+    float arrays checked whole, instead of a Python recursion over every field of every message
+    (that recursion was ~0.1 ms per Odometry, a quarter of a trivial node's callback time).
+    """
+    plan = _finite_plans.get(type(msg))
+    if plan is None:
+        if not hasattr(msg, "get_fields_and_field_types"):
+            return _is_finite_value(msg)
+        plan = _finite_plans[type(msg)] = _finite_plan(msg)
+    scalars, arrays, others = plan
+    if scalars is not None:
+        values = scalars(msg)
+        if isinstance(values, float):
+            values = (values,)
+        if not all(map(math.isfinite, values)):
+            return False
+    return all(_is_finite_value(get(msg)) for get in arrays) and all(
+        _is_finite_value(get(msg)) for get in others
+    )
+
+
+def _is_finite_value(value: Any) -> bool:
+    """The recursive check of one value (message, float, sequence, array)."""
+    if isinstance(value, float):
+        return math.isfinite(value)
+    if isinstance(value, np.ndarray):
+        return bool(np.all(np.isfinite(value))) if value.dtype.kind == "f" else True
+    if isinstance(value, (list, tuple)):
+        return all(_is_finite_value(m) for m in value)
+    if hasattr(value, "get_fields_and_field_types"):
+        return is_finite_message(value)
     # array.array of float32/float64 sequences
-    if hasattr(msg, "typecode") and msg.typecode in ("f", "d"):
-        return all(math.isfinite(x) for x in msg)
+    if hasattr(value, "typecode") and value.typecode in ("f", "d"):
+        return all(math.isfinite(x) for x in value)
     return True
+
+
+_FLOAT_TYPES = ("float", "double")
+_NON_FLOAT_TYPES = frozenset(
+    [
+        "bool",
+        "byte",
+        "char",
+        "octet",
+        "string",
+        "wstring",
+        *(f"{u}int{n}" for u in ("", "u") for n in (8, 16, 32, 64)),
+    ]
+)
+
+
+def _holds_no_float(kind: str) -> bool:
+    """True for an integer / bool / string field or an array / sequence of them."""
+    base = kind.removeprefix("sequence<").split(",")[0].rstrip(">").split("[")[0]
+    return base.split("<")[0] in _NON_FLOAT_TYPES
+
+
+_finite_plans: dict[type, tuple[Any, list[Any], list[Any]]] = {}
+
+
+def _finite_plan(msg: Any) -> tuple[Any, list[Any], list[Any]]:
+    """(getter of every float scalar field, nested ones included, as one ``attrgetter``; getters
+    of the float arrays; getters of everything else that may hold a float: sequences of
+    messages, unknown types). Integer, bool and string fields hold no float and are skipped."""
+    import operator
+
+    scalar_paths: list[str] = []
+    arrays: list[Any] = []
+    others: list[Any] = []
+
+    def walk(obj: Any, prefix: str) -> None:
+        for field, kind in obj.get_fields_and_field_types().items():
+            path = f"{prefix}{field}"
+            if kind in _FLOAT_TYPES:
+                scalar_paths.append(path)
+            elif kind.startswith(("float[", "double[", "sequence<float", "sequence<double")):
+                arrays.append(operator.attrgetter(path))
+            elif "/" in kind and "[" not in kind and "sequence<" not in kind:
+                walk(getattr(obj, field), f"{path}.")  # a nested message: always present
+            elif "/" in kind:
+                others.append(operator.attrgetter(path))  # a sequence / array of messages
+            elif not _holds_no_float(kind):
+                others.append(operator.attrgetter(path))  # unknown: the generic check
+
+    walk(msg, "")
+    scalars = operator.attrgetter(*scalar_paths) if scalar_paths else None
+    return scalars, arrays, others
 
 
 def stamp_ns(msg: Any) -> int:
