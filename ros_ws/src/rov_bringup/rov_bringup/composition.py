@@ -21,6 +21,7 @@ The process ends by itself when the simulator completes its ``done_future`` (the
 scenario) with the simulator's exit code, and on SIGINT / SIGTERM with 0. Per-node CPU: every
 callback of a node is timed on the thread's CPU clock; ``--cpu-report`` writes node -> seconds
 (the remainder of the process's CPU is the executor and the middleware, ``executor``).
+The sim-time nodes share one ``/clock`` subscription (:func:`share_sim_clock`).
 """
 
 from __future__ import annotations
@@ -119,6 +120,26 @@ class CallbackClock:
             timer.callback = self._wrap(name, timer.callback, False)
 
 
+def share_sim_clock(nodes: Sequence[Any]) -> int:
+    """One ``/clock`` subscription for all sim-time nodes of the process instead of one each.
+
+    Every rclpy node on ``use_sim_time`` has its own TimeSource subscribed to ``/clock``: five
+    deliveries and five Python callbacks per sample here, all setting the same time. The first
+    sim-time node's TimeSource drives the others' clocks (``attach_clock``) and theirs drop
+    their subscription (``detach_node``; rclpy 7.1's ``Node._time_source``). Their clocks stay
+    ROS clocks on sim time, so their sim-time timers and stamps behave as before; ``/clock``
+    itself is published and recorded unchanged. Returns the number of subscriptions removed.
+    """
+    sim = [n for n in nodes if n.get_parameter("use_sim_time").value]
+    if len(sim) < 2:
+        return 0
+    shared = sim[0]._time_source
+    for node in sim[1:]:
+        node._time_source.detach_node()
+        shared.attach_clock(node.get_clock())
+    return len(sim) - 1
+
+
 def _parse_nodes(specs: Sequence[str]) -> list[tuple[str, Path]]:
     out: list[tuple[str, Path]] = []
     for spec in specs:
@@ -160,6 +181,10 @@ def run_composed(
                 print(f"[{PROCESS_NAME}] ERROR: {msg}", file=sys.stderr, flush=True)
                 return EXIT_CONFIG_ERROR
             built.append((name, node))
+        # Before the callbacks are wrapped: the shared /clock callback counts to the first
+        # sim-time node (sensors).
+        share_sim_clock([node for _name, node in built])
+        for name, node in built:
             clock.instrument(name, node)
         if clock.info_dropped:
             # The simulator's /rov/wrench writer check then cannot follow the filter's sequence
