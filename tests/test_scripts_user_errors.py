@@ -40,6 +40,8 @@ def _bad_inputs(tmp: Path, write: bool = True) -> dict[str, list[str]]:
         "compare_filters.py": [str(string)],
         "bench_control.py": ["--steps", "many"],
         "bench_graph.py": ["--lockstep-s", "long"],
+        "bench_graph.py zero": ["--realtime-s", "0"],
+        "repro_events_executor.py": ["--seconds", "0"],
         "bench_plant.py": ["--scenario", missing],
         "fault_campaign.py": ["--only", "no_such_fault", "--report", str(tmp / "r.md")],
     }
