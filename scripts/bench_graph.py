@@ -133,6 +133,25 @@ class LatencyProbe:
         return np.array([(b[t] - a[t]) * 1e-6 for t in common])
 
 
+class StartCpu:
+    """CPU seconds of every graph process at the first /clock (sample 0), read from /proc: the
+    CPU after it is the steady state, without imports, construction and discovery."""
+
+    def __init__(self) -> None:
+        self.at_start: dict[str, float] | None = None
+
+    def __call__(self, group: object, monitor: object) -> None:
+        from rov_bringup.processes import proc_cpu_seconds
+
+        if self.at_start is not None or monitor.snapshot().clock_count == 0:  # type: ignore[attr-defined]
+            return
+        self.at_start = {}
+        for name, proc in group.nodes.items():  # type: ignore[attr-defined]
+            cpu = proc_cpu_seconds(proc.pid) if proc.alive else None
+            if cpu is not None:
+                self.at_start[name] = sum(cpu)
+
+
 def _stats(x: np.ndarray) -> dict[str, float]:
     if x.size == 0:
         return {"n": 0, "median_ms": float("nan"), "p99_ms": float("nan")}
@@ -181,6 +200,7 @@ def main(argv: list[str] | None = None) -> int:
     rtf: dict[str, float] = {}
     lock_ok = True
     for label, compose in (("composed", True), ("processes", False)):
+        start_cpu = StartCpu()
         lock = graph_run.run_graph(
             args.scenario,
             out / f"lockstep_{label}",
@@ -188,6 +208,7 @@ def main(argv: list[str] | None = None) -> int:
             progress=True,
             domain_id=args.domain_id,
             compose=compose,
+            hooks=graph_run.RunHooks(while_running=start_cpu),
         )
         status = lock.sim_status or {}
         rtf[label] = float(status.get("realtime_factor", float("nan")))
@@ -206,6 +227,13 @@ def main(argv: list[str] | None = None) -> int:
             "cpu_s": {n: round(c["total_s"], 2) for n, c in lock.cpu.items()},
             "cpu_ms_per_sample": _per_sample(
                 {n: c["total_s"] for n, c in lock.cpu.items()}, samples
+            ),
+            "steady_cpu_ms_per_sample": _per_sample(
+                {
+                    n: c["total_s"] - (start_cpu.at_start or {}).get(n, c["total_s"])
+                    for n, c in lock.cpu.items()
+                },
+                samples,
             ),
             "callback_cpu_ms_per_sample": _per_sample(lock.cpu_callbacks, samples),
             "load_average_after": os.getloadavg(),
@@ -252,10 +280,15 @@ def main(argv: list[str] | None = None) -> int:
     for label in ("composed", "processes"):
         lr = report[f"lockstep_{label}"]
         assert isinstance(lr, dict)
-        print(f"lockstep {label}: CPU ms per sample ({lr['samples']} samples)")
-        for name, ms in {**lr["cpu_ms_per_sample"], **lr["callback_cpu_ms_per_sample"]}.items():
-            where = "callbacks" if name in lr["callback_cpu_ms_per_sample"] else "process"
-            print(f"  {name:<22} {ms:7.3f} ms  ({where})")
+        print(
+            f"lockstep {label}: CPU ms per sample ({lr['samples']} samples):"
+            " process total (start-up included) / after sample 0"
+        )
+        for name, ms in lr["cpu_ms_per_sample"].items():
+            print(f"  {name:<22} {ms:7.3f} / {lr['steady_cpu_ms_per_sample'][name]:7.3f} ms")
+        for name, ms in lr["callback_cpu_ms_per_sample"].items():
+            what = "rest: executor, middleware, start-up" if name == "executor" else "callbacks"
+            print(f"    {name:<20} {ms:7.3f} ms in {what}")
     print(f"load average (1, 5, 15 min) at the end: {report['load_average_end']}")
     print(f"results in {out}", file=sys.stderr)
     print(
