@@ -142,12 +142,12 @@ def run_node(
     try:
         try:
             node = node_factory()
+            executor = make_executor("single" if needs_message_info(node) else None)
         except ValueError as exc:
             msg = f"invalid parameter: {exc}"
             rclpy.logging.get_logger(name).error(msg)
             print(f"[{name}] ERROR: {msg}", file=sys.stderr, flush=True)
             return EXIT_CONFIG_ERROR
-        executor = make_executor("single" if needs_message_info(node) else None)
         executor.add_node(node)
         profiler = _start_profiler()
         try:
