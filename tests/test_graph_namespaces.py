@@ -1,7 +1,8 @@
 """Two complete graphs under /rov1 and /rov2 in ONE ROS domain, side by side (issue 10, item 7;
 docs/interface.md, namespaces).
 
-Both run in lockstep at the same time with different seeds (different sensor noise and waves).
+Both run in lockstep at the same time with different seeds (different sensor noise and waves);
+/rov2 runs composed (six nodes in one process, ``--compose``), /rov1 one process per node.
 Each bag must hold exactly its own namespace's topics (its own /clock included), and each
 graph's /rov/wrench must be bit-identical to the in-process runner of its own scenario: one
 message crossing from the other graph (a clock tick, an odometry sample, a wrench) would break
@@ -30,7 +31,7 @@ def test_two_namespaced_graphs_share_a_domain_without_crosstalk(tmp_path: Path) 
     results: dict[str, graph_run.GraphRunResult] = {}
     errors: list[BaseException] = []
 
-    def run(ns: str, seed: int) -> None:
+    def run(ns: str, seed: int, compose: bool) -> None:
         try:
             results[ns] = graph_run.run_graph(
                 PAPER,
@@ -39,11 +40,14 @@ def test_two_namespaced_graphs_share_a_domain_without_crosstalk(tmp_path: Path) 
                 duration_s=DURATION_S,
                 domain_id=domain,
                 namespace=ns,
+                compose=compose,
             )
         except BaseException as exc:  # reported below, in the test's thread
             errors.append(exc)
 
-    threads = [threading.Thread(target=run, args=a) for a in (("/rov1", 11), ("/rov2", 22))]
+    threads = [
+        threading.Thread(target=run, args=a) for a in (("/rov1", 11, False), ("/rov2", 22, True))
+    ]
     for t in threads:
         t.start()
     for t in threads:
