@@ -8,11 +8,18 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
+from types import SimpleNamespace
 
-from rov_msgs_py.shutdown_watchdog import DEFAULT_TIMEOUT_S, EXIT_SHUTDOWN_WATCHDOG
+from rov_bringup.graph_run import _ended_by_own_watchdog
+from rov_msgs_py.shutdown_watchdog import (
+    DEFAULT_TIMEOUT_S,
+    EXIT_FAULTHANDLER,
+    EXIT_SHUTDOWN_WATCHDOG,
+)
 
 CHILD = """
-import sys, threading
+import ctypes, sys, threading
 from rclpy.node import Node
 from rov_msgs_py import node_runtime
 
@@ -22,16 +29,18 @@ class HangsInClose(Node):
         print("READY", flush=True)
 
     def close(self):
+        if "--hold-gil" in sys.argv:
+            ctypes.PyDLL(None).sleep(120)  # never returns, and keeps the GIL
         threading.Event().wait()  # a teardown that never returns
 
 sys.exit(node_runtime.run_node(HangsInClose, name="hangs_in_close"))
 """
 
 
-def test_sigint_with_a_hung_teardown_ends_by_the_watchdog(ros_domain_id) -> None:
+def _run_and_interrupt(env: dict[str, str], *extra: str) -> tuple[int, str, float]:
     proc = subprocess.Popen(
-        [sys.executable, "-c", CHILD],
-        env=ros_domain_id.env,
+        [sys.executable, "-c", CHILD, *extra],
+        env=env,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -48,7 +57,36 @@ def test_sigint_with_a_hung_teardown_ends_by_the_watchdog(ros_domain_id) -> None
         if proc.poll() is None:
             proc.kill()
             proc.wait()
-    assert proc.returncode == EXIT_SHUTDOWN_WATCHDOG, err[-2000:]
+    return int(proc.returncode), err, wall
+
+
+def test_sigint_with_a_hung_teardown_ends_by_the_watchdog(ros_domain_id) -> None:
+    code, err, wall = _run_and_interrupt(ros_domain_id.env)
+    assert code == EXIT_SHUTDOWN_WATCHDOG, err[-2000:]
     assert "shutdown not finished" in err
     assert "in close" in err  # faulthandler's dump names the hung frame
     assert DEFAULT_TIMEOUT_S <= wall < 10.0, wall
+
+
+def test_a_teardown_holding_the_gil_ends_by_faulthandler(ros_domain_id) -> None:
+    """The Python watchdog thread is starved; faulthandler's C timer, armed on the main thread
+    when the shutdown began (timeout + 2 s), dumps the stacks and exits 1."""
+    code, err, wall = _run_and_interrupt(ros_domain_id.env, "--hold-gil")
+    assert code == EXIT_FAULTHANDLER, err[-2000:]
+    assert "Timeout (0:00:07)!" in err
+    assert "in close" in err
+    assert DEFAULT_TIMEOUT_S + 2.0 <= wall < 20.0, wall
+
+
+def test_launcher_tells_a_watchdog_exit_from_a_crash(tmp_path: Path) -> None:
+    log = tmp_path / "node.log"
+
+    def proc(code: int, text: str) -> SimpleNamespace:
+        log.write_text(text)
+        return SimpleNamespace(stopped_by_launcher=True, returncode=code, log_path=log)
+
+    assert _ended_by_own_watchdog("observer", proc(3, ""))
+    assert _ended_by_own_watchdog("observer", proc(1, "Timeout (0:00:20)!\nThread 0x1 ..."))
+    assert not _ended_by_own_watchdog("observer", proc(1, "Traceback (most recent call last):"))
+    assert not _ended_by_own_watchdog("observer", proc(0, ""))
+    assert not _ended_by_own_watchdog("recorder", proc(3, ""))

@@ -12,7 +12,7 @@ import sys
 import time
 
 import pytest
-from rov_msgs_py.shutdown_watchdog import EXIT_SHUTDOWN_WATCHDOG, ShutdownWatchdog
+from rov_msgs_py.shutdown_watchdog import EXIT_SHUTDOWN_WATCHDOG, Heartbeat, ShutdownWatchdog
 
 
 class _Exit:
@@ -96,3 +96,49 @@ def test_a_hung_process_exits_with_its_stacks() -> None:
     # faulthandler's dump names the frame the main thread hung in.
     assert "teardown_that_never_returns" in done.stderr
     assert wall < 20.0
+
+
+GIL_HELD_CHILD = """
+import ctypes, threading
+from rov_msgs_py.shutdown_watchdog import Heartbeat, ShutdownWatchdog
+# The Python watchdog thread is running, but will never get the GIL again.
+ShutdownWatchdog("starved_probe", lambda: False, timeout_s=0.3)
+Heartbeat(timeout_s=1.5, min_interval_s=0.1).beat()
+def main_loop_stuck_holding_the_gil():
+    ctypes.PyDLL(None).sleep(60)  # a PyDLL call keeps the GIL for its whole duration
+main_loop_stuck_holding_the_gil()
+"""
+
+
+def test_heartbeat_ends_a_process_whose_main_thread_holds_the_gil() -> None:
+    """The hang seen at the launcher's stop starved every Python thread: only faulthandler's C
+    timer (the heartbeat) still runs. It must dump the stuck frame and exit 1 well before the
+    60 s the stuck call would take."""
+    t0 = time.monotonic()
+    done = subprocess.run(
+        [sys.executable, "-c", GIL_HELD_CHILD], capture_output=True, text=True, timeout=50
+    )
+    wall = time.monotonic() - t0
+    assert done.returncode == 1, done.stderr
+    assert done.stderr.startswith("Timeout (0:00:01.500000)!"), done.stderr[:300]
+    assert "main_loop_stuck_holding_the_gil" in done.stderr
+    # The Python shutdown watchdog could not run: the heartbeat alone ended it.
+    assert "shutdown not finished" not in done.stderr
+    assert 1.5 <= wall < 30.0, wall
+
+
+def test_heartbeat_beats_at_most_once_per_interval() -> None:
+    import faulthandler
+
+    beat = Heartbeat(timeout_s=30.0, min_interval_s=0.5)
+    try:
+        for _ in range(100):
+            beat.beat()
+        assert beat.armed == 1
+        time.sleep(0.6)
+        beat.beat()
+        assert beat.armed == 2
+    finally:
+        faulthandler.cancel_dump_traceback_later()
+    with pytest.raises(ValueError, match="timeout_s"):
+        Heartbeat(timeout_s=0.5, min_interval_s=1.0)

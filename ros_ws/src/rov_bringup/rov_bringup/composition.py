@@ -38,7 +38,7 @@ from typing import Any
 
 from rov_msgs_py import node_runtime, topics
 from rov_msgs_py.node_parameters import EXIT_CONFIG_ERROR
-from rov_msgs_py.shutdown_watchdog import ShutdownWatchdog
+from rov_msgs_py.shutdown_watchdog import Heartbeat, ShutdownWatchdog
 
 from rov_bringup import cli
 
@@ -210,7 +210,7 @@ def run_composed(
         simulator = dict(built).get("simulator")
         done = getattr(simulator, "done_future", None)
         profiler = node_runtime._start_profiler()
-        node_runtime.spin_until_done(executor, done)
+        node_runtime.spin_until_done(executor, done, Heartbeat().beat)
         code = int(getattr(simulator, "exit_code", 0)) if simulator is not None else 0
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 0

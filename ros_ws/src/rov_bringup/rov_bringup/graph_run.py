@@ -14,7 +14,11 @@ from pathlib import Path
 from typing import Any
 
 from rov_msgs_py import topics, wiring
-from rov_msgs_py.shutdown_watchdog import EXIT_SHUTDOWN_WATCHDOG
+from rov_msgs_py.shutdown_watchdog import (
+    EXIT_FAULTHANDLER,
+    EXIT_SHUTDOWN_WATCHDOG,
+    FAULTHANDLER_MARK,
+)
 
 from rov_bringup import composition
 from rov_bringup.monitor import GraphMonitor
@@ -50,6 +54,26 @@ NODE_OUTPUTS: dict[str, str] = {
     "cbf_safety_filter": topics.ROV_WRENCH,
 }
 STOP_SIGNAL_TEXT = {signal.SIGINT: "interrupted (Ctrl-C)", signal.SIGTERM: "interrupted (SIGTERM)"}
+
+
+def _ended_by_own_watchdog(name: str, proc: Any) -> bool:
+    """A node stopped by the launcher that ended itself through its shutdown watchdog or
+    heartbeat (rov_msgs_py.shutdown_watchdog): exit 3, or faulthandler's exit 1 after its
+    timeout dump (told from a crash by the dump's header in the node's log)."""
+    if name == "recorder" or not proc.stopped_by_launcher or proc.returncode is None:
+        return False
+    if proc.returncode == EXIT_SHUTDOWN_WATCHDOG:
+        return True
+    if proc.returncode != EXIT_FAULTHANDLER:
+        return False
+    try:
+        with open(proc.log_path, "rb") as fh:
+            fh.seek(0, 2)
+            fh.seek(max(fh.tell() - 65536, 0))
+            tail = fh.read().decode("utf-8", "replace")
+    except OSError:
+        return False
+    return FAULTHANDLER_MARK in tail
 
 
 def node_inputs(options: wiring.WiringOptions) -> dict[str, list[str]]:
@@ -396,17 +420,16 @@ def run_graph(
         if threading.current_thread() is threading.main_thread():
             for sig, handler in previous.items():
                 signal.signal(sig, handler)
+    watchdog_exits = {
+        name for name, proc in group.nodes.items() if _ended_by_own_watchdog(name, proc)
+    }
     for name, sig_name in group.escalated().items():
-        node_failed(name, "killed_at_stop", f"did not stop on SIGINT; ended with {sig_name}")
+        if name not in watchdog_exits:
+            node_failed(name, "killed_at_stop", f"did not stop on SIGINT; ended with {sig_name}")
     warnings = [
-        f"{name}: shutdown hung; its watchdog ended it with status {proc.returncode} "
-        f"(stacks in {proc.log_path})"
-        for name, proc in group.nodes.items()
-        if name != "recorder"
-        and proc.stopped_by_launcher
-        and proc.stop_signal == signal.SIGINT
-        # 1: faulthandler's GIL-free backstop of the same watchdog
-        and proc.returncode in (EXIT_SHUTDOWN_WATCHDOG, 1)
+        f"{name}: shutdown hung; its watchdog ended it with status {group.nodes[name].returncode}"
+        f" (stacks in {group.nodes[name].log_path})"
+        for name in sorted(watchdog_exits)
     ]
     for line in warnings:
         print(f"WARNING: {line}", file=sys.stderr, flush=True)

@@ -170,9 +170,12 @@ class ProcessGroup:
         self,
         names: Iterable[str] | None = None,
         sigint_timeout_s: float = 10.0,
-        sigterm_timeout_s: float = 5.0,
+        sigterm_timeout_s: float = 15.0,
     ) -> None:
-        """SIGINT (clean shutdown: the recorder closes its bag), then SIGTERM, then SIGKILL."""
+        """SIGINT (clean shutdown: the recorder closes its bag), then SIGTERM, then SIGKILL.
+
+        The 25 s before SIGKILL leave room for a node's own heartbeat watchdog (20 s,
+        rov_msgs_py.shutdown_watchdog.Heartbeat) to dump its stacks and exit first."""
         names = [n for n in (names if names is not None else self.nodes) if n in self.nodes]
         for sig, timeout in (
             (signal.SIGINT, sigint_timeout_s),

@@ -7,7 +7,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 from .node_parameters import EXIT_CONFIG_ERROR
-from .shutdown_watchdog import ShutdownWatchdog
+from .shutdown_watchdog import Heartbeat, ShutdownWatchdog
 
 # Environment switch for rclpy's parameter services: on by default (``ros2 param list/get/
 # describe/set/dump`` work, runtime parameters can be set); ``ROV_PARAMETER_SERVICES=0`` turns
@@ -96,7 +96,9 @@ def is_events_executor(executor: Any) -> bool:
     return type(executor).__name__ == "EventsExecutor"
 
 
-def spin_until_done(executor: Any, future: Any) -> None:
+def spin_until_done(
+    executor: Any, future: Any, heartbeat: Callable[[], None] | None = None
+) -> None:
     """Spin ``executor`` until ``future`` is done (or the context shuts down), in bounded memory.
 
     rclpy 7.1's (Jazzy) ``Executor.spin_until_future_complete`` calls
@@ -105,23 +107,29 @@ def spin_until_done(executor: Any, future: Any) -> None:
     completes. A node that wakes ~100 times a second (the realtime simulator: a 60 Hz timer plus
     the wrench subscription) grows by ~20 KB/s for its whole life (issue 8, item 7). Here the
     wake-up callback is registered once, and the loop checks the future after each callback.
+
+    Every executor step waits at most 0.5 s and is followed by ``heartbeat()`` (a
+    :class:`rov_msgs_py.shutdown_watchdog.Heartbeat`): a loop that stops making progress, even
+    with every other thread starved, ends the process instead of hanging it.
     """
     import rclpy
 
     events = is_events_executor(executor)
     # The EventsExecutor has no ``context`` attribute: it runs on the default one.
     context = rclpy.get_default_context() if events else executor.context
-    timeout = EVENTS_SPIN_ONCE_S if events else None
+    # A bounded wait on both executors, so that the loop (and its heartbeat) comes round at
+    # least every 0.5 s when idle; ``spin_once`` returns after one callback while work flows.
+    timeout = EVENTS_SPIN_ONCE_S
+    beat = heartbeat if heartbeat is not None else (lambda: None)
     if future is None:  # spin until shutdown (SIGINT / SIGTERM)
-        if not events:
-            executor.spin()  # the SingleThreadedExecutor's own loop, as before the events one
-            return
         while context.ok():
             executor.spin_once(timeout_sec=timeout)
+            beat()
         return
     future.add_done_callback(lambda _f: executor.wake())
     while context.ok() and not future.done() and not future.cancelled():
         executor.spin_once(timeout_sec=timeout)
+        beat()
 
 
 def run_node(
@@ -157,7 +165,7 @@ def run_node(
         try:
             # Block until work arrives (no periodic wake-ups of our own but the events
             # executor's stop check); a node that ends by itself completes its ``done_future``.
-            spin_until_done(executor, getattr(node, "done_future", None))
+            spin_until_done(executor, getattr(node, "done_future", None), Heartbeat().beat)
         finally:
             _stop_profiler(profiler, name)
         code = int(getattr(node, "exit_code", 0))
