@@ -220,13 +220,7 @@ def run_composed(
         # Stop signals from here on would interrupt the clean-up half-way (the bag is the
         # recorder's, in its own process; these nodes only close their own resources).
         signal.signal(signal.SIGINT, signal.SIG_IGN)
-        for _name, node in reversed(built):
-            close = getattr(node, "close", None)
-            if callable(close):
-                close()
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+        node_runtime.close_nodes([node for _name, node in reversed(built)])
         if cpu_report is not None:
             _write_cpu_report(cpu_report, clock)
         watchdog.finished()

@@ -173,12 +173,20 @@ def run_node(
         code = 0
     finally:
         watchdog.begin()
-        if node is not None:
-            close = getattr(node, "close", None)
-            if callable(close):
-                close()
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+        close_nodes([node] if node is not None else [])
         watchdog.finished()
     return code
+
+
+def close_nodes(nodes: Sequence[Any]) -> None:
+    """The teardown of a node process: each node's own ``close()`` if it has one, then
+    ``destroy_node()``, in the order given; then rclpy's shutdown if it is still up."""
+    import rclpy
+
+    for node in nodes:
+        close = getattr(node, "close", None)
+        if callable(close):
+            close()
+        node.destroy_node()
+    if rclpy.ok():
+        rclpy.shutdown()
