@@ -93,3 +93,78 @@ def test_run_node_ends_on_done_future_with_its_exit_code() -> None:
     assert node_runtime.run_node(factory, args=[], name="runtime_probe") == 3
     assert made[0].ticks == WAKE_UPS
     assert max(made[0].pending) <= 1
+
+
+class _AlwaysOk:
+    def ok(self) -> bool:
+        return True
+
+
+class _ScriptedExecutor:
+    """A stand-in executor whose ``spin_once`` runs the next step of ``script`` (callables that
+    raise, or None for an idle step); the future completes when the script ends."""
+
+    def __init__(self, script: list[Any], future: Any) -> None:
+        self.context = _AlwaysOk()
+        self.script = list(script)
+        self.future = future
+        self.steps = 0
+
+    def spin_once(self, timeout_sec: float | None = None) -> None:
+        self.steps += 1
+        if not self.script:
+            self.future.set_result(True)
+            return
+        step = self.script.pop(0)
+        if step is not None:
+            step()
+
+    def wake(self) -> None:
+        pass
+
+
+def _executor_error() -> None:
+    raise RuntimeError("Unable to convert call argument '0' to Python object")
+
+
+def _project_callback_error() -> None:
+    """A callback of the project's own code (a module named ``rov_*``) that raises."""
+    scope: dict[str, Any] = {"__name__": "rov_control.fake_node"}
+    exec("def on_message():\n    raise RuntimeError('a bug in our callback')\n", scope)
+    scope["on_message"]()
+
+
+def test_an_executor_error_is_logged_and_the_spin_goes_on(capsys: pytest.CaptureFixture) -> None:
+    from rclpy.task import Future
+
+    future = Future()
+    executor = _ScriptedExecutor([None, _executor_error, None, _executor_error], future)
+    node_runtime.spin_until_done(executor, future, name="probe")
+    assert future.done()
+    assert executor.steps == 5
+    err = capsys.readouterr().err
+    assert err.count("[probe] WARNING: the executor raised RuntimeError") == 2
+    assert "2 of 5 allowed in 10 s" in err
+    assert "Unable to convert call argument" in err
+
+
+def test_an_error_of_our_own_callback_is_never_swallowed() -> None:
+    from rclpy.task import Future
+
+    future = Future()
+    executor = _ScriptedExecutor([None, _project_callback_error], future)
+    with pytest.raises(RuntimeError, match="a bug in our callback"):
+        node_runtime.spin_until_done(executor, future, name="probe")
+    assert executor.steps == 2
+
+
+def test_an_executor_that_keeps_failing_ends_the_node(capsys: pytest.CaptureFixture) -> None:
+    from rclpy.task import Future
+
+    future = Future()
+    executor = _ScriptedExecutor([_executor_error] * 10, future)
+    with pytest.raises(RuntimeError, match="Unable to convert"):
+        node_runtime.spin_until_done(executor, future, name="probe")
+    # Five survived, the sixth within 10 s ends the spin.
+    assert executor.steps == 6
+    assert capsys.readouterr().err.count("WARNING: the executor raised") == 5

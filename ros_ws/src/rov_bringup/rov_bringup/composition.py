@@ -210,7 +210,7 @@ def run_composed(
         simulator = dict(built).get("simulator")
         done = getattr(simulator, "done_future", None)
         profiler = node_runtime._start_profiler()
-        node_runtime.spin_until_done(executor, done, Heartbeat().beat)
+        node_runtime.spin_until_done(executor, done, Heartbeat().beat, "composition")
         code = int(getattr(simulator, "exit_code", 0)) if simulator is not None else 0
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 0

@@ -433,12 +433,21 @@ def run_graph(
     ]
     for line in warnings:
         print(f"WARNING: {line}", file=sys.stderr, flush=True)
-    rec = group.nodes.get("recorder")
-    if rec is not None and rec.returncode not in (0, None) and "recorder" not in group.escalated():
-        if "recorder" not in reported_dead:
-            node_failed(
-                "recorder", "exit_code", f"exited with code {rec.returncode}", rec.exited_wall
-            )
+    # A node that ended its stop with a non-zero status (a traceback at the shutdown, say) is a
+    # failure too, named with its log: the recorder's data may be incomplete, and a control
+    # node's crash is a defect even after its work is done. Watchdog exits are warnings above.
+    escalated = group.escalated()
+    for name, proc in group.nodes.items():
+        if proc.returncode in (0, None) or name in escalated or name in watchdog_exits:
+            continue
+        if name in reported_dead or (name == sim_name and sim_ended is not None):
+            continue
+        node_failed(
+            name,
+            "exit_code",
+            f"exited with code {proc.returncode} at the stop (see {proc.log_path})",
+            proc.exited_wall,
+        )
     cpu_callbacks: dict[str, float] = {}
     if compose and cpu_file.is_file():
         report = json.loads(cpu_file.read_text())

@@ -97,7 +97,10 @@ def is_events_executor(executor: Any) -> bool:
 
 
 def spin_until_done(
-    executor: Any, future: Any, heartbeat: Callable[[], None] | None = None
+    executor: Any,
+    future: Any,
+    heartbeat: Callable[[], None] | None = None,
+    name: str = "node",
 ) -> None:
     """Spin ``executor`` until ``future`` is done (or the context shuts down), in bounded memory.
 
@@ -110,7 +113,9 @@ def spin_until_done(
 
     Every executor step waits at most 0.5 s and is followed by ``heartbeat()`` (a
     :class:`rov_msgs_py.shutdown_watchdog.Heartbeat`): a loop that stops making progress, even
-    with every other thread starved, ends the process instead of hanging it.
+    with every other thread starved, ends the process instead of hanging it. An error of the
+    executor itself (not of a callback) is logged and survived, within
+    :class:`ExecutorErrorBudget`.
     """
     import rclpy
 
@@ -121,15 +126,79 @@ def spin_until_done(
     # least every 0.5 s when idle; ``spin_once`` returns after one callback while work flows.
     timeout = EVENTS_SPIN_ONCE_S
     beat = heartbeat if heartbeat is not None else (lambda: None)
+    errors = ExecutorErrorBudget(name)
     if future is None:  # spin until shutdown (SIGINT / SIGTERM)
         while context.ok():
-            executor.spin_once(timeout_sec=timeout)
+            _spin_step(executor, timeout, errors)
             beat()
         return
     future.add_done_callback(lambda _f: executor.wake())
     while context.ok() and not future.done() and not future.cancelled():
-        executor.spin_once(timeout_sec=timeout)
+        _spin_step(executor, timeout, errors)
         beat()
+
+
+class ExecutorErrorBudget:
+    """How many errors of the executor's own (not of a callback) a node lives through.
+
+    Why: rclpy 7.1's EventsExecutor (C++) very rarely raises ``RuntimeError: Unable to convert
+    call argument '0' to Python object`` out of ``spin_once`` (seen twice in some thousand node
+    runs, both around a stop signal, once right after the process had been SIGSTOPped and
+    continued; the cause is inside rclpy). Before, that ended the node with status 1 and a
+    traceback. Such an error raised by the executor itself, not by one of our callbacks, is now
+    logged with its traceback and the spin goes on: a stop signal caught by the executor before
+    the error is honoured on the next step (it keeps it pending), and a node that keeps failing
+    (more than ``max_errors`` within ``window_s``) still ends with the error, so a broken
+    executor is never hidden. Exceptions raised by our own callbacks are never swallowed.
+    """
+
+    def __init__(self, name: str, max_errors: int = 5, window_s: float = 10.0) -> None:
+        self.name = name
+        self.max_errors = int(max_errors)
+        self.window_s = float(window_s)
+        self.times: list[float] = []
+
+    def tolerate(self, exc: BaseException) -> bool:
+        """True if ``exc`` (caught from ``spin_once``) is logged and the spin may go on."""
+        import time
+        import traceback
+
+        if not isinstance(exc, RuntimeError) or raised_by_project_code(exc):
+            return False
+        now = time.monotonic()
+        self.times = [t for t in self.times if now - t < self.window_s] + [now]
+        if len(self.times) > self.max_errors:
+            return False
+        detail = "".join(traceback.format_exception(exc)).rstrip()
+        print(
+            f"[{self.name}] WARNING: the executor raised {type(exc).__name__}: {exc}; "
+            f"logged and spinning on ({len(self.times)} of {self.max_errors} allowed in "
+            f"{self.window_s:.0f} s)\n{detail}",
+            file=sys.stderr,
+            flush=True,
+        )
+        return True
+
+
+def raised_by_project_code(exc: BaseException) -> bool:
+    """True if a frame of the traceback below the spin call is one of the project's modules
+    (``rov_*``, this module aside): the error came out of one of our callbacks."""
+    tb = exc.__traceback__
+    tb = tb.tb_next if tb is not None else None  # the first frame is the spin call's own
+    while tb is not None:
+        module = str(tb.tb_frame.f_globals.get("__name__", ""))
+        if module.startswith("rov_") and module != __name__:
+            return True
+        tb = tb.tb_next
+    return False
+
+
+def _spin_step(executor: Any, timeout_s: float, errors: ExecutorErrorBudget) -> None:
+    try:
+        executor.spin_once(timeout_sec=timeout_s)
+    except RuntimeError as exc:
+        if not errors.tolerate(exc):
+            raise
 
 
 def run_node(
@@ -165,7 +234,7 @@ def run_node(
         try:
             # Block until work arrives (no periodic wake-ups of our own but the events
             # executor's stop check); a node that ends by itself completes its ``done_future``.
-            spin_until_done(executor, getattr(node, "done_future", None), Heartbeat().beat)
+            spin_until_done(executor, getattr(node, "done_future", None), Heartbeat().beat, name)
         finally:
             _stop_profiler(profiler, name)
         code = int(getattr(node, "exit_code", 0))
