@@ -90,3 +90,24 @@ def test_launcher_tells_a_watchdog_exit_from_a_crash(tmp_path: Path) -> None:
     assert not _ended_by_own_watchdog("observer", proc(1, "Traceback (most recent call last):"))
     assert not _ended_by_own_watchdog("observer", proc(0, ""))
     assert not _ended_by_own_watchdog("recorder", proc(3, ""))
+
+
+def test_a_non_zero_exit_at_the_stop_is_a_failure_unless_excused() -> None:
+    """graph_run.failed_at_stop: of the nodes running when the stop began (and not ended by
+    their own watchdog, nor killed), those that exit non-zero are failures."""
+    from rov_bringup.graph_run import failed_at_stop
+
+    nodes = {
+        name: SimpleNamespace(returncode=code)
+        for name, code in [
+            ("sensors", 0),
+            ("observer", 1),  # a traceback in its teardown
+            ("nominal_controller", -9),  # SIGKILLed by a fault hook before the stop
+            ("cbf_safety_filter", None),  # still running (cannot happen after stop; ignored)
+            ("recorder", 2),
+        ]
+    }
+    running = {"sensors", "observer", "cbf_safety_filter", "recorder"}
+    assert failed_at_stop(nodes, running) == ["observer", "recorder"]
+    assert failed_at_stop(nodes, running - {"observer"}) == ["recorder"]
+    assert failed_at_stop(nodes, set()) == []

@@ -76,6 +76,12 @@ def _ended_by_own_watchdog(name: str, proc: Any) -> bool:
     return FAULTHANDLER_MARK in tail
 
 
+def failed_at_stop(nodes: Mapping[str, Any], judged: set[str]) -> list[str]:
+    """The nodes of ``judged`` (running when the stop began, not killed, not ended by their own
+    watchdog) whose exit status after the stop is non-zero, in start order."""
+    return [n for n, p in nodes.items() if n in judged and p.returncode not in (0, None)]
+
+
 def node_inputs(options: wiring.WiringOptions) -> dict[str, list[str]]:
     """node -> the data topics it subscribes to (``rov_msgs_py.wiring``; the recorder aside)."""
     out: dict[str, list[str]] = {n: [] for n in NODE_OUTPUTS}
@@ -410,6 +416,10 @@ def run_graph(
     finally:
         if stop_by:
             failures.insert(0, STOP_SIGNAL_TEXT.get(stop_by[0], "interrupted"))
+        group.reap()
+        # Only a node still running when the stop begins is judged by its exit status below
+        # (one killed by a fault hook, or allowed to exit, ended before and is not).
+        alive_at_stop = {n for n, p in group.nodes.items() if p.alive and n not in allowed}
         others = [n for n in group.nodes if n != "recorder"]
         group.stop(others)
         # The recorder last, so it keeps everything the others published until their end.
@@ -436,12 +446,9 @@ def run_graph(
     # A node that ended its stop with a non-zero status (a traceback at the shutdown, say) is a
     # failure too, named with its log: the recorder's data may be incomplete, and a control
     # node's crash is a defect even after its work is done. Watchdog exits are warnings above.
-    escalated = group.escalated()
-    for name, proc in group.nodes.items():
-        if proc.returncode in (0, None) or name in escalated or name in watchdog_exits:
-            continue
-        if name in reported_dead or (name == sim_name and sim_ended is not None):
-            continue
+    judged = alive_at_stop - set(group.escalated()) - watchdog_exits - reported_dead
+    for name in failed_at_stop(group.nodes, judged):
+        proc = group.nodes[name]
         node_failed(
             name,
             "exit_code",
