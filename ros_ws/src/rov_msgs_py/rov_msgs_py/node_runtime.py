@@ -147,7 +147,8 @@ class ExecutorErrorBudget:
     continued; the cause is inside rclpy). Before, that ended the node with status 1 and a
     traceback. Such an error raised by the executor itself, not by one of our callbacks, is now
     logged with its traceback and the spin goes on: a stop signal caught by the executor before
-    the error is honoured on the next step (it keeps it pending), and a node that keeps failing
+    the error is honoured on the next step (the binding's published source keeps it pending; if
+    not, the launcher's SIGTERM / SIGKILL still bound the stop), and a node that keeps failing
     (more than ``max_errors`` within ``window_s``) still ends with the error, so a broken
     executor is never hidden. Exceptions raised by our own callbacks are never swallowed.
     """
