@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 from types import SimpleNamespace
 
+import pytest
 from rov_bringup.graph_run import _ended_by_own_watchdog
 from rov_msgs_py.shutdown_watchdog import (
     DEFAULT_TIMEOUT_S,
@@ -111,3 +112,63 @@ def test_a_non_zero_exit_at_the_stop_is_a_failure_unless_excused() -> None:
     assert failed_at_stop(nodes, running) == ["observer", "recorder"]
     assert failed_at_stop(nodes, running - {"observer"}) == ["recorder"]
     assert failed_at_stop(nodes, set()) == []
+
+
+IDLE_CHILD = """
+import sys
+from rclpy.node import Node
+from rov_msgs_py import node_runtime
+
+class Idle(Node):
+    def __init__(self):
+        super().__init__("idle_node", **node_runtime.node_options())
+        self.create_timer(0.01, lambda: None)  # a busy executor: the loop steps all the time
+        print("READY", flush=True)
+
+    def close(self):
+        print("CLOSED", flush=True)
+
+sys.exit(node_runtime.run_node(Idle, name="idle_node"))
+"""
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_stop_signal_ends_a_stepping_node_cleanly(ros_domain_id, sig: int) -> None:
+    """node_runtime.StopSignals: SIGINT or SIGTERM ends the spin of a node whose loop keeps
+    stepping (a 100 Hz timer) within the 0.5 s step bound, with a clean teardown and status 0;
+    rclpy's own handlers are not involved."""
+    proc = subprocess.Popen(
+        [sys.executable, "-c", IDLE_CHILD],
+        env=ros_domain_id.env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert proc.stdout is not None
+        assert proc.stdout.readline().strip() == "READY"
+        time.sleep(0.5)
+        t0 = time.monotonic()
+        proc.send_signal(sig)
+        out, err = proc.communicate(timeout=20)
+        wall = time.monotonic() - t0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0, err[-2000:]
+    assert "CLOSED" in out
+    assert "Traceback" not in err
+    assert wall < DEFAULT_TIMEOUT_S, wall  # ended by the signal, not by the watchdog
+
+
+def test_stop_signals_restore_the_previous_handlers() -> None:
+    from rov_msgs_py.node_runtime import StopSignals
+
+    before = {s: signal.getsignal(s) for s in StopSignals.SIGNALS}
+    stop = StopSignals().install()
+    assert all(signal.getsignal(s) == stop._on_signal for s in StopSignals.SIGNALS)
+    signal.raise_signal(signal.SIGTERM)  # handled: sets the event, the test process goes on
+    assert stop.is_set() and stop.received == signal.SIGTERM
+    stop.restore()
+    assert {s: signal.getsignal(s) for s in StopSignals.SIGNALS} == before

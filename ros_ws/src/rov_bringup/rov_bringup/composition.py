@@ -167,10 +167,14 @@ def run_composed(
     stop signal); return the exit code (the simulator's, 2 on a configuration error)."""
     import rclpy
     from rclpy.executors import ExternalShutdownException
+    from rclpy.signals import SignalHandlerOptions
 
-    rclpy.init(args=[sys.argv[0]])
+    # Stop signals handled as in a node process of its own (node_runtime.StopSignals).
+    rclpy.init(args=[sys.argv[0]], signal_handler_options=SignalHandlerOptions.NO)
+    stop = node_runtime.StopSignals().install()
+    context = rclpy.get_default_context()
     # The exit is bounded once the shutdown began, as for a node process of its own.
-    watchdog = ShutdownWatchdog(PROCESS_NAME, rclpy.get_default_context().ok)
+    watchdog = ShutdownWatchdog(PROCESS_NAME, lambda: context.ok() and not stop.is_set())
     # Every node under the graph's namespace, /clock remapped with it (docs/interface.md).
     ns_args = topics.ros_namespace_args(namespace)
     built: list[tuple[str, Any]] = []
@@ -210,7 +214,7 @@ def run_composed(
         simulator = dict(built).get("simulator")
         done = getattr(simulator, "done_future", None)
         profiler = node_runtime._start_profiler()
-        node_runtime.spin_until_done(executor, done, Heartbeat().beat, "composition")
+        node_runtime.spin_until_done(executor, done, Heartbeat().beat, "composition", stop.is_set)
         code = int(getattr(simulator, "exit_code", 0)) if simulator is not None else 0
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 0
@@ -224,6 +228,7 @@ def run_composed(
         if cpu_report is not None:
             _write_cpu_report(cpu_report, clock)
         watchdog.finished()
+        stop.restore()
     return code
 
 

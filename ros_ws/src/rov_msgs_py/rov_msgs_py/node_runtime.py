@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import signal
 import sys
+import threading
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -96,11 +98,55 @@ def is_events_executor(executor: Any) -> bool:
     return type(executor).__name__ == "EventsExecutor"
 
 
+class StopSignals:
+    """SIGINT and SIGTERM handled by the node runtime itself, not by rclpy's signal handlers.
+
+    Why: in a few node stops in some thousands (fresh-clone CI runs, both times a node on the
+    EventsExecutor) a node went on running after the launcher's SIGINT and its SIGTERM 10 s
+    later, until the SIGKILL 25 s after: its log held nothing past its last run-time line, not
+    even the heartbeat's dump, so its main loop was still stepping (the heartbeat only fires when
+    it stops) while rclpy's handling (its C++ handler shuts the context down from a helper thread
+    and chains to Python's KeyboardInterrupt) never ended the spin. Where the signal was lost
+    inside rclpy is not established. Here rclpy is initialised with ``SignalHandlerOptions.NO``
+    and a plain Python handler sets an event that the spin loop checks after every step (each
+    step waits at most 0.5 s), so a stop depends only on CPython's own signal delivery to a
+    running main loop. A main loop that no longer runs is the heartbeat's case.
+    """
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self) -> None:
+        self.event = threading.Event()
+        self.received: int | None = None
+        self._previous: dict[int, Any] = {}
+
+    def install(self) -> StopSignals:
+        """Install the handlers (main thread only; elsewhere signals cannot be handled)."""
+        if threading.current_thread() is threading.main_thread():
+            for sig in self.SIGNALS:
+                self._previous[sig] = signal.signal(sig, self._on_signal)
+        return self
+
+    def _on_signal(self, signum: int, frame: object) -> None:
+        self.received = signum
+        self.event.set()
+
+    def is_set(self) -> bool:
+        return self.event.is_set()
+
+    def restore(self) -> None:
+        """Put back the handlers found at :meth:`install` (a test's process goes on)."""
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+        self._previous.clear()
+
+
 def spin_until_done(
     executor: Any,
     future: Any,
     heartbeat: Callable[[], None] | None = None,
     name: str = "node",
+    stop: Callable[[], bool] | None = None,
 ) -> None:
     """Spin ``executor`` until ``future`` is done (or the context shuts down), in bounded memory.
 
@@ -113,7 +159,8 @@ def spin_until_done(
 
     Every executor step waits at most 0.5 s and is followed by ``heartbeat()`` (a
     :class:`rov_msgs_py.shutdown_watchdog.Heartbeat`): a loop that stops making progress, even
-    with every other thread starved, ends the process instead of hanging it. An error of the
+    with every other thread starved, ends the process instead of hanging it. ``stop()`` true
+    (:class:`StopSignals`) ends the spin after the step in progress. An error of the
     executor itself (not of a callback) is logged and survived, within
     :class:`ExecutorErrorBudget`.
     """
@@ -127,13 +174,14 @@ def spin_until_done(
     timeout = EVENTS_SPIN_ONCE_S
     beat = heartbeat if heartbeat is not None else (lambda: None)
     errors = ExecutorErrorBudget(name)
-    if future is None:  # spin until shutdown (SIGINT / SIGTERM)
-        while context.ok():
+    stopped = stop if stop is not None else (lambda: False)
+    if future is None:  # spin until a stop signal (or the context's shutdown)
+        while context.ok() and not stopped():
             _spin_step(executor, timeout, errors)
             beat()
         return
     future.add_done_callback(lambda _f: executor.wake())
-    while context.ok() and not future.done() and not future.cancelled():
+    while context.ok() and not stopped() and not future.done() and not future.cancelled():
         _spin_step(executor, timeout, errors)
         beat()
 
@@ -215,10 +263,17 @@ def run_node(
     """
     import rclpy
     from rclpy.executors import ExternalShutdownException
+    from rclpy.signals import SignalHandlerOptions
 
-    rclpy.init(args=list(args) if args is not None else sys.argv)
+    # Stop signals are the runtime's own (StopSignals), not rclpy's.
+    rclpy.init(
+        args=list(args) if args is not None else sys.argv,
+        signal_handler_options=SignalHandlerOptions.NO,
+    )
+    stop = StopSignals().install()
+    context = rclpy.get_default_context()
     # Bounds the exit once the shutdown began (a stop signal, or the spin ended by itself).
-    watchdog = ShutdownWatchdog(name, rclpy.get_default_context().ok)
+    watchdog = ShutdownWatchdog(name, lambda: context.ok() and not stop.is_set())
     node = None
     code = 0
     try:
@@ -235,7 +290,9 @@ def run_node(
         try:
             # Block until work arrives (no periodic wake-ups of our own but the events
             # executor's stop check); a node that ends by itself completes its ``done_future``.
-            spin_until_done(executor, getattr(node, "done_future", None), Heartbeat().beat, name)
+            spin_until_done(
+                executor, getattr(node, "done_future", None), Heartbeat().beat, name, stop.is_set
+            )
         finally:
             _stop_profiler(profiler, name)
         code = int(getattr(node, "exit_code", 0))
@@ -245,6 +302,7 @@ def run_node(
         watchdog.begin()
         close_nodes([node] if node is not None else [])
         watchdog.finished()
+        stop.restore()
     return code
 
 
