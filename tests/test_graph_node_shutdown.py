@@ -38,9 +38,13 @@ sys.exit(node_runtime.run_node(HangsInClose, name="hangs_in_close"))
 """
 
 
-def _run_and_interrupt(env: dict[str, str], *extra: str) -> tuple[int, str, float]:
+def _run_and_signal(
+    env: dict[str, str], *extra: str, child: str = CHILD, sig: int = signal.SIGINT
+) -> tuple[int, str, str, float]:
+    """Start ``child``, wait for its READY line, send ``sig`` while it spins; (status, stdout,
+    stderr, seconds from the signal to the exit)."""
     proc = subprocess.Popen(
-        [sys.executable, "-c", CHILD, *extra],
+        [sys.executable, "-c", child, *extra],
         env=env,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -51,14 +55,19 @@ def _run_and_interrupt(env: dict[str, str], *extra: str) -> tuple[int, str, floa
         assert proc.stdout.readline().strip() == "READY"
         time.sleep(0.5)  # in the executor's wait
         t0 = time.monotonic()
-        proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=30)
+        proc.send_signal(sig)
+        out, err = proc.communicate(timeout=30)
         wall = time.monotonic() - t0
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.wait()
-    return int(proc.returncode), err, wall
+    return int(proc.returncode), out, err, wall
+
+
+def _run_and_interrupt(env: dict[str, str], *extra: str) -> tuple[int, str, float]:
+    code, _out, err, wall = _run_and_signal(env, *extra)
+    return code, err, wall
 
 
 def test_sigint_with_a_hung_teardown_ends_by_the_watchdog(ros_domain_id) -> None:
@@ -115,14 +124,17 @@ def test_a_non_zero_exit_at_the_stop_is_a_failure_unless_excused() -> None:
 
 
 IDLE_CHILD = """
-import sys
+import signal, sys
 from rclpy.node import Node
+from rclpy.signals import get_current_signal_handlers_options
 from rov_msgs_py import node_runtime
 
 class Idle(Node):
     def __init__(self):
         super().__init__("idle_node", **node_runtime.node_options())
         self.create_timer(0.01, lambda: None)  # a busy executor: the loop steps all the time
+        handler = getattr(signal.getsignal(signal.SIGTERM), "__qualname__", None)
+        print("HANDLERS", handler, get_current_signal_handlers_options().name, file=sys.stderr)
         print("READY", flush=True)
 
     def close(self):
@@ -137,26 +149,9 @@ def test_a_stop_signal_ends_a_stepping_node_cleanly(ros_domain_id, sig: int) -> 
     """node_runtime.StopSignals: SIGINT or SIGTERM ends the spin of a node whose loop keeps
     stepping (a 100 Hz timer) within the 0.5 s step bound, with a clean teardown and status 0;
     rclpy's own handlers are not involved."""
-    proc = subprocess.Popen(
-        [sys.executable, "-c", IDLE_CHILD],
-        env=ros_domain_id.env,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    try:
-        assert proc.stdout is not None
-        assert proc.stdout.readline().strip() == "READY"
-        time.sleep(0.5)
-        t0 = time.monotonic()
-        proc.send_signal(sig)
-        out, err = proc.communicate(timeout=20)
-        wall = time.monotonic() - t0
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-    assert proc.returncode == 0, err[-2000:]
+    code, out, err, wall = _run_and_signal(ros_domain_id.env, child=IDLE_CHILD, sig=sig)
+    assert code == 0, err[-2000:]
+    assert "HANDLERS StopSignals._on_signal NO" in err  # ours installed, rclpy's not
     assert "CLOSED" in out
     assert "Traceback" not in err
     assert wall < DEFAULT_TIMEOUT_S, wall  # ended by the signal, not by the watchdog

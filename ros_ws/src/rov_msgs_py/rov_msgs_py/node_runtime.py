@@ -105,8 +105,8 @@ class StopSignals:
     EventsExecutor) a node went on running after the launcher's SIGINT and its SIGTERM 10 s
     later, until the SIGKILL 25 s after: its log held nothing past its last run-time line, not
     even the heartbeat's dump, so its main loop was still stepping (the heartbeat only fires when
-    it stops) while rclpy's handling (its C++ handler shuts the context down from a helper thread
-    and chains to Python's KeyboardInterrupt) never ended the spin. Where the signal was lost
+    it stops) while rclpy's handling (its C++ handler, which is to shut the context down and
+    chain to Python's KeyboardInterrupt) never ended the spin. Where the signal was lost
     inside rclpy is not established. Here rclpy is initialised with ``SignalHandlerOptions.NO``
     and a plain Python handler sets an event that the spin loop checks after every step (each
     step waits at most 0.5 s), so a stop depends only on CPython's own signal delivery to a
@@ -194,11 +194,11 @@ class ExecutorErrorBudget:
     runs, both around a stop signal, once right after the process had been SIGSTOPped and
     continued; the cause is inside rclpy). Before, that ended the node with status 1 and a
     traceback. Such an error raised by the executor itself, not by one of our callbacks, is now
-    logged with its traceback and the spin goes on: a stop signal caught by the executor before
-    the error is honoured on the next step (the binding's published source keeps it pending; if
-    not, the launcher's SIGTERM / SIGKILL still bound the stop), and a node that keeps failing
-    (more than ``max_errors`` within ``window_s``) still ends with the error, so a broken
-    executor is never hidden. Exceptions raised by our own callbacks are never swallowed.
+    logged with its traceback and the spin goes on. A stop signal is not lost with it: stop
+    signals are :class:`StopSignals`' event, outside the executor (this build's EventsExecutor
+    installs no signal handler of its own). A node that keeps failing (more than ``max_errors``
+    within ``window_s``) still ends with the error, so a broken executor is never hidden.
+    Exceptions raised by our own callbacks are never swallowed.
     """
 
     def __init__(self, name: str, max_errors: int = 5, window_s: float = 10.0) -> None:
