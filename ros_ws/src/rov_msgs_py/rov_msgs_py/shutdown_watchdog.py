@@ -15,9 +15,10 @@ never returns without releasing it), faulthandler's C-level timer, armed at the 
 starves every Python thread before the shutdown is even seen (the case met at the launcher's
 stop: no Python thread and not rclpy's signal handling ran) is bounded by :class:`Heartbeat`.
 
-The shutdown counts as begun when the rclpy context is no longer ok (SIGINT / SIGTERM through
-rclpy's signal handlers, which fire even while the executor blocks in its wait) or when the
-runner says so with :meth:`ShutdownWatchdog.begin` (a node that ended its spin by itself).
+The shutdown counts as begun when ``context_ok`` turns false (the runner passes the rclpy
+context's state and its own stop-signal event, ``node_runtime.StopSignals``, which is set even
+while the executor blocks in its wait) or when the runner says so with
+:meth:`ShutdownWatchdog.begin` (at the end of the spin, whatever ended it).
 """
 
 from __future__ import annotations
