@@ -17,8 +17,9 @@ stop: no Python thread and not rclpy's signal handling ran) is bounded by :class
 
 The shutdown counts as begun when ``context_ok`` turns false (the runner passes the rclpy
 context's state and its own stop-signal event, ``node_runtime.StopSignals``, which CPython's
-handler sets on the main thread once the executor step in progress returns, within 0.5 s) or when the runner says so with
-:meth:`ShutdownWatchdog.begin` (at the end of the spin, whatever ended it).
+handler sets on the main thread once the executor step in progress returns, within 0.5 s) or
+when the runner says so with :meth:`ShutdownWatchdog.begin` (at the end of the spin, whatever
+ended it).
 """
 
 from __future__ import annotations
