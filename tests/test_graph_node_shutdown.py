@@ -103,8 +103,9 @@ def test_launcher_tells_a_watchdog_exit_from_a_crash(tmp_path: Path) -> None:
 
 
 def test_a_non_zero_exit_at_the_stop_is_a_failure_unless_excused() -> None:
-    """graph_run.failed_at_stop: of the nodes running when the stop began (and not ended by
-    their own watchdog, nor killed), those that exit non-zero are failures."""
+    """graph_run.failed_at_stop: of the nodes running when the stop began (and not excused:
+    escalated, died early, or ended by their own watchdog), those that exit non-zero are
+    failures; a recorder that did not end cleanly is one even if a fault hook killed it."""
     from rov_bringup.graph_run import failed_at_stop
 
     nodes = {
@@ -118,9 +119,11 @@ def test_a_non_zero_exit_at_the_stop_is_a_failure_unless_excused() -> None:
         ]
     }
     running = {"sensors", "observer", "cbf_safety_filter", "recorder"}
-    assert failed_at_stop(nodes, running) == ["observer", "recorder"]
-    assert failed_at_stop(nodes, running - {"observer"}) == ["recorder"]
-    assert failed_at_stop(nodes, set()) == []
+    assert failed_at_stop(nodes, running, set()) == ["observer", "recorder"]
+    assert failed_at_stop(nodes, running, {"observer"}) == ["recorder"]
+    assert failed_at_stop(nodes, set(), set()) == ["recorder"]  # killed by a fault hook
+    assert failed_at_stop(nodes, set(), {"recorder"}) == []
+    assert failed_at_stop({"sensors": SimpleNamespace(returncode=-9)}, set(), set()) == []
 
 
 IDLE_CHILD = """

@@ -76,9 +76,17 @@ def _ended_by_own_watchdog(name: str, proc: Any) -> bool:
     return FAULTHANDLER_MARK in tail
 
 
-def failed_at_stop(nodes: Mapping[str, Any], judged: set[str]) -> list[str]:
-    """The nodes of ``judged`` (running when the stop began, not killed, not ended by their own
-    watchdog) whose exit status after the stop is non-zero, in start order."""
+def failed_at_stop(
+    nodes: Mapping[str, Any], alive_at_stop: set[str], excused: set[str]
+) -> list[str]:
+    """The nodes whose non-zero exit status is a failure of their own, in start order.
+
+    Judged: every node still running when the stop began, and the recorder whatever ended it (a
+    recorder that did not end cleanly may have lost data, even when a fault hook killed it).
+    Not judged: a control or plant node a fault hook killed or that was allowed to exit (it
+    ended before the stop), and the ``excused`` ones (already reported: escalated at the stop,
+    died early; or ended by their own watchdog, a warning)."""
+    judged = (alive_at_stop | ({"recorder"} & set(nodes))) - excused
     return [n for n, p in nodes.items() if n in judged and p.returncode not in (0, None)]
 
 
@@ -446,8 +454,8 @@ def run_graph(
     # A node that ended its stop with a non-zero status (a traceback at the shutdown, say) is a
     # failure too, named with its log: the recorder's data may be incomplete, and a control
     # node's crash is a defect even after its work is done. Watchdog exits are warnings above.
-    judged = alive_at_stop - set(group.escalated()) - watchdog_exits - reported_dead
-    for name in failed_at_stop(group.nodes, judged):
+    excused = set(group.escalated()) | watchdog_exits | reported_dead
+    for name in failed_at_stop(group.nodes, alive_at_stop, excused):
         proc = group.nodes[name]
         node_failed(
             name,
