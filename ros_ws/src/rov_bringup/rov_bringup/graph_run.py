@@ -460,7 +460,9 @@ def run_graph(
         node_failed(
             name,
             "exit_code",
-            f"exited with code {proc.returncode} at the stop (see {proc.log_path})",
+            f"exited with code {proc.returncode}"
+            + (" at the stop" if name in alive_at_stop else "")
+            + f" (see {proc.log_path})",
             proc.exited_wall,
         )
     cpu_callbacks: dict[str, float] = {}
