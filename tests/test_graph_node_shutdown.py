@@ -170,3 +170,47 @@ def test_stop_signals_restore_the_previous_handlers() -> None:
     assert stop.is_set() and stop.received == signal.SIGTERM
     stop.restore()
     assert {s: signal.getsignal(s) for s in StopSignals.SIGNALS} == before
+
+
+DEAF_ONCE = """
+import signal, sys, time
+heard = []
+
+def on_sigint(signum, frame):
+    heard.append(signum)
+    if len(heard) >= int(sys.argv[1]):
+        sys.exit(0)
+
+signal.signal(signal.SIGINT, on_sigint)
+print("READY", flush=True)
+while True:
+    time.sleep(0.05)
+"""
+
+
+def test_the_stop_repeats_sigint_and_reports_a_node_that_needed_it(tmp_path: Path) -> None:
+    """processes.ProcessGroup.stop: SIGINT is re-sent every SIGINT_REPEAT_S to a node still
+    running; one that ends on a later SIGINT counts as a clean stop, named by
+    ``repeated_sigint`` (the launcher's warning), and is not escalated."""
+    import os
+
+    from rov_bringup.processes import SIGINT_REPEAT_S, ProcessGroup
+
+    (tmp_path / "deaf_once.py").write_text(DEAF_ONCE)
+    env = {**os.environ, "PYTHONPATH": f"{tmp_path}:{os.environ.get('PYTHONPATH', '')}"}
+    group = ProcessGroup(tmp_path / "logs", env)
+    group.start("deaf", "deaf_once", extra_args=["2"])  # acts on its second SIGINT
+    group.start("plain", "deaf_once", extra_args=["1"])  # acts on the first
+    t_end = time.monotonic() + 20.0
+    while time.monotonic() < t_end:
+        logs = [(tmp_path / "logs" / f"{n}.log").read_text() for n in ("deaf", "plain")]
+        if all("READY" in text for text in logs):
+            break
+        time.sleep(0.05)
+    t0 = time.monotonic()
+    group.stop(["deaf", "plain"], sigint_timeout_s=10.0)
+    wall = time.monotonic() - t0
+    assert group.nodes["deaf"].returncode == 0 and group.nodes["plain"].returncode == 0
+    assert group.repeated_sigint() == {"deaf": 2}
+    assert group.escalated() == {}
+    assert SIGINT_REPEAT_S <= wall < SIGINT_REPEAT_S + 2.0, wall

@@ -449,6 +449,10 @@ def run_graph(
         f" (stacks in {group.nodes[name].log_path})"
         for name in sorted(watchdog_exits)
     ]
+    warnings += [
+        f"{name}: ended cleanly only after {count} SIGINTs (the first was not acted on)"
+        for name, count in sorted(group.repeated_sigint().items())
+    ]
     for line in warnings:
         print(f"WARNING: {line}", file=sys.stderr, flush=True)
     # A node that ended its stop with a non-zero status (a traceback at the shutdown, say) is a

@@ -16,6 +16,10 @@ from pathlib import Path
 _PR_SET_PDEATHSIG = 1
 
 
+# At the stop, SIGINT is re-sent this often to a node still running (ProcessGroup.stop).
+SIGINT_REPEAT_S = 2.0
+
+
 def _child_setup() -> None:
     """In the child before exec: own process group (the launcher decides when Ctrl-C reaches a
     node), and SIGTERM when the launcher dies so no node outlives it."""
@@ -40,6 +44,8 @@ class NodeProcess:
     exited_wall: float | None = None
     # The signal of :meth:`ProcessGroup.stop` that finally ended the node (SIGINT = clean).
     stop_signal: int | None = None
+    # How many SIGINTs the stop sent before the node ended (more than one: see stop()).
+    sigints_sent: int = 0
 
     @property
     def pid(self) -> int:
@@ -187,10 +193,38 @@ class ProcessGroup:
                 return
             for n in live:
                 self.signal(n, sig)
-            self.wait(live, timeout)
+            if sig == signal.SIGINT:
+                self._repeat_sigint(live, timeout)
+            else:
+                self.wait(live, timeout)
             for n in live:
                 if not self.nodes[n].alive:
                     self.nodes[n].stop_signal = sig
+
+    def _repeat_sigint(self, names: list[str], timeout_s: float) -> None:
+        """Wait for ``names`` to exit, re-sending SIGINT every SIGINT_REPEAT_S to those still
+        running. Why: a few node stops in a thousand ignored one SIGINT (docs/running.md,
+        bounded shutdown); one of them ended at the next signal, so a repeated SIGINT gives such
+        a node more chances at the clean path before SIGTERM. ``sigints_sent`` records it."""
+        for n in names:
+            self.nodes[n].sigints_sent = 1
+        t_end = time.monotonic() + timeout_s
+        while True:
+            left = t_end - time.monotonic()
+            if self.wait(names, min(SIGINT_REPEAT_S, max(left, 0.0))) or left <= 0.0:
+                return
+            for n in names:
+                if self.nodes[n].alive:
+                    self.signal(n, signal.SIGINT)
+                    self.nodes[n].sigints_sent += 1
+
+    def repeated_sigint(self) -> dict[str, int]:
+        """Nodes that ended on SIGINT only after more than one: name -> SIGINTs sent."""
+        return {
+            n: p.sigints_sent
+            for n, p in self.nodes.items()
+            if p.stop_signal == signal.SIGINT and p.sigints_sent > 1
+        }
 
     def escalated(self) -> dict[str, str]:
         """Nodes that did not end on SIGINT at the stop: name -> the signal that ended them."""
