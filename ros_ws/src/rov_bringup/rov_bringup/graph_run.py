@@ -221,6 +221,16 @@ def run_graph(
     total_s = scenario.duration_s
     params = node_parameters(scenario, scenario_file.resolve(), mode, bag_dir.resolve(), overrides)
     params["recorder"]["namespace"] = ns
+    if compose:
+        # Composed, the simulator starts with its process, before the launcher has seen the
+        # graph (per process it is started only after): it also waits for this launcher's
+        # monitor (one more /sim/status reader). Without it, a short run can end before the
+        # monitor has discovered the process at all (seen once: "graph not matched").
+        status_readers = wiring.endpoint_counts(scenario.wiring).get(topics.SIM_STATUS, (0, 0))[1]
+        params["simulator"]["startup_topics"] = [
+            *params["simulator"]["startup_topics"],
+            f"{topics.SIM_STATUS}:0:{status_readers + 1}",
+        ]
     params_dir = out / "params"
     files = {n: write_params_file(params_dir / f"{n}.yaml", p) for n, p in params.items()}
     # The process that carries the simulator (and with it the end of the run).
