@@ -40,10 +40,13 @@ def scenario(**sections: dict[str, Any]) -> Scenario:
 
 
 # The plant's ideal, zero-delay path, recorded (same scenario and command sequence as the test
-# below) with the pinned numpy/MoorDyn of requirements.txt. Re-recorded when the paper's tether
-# became the default (full EA, 8 segments, RK4) and the wave queries were batched; with the old
-# tether settings the new code stayed within 1.8e-6 m (pose) and 8e-4 N (tether force) of the
-# recording made before actuation existed (float32 rounding of the wave kinematics).
+# below, `python tests/test_actuation.py --record` writes it) with the pinned numpy/MoorDyn/numba
+# of requirements.txt. Re-recorded when the paper's tether became the default (full EA, 8
+# segments, RK4) and the wave queries were batched, and again when the wave sum at the vehicle
+# origin and the tether coupling were compiled (rov_sim.wave_kernel, vehicle_jit): rounding-level
+# changes. This open-loop run with a snapping tether is chaotic: 1e-13 m on the initial north
+# position grows to 1-6 cm by 20 s (measured), so a re-recording is compared by its rounding
+# change, not by a tolerance on the trajectory.
 BEFORE_ACTUATION = HERE / "data" / "plant_before_actuation_20s.npz"
 
 
@@ -273,25 +276,44 @@ def test_measurement_delay_delivers_old_samples_with_their_stamps() -> None:
 
 
 # ------------------------------------------------------------------------------- plant
-def test_ideal_zero_delay_is_bit_identical_to_the_plant_before_actuation() -> None:
-    sc = scenario()  # the paper case: waves, current, tether, jet at 20 s
+def _open_loop_paper_run() -> list[Any]:
+    """PlantOutputs of the paper case (waves, current, tether, jet at 20 s) over 20 s under a
+    fixed smooth command sequence, ideal zero-delay actuation."""
+    sc = scenario()
     assert sc.actuation == ActuationParams()
-    ref = np.load(BEFORE_ACTUATION)
     dt = sc.timing.sample_period_s
-    with Plant(sc) as new:
+    outputs = []
+    with Plant(sc) as plant:
         for k in range(round(20.0 / dt) + 2):
             t = k * dt
             cmd = np.array(
                 [80 * math.sin(0.7 * t), 30 * math.cos(0.3 * t), -40.0, 2.0, -1.0, 5 * math.sin(t)]
             )
-            a = new.step(cmd, dt)
-            assert a.t_s == ref["t_s"][k]
-            for name in ("eta", "nu", "nu_dot", "tau_thrust", "tether_force_ned"):
-                np.testing.assert_array_equal(getattr(a, name), ref[name][k], err_msg=name)
-            for key, value in a.disturbance.items():
-                np.testing.assert_array_equal(value, ref[f"dist_{key}"][k], err_msg=key)
-        assert a.t_s >= 20.0
-        assert a.thruster_forces_n is None
+            outputs.append(plant.step(cmd, dt))
+    return outputs
+
+
+def test_ideal_zero_delay_is_bit_identical_to_the_plant_before_actuation() -> None:
+    ref = np.load(BEFORE_ACTUATION)
+    outputs = _open_loop_paper_run()
+    for k, a in enumerate(outputs):
+        assert a.t_s == ref["t_s"][k]
+        for name in ("eta", "nu", "nu_dot", "tau_thrust", "tether_force_ned"):
+            np.testing.assert_array_equal(getattr(a, name), ref[name][k], err_msg=name)
+        for key, value in a.disturbance.items():
+            np.testing.assert_array_equal(value, ref[f"dist_{key}"][k], err_msg=key)
+    assert outputs[-1].t_s >= 20.0
+    assert outputs[-1].thruster_forces_n is None
+
+
+def _record(path: Path) -> None:
+    outputs = _open_loop_paper_run()
+    rows: dict[str, Any] = {"t_s": np.array([o.t_s for o in outputs])}
+    for name in ("eta", "nu", "nu_dot", "tau_thrust", "tether_force_ned"):
+        rows[name] = np.array([getattr(o, name) for o in outputs])
+    for key in outputs[0].disturbance:
+        rows[f"dist_{key}"] = np.array([o.disturbance[key] for o in outputs])
+    np.savez_compressed(path, **rows)
 
 
 def test_thruster_plant_reports_achieved_and_commanded_wrench() -> None:
@@ -378,3 +400,12 @@ def test_actuation_section_parses_and_validates() -> None:
             ActuationParams.from_dict(d, timing)
     with pytest.raises(ValueError, match=r"actuation\.command_delay_s = 0\.01"):
         scenario(actuation={"command_delay_s": 0.01})
+
+
+if __name__ == "__main__":
+    import sys
+
+    if sys.argv[1:] != ["--record"]:
+        sys.exit("usage: python tests/test_actuation.py --record")
+    _record(BEFORE_ACTUATION)
+    print(f"wrote {BEFORE_ACTUATION}")

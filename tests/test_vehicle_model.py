@@ -192,3 +192,44 @@ def test_params_validation_names_the_parameter() -> None:
     with pytest.raises(ValueError, match=r"vehicle\.volume_m3 = True"):
         VehicleParams.from_dict({"volume_m3": True})
     assert VehicleParams.from_dict({}) == VehicleParams()
+
+
+def test_compiled_attachment_coupling_is_the_rigid_body_transform() -> None:
+    # vehicle_jit.attachment_coupling against the matrix forms: F_b = R^T F, M = r x F_b,
+    # p_att = p + R r, v_att = R (v + omega x r) (Fossen 2021 Sec. 2.2.1, 3.1).
+    from rov_sim import vehicle_jit
+
+    rng = np.random.default_rng(21)
+    r = np.array([-0.1, 0.05, -0.15])
+    for _ in range(20):
+        eta, nu = _random_state(rng)
+        force = rng.normal(0.0, 100.0, 3)
+        out = vehicle_jit.attachment_coupling(np.concatenate((eta, nu)), r, force)
+        rot = rotation_body_to_ned(*eta[3:])
+        f_b = rot.T @ force
+        np.testing.assert_allclose(out[:3], f_b, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(out[3:6], np.cross(r, f_b), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(out[6:9], eta[:3] + rot @ r, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(out[9:12], rot @ (nu[:3] + np.cross(nu[3:], r)), atol=1e-12)
+
+
+def test_compiled_hydrodynamic_forces_equal_three_state_derivatives() -> None:
+    # One call for the plant's disturbance decomposition = M nu_dot(tau = 0) in the full water,
+    # the current alone and calm water, to the bit.
+    from rov_sim import vehicle_jit
+
+    model = VehicleModel(VehicleParams(), EnvironmentParams())
+    prm = vehicle_jit.pack_params(model)
+    m_diag = np.diag(model.M).copy()
+    rng = np.random.default_rng(22)
+    for _ in range(10):
+        eta, nu = _random_state(rng)
+        x = np.concatenate((eta, nu))
+        water, current = rng.normal(0.0, 0.5, 6), rng.normal(0.0, 0.3, 3)
+        out = vehicle_jit.hydrodynamic_forces(x, water, current, m_diag, prm)
+        zero = [0.0] * 6
+        for row, (vw, aw) in enumerate(
+            ((water[:3], water[3:]), (current, np.zeros(3)), (np.zeros(3), np.zeros(3)))
+        ):
+            ref = m_diag * np.array(model.state_derivative(list(x), tuple(vw), tuple(aw), zero)[6:])
+            np.testing.assert_array_equal(out[row], ref)

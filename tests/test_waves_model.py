@@ -393,3 +393,65 @@ def test_per_row_times_and_point_kinematics_match_the_scalar_call(paper_field: W
     assert np.abs(v_pt).max() > 1e-3  # not trivially zero at 20 m
     with pytest.raises(ValueError, match="t_s has shape"):
         paper_field.kinematics(rows, np.zeros(2))
+
+
+# ------------------------------------------------------------------ compiled point kernel
+# float64: the phases of a 3 h record are ~6000 cycles, formed in float64 (~1e-12 of a cycle)
+# along two routes (directly, or through omega dt): 2e-11 of the magnitude.
+@pytest.mark.parametrize("precision, tol", [("float64", 2e-11), ("float32", 2e-6)])
+def test_compiled_point_kinematics_matches_the_numpy_form(precision: str, tol: float) -> None:
+    # rov_sim.wave_kernel against the array form it replaces (use_jit=False), relative to the
+    # largest magnitude: the same sum in another order, so equal to the rounding of the precision.
+    jit = WaveField(WaveParams(), DEPTH, G, seed=2024, trig_precision=precision)
+    ref = WaveField(WaveParams(), DEPTH, G, seed=2024, trig_precision=precision, use_jit=False)
+    assert jit.jit_sea is not None and ref.jit_sea is None
+    rng = np.random.default_rng(5)
+    worst = 0.0
+    for point in ([-0.2, 0.0, 20.0], [-19.0, 3.0, 0.0], [2.0, -1.0, -0.5], [0.0, 0.0, 49.9]):
+        for t0 in rng.uniform(0.0, 3 * 3600.0, 8):
+            # one time, two (t, t + h: the plant's query, second row by the angle identities)
+            # and an uneven set (several offsets through the one-entry rotation cache)
+            for times in ([t0], [t0, t0 + 1 / 60], [t0, t0 + 0.3, t0 - 2.0, t0 + 0.3]):
+                for a, b in zip(
+                    jit.point_kinematics(np.array(point), np.array(times)),
+                    ref.point_kinematics(np.array(point), np.array(times)),
+                    strict=True,
+                ):
+                    worst = max(worst, float(np.abs(a - b).max() / np.abs(b).max()))
+    assert 0.0 < worst < tol
+
+
+def test_compiled_point_kinematics_does_not_depend_on_the_rotation_cache() -> None:
+    # The cos / sin(omega dt) cache holds one offset; whatever it held before, a query returns
+    # the same bits (it is a pure function of dt), so the plant's results do not depend on
+    # which queries came earlier.
+    point, times = np.array([-0.2, 0.0, 20.0]), np.array([100.0, 100.0 + 1 / 60])
+    fresh = WaveField(WaveParams(), DEPTH, G, seed=3)
+    used = WaveField(WaveParams(), DEPTH, G, seed=3)
+    used.point_kinematics(point, np.array([5.0, 5.7, 6.1]))
+    for a, b in zip(
+        fresh.point_kinematics(point, times), used.point_kinematics(point, times), strict=True
+    ):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_compiled_point_kinematics_is_the_airy_closed_form_for_one_component() -> None:
+    # One frequency, one direction, Hs set so a is known: the kernel against the textbook
+    # cosh / sinh form (DNV-RP-C205 Table 3-1) at mid depth, NED (D down).
+    params = dataclasses.replace(
+        WaveParams(), n_frequencies=1, n_directions=1, omega_min_over_peak=0.99,
+        omega_max_over_peak=1.01,
+    )  # fmt: skip
+    field = WaveField(params, DEPTH, G, seed=9, trig_precision="float64")
+    a, w, k = field.amplitude_m[0], field.omega_rad_s[0], field.k_rad_m[0]
+    beta, phi = field.direction_rad[0], field.phase_rad[0]
+    n, e, d, t = 3.0, -2.0, 12.0, 41.0
+    chi = k * (n * math.cos(beta) + e * math.sin(beta)) - w * t + phi
+    ch, sh = math.cosh(k * (DEPTH - d)) / math.sinh(k * DEPTH), math.sinh(k * (DEPTH - d))
+    sh /= math.sinh(k * DEPTH)
+    vel, acc = field.point_kinematics(np.array([n, e, d]), np.array([t]))
+    u, au = a * w * ch * math.cos(chi), a * w * w * ch * math.sin(chi)
+    expected_v = [u * math.cos(beta), u * math.sin(beta), -a * w * sh * math.sin(chi)]
+    expected_a = [au * math.cos(beta), au * math.sin(beta), a * w * w * sh * math.cos(chi)]
+    np.testing.assert_allclose(vel[0], expected_v, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(acc[0], expected_a, rtol=0, atol=1e-14)

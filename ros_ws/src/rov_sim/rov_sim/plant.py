@@ -40,7 +40,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from rov_msgs_py.kinematics import cross, rotation_body_to_ned
 from rov_msgs_py.topics import DISTURBANCE_COMPONENTS
 
 from rov_sim import vehicle_jit
@@ -133,12 +132,20 @@ class Plant:
         env = scenario.environment
         self.model = VehicleModel(scenario.vehicle, env)
         self._m_diag = np.diag(self.model.M).copy()  # M is diagonal (Tab. III, Assumption 2-3)
+        self._model_params = vehicle_jit.pack_params(self.model)
         self._jit_params = (
             vehicle_jit.pack_params(self.model) if vehicle_jit.AVAILABLE and use_jit else None
         )
         if self._jit_params is not None:
             # Compile (or load numba's on-disk cache) here rather than inside the first step.
-            vehicle_jit.rk4_step(np.zeros(12), np.zeros(36), 0.01, self._jit_params)
+            zero6 = np.zeros(6)
+            vehicle_jit.rk4_step_water(
+                np.zeros(12), zero6, zero6, np.zeros(18), 0.01, self._jit_params
+            )
+        vehicle_jit.attachment_coupling(np.zeros(12), np.zeros(3), np.zeros(3))
+        vehicle_jit.hydrodynamic_forces(
+            np.zeros(12), np.zeros(6), np.zeros(3), self._m_diag, self._model_params
+        )
         self._h = float(scenario.timing.physics_step_s)
         self._n = 0  # physics steps taken; t = n h keeps sample instants exact (no drift)
         self._x: list[float] = [float(v) for v in (*scenario.initial.eta, *scenario.initial.nu)]
@@ -153,15 +160,13 @@ class Plant:
         self._r_att = np.array(scenario.vehicle.tether_attachment_body_m, dtype=float)
 
         self._current_ned = current_velocity_ned(scenario.current)
-        self._vc = tuple(self._current_ned.tolist())
+        self._no_water = np.full(6, np.nan)  # "no start value": rk4_step_in_sea evaluates it
+        self._current_6 = np.concatenate((self._current_ned, np.zeros(3)))  # [v_c; a = 0]
         self._jet = scenario.jet
 
         self._waves: Any = None
-        # Water at the vehicle origin: the tether's batched query can carry the origin's rows
-        # (request: step-start time, point, times), and the last single-point value is kept.
-        self._origin_request: tuple[float, np.ndarray, np.ndarray] | None = None
-        self._origin_kin: tuple[np.ndarray, np.ndarray] | None = None
-        self._origin_cache: tuple[tuple[float, ...], tuple[Vec, Vec]] | None = None
+        # Water at the vehicle origin: the last single-point value is kept (output -> step).
+        self._origin_cache: tuple[tuple[float, ...], np.ndarray] | None = None
         if _is_enabled(scenario.waves):
             from rov_sim.waves import WaveField
 
@@ -170,6 +175,22 @@ class Plant:
                 env.water_depth_m,
                 env.gravity_m_s2,
                 stream_seed(scenario.seed, "waves"),
+            )
+
+        if (
+            self._jit_params is not None
+            and self._waves is not None
+            and self._waves.jit_sea is not None
+        ):
+            vehicle_jit.rk4_step_in_sea(  # compile or load the cache here, not in step one
+                np.zeros(12),
+                self._no_water,
+                0.0,
+                self._h,
+                self._current_6,
+                self._waves.jit_sea,
+                np.zeros(18),
+                self._jit_params,
             )
 
         self._tether: Any = None
@@ -227,52 +248,32 @@ class Plant:
         pts = np.asarray(points_ned, dtype=float).reshape(-1, 3)
         if self._waves is None:
             return np.tile(self._current_ned, (pts.shape[0], 1)), np.zeros_like(pts)
-        req = self._origin_request
-        if req is not None and req[0] == t_s:
-            # The tether asks at the step start t_n, when the vehicle origin is needed too (at t_n
-            # and/or t_n + h): one batched evaluation with one time per row instead of two calls.
-            self._origin_request = None
-            _, origin, times = req
-            n = pts.shape[0]
-            rows = np.vstack((pts, np.tile(origin, (times.size, 1))))
-            row_t = np.concatenate((np.full(n, float(t_s)), times))
-            vel, acc = self._waves.kinematics(rows, row_t)
-            self._origin_kin = (vel[n:], acc[n:])
-            vel, acc = vel[:n], acc[:n]
-        else:
-            vel, acc = self._waves.kinematics(pts, t_s)
+        vel, acc = self._waves.kinematics(pts, t_s)
         return vel + self._current_ned, acc
 
-    def _wave_at(
-        self, point: np.ndarray, t_s: float
-    ) -> tuple[tuple[float, ...], tuple[float, ...]]:
-        """Water at the vehicle origin at t_s; remembered for the next physics step, which starts
-        at the same point and time when no step was taken in between (output -> step)."""
+    def _water_at(self, point: np.ndarray, t_s: float) -> np.ndarray:
+        """Water at the vehicle origin at t_s, (6,) [current + wave velocity, acceleration] NED;
+        remembered for the next physics step, which starts at the same point and time when no
+        step was taken in between (output -> step)."""
         key = (t_s, *point.tolist())
         if self._origin_cache is not None and self._origin_cache[0] == key:
             return self._origin_cache[1]
         vel, acc = self._waves.point_kinematics(point, (t_s,))
-        value = self._with_current(vel[0], acc[0])
+        value = np.concatenate((vel[0], acc[0])) + self._current_6
         self._origin_cache = (key, value)
         return value
 
-    def _with_current(self, vel: np.ndarray, acc: np.ndarray) -> tuple[tuple[float, ...], ...]:
-        v = vel.tolist()
-        vc = self._vc
-        return (v[0] + vc[0], v[1] + vc[1], v[2] + vc[2]), tuple(acc.tolist())
+    def _coupling(self) -> np.ndarray:
+        """(12,): the tether's body wrench [R^T F; r x R^T F] (F the last MoorDyn force), then the
+        attachment's NED position p + R r and velocity R (v + omega x r) (vehicle_jit)."""
+        return vehicle_jit.attachment_coupling(
+            np.array(self._x), self._r_att, self._tether_force_ned
+        )
 
     def _attachment_state(self) -> tuple[np.ndarray, np.ndarray]:
         """Tether attachment position and velocity in NED: p + R r, R (v + omega x r)."""
-        x = self._x
-        rot = rotation_body_to_ned(x[3], x[4], x[5])
-        nu = np.array(x[6:])
-        pos = np.array(x[:3]) + rot @ self._r_att
-        vel = rot @ (nu[:3] + cross(nu[3:], self._r_att))
-        return pos, vel
-
-    def _tether_wrench_body(self, rot: np.ndarray) -> np.ndarray:
-        f_b = rot.T @ self._tether_force_ned
-        return np.concatenate((f_b, cross(self._r_att, f_b)))
+        c = self._coupling()
+        return c[6:9], c[9:12]
 
     # ----------------------------------------------------------------------- integration
     def step(self, tau_thrust_body: np.ndarray, duration_s: float) -> PlantOutput:
@@ -298,70 +299,74 @@ class Plant:
         hh = 0.5 * h
         t = self.t_s
         x = self._x
-        f = self.model.state_derivative
-        jet = self._jet
 
+        # Thrust at the RK4 stage times t, t + h/2, t + h (rows), body frame.
+        tau = np.empty((3, 6))
         act = self._actuator
         if act is None:
-            base0 = basem = base1 = list(self._tau)
+            tau[:] = self._tau
         else:
-            w0, wm, w1 = act.advance(np.array(self._tau_cmd))
-            base0, basem, base1 = w0.tolist(), wm.tolist(), w1.tolist()
-            self._tau = list(base1)  # the achieved wrench at t + h (output's left limit)
-        p = np.array(x[:3])
+            tau[0], tau[1], tau[2] = act.advance(np.array(self._tau_cmd))
+            self._tau = tau[2].tolist()  # the achieved wrench at t + h (output's left limit)
+        if self._tether is not None:
+            # Explicit co-simulation (module doc): the force at t_n, held over the step.
+            coupling = self._coupling()
+            tau += coupling[:6]
+            self._tether_force_ned = self._tether.step(coupling[6:9], coupling[9:12], t, h)
+        jet = self._jet
+        if jet.enabled:
+            tau[0, 0] -= jet_force_n(jet, t)
+            tau[1, 0] -= jet_force_n(jet, t + hh)
+            tau[2, 0] -= jet_force_n(jet, t + h)
+
         waves = self._waves
         start = None
         if waves is not None:
             # Water at the step-start origin at t and t + h (module doc). The value at t is the
             # one the last output() computed when no physics step came in between.
-            key = (t, *x[:3])
             cache = self._origin_cache
-            start = cache[1] if cache is not None and cache[0] == key else None
-            times = np.array((t + h,) if start is not None else (t, t + h))
-        self._origin_kin = None
-        if waves is not None and self._tether is not None:
-            self._origin_request = (t, p, times)
-        if self._tether is not None:
-            rot = rotation_body_to_ned(x[3], x[4], x[5])
-            w = self._tether_wrench_body(rot).tolist()
-            base0 = [a + b for a, b in zip(base0, w, strict=True)]
-            if act is None:
-                basem = base1 = base0
-            else:
-                basem = [a + b for a, b in zip(basem, w, strict=True)]
-                base1 = [a + b for a, b in zip(base1, w, strict=True)]
-            pos, vel = self._attachment_state()
-            self._tether_force_ned = np.asarray(self._tether.step(pos, vel, t, h), dtype=float)
-
-        self._origin_request = None
+            if cache is not None and cache[0] == (t, *x[:3]):
+                start = cache[1]
+        jit = self._jit_params
+        if jit is not None and waves is not None and waves.jit_sea is not None:
+            # Waves, Hermite midpoint, RK4 and state derivative in one compiled call
+            # (rov_sim.vehicle_jit): equal to the Python lines below to the last bit
+            # (tests/test_plant_dynamics.py), 15x cheaper.
+            self._x = vehicle_jit.rk4_step_in_sea(
+                np.array(x),
+                self._no_water if start is None else start,
+                t,
+                h,
+                self._current_6,
+                waves.jit_sea,
+                tau.ravel(),
+                jit,
+            ).tolist()
+            self._n += 1
+            if not math.isfinite(sum(self._x)):
+                raise FloatingPointError(f"plant state became non-finite at t = {self.t_s} s")
+            return
         if waves is not None:
-            if self._origin_kin is None:
-                self._origin_kin = waves.point_kinematics(p, times)
-            vel_w, acc_w = self._origin_kin
-            if start is None:
-                vw0, aw0 = self._with_current(vel_w[0], acc_w[0])
-            else:
-                vw0, aw0 = start
-            vw1, aw1 = self._with_current(vel_w[-1], acc_w[-1])
+            times = np.array((t + h,) if start is not None else (t, t + h))
+            vel_w, acc_w = waves.point_kinematics(np.array(x[:3]), times)
+            water1 = np.concatenate((vel_w[-1], acc_w[-1])) + self._current_6
+            water0 = (
+                start
+                if start is not None
+                else np.concatenate((vel_w[0], acc_w[0])) + self._current_6
+            )
+        else:
+            water0 = water1 = self._current_6
+        if jit is not None:
+            self._x = vehicle_jit.rk4_step_water(
+                np.array(x), water0, water1, tau.ravel(), h, jit
+            ).tolist()
+        else:
+            f = self.model.state_derivative
+            vw0, aw0 = tuple(water0[:3].tolist()), tuple(water0[3:].tolist())
+            vw1, aw1 = tuple(water1[:3].tolist()), tuple(water1[3:].tolist())
             vwm, awm = _hermite_midpoint(vw0, aw0, vw1, aw1, h)
-        else:
-            vw0 = vwm = vw1 = self._vc
-            aw0 = awm = aw1 = (0.0, 0.0, 0.0)
-
-        if jet.enabled:
-            tau0, taum, tau1 = list(base0), list(basem), list(base1)
-            tau0[0] -= jet_force_n(jet, t)
-            taum[0] -= jet_force_n(jet, t + hh)
-            tau1[0] -= jet_force_n(jet, t + h)
-        else:
-            tau0, taum, tau1 = base0, basem, base1
-
-        if self._jit_params is not None:
-            # The same RK4 and state derivative compiled (rov_sim.vehicle_jit): equal to the
-            # Python lines below to the last bit (tests/test_vehicle_model.py), 15x cheaper.
-            inp = np.array((*vw0, *aw0, *vwm, *awm, *vw1, *aw1, *tau0, *taum, *tau1))
-            self._x = vehicle_jit.rk4_step(np.array(x), inp, h, self._jit_params).tolist()
-        else:
+            tau0, taum, tau1 = tau.tolist()
             k1 = f(x, vw0, aw0, tau0)
             k2 = f([a + hh * b for a, b in zip(x, k1, strict=True)], vwm, awm, taum)
             k3 = f([a + hh * b for a, b in zip(x, k2, strict=True)], vwm, awm, taum)
@@ -379,25 +384,19 @@ class Plant:
     def output(self) -> PlantOutput:
         """PlantOutput at the current instant, with the disturbance decomposition."""
         t = self.t_s
-        m = self.model
         x = self._x
         eta = np.array(x[:6])
         nu = np.array(x[6:])
         tau = np.array(self._tau)
-        zero3 = (0.0, 0.0, 0.0)
-        if self._waves is not None:
-            v_tot, a_w = self._wave_at(eta[:3], t)
-        else:
-            v_tot, a_w = self._vc, zero3
-        # F_hydro(v_w, a_w) = M (nu_dot with tau = 0): the scalar path, ~10x cheaper than the
-        # matrix form (the tests hold both, and the literal calm-water residual, equal).
+        water = self._water_at(eta[:3], t) if self._waves is not None else self._current_6
+        # F_hydro(v_w, a_w) = M (nu_dot with tau = 0) for the full water, the current alone and
+        # calm water: the scalar path, ~10x cheaper than the matrix form (the tests hold both,
+        # and the literal calm-water residual, equal).
         m_diag = self._m_diag
-        no_tau = [0.0] * 6
-        f_full = m_diag * np.array(m.state_derivative(x, v_tot, a_w, no_tau)[6:])
-        f_cur = m_diag * np.array(m.state_derivative(x, self._vc, zero3, no_tau)[6:])
-        f_calm = m_diag * np.array(m.state_derivative(x, zero3, zero3, no_tau)[6:])
-        rot = rotation_body_to_ned(x[3], x[4], x[5])
-        tether = self._tether_wrench_body(rot) if self._tether is not None else np.zeros(6)
+        f_full, f_cur, f_calm = vehicle_jit.hydrodynamic_forces(
+            np.array(x), water, self._current_ned, m_diag, self._model_params
+        )
+        tether = self._coupling()[:6] if self._tether is not None else np.zeros(6)
         jet = jet_wrench_body(self._jet, t)
         nu_dot = (tau + f_full + tether + jet) / m_diag
         # The residual of the calm-water model M nu_dot + C_RB(nu) nu + C_A(nu) nu + D(nu) nu

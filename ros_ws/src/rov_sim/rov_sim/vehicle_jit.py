@@ -19,7 +19,18 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["AVAILABLE", "pack_params", "rk4_step", "state_derivative"]
+from rov_sim.wave_kernel import airy_point
+
+__all__ = [
+    "AVAILABLE",
+    "attachment_coupling",
+    "hydrodynamic_forces",
+    "pack_params",
+    "rk4_step",
+    "rk4_step_in_sea",
+    "rk4_step_water",
+    "state_derivative",
+]
 
 try:  # pragma: no cover - exercised by whichever environment runs the tests
     from numba import njit
@@ -152,3 +163,122 @@ def rk4_step(x: np.ndarray, inp: np.ndarray, h: float, prm: np.ndarray) -> np.nd
     for i in range(12):
         out[i] = x[i] + h6 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
     return out
+
+
+@njit(cache=True)
+def rk4_step_water(
+    x: np.ndarray,
+    water0: np.ndarray,
+    water1: np.ndarray,
+    tau: np.ndarray,
+    h: float,
+    prm: np.ndarray,
+) -> np.ndarray:  # pragma: no cover - compiled
+    """:func:`rk4_step` with the water at t + h/2 from the cubic Hermite interpolant of the water
+    at t and t + h (rov_sim.plant._hermite_midpoint, the same arithmetic to the bit).
+
+    water0, water1 (6,): [velocity (3), acceleration (3)] NED at t and t + h; tau (18,): the body
+    wrench at t, t + h/2, t + h.
+    """
+    inp = np.empty(36)
+    for i in range(3):
+        v0, a0, v1, a1 = water0[i], water0[3 + i], water1[i], water1[3 + i]
+        inp[i], inp[3 + i] = v0, a0
+        inp[6 + i] = 0.5 * (v0 + v1) + 0.125 * h * (a0 - a1)
+        inp[9 + i] = 1.5 / h * (v1 - v0) - 0.25 * (a0 + a1)
+        inp[12 + i], inp[15 + i] = v1, a1
+    for i in range(18):
+        inp[18 + i] = tau[i]
+    return rk4_step(x, inp, h, prm)
+
+
+@njit(cache=True)
+def attachment_coupling(
+    x: np.ndarray, r_att: np.ndarray, force_ned: np.ndarray
+) -> np.ndarray:  # pragma: no cover - compiled
+    """The tether's rigid-body coupling at the attachment point r_att (3,, body) for x (12,).
+
+    Returns (12,): the body wrench about the origin of the point force force_ned (NED),
+    [R^T F; r_att x R^T F], then the attachment's NED position p + R r_att and velocity
+    R (v + omega x r_att) (Fossen 2021 Sec. 2.2.1 (zyx R) and Sec. 3.1 (velocity of a point of a
+    rigid body)). One compiled call replaces about ten small numpy operations per physics step.
+    """
+    cf, sf = math.cos(x[3]), math.sin(x[3])
+    ct, st = math.cos(x[4]), math.sin(x[4])
+    cp, sp = math.cos(x[5]), math.sin(x[5])
+    r11, r12, r13 = cp * ct, -sp * cf + cp * st * sf, sp * sf + cp * cf * st
+    r21, r22, r23 = sp * ct, cp * cf + sf * st * sp, -cp * sf + st * sp * cf
+    r31, r32, r33 = -st, ct * sf, ct * cf
+    rx, ry, rz = r_att[0], r_att[1], r_att[2]
+    fn, fe, fd = force_ned[0], force_ned[1], force_ned[2]
+    fx = r11 * fn + r21 * fe + r31 * fd
+    fy = r12 * fn + r22 * fe + r32 * fd
+    fz = r13 * fn + r23 * fe + r33 * fd
+    out = np.empty(12)
+    out[0], out[1], out[2] = fx, fy, fz
+    out[3] = ry * fz - rz * fy
+    out[4] = rz * fx - rx * fz
+    out[5] = rx * fy - ry * fx
+    out[6] = x[0] + r11 * rx + r12 * ry + r13 * rz
+    out[7] = x[1] + r21 * rx + r22 * ry + r23 * rz
+    out[8] = x[2] + r31 * rx + r32 * ry + r33 * rz
+    p, q, r = x[9], x[10], x[11]
+    bu = x[6] + q * rz - r * ry
+    bv = x[7] + r * rx - p * rz
+    bw = x[8] + p * ry - q * rx
+    out[9] = r11 * bu + r12 * bv + r13 * bw
+    out[10] = r21 * bu + r22 * bv + r23 * bw
+    out[11] = r31 * bu + r32 * bv + r33 * bw
+    return out
+
+
+@njit(cache=True)
+def hydrodynamic_forces(
+    x: np.ndarray, water: np.ndarray, current_ned: np.ndarray, m_diag: np.ndarray, prm: np.ndarray
+) -> np.ndarray:  # pragma: no cover - compiled
+    """(3, 6) body forces F = M nu_dot(tau = 0) of the vehicle at x (12,) for three waters:
+    the full water (water (6,) = [current + wave velocity, wave acceleration] NED), the current
+    alone (current_ned (3,), no acceleration) and calm water; the plant's disturbance
+    decomposition (rov_sim.plant.output). One call instead of three of state_derivative.
+    """
+    no_tau = np.zeros(6)
+    still = np.zeros(3)
+    out = np.empty((3, 6))
+    full = state_derivative(x, water[0:3], water[3:6], no_tau, prm)
+    cur = state_derivative(x, current_ned, still, no_tau, prm)
+    calm = state_derivative(x, still, still, no_tau, prm)
+    for i in range(6):
+        out[0, i] = m_diag[i] * full[6 + i]
+        out[1, i] = m_diag[i] * cur[6 + i]
+        out[2, i] = m_diag[i] * calm[6 + i]
+    return out
+
+
+@njit(cache=True)
+def rk4_step_in_sea(
+    x: np.ndarray,
+    water_start: np.ndarray,
+    t: float,
+    h: float,
+    current_6: np.ndarray,
+    sea: tuple,
+    tau: np.ndarray,
+    prm: np.ndarray,
+) -> np.ndarray:  # pragma: no cover - compiled
+    """:func:`rk4_step_water` with the water at the step-start origin x[:3] taken from the sea:
+    current_6 + the waves of ``wave_kernel.airy_point`` (``sea``: its arguments after the
+    times, as ``WaveField`` holds them) at t + h, and at t too unless water_start (6,) holds
+    it already (NaN in water_start[0]: evaluate). The same calls and arithmetic as the plant's
+    Python path (rov_sim.plant._physics_step), in one dispatch.
+    """
+    reuse = not math.isnan(water_start[0])
+    times = np.empty(1 if reuse else 2)
+    if reuse:
+        times[0] = t + h
+    else:
+        times[0], times[1] = t, t + h
+    waves = np.empty((times.shape[0], 6))
+    airy_point(x[0:3].copy(), times, sea[0], sea[1], sea[2], sea[3], sea[4], waves)
+    water1 = waves[-1] + current_6
+    water0 = water_start if reuse else waves[0] + current_6
+    return rk4_step_water(x, water0, water1, tau, h, prm)

@@ -34,6 +34,8 @@ import numpy as np
 from rov_msgs_py.param_schema import Section, param
 from scipy import integrate, special
 
+from rov_sim import wave_kernel
+
 __all__ = [
     "WaveField",
     "WaveParams",
@@ -238,6 +240,14 @@ class WaveField:
     libm (about 6x faster per call with the paper's 360 components and 40 points). The kinematics
     then carry a relative error of a few 1e-6 of their magnitude (bounded in the tests), three
     orders below the sensor noise; "float64" gives the reference result.
+
+    use_jit: with numba present (a pinned requirement), :meth:`point_kinematics` (the plant's
+    query at the vehicle origin, twice per physics step) runs as one compiled loop
+    (``rov_sim.wave_kernel``) instead of the numpy array form, several times cheaper because the
+    numpy form is dominated by per-call overhead. The two agree to the rounding of the chosen
+    precision, not to the bit (the order of the sum differs); ``use_jit=False`` keeps the numpy
+    form (the reference of the tests). :meth:`kinematics` (many points: the tether's nodes)
+    stays numpy, whose SIMD float32 sin/cos beat the compiled scalar loop there.
     """
 
     def __init__(
@@ -248,6 +258,7 @@ class WaveField:
         seed: int,
         *,
         trig_precision: str = "float32",
+        use_jit: bool = True,
     ) -> None:
         if not (math.isfinite(depth_m) and depth_m > 0.0):
             raise ValueError(f"environment.water_depth_m = {depth_m!r}: must be finite and > 0")
@@ -340,6 +351,42 @@ class WaveField:
         self._weights = w.reshape(4 * m, 6).astype(self._dtype)
         self._weights_4 = self._weights.reshape(2, 2, m, 6)  # [exponential, trig, component, out]
         self._neg_k = (-self.k_rad_m).astype(self._dtype)
+        self._jit_args: tuple[Any, ...] | None = None
+        if use_jit and self._enabled and wave_kernel.AVAILABLE:
+            rows = {
+                "k_n_cyc": self._k_ne_cyc[0],
+                "k_e_cyc": self._k_ne_cyc[1],
+                "phase_cyc": self._phase_cyc,
+                "omega_cyc": self._omega_cyc,
+                "k_rad_m": self.k_rad_m,
+                "exp_2kd": np.exp(-2.0 * self.k_rad_m * self.depth_m),
+                "amp_v": aw,
+                "cos_beta": cb,
+                "sin_beta": sb,
+                "omega_rad_s": self.omega_rad_s,
+            }
+            self._jit_args = (
+                np.array([rows[name] for name in wave_kernel.COMPONENT_ROWS], dtype=np.float64),
+                self.depth_m,
+                trig_precision == "float32",
+                np.zeros((2, m)),  # cos / sin(omega dt) for the last offset dt (wave_kernel)
+                np.full(1, np.nan),  # that dt; NaN: none yet
+            )
+            # Compile (or load numba's on-disk cache) here rather than inside the first query.
+            self._jit_point(np.zeros(3), np.zeros(1))
+
+    @property
+    def jit_sea(self) -> tuple[Any, ...] | None:
+        """The arguments of ``wave_kernel.airy_point`` after the times (components, depth,
+        precision flag, rotation cache), for a compiled caller; None without the kernel or
+        with the sea switched off."""
+        return self._jit_args
+
+    def _jit_point(self, point: np.ndarray, times: np.ndarray) -> np.ndarray:
+        """(k, 6) [v, a] at one point (3,) for times (k,) from the compiled sum (wave_kernel)."""
+        out = np.empty((times.size, 6))
+        wave_kernel.airy_point(point, times, *self._jit_args, out)
+        return out
 
     @property
     def n_components(self) -> int:
@@ -405,12 +452,12 @@ class WaveField:
         if not self._enabled:
             return np.zeros((n, 3)), np.zeros((n, 3))
         t = np.asarray(t_s, dtype=np.float64)
+        if t.ndim != 0 and t.shape != (n,):
+            raise ValueError(f"t_s has shape {t.shape}: must be a scalar or ({n},)")
         if t.ndim == 0:
             time_cyc = self._phase_cyc - self._omega_cyc * float(t)
-        elif t.shape == (n,):
-            time_cyc = self._phase_cyc - t[:, None] * self._omega_cyc
         else:
-            raise ValueError(f"t_s has shape {t.shape}: must be a scalar or ({n},)")
+            time_cyc = self._phase_cyc - t[:, None] * self._omega_cyc
         dtype = self._dtype
         m = self._phase_cyc.size
         cycles = pts[:, :2] @ self._k_ne_cyc
@@ -445,6 +492,9 @@ class WaveField:
         k = times.size
         if not self._enabled:
             return np.zeros((k, 3)), np.zeros((k, 3))
+        if self._jit_args is not None:
+            out = self._jit_point(np.ascontiguousarray(p), np.ascontiguousarray(times))
+            return out[:, :3], out[:, 3:]
         dtype = self._dtype
         m = self._phase_cyc.size
         kne = self._k_ne_cyc
