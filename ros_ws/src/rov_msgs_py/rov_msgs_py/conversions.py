@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Quaternion, Transform, Twist, Vector3, WrenchStamped
+from geometry_msgs.msg import Transform, Twist, WrenchStamped
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu
@@ -58,6 +58,13 @@ def header(t_ns: int, frame_id: str) -> Header:
     return Header(stamp=ns_to_time(_ns(t_ns)), frame_id=frame_id)
 
 
+def _set_header(h: Header, t_ns: int, frame_id: str) -> None:
+    """Fill a message's own Header in place: a node builds ~15 messages a sample, and filling the
+    default sub-messages costs about half of constructing new ones (measured)."""
+    h.stamp.sec, h.stamp.nanosec = stamps.ns_to_sec_nanosec(_ns(t_ns))
+    h.frame_id = frame_id
+
+
 def _ns(t_ns: Any) -> int:
     if not isinstance(t_ns, Integral) or isinstance(t_ns, bool):
         raise TypeError(
@@ -73,16 +80,16 @@ def _arr(v: Any, shape: tuple[int, ...], name: str) -> np.ndarray:
     return a
 
 
-def _v3(v: np.ndarray) -> Vector3:
-    return Vector3(x=float(v[0]), y=float(v[1]), z=float(v[2]))
+def _set_v3(target: Any, v: np.ndarray) -> None:
+    target.x, target.y, target.z = float(v[0]), float(v[1]), float(v[2])
+
+
+def _set_quat(target: Any, q: np.ndarray) -> None:
+    target.x, target.y, target.z, target.w = float(q[0]), float(q[1]), float(q[2]), float(q[3])
 
 
 def _from_v3(v: Any) -> np.ndarray:
     return np.array([v.x, v.y, v.z], dtype=np.float64)
-
-
-def _quat(q: np.ndarray) -> Quaternion:
-    return Quaternion(x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3]))
 
 
 def _from_quat(q: Any) -> np.ndarray:
@@ -136,16 +143,17 @@ def odometry_to_msg(
     e = _arr(eta, (6,), "eta")
     n = _arr(nu, (6,), "nu")
     msg = Odometry()
-    msg.header = header(t_ns, frame_id)
+    _set_header(msg.header, t_ns, frame_id)
     msg.child_frame_id = child_frame_id
-    msg.pose.pose.position.x = float(e[0])
-    msg.pose.pose.position.y = float(e[1])
-    msg.pose.pose.position.z = float(e[2])
-    msg.pose.pose.orientation = _quat(enu_ned.euler_to_quaternion(e[3], e[4], e[5]))
-    msg.pose.covariance = _cov(pose_covariance, 6, "pose_covariance").reshape(36)
-    msg.twist.twist.linear = _v3(n[:3])
-    msg.twist.twist.angular = _v3(n[3:])
-    msg.twist.covariance = _cov(twist_covariance, 6, "twist_covariance").reshape(36)
+    _set_v3(msg.pose.pose.position, e[:3])
+    _set_quat(msg.pose.pose.orientation, enu_ned.euler_to_quaternion(e[3], e[4], e[5]))
+    # None: the message's default all-zero covariance (ROS: zeros = unset), not copied again.
+    if pose_covariance is not None:
+        msg.pose.covariance = _cov(pose_covariance, 6, "pose_covariance").reshape(36)
+    _set_v3(msg.twist.twist.linear, n[:3])
+    _set_v3(msg.twist.twist.angular, n[3:])
+    if twist_covariance is not None:
+        msg.twist.covariance = _cov(twist_covariance, 6, "twist_covariance").reshape(36)
     return msg
 
 
@@ -227,10 +235,10 @@ def imu_to_msg(
     """
     ang = _arr(euler, (3,), "euler")
     msg = Imu()
-    msg.header = header(t_ns, frame_id)
-    msg.orientation = _quat(enu_ned.euler_to_quaternion(ang[0], ang[1], ang[2]))
-    msg.angular_velocity = _v3(_arr(angular_rate_body, (3,), "angular_rate_body"))
-    msg.linear_acceleration = _v3(_arr(specific_force_body, (3,), "specific_force_body"))
+    _set_header(msg.header, t_ns, frame_id)
+    _set_quat(msg.orientation, enu_ned.euler_to_quaternion(ang[0], ang[1], ang[2]))
+    _set_v3(msg.angular_velocity, _arr(angular_rate_body, (3,), "angular_rate_body"))
+    _set_v3(msg.linear_acceleration, _arr(specific_force_body, (3,), "specific_force_body"))
     msg.orientation_covariance = _cov(orientation_covariance, 3, "orientation_covariance").reshape(
         9
     )
@@ -279,9 +287,9 @@ def wrench_to_msg(
     """WrenchStamped of a body wrench tau = [X, Y, Z, K, M, N] (SNAME) in base_link_fsd."""
     t = _arr(tau, (6,), "tau")
     msg = WrenchStamped()
-    msg.header = header(t_ns, frame_id)
-    msg.wrench.force = _v3(t[:3])
-    msg.wrench.torque = _v3(t[3:])
+    _set_header(msg.header, t_ns, frame_id)
+    _set_v3(msg.wrench.force, t[:3])
+    _set_v3(msg.wrench.torque, t[3:])
     return msg
 
 
@@ -340,14 +348,19 @@ def reference_to_msg(
     ed = _arr(eta_ref_dot, (6,), "eta_ref_dot")
     edd = _arr(eta_ref_ddot, (6,), "eta_ref_ddot")
     msg = MultiDOFJointTrajectory()
-    msg.header = header(t_ns, frames.MAP_NED)
+    _set_header(msg.header, t_ns, frames.MAP_NED)
     msg.joint_names = [REFERENCE_JOINT_NAME]
     point = MultiDOFJointTrajectoryPoint()
-    point.transforms = [
-        Transform(translation=_v3(e[:3]), rotation=_quat(enu_ned.euler_to_quaternion(*e[3:])))
-    ]
-    point.velocities = [Twist(linear=_v3(ed[:3]), angular=_v3(ed[3:]))]
-    point.accelerations = [Twist(linear=_v3(edd[:3]), angular=_v3(edd[3:]))]
+    transform, velocity, acceleration = Transform(), Twist(), Twist()
+    _set_v3(transform.translation, e[:3])
+    _set_quat(transform.rotation, enu_ned.euler_to_quaternion(e[3], e[4], e[5]))
+    _set_v3(velocity.linear, ed[:3])
+    _set_v3(velocity.angular, ed[3:])
+    _set_v3(acceleration.linear, edd[:3])
+    _set_v3(acceleration.angular, edd[3:])
+    point.transforms = [transform]
+    point.velocities = [velocity]
+    point.accelerations = [acceleration]
     msg.points = [point]
     return msg
 

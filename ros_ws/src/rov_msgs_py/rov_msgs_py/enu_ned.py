@@ -1,6 +1,6 @@
 """Frame math: NED/FSD (Fossen, marine REP draft) <-> ENU/FLU (REP-103 / REP-105), quaternions.
 
-Pure numpy/scipy. World frames: `map_ned` (x North, y East, z Down) and `map` (x East, y North,
+Pure numpy/scipy/math. World frames: `map_ned` (x North, y East, z Down) and `map` (x East, y North,
 z Up). Body frames: `base_link_fsd` (x forward, y starboard, z down) and `base_link` (x forward,
 y left/port, z up).
 
@@ -17,6 +17,8 @@ R_FLU^ENU = A R_FSD^NED B.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -120,11 +122,54 @@ def canonical_quaternion(q_xyzw: np.ndarray) -> np.ndarray:
     return q
 
 
+def _euler_to_quaternion_1(phi: float, theta: float, psi: float) -> tuple[float, ...]:
+    """(x, y, z, w) with w >= 0 of R_z(psi) R_y(theta) R_x(phi): q = q_z(psi) q_y(theta) q_x(phi)
+    expanded in the half angles (Fossen 2021 eq. 2.69-2.70 for the composition)."""
+    cf, sf = math.cos(0.5 * phi), math.sin(0.5 * phi)
+    ct, st = math.cos(0.5 * theta), math.sin(0.5 * theta)
+    cp, sp = math.cos(0.5 * psi), math.sin(0.5 * psi)
+    w = cf * ct * cp + sf * st * sp
+    x = sf * ct * cp - cf * st * sp
+    y = cf * st * cp + sf * ct * sp
+    z = cf * ct * sp - sf * st * cp
+    return (-x, -y, -z, -w) if w < 0.0 else (x, y, z, w)
+
+
+def _quaternion_to_euler_1(x: float, y: float, z: float, w: float) -> tuple[float, float, float]:
+    """[phi, theta, psi] of the normalised quaternion, from the rotation matrix entries
+    (Fossen 2021 eq. 2.72): phi = atan2(R32, R33), psi = atan2(R21, R11) and
+    theta = atan2(-R31, |(R11, R21)|), which unlike asin(-R31) stays accurate near |theta| = pi/2.
+    """
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    x, y, z, w = x / n, y / n, z / n, w / n
+    r11 = 1.0 - 2.0 * (y * y + z * z)
+    r21 = 2.0 * (x * y + w * z)
+    r31 = 2.0 * (x * z - w * y)
+    r32 = 2.0 * (y * z + w * x)
+    r33 = 1.0 - 2.0 * (x * x + y * y)
+    return math.atan2(r32, r33), math.atan2(-r31, math.hypot(r11, r21)), math.atan2(r21, r11)
+
+
+# The attitude conversions run on every message a node reads or writes (about ten per sample),
+# so they are closed forms on Python floats (about 2.5 us a call against 21-28 us for scipy's
+# Rotation), and arrays go through the same scalar function element by element: a batch and a
+# single call give the same bits, which the lockstep graph's identity with the in-process runner
+# relies on (rov_bringup.closed_loop.as_published). They agree with scipy to 1e-15 (tests).
 def euler_to_quaternion(phi: np.ndarray, theta: np.ndarray, psi: np.ndarray) -> np.ndarray:
-    """Unit quaternion (x, y, z, w) of the zyx Euler angles (Fossen 2021 eq. 2.18, 2.69)."""
-    angles = np.stack(np.broadcast_arrays(psi, theta, phi), axis=-1).astype(np.float64)
-    # Intrinsic Z-Y'-X'' (capital letters in scipy) is exactly R_z(psi) R_y(theta) R_x(phi).
-    return canonical_quaternion(Rotation.from_euler("ZYX", angles).as_quat())
+    """Unit quaternion (x, y, z, w), w >= 0, of the zyx Euler angles (Fossen 2021 eq. 2.18,
+    2.69); broadcast inputs give (..., 4)."""
+    if np.ndim(phi) == 0 and np.ndim(theta) == 0 and np.ndim(psi) == 0:
+        return np.array(_euler_to_quaternion_1(float(phi), float(theta), float(psi)))
+    f, t, p = np.broadcast_arrays(
+        np.asarray(phi, dtype=np.float64),
+        np.asarray(theta, dtype=np.float64),
+        np.asarray(psi, dtype=np.float64),
+    )
+    rows = [
+        _euler_to_quaternion_1(a, b, c)
+        for a, b, c in zip(f.ravel().tolist(), t.ravel().tolist(), p.ravel().tolist(), strict=True)
+    ]
+    return np.array(rows, dtype=np.float64).reshape((*f.shape, 4))
 
 
 def quaternion_to_euler(q_xyzw: np.ndarray) -> np.ndarray:
@@ -132,10 +177,14 @@ def quaternion_to_euler(q_xyzw: np.ndarray) -> np.ndarray:
     q = np.asarray(q_xyzw, dtype=np.float64)
     if q.shape[-1:] != (4,):
         raise ValueError(f"q_xyzw: must have last dimension 4, got shape {q.shape}")
-    if np.any(np.linalg.norm(q, axis=-1) == 0.0) or not np.all(np.isfinite(q)):
-        raise ValueError("q_xyzw: must be finite and non-zero")
-    zyx = Rotation.from_quat(q).as_euler("ZYX")
-    return zyx[..., ::-1]
+    rows = [q.tolist()] if q.ndim == 1 else q.reshape(-1, 4).tolist()
+    for row in rows:
+        if not all(math.isfinite(c) for c in row) or not any(row):
+            raise ValueError("q_xyzw: must be finite and non-zero")
+    if q.ndim == 1:
+        return np.array(_quaternion_to_euler_1(*rows[0]))
+    rows = [_quaternion_to_euler_1(*row) for row in rows]
+    return np.array(rows, dtype=np.float64).reshape((*q.shape[:-1], 3))
 
 
 def rotation_matrix_body_to_world(q_xyzw: np.ndarray) -> np.ndarray:

@@ -44,6 +44,11 @@ from .node_health import NodeDiagnostics
 from .node_parameters import FIXED_REASON
 from .node_runtime import node_options
 from .runtime_params import RuntimeParameters
+from .subscription_pump import SubscriptionPump
+
+# Longest time between two turns of the executor (diagnostics timer, parameter services) while
+# the subscription pump is busy with messages.
+HOUSEKEEPING_S = 0.05
 
 
 @dataclass(frozen=True)
@@ -247,9 +252,22 @@ def main(args: list[str] | None = None) -> int:
         # of the recorder's CPU). The 50 ms timeout only bounds the reaction to a stop signal.
         executor = SingleThreadedExecutor()
         executor.add_node(node)
+        # Messages come through the subscription pump (one reused wait set of the subscriptions
+        # only: the executor's per-wake-up rebuild over every entity was most of the recorder's
+        # CPU); the executor runs the timers and parameter services in between, at least every
+        # HOUSEKEEPING_S, and every time the pump waited in vain.
+        pump = SubscriptionPump(node)
+        housekeeping_at = time.monotonic()
         while not stop.is_set() and rclpy.ok():
-            executor.spin_once(timeout_sec=0.05)
+            n = pump.pump(timeout_s=0.05)
+            now = time.monotonic()
+            if n == 0 or now >= housekeeping_at:
+                executor.spin_once(timeout_sec=0.0)
+                housekeeping_at = now + HOUSEKEEPING_S
         # Drain what already arrived before closing.
+        for _ in range(20):
+            if pump.pump(timeout_s=0.0) == 0:
+                break
         for _ in range(20):
             executor.spin_once(timeout_sec=0.0)
         return 0

@@ -68,7 +68,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
-from rov_msgs_py import conversions, frames, qos, topics
+from rov_msgs_py import conversions, frames, qos, stamps, topics
 from rov_msgs_py.diagnostics import ERROR, OK, WARN, Condition, NodeHealth
 from rov_msgs_py.node_health import NodeDiagnostics
 from rov_msgs_py.node_io import graph_topic, lean_publisher, lean_subscription
@@ -88,7 +88,7 @@ from rov_msgs_py.stamps import sample_count, sample_time_ns
 from rov_msgs_py.wiring import WiringOptions, startup_entries
 from std_msgs.msg import String
 
-from rov_sim.plant import DISTURBANCE_KEYS, Plant
+from rov_sim.plant import DISTURBANCE_KEYS, Plant, PlantOutput
 from rov_sim.plant_config import PlantConfig, load_plant_config
 
 NODE_NAME = "simulator"
@@ -132,7 +132,8 @@ def accel_to_msg(t_ns: int, nu_dot: np.ndarray) -> AccelStamped:
     in base_link_fsd (the body-fixed derivative, not the inertial acceleration)."""
     a = np.asarray(nu_dot, dtype=float).reshape(6)
     msg = AccelStamped()
-    msg.header = conversions.header(t_ns, frames.BASE_LINK_FSD)
+    msg.header.stamp.sec, msg.header.stamp.nanosec = stamps.ns_to_sec_nanosec(int(t_ns))
+    msg.header.frame_id = frames.BASE_LINK_FSD
     msg.accel.linear.x, msg.accel.linear.y, msg.accel.linear.z = (float(v) for v in a[:3])
     msg.accel.angular.x, msg.accel.angular.y, msg.accel.angular.z = (float(v) for v in a[3:])
     return msg
@@ -248,6 +249,7 @@ class SimulatorNode(Node):
         self.rate_hz = rate if self.time_mode == "lockstep" else self.realtime_rate_hz
         self.n_samples = sample_count(self.scenario.duration_s, self.rate_hz)
         self.plant = Plant(self.scenario)
+        self._last_output: PlantOutput | None = None  # of the last plant.step
         # Measurement latency of n samples: the wrench answering sample k carries the stamp of the
         # measurement it was computed from, t_{k-n}; for k < n no measurement has arrived yet and
         # the thrusters stay at zero (the in-process runner does the same).
@@ -351,7 +353,11 @@ class SimulatorNode(Node):
 
     # ------------------------------------------------------------------ outputs
     def _publish_sample(self, t_ns: int) -> None:
-        out = self.plant.output()
+        # The output of the step just taken is the plant at this instant; computed again only at
+        # sample 0 (no step yet).
+        out = self._last_output
+        if out is None or out.t_s != self.plant.t_s:
+            out = self.plant.output()
         if self.time_mode == "lockstep":
             self._clock_pub.publish(conversions.clock_to_msg(t_ns))
         # The sensor chain's inputs first: the disturbance records are off the critical path and
@@ -369,6 +375,7 @@ class SimulatorNode(Node):
         t_s = sample_time_ns(k, self.rate_hz) * 1e-9
         try:
             out = self.plant.step(self.tau, dt_s)
+            self._last_output = out
         except (RuntimeError, FloatingPointError, ValueError) as exc:
             self._fail(f"plant integration failed at t = {t_s:.4f} s: {exc}")
             return False
