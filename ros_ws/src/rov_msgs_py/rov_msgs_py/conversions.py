@@ -27,6 +27,7 @@ from std_msgs.msg import Header
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
 from . import enu_ned, frames, stamps
+from .odometry_cdr import OdometryCdr
 
 REFERENCE_JOINT_NAME: str = frames.BASE_LINK_FSD
 
@@ -157,8 +158,42 @@ def odometry_to_msg(
     return msg
 
 
-def odometry_from_msg(msg: Odometry) -> OdometrySample:
-    """Marine-frame content of an Odometry; REP-103 `map`/`base_link` input is converted."""
+def _odometry_message(view: OdometryCdr) -> Odometry:
+    """The rclpy Odometry with the content of a CDR view (rare path: non-marine frames)."""
+    v = view.values.tolist()
+    msg = Odometry()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = view.header.stamp
+    msg.header.frame_id = view.header.frame_id
+    msg.child_frame_id = view.child_frame_id
+    _set_v3(msg.pose.pose.position, v[0:3])
+    _set_quat(msg.pose.pose.orientation, v[3:7])
+    msg.pose.covariance = np.array(v[7:43])
+    _set_v3(msg.twist.twist.linear, v[43:46])
+    _set_v3(msg.twist.twist.angular, v[46:49])
+    msg.twist.covariance = np.array(v[49:85])
+    return msg
+
+
+def odometry_from_msg(msg: Odometry | OdometryCdr) -> OdometrySample:
+    """Marine-frame content of an Odometry; REP-103 `map`/`base_link` input is converted.
+
+    ``msg`` may also be the CDR view of a raw subscription (rov_msgs_py.odometry_cdr); in the
+    marine frames it gives the same numbers, bit for bit.
+    """
+    if isinstance(msg, OdometryCdr):
+        if msg.header.frame_id == frames.MAP_NED and msg.child_frame_id == frames.BASE_LINK_FSD:
+            v = msg.values
+            q = v[3:7].copy()
+            return OdometrySample(
+                t_ns=stamps.sec_nanosec_to_ns(msg.header.stamp.sec, msg.header.stamp.nanosec),
+                eta=np.concatenate([v[0:3], enu_ned.quaternion_to_euler(q)]),
+                nu=v[43:49].copy(),
+                pose_covariance=v[7:43].reshape(6, 6).copy(),
+                twist_covariance=v[49:85].reshape(6, 6).copy(),
+                quaternion=q,
+            )
+        # Other frames: through the message object, where the frame conversions live.
+        msg = _odometry_message(msg)
     pos = np.array(
         [msg.pose.pose.position.x, msg.pose.pose.position.y, msg.pose.pose.position.z],
         dtype=np.float64,
@@ -394,6 +429,8 @@ def is_finite_message(msg: Any) -> bool:
     float arrays checked whole, instead of a Python recursion over every field of every message
     (that recursion was ~0.1 ms per Odometry, a quarter of a trivial node's callback time).
     """
+    if type(msg) is OdometryCdr:
+        return msg.finite
     plan = _finite_plans.get(type(msg))
     if plan is None:
         if not hasattr(msg, "get_fields_and_field_types"):

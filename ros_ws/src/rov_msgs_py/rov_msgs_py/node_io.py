@@ -27,15 +27,44 @@ def lean_publisher(node: Any, msg_type: Any, topic: str, qos_profile: Any) -> An
 def lean_subscription(
     node: Any, msg_type: Any, topic: str, callback: Callable[[Any], None], qos_profile: Any
 ) -> Any:
-    """A subscription without the default QoS event handlers (see :func:`lean_publisher`)."""
+    """A subscription without the default QoS event handlers (see :func:`lean_publisher`).
+
+    An Odometry subscription takes the serialised message (``raw=True``) and hands ``callback``
+    its CDR view (:class:`rov_msgs_py.odometry_cdr.OdometryCdr`, which ``conversions.stamp_ns``,
+    ``is_finite_message`` and ``odometry_from_msg`` accept like the message), decoded without
+    building rclpy's message objects; a message the view does not decode (another encoding, a
+    malformed buffer) is deserialised by rclpy and passed on as the message, so it meets the
+    same checks as before.
+    """
     from rclpy.event_handler import SubscriptionEventCallbacks
+
+    raw = _is_odometry(msg_type)
+    deliver = callback
+    if raw:
+        from rclpy.serialization import deserialize_message
+
+        from .odometry_cdr import decode_odometry
+
+        def deliver(data: Any) -> None:
+            if not isinstance(data, bytes):  # a message object (a test calling the callback)
+                callback(data)
+                return
+            view = decode_odometry(data)
+            callback(view if view is not None else deserialize_message(data, msg_type))
 
     return node.create_subscription(
         msg_type,
         topics.relative(topic),
-        callback,
+        deliver,
         qos_profile,
+        raw=raw,
         event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False),
+    )
+
+
+def _is_odometry(msg_type: Any) -> bool:
+    return getattr(msg_type, "__module__", "").startswith("nav_msgs.msg") and (
+        msg_type.__name__ == "Odometry"
     )
 
 
