@@ -27,7 +27,7 @@ from std_msgs.msg import Header
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
 from . import enu_ned, frames, stamps
-from .odometry_cdr import OdometryCdr
+from .cdr_views import OdometryCdr, WrenchCdr
 
 REFERENCE_JOINT_NAME: str = frames.BASE_LINK_FSD
 
@@ -177,7 +177,7 @@ def _odometry_message(view: OdometryCdr) -> Odometry:
 def odometry_from_msg(msg: Odometry | OdometryCdr) -> OdometrySample:
     """Marine-frame content of an Odometry; REP-103 `map`/`base_link` input is converted.
 
-    ``msg`` may also be the CDR view of a raw subscription (rov_msgs_py.odometry_cdr); in the
+    ``msg`` may also be the CDR view of a raw subscription (rov_msgs_py.cdr_views); in the
     marine frames it gives the same numbers, bit for bit.
     """
     if isinstance(msg, OdometryCdr):
@@ -328,9 +328,13 @@ def wrench_to_msg(
     return msg
 
 
-def wrench_from_msg(msg: WrenchStamped) -> tuple[int, np.ndarray]:
-    """(t_ns, tau (6,)) in base_link_fsd; a `base_link` (FLU) wrench is converted."""
-    tau = np.concatenate([_from_v3(msg.wrench.force), _from_v3(msg.wrench.torque)])
+def wrench_from_msg(msg: WrenchStamped | WrenchCdr) -> tuple[int, np.ndarray]:
+    """(t_ns, tau (6,)) in base_link_fsd; a `base_link` (FLU) wrench is converted. ``msg`` may
+    also be the CDR view of a raw subscription (rov_msgs_py.cdr_views): the same numbers."""
+    if isinstance(msg, WrenchCdr):
+        tau = msg.values.copy()
+    else:
+        tau = np.concatenate([_from_v3(msg.wrench.force), _from_v3(msg.wrench.torque)])
     if msg.header.frame_id == frames.BASE_LINK_FLU:
         tau = enu_ned.wrench_flu_to_fsd(tau)
     elif msg.header.frame_id != frames.BASE_LINK_FSD:
@@ -429,7 +433,7 @@ def is_finite_message(msg: Any) -> bool:
     float arrays checked whole, instead of a Python recursion over every field of every message
     (that recursion was ~0.1 ms per Odometry, a quarter of a trivial node's callback time).
     """
-    if type(msg) is OdometryCdr:
+    if type(msg) is OdometryCdr or type(msg) is WrenchCdr:
         return msg.finite
     plan = _finite_plans.get(type(msg))
     if plan is None:

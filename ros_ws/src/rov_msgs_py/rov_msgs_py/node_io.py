@@ -25,47 +25,68 @@ def lean_publisher(node: Any, msg_type: Any, topic: str, qos_profile: Any) -> An
 
 
 def lean_subscription(
-    node: Any, msg_type: Any, topic: str, callback: Callable[[Any], None], qos_profile: Any
+    node: Any, msg_type: Any, topic: str, callback: Callable[..., None], qos_profile: Any
 ) -> Any:
     """A subscription without the default QoS event handlers (see :func:`lean_publisher`).
 
-    An Odometry subscription takes the serialised message (``raw=True``) and hands ``callback``
-    its CDR view (:class:`rov_msgs_py.odometry_cdr.OdometryCdr`, which ``conversions.stamp_ns``,
-    ``is_finite_message`` and ``odometry_from_msg`` accept like the message), decoded without
-    building rclpy's message objects; a message the view does not decode (another encoding, a
-    malformed buffer) is deserialised by rclpy and passed on as the message, so it meets the
-    same checks as before.
+    An Odometry or WrenchStamped subscription takes the serialised message (``raw=True``) and
+    hands ``callback`` its CDR view (``rov_msgs_py.cdr_views``: ``conversions.stamp_ns``,
+    ``is_finite_message``, ``odometry_from_msg`` and ``wrench_from_msg`` accept it like the
+    message), decoded without building rclpy's message objects; a message the view does not
+    decode (another encoding, a malformed buffer) is deserialised by rclpy and passed on as the
+    message, so it meets the same checks as before. A callback taking ``(msg, info)`` still gets
+    the message info.
     """
     from rclpy.event_handler import SubscriptionEventCallbacks
 
-    raw = _is_odometry(msg_type)
+    from .cdr_views import DECODERS
+
+    decode = DECODERS.get(_type_name(msg_type))
     deliver = callback
-    if raw:
+    if decode is not None:
         from rclpy.serialization import deserialize_message
 
-        from .odometry_cdr import decode_odometry
-
-        def deliver(data: Any) -> None:
+        def view(data: Any) -> Any:
             if not isinstance(data, bytes):  # a message object (a test calling the callback)
-                callback(data)
-                return
-            view = decode_odometry(data)
-            callback(view if view is not None else deserialize_message(data, msg_type))
+                return data
+            decoded = decode(data)
+            return decoded if decoded is not None else deserialize_message(data, msg_type)
+
+        if _takes_info(callback):
+
+            def deliver(data: Any, info: Any) -> None:
+                callback(view(data), info)
+
+        else:
+
+            def deliver(data: Any) -> None:
+                callback(view(data))
 
     return node.create_subscription(
         msg_type,
         topics.relative(topic),
         deliver,
         qos_profile,
-        raw=raw,
+        raw=decode is not None,
         event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False),
     )
 
 
-def _is_odometry(msg_type: Any) -> bool:
-    return getattr(msg_type, "__module__", "").startswith("nav_msgs.msg") and (
-        msg_type.__name__ == "Odometry"
-    )
+def _type_name(msg_type: Any) -> str:
+    """rosidl's "pkg/msg/Name" of a message class (module ``pkg.msg._name``)."""
+    return f"{msg_type.__module__.split('.')[0]}/msg/{msg_type.__name__}"
+
+
+def _takes_info(callback: Callable[..., None]) -> bool:
+    """Whether rclpy would call ``callback`` with (msg, info): the test of rclpy's
+    ``Subscription.callback`` (callable with one argument: the message only)."""
+    import inspect
+
+    try:
+        inspect.signature(callback).bind(object())
+        return False
+    except TypeError:
+        return True
 
 
 def graph_topic(node: Any, topic: str) -> str:

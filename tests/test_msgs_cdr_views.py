@@ -1,4 +1,4 @@
-"""rov_msgs_py.odometry_cdr: the CDR view of nav_msgs/Odometry against rclpy's deserialisation."""
+"""rov_msgs_py.cdr_views: the CDR view of nav_msgs/Odometry against rclpy's deserialisation."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ pytest.importorskip("rclpy")
 from nav_msgs.msg import Odometry
 from rclpy.serialization import deserialize_message, serialize_message
 from rov_msgs_py import conversions
-from rov_msgs_py.odometry_cdr import N_DOUBLES, decode_odometry
+from rov_msgs_py.cdr_views import N_DOUBLES, decode_odometry, decode_wrench
 
 FIELDS = ("eta", "nu", "pose_covariance", "twist_covariance", "quaternion")
 
@@ -78,3 +78,65 @@ def test_malformed_or_foreign_buffers_are_not_decoded() -> None:
     broken = bytearray(data)
     broken[12:16] = (10**6).to_bytes(4, "little")  # frame_id longer than the buffer
     assert decode_odometry(bytes(broken)) is None
+
+
+@pytest.mark.parametrize("frame_id", ["base_link_fsd", "base_link", "", "abc", "wrong_frame"])
+def test_wrench_view_gives_the_same_wrench_as_the_message(frame_id: str) -> None:
+    rng = np.random.default_rng(len(frame_id))
+    tau = rng.normal(0.0, 100.0, 6)
+    msg = conversions.wrench_to_msg(1_700_000_000_123_456_789, tau, frame_id)
+    data = serialize_message(msg)
+    view = decode_wrench(data)
+    assert view is not None and view.header.frame_id == frame_id
+    assert conversions.stamp_ns(view) == conversions.stamp_ns(msg)
+    assert conversions.is_finite_message(view)
+    if frame_id in ("base_link_fsd", "base_link"):
+        a, b = conversions.wrench_from_msg(msg), conversions.wrench_from_msg(view)
+        assert a[0] == b[0]
+        np.testing.assert_array_equal(a[1], b[1])
+    else:
+        for m in (msg, view):
+            with pytest.raises(ValueError, match="must be 'base_link_fsd' or 'base_link'"):
+                conversions.wrench_from_msg(m)
+    assert decode_wrench(data[:-4]) is None and decode_wrench(data + bytes(8)) is None
+    bad = deserialize_message(data, type(msg))
+    bad.wrench.torque.z = float("inf")
+    assert not conversions.is_finite_message(decode_wrench(serialize_message(bad)))
+
+
+def test_raw_subscription_keeps_the_message_info_for_two_parameter_callbacks() -> None:
+    import time
+
+    import rclpy
+    from geometry_msgs.msg import WrenchStamped
+    from rclpy.executors import SingleThreadedExecutor
+    from rov_msgs_py.cdr_views import WrenchCdr
+    from rov_msgs_py.node_io import lean_subscription
+
+    context = rclpy.context.Context()
+    rclpy.init(context=context)
+    got: list[tuple[object, object]] = []
+    try:
+        node = rclpy.create_node("cdr_view_probe", context=context)
+        sub = lean_subscription(
+            node, WrenchStamped, "/cdr_probe", lambda m, info: got.append((m, info)), 10
+        )
+        assert sub.raw
+        pub = node.create_publisher(WrenchStamped, "cdr_probe", 10)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        deadline = time.monotonic() + 10.0
+        while pub.get_subscription_count() < 1 and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        pub.publish(conversions.wrench_to_msg(5, np.arange(6.0)))
+        while not got and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        executor.shutdown()
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
+    ((msg, info),) = got
+    assert isinstance(msg, WrenchCdr) and conversions.wrench_from_msg(msg)[1].tolist() == list(
+        np.arange(6.0)
+    )
+    assert int(info["source_timestamp"]) > 0

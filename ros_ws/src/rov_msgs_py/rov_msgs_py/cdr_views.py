@@ -1,0 +1,140 @@
+"""Fixed-layout messages read straight from their CDR bytes: nav_msgs/Odometry, WrenchStamped.
+
+Why: every sample, four control nodes and the sensors node each receive one Odometry, and three
+nodes a WrenchStamped (the simulator and the observer /rov/wrench, the filter the nominal
+wrench, the controller the estimate). rclpy
+deserialises a message into a tree of Python objects (Header, Time, PoseWithCovariance, Pose,
+Point, Quaternion, TwistWithCovariance, Twist, two Vector3 and two 36-float arrays, each built
+through its Python ``__init__``): about 40 us an Odometry and 16 us a WrenchStamped here, most
+of what a trivial node spends per sample. Both are fixed-layout apart from their strings, so
+their doubles are one ``numpy.frombuffer`` at a computed offset (2 us).
+
+Layout (OMG CDR, XCDR1 as ROS 2 writes it; rosidl's ``nav_msgs/msg/Odometry`` field order):
+4-byte encapsulation header (``00 01``: little-endian plain CDR), then, aligned relative to the
+first byte after it: int32 sec, uint32 nanosec, string frame_id (uint32 length with the NUL,
+the bytes, the NUL), string child_frame_id (aligned to 4), then 85 float64 aligned to 8: pose
+position (3) and orientation (x, y, z, w), pose covariance (36), twist linear (3) and angular
+(3), twist covariance (36). WrenchStamped: the same header, then 6 float64 aligned to 8: force
+(x, y, z), torque (x, y, z).
+
+Anything else (big-endian or XCDR2 encapsulation, a truncated or over-long buffer, a string
+that is not NUL-terminated UTF-8) is not decoded here: a decoder returns None and
+the subscription falls back to rclpy's deserialisation, so a foreign publisher's message is
+judged by the same code as before (``rov_msgs_py.node_io.lean_subscription``).
+"""
+
+from __future__ import annotations
+
+import struct
+from typing import NamedTuple
+
+import numpy as np
+
+__all__ = ["DECODERS", "N_DOUBLES", "OdometryCdr", "WrenchCdr", "decode_odometry", "decode_wrench"]
+
+CDR_LE = b"\x00\x01"
+N_DOUBLES = 85  # 7 pose + 36 pose covariance + 6 twist + 36 twist covariance
+_HEAD = struct.Struct("<iI")  # sec, nanosec
+_LEN = struct.Struct("<I")
+
+
+class _Stamp(NamedTuple):
+    sec: int
+    nanosec: int
+
+
+class _Header(NamedTuple):
+    stamp: _Stamp
+    frame_id: str
+
+
+class OdometryCdr(NamedTuple):
+    """The decoded message: ``header`` and ``child_frame_id`` as in the rclpy message (what
+    ``conversions.stamp_ns`` reads), the 85 doubles in wire order (read-only view)."""
+
+    header: _Header
+    child_frame_id: str
+    values: np.ndarray
+
+    @property
+    def finite(self) -> bool:
+        """Every float field finite (the message has no others)."""
+        return bool(np.isfinite(self.values).all())
+
+
+def _string(data: bytes, off: int) -> tuple[str, int] | None:
+    """(text, offset after it) of the CDR string at ``off``; None if malformed."""
+    if off + 4 > len(data):
+        return None
+    (n,) = _LEN.unpack_from(data, off)
+    end = off + 4 + n
+    if n < 1 or end > len(data) or data[end - 1] != 0:
+        return None
+    try:
+        return data[off + 4 : end - 1].decode("utf-8"), end
+    except UnicodeDecodeError:
+        return None
+
+
+def _header(data: bytes) -> tuple[_Header, int] | None:
+    """The std_msgs/Header at the start of the payload and the offset after it, or None."""
+    if len(data) < 16 or data[:2] != CDR_LE:
+        return None
+    sec, nanosec = _HEAD.unpack_from(data, 4)
+    frame = _string(data, 12)
+    if frame is None:
+        return None
+    return _Header(_Stamp(sec, nanosec), frame[0]), frame[1]
+
+
+def _doubles(data: bytes, off: int, n: int) -> np.ndarray | None:
+    """n float64 at ``off`` aligned to 8 (relative to the payload), ending the message."""
+    off = 4 + ((off - 4 + 7) & ~7)
+    # CDR may pad the end to a multiple of 4, never more.
+    if not 0 <= len(data) - (off + 8 * n) < 4:
+        return None
+    return np.frombuffer(data, dtype="<f8", count=n, offset=off)
+
+
+def decode_odometry(data: bytes) -> OdometryCdr | None:
+    """The Odometry in ``data`` (serialised CDR, as a raw subscription delivers it), or None."""
+    head = _header(data)
+    if head is None:
+        return None
+    header, off = head
+    off = 4 + ((off - 4 + 3) & ~3)  # alignment counts from the first byte after encapsulation
+    child = _string(data, off)
+    if child is None:
+        return None
+    values = _doubles(data, child[1], N_DOUBLES)
+    if values is None:
+        return None
+    return OdometryCdr(header, child[0], values)
+
+
+class WrenchCdr(NamedTuple):
+    """A decoded WrenchStamped: ``header`` as in the rclpy message, ``values`` = [force,
+    torque] (6,) in wire order (read-only view)."""
+
+    header: _Header
+    values: np.ndarray
+
+    @property
+    def finite(self) -> bool:
+        return bool(np.isfinite(self.values).all())
+
+
+def decode_wrench(data: bytes) -> WrenchCdr | None:
+    """The WrenchStamped in ``data`` (serialised CDR), or None."""
+    head = _header(data)
+    if head is None:
+        return None
+    values = _doubles(data, head[1], 6)
+    return None if values is None else WrenchCdr(head[0], values)
+
+
+# Message type name (rosidl "pkg/msg/Name") -> decoder of its raw subscriptions.
+DECODERS = {
+    "nav_msgs/msg/Odometry": decode_odometry,
+    "geometry_msgs/msg/WrenchStamped": decode_wrench,
+}
