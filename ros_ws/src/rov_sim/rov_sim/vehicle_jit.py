@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from rov_sim.jit import AVAILABLE, njit
 from rov_sim.wave_kernel import airy_point
 
 __all__ = [
@@ -31,19 +32,6 @@ __all__ = [
     "rk4_step_water",
     "state_derivative",
 ]
-
-try:  # pragma: no cover - exercised by whichever environment runs the tests
-    from numba import njit
-
-    AVAILABLE = True
-except ImportError:  # pragma: no cover
-    AVAILABLE = False
-
-    def njit(*_a: Any, **_k: Any) -> Any:
-        def wrap(f: Any) -> Any:
-            return f
-
-        return wrap
 
 
 def pack_params(model: Any) -> np.ndarray:

@@ -25,18 +25,19 @@ Two savings over the array form, both exact identities:
   omega dt kept in a cache for the last dt (the plant's dt is always the physics step h).
 The phase is formed and reduced to one cycle in float64 as in numpy; with ``trig32`` (the field's
 ``trig_precision = "float32"``) cos and sin of chi are evaluated in float32, everything else in
-float64. Against the numpy path the results agree to float32 rounding (float32) or to about 1e-15
-of the amplitude (float64), not to the bit: the order of the sum differs
-(tests/test_waves_model.py). Compiled without fast-math; without numba the same function runs as
+float64. Against the numpy path the results agree to 2e-6 of the magnitude (float32) or 2e-11
+(float64: over a 3 h record the phases, thousands of cycles, are formed along two routes), not to
+the bit: the order of the sum differs (tests/test_waves_model.py). Compiled without fast-math; without numba the same function runs as
 Python (slowly, for tests only).
 """
 
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import numpy as np
+
+from rov_sim.jit import AVAILABLE, njit
 
 __all__ = ["AVAILABLE", "COMPONENT_ROWS", "airy_point"]
 
@@ -53,19 +54,6 @@ COMPONENT_ROWS: tuple[str, ...] = (
     "sin_beta",
     "omega_rad_s",
 )
-
-try:  # pragma: no cover - exercised by whichever environment runs the tests
-    from numba import njit
-
-    AVAILABLE = True
-except ImportError:  # pragma: no cover
-    AVAILABLE = False
-
-    def njit(*_a: Any, **_k: Any) -> Any:
-        def wrap(f: Any) -> Any:
-            return f
-
-        return wrap
 
 
 _TWO_PI = 2.0 * math.pi
