@@ -27,8 +27,8 @@ The phase is formed and reduced to one cycle in float64 as in numpy; with ``trig
 ``trig_precision = "float32"``) cos and sin of chi are evaluated in float32, everything else in
 float64. Against the numpy path the results agree to 2e-6 of the magnitude (float32) or 2e-11
 (float64: over a 3 h record the phases, thousands of cycles, are formed along two routes), not to
-the bit: the order of the sum differs (tests/test_waves_model.py). Compiled without fast-math; without numba the same function runs as
-Python (slowly, for tests only).
+the bit: the order of the sum differs (tests/test_waves_model.py). Compiled without fast-math;
+without numba the same function runs as Python (slowly, for tests only).
 """
 
 from __future__ import annotations
