@@ -59,7 +59,7 @@ def header(t_ns: int, frame_id: str) -> Header:
     return Header(stamp=ns_to_time(_ns(t_ns)), frame_id=frame_id)
 
 
-def _set_header(h: Header, t_ns: int, frame_id: str) -> None:
+def fill_header(h: Header, t_ns: int, frame_id: str) -> None:
     """Fill a message's own Header in place: a node builds ~15 messages a sample, and filling the
     default sub-messages costs about half of constructing new ones (measured)."""
     h.stamp.sec, h.stamp.nanosec = stamps.ns_to_sec_nanosec(_ns(t_ns))
@@ -144,7 +144,7 @@ def odometry_to_msg(
     e = _arr(eta, (6,), "eta")
     n = _arr(nu, (6,), "nu")
     msg = Odometry()
-    _set_header(msg.header, t_ns, frame_id)
+    fill_header(msg.header, t_ns, frame_id)
     msg.child_frame_id = child_frame_id
     _set_v3(msg.pose.pose.position, e[:3])
     _set_quat(msg.pose.pose.orientation, enu_ned.euler_to_quaternion(e[3], e[4], e[5]))
@@ -270,7 +270,7 @@ def imu_to_msg(
     """
     ang = _arr(euler, (3,), "euler")
     msg = Imu()
-    _set_header(msg.header, t_ns, frame_id)
+    fill_header(msg.header, t_ns, frame_id)
     _set_quat(msg.orientation, enu_ned.euler_to_quaternion(ang[0], ang[1], ang[2]))
     _set_v3(msg.angular_velocity, _arr(angular_rate_body, (3,), "angular_rate_body"))
     _set_v3(msg.linear_acceleration, _arr(specific_force_body, (3,), "specific_force_body"))
@@ -322,7 +322,7 @@ def wrench_to_msg(
     """WrenchStamped of a body wrench tau = [X, Y, Z, K, M, N] (SNAME) in base_link_fsd."""
     t = _arr(tau, (6,), "tau")
     msg = WrenchStamped()
-    _set_header(msg.header, t_ns, frame_id)
+    fill_header(msg.header, t_ns, frame_id)
     _set_v3(msg.wrench.force, t[:3])
     _set_v3(msg.wrench.torque, t[3:])
     return msg
@@ -387,7 +387,7 @@ def reference_to_msg(
     ed = _arr(eta_ref_dot, (6,), "eta_ref_dot")
     edd = _arr(eta_ref_ddot, (6,), "eta_ref_ddot")
     msg = MultiDOFJointTrajectory()
-    _set_header(msg.header, t_ns, frames.MAP_NED)
+    fill_header(msg.header, t_ns, frames.MAP_NED)
     msg.joint_names = [REFERENCE_JOINT_NAME]
     point = MultiDOFJointTrajectoryPoint()
     transform, velocity, acceleration = Transform(), Twist(), Twist()

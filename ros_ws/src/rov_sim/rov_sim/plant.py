@@ -5,10 +5,10 @@ State x = [eta; nu] (12), integrated with classical fixed-step RK4 at timing.phy
 `step(tau, duration)` call (docs/decisions.md, time, lockstep).
 
 Coupling choices (docs/model_vehicle.md):
-- Waves: the particle velocity/acceleration of WaveField.kinematics is evaluated at the vehicle
-  origin at the step-start position, at t and t + h; the stage-2/3 values at t + h/2 come from
-  the cubic Hermite interpolant (v with dv/dt = a). Over one step the vehicle moves millimetres
-  against wavelengths of tens of metres.
+- Waves: the particle velocity/acceleration (WaveField.point_kinematics) is evaluated at the
+  vehicle origin at the step-start position, at t and t + h; the stage-2/3 values at t + h/2
+  come from the cubic Hermite interpolant (v with dv/dt = a). Over one step the vehicle moves
+  millimetres against wavelengths of tens of metres.
 - Current: constant, added to the wave particle velocity (eq. (4)); both enter the hydrodynamic
   force only through the relative velocity and the fluid acceleration (vehicle.py).
 - Tether: explicit co-simulation. At the start of each physics step the force the tether exerts
@@ -133,9 +133,7 @@ class Plant:
         self.model = VehicleModel(scenario.vehicle, env)
         self._m_diag = np.diag(self.model.M).copy()  # M is diagonal (Tab. III, Assumption 2-3)
         self._model_params = vehicle_jit.pack_params(self.model)
-        self._jit_params = (
-            vehicle_jit.pack_params(self.model) if vehicle_jit.AVAILABLE and use_jit else None
-        )
+        self._jit_params = self._model_params if vehicle_jit.AVAILABLE and use_jit else None
         if self._jit_params is not None:
             # Compile (or load numba's on-disk cache) here rather than inside the first step.
             zero6 = np.zeros(6)
@@ -330,7 +328,7 @@ class Plant:
         jit = self._jit_params
         if jit is not None and waves is not None and waves.jit_sea is not None:
             # Waves, Hermite midpoint, RK4 and state derivative in one compiled call
-            # (rov_sim.vehicle_jit): equal to the Python lines below to the last bit
+            # (rov_sim.vehicle_jit): equal to the Python path below to the last bit
             # (tests/test_plant_dynamics.py), 15x cheaper.
             self._x = vehicle_jit.rk4_step_in_sea(
                 np.array(x),
@@ -342,10 +340,21 @@ class Plant:
                 tau.ravel(),
                 jit,
             ).tolist()
-            self._n += 1
-            if not math.isfinite(sum(self._x)):
-                raise FloatingPointError(f"plant state became non-finite at t = {self.t_s} s")
-            return
+        else:
+            self._x = self._rk4_step(x, start, tau)
+        self._n += 1
+        if not math.isfinite(sum(self._x)):
+            raise FloatingPointError(f"plant state became non-finite at t = {self.t_s} s")
+
+    def _rk4_step(self, x: list[float], start: np.ndarray | None, tau: np.ndarray) -> list[float]:
+        """One RK4 step of x under the stage wrenches tau (3, 6), the water at the origin from
+        ``point_kinematics`` (start: its value at t, if known): the path without the fused
+        compiled call (no waves, no kernel, or ``use_jit=False``)."""
+        h = self._h
+        hh = 0.5 * h
+        t = self.t_s
+        waves = self._waves
+        jit = self._jit_params
         if waves is not None:
             times = np.array((t + h,) if start is not None else (t, t + h))
             vel_w, acc_w = waves.point_kinematics(np.array(x[:3]), times)
@@ -358,27 +367,23 @@ class Plant:
         else:
             water0 = water1 = self._current_6
         if jit is not None:
-            self._x = vehicle_jit.rk4_step_water(
+            return vehicle_jit.rk4_step_water(
                 np.array(x), water0, water1, tau.ravel(), h, jit
             ).tolist()
-        else:
-            f = self.model.state_derivative
-            vw0, aw0 = tuple(water0[:3].tolist()), tuple(water0[3:].tolist())
-            vw1, aw1 = tuple(water1[:3].tolist()), tuple(water1[3:].tolist())
-            vwm, awm = _hermite_midpoint(vw0, aw0, vw1, aw1, h)
-            tau0, taum, tau1 = tau.tolist()
-            k1 = f(x, vw0, aw0, tau0)
-            k2 = f([a + hh * b for a, b in zip(x, k1, strict=True)], vwm, awm, taum)
-            k3 = f([a + hh * b for a, b in zip(x, k2, strict=True)], vwm, awm, taum)
-            k4 = f([a + h * b for a, b in zip(x, k3, strict=True)], vw1, aw1, tau1)
-            h6 = h / 6.0
-            self._x = [
-                a + h6 * (b1 + 2.0 * (b2 + b3) + b4)
-                for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4, strict=True)
-            ]
-        self._n += 1
-        if not math.isfinite(sum(self._x)):
-            raise FloatingPointError(f"plant state became non-finite at t = {self.t_s} s")
+        f = self.model.state_derivative
+        vw0, aw0 = tuple(water0[:3].tolist()), tuple(water0[3:].tolist())
+        vw1, aw1 = tuple(water1[:3].tolist()), tuple(water1[3:].tolist())
+        vwm, awm = _hermite_midpoint(vw0, aw0, vw1, aw1, h)
+        tau0, taum, tau1 = tau.tolist()
+        k1 = f(x, vw0, aw0, tau0)
+        k2 = f([a + hh * b for a, b in zip(x, k1, strict=True)], vwm, awm, taum)
+        k3 = f([a + hh * b for a, b in zip(x, k2, strict=True)], vwm, awm, taum)
+        k4 = f([a + h * b for a, b in zip(x, k3, strict=True)], vw1, aw1, tau1)
+        h6 = h / 6.0
+        return [
+            a + h6 * (b1 + 2.0 * (b2 + b3) + b4)
+            for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4, strict=True)
+        ]
 
     # ----------------------------------------------------------------------- output
     def output(self) -> PlantOutput:

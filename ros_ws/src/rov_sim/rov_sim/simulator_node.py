@@ -68,7 +68,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
-from rov_msgs_py import conversions, frames, qos, stamps, topics
+from rov_msgs_py import conversions, frames, qos, topics
 from rov_msgs_py.diagnostics import ERROR, OK, WARN, Condition, NodeHealth
 from rov_msgs_py.node_health import NodeDiagnostics
 from rov_msgs_py.node_io import graph_topic, lean_publisher, lean_subscription
@@ -132,8 +132,7 @@ def accel_to_msg(t_ns: int, nu_dot: np.ndarray) -> AccelStamped:
     in base_link_fsd (the body-fixed derivative, not the inertial acceleration)."""
     a = np.asarray(nu_dot, dtype=float).reshape(6)
     msg = AccelStamped()
-    msg.header.stamp.sec, msg.header.stamp.nanosec = stamps.ns_to_sec_nanosec(int(t_ns))
-    msg.header.frame_id = frames.BASE_LINK_FSD
+    conversions.fill_header(msg.header, t_ns, frames.BASE_LINK_FSD)
     msg.accel.linear.x, msg.accel.linear.y, msg.accel.linear.z = (float(v) for v in a[:3])
     msg.accel.angular.x, msg.accel.angular.y, msg.accel.angular.z = (float(v) for v in a[3:])
     return msg

@@ -452,12 +452,12 @@ class WaveField:
         if not self._enabled:
             return np.zeros((n, 3)), np.zeros((n, 3))
         t = np.asarray(t_s, dtype=np.float64)
-        if t.ndim != 0 and t.shape != (n,):
-            raise ValueError(f"t_s has shape {t.shape}: must be a scalar or ({n},)")
         if t.ndim == 0:
             time_cyc = self._phase_cyc - self._omega_cyc * float(t)
-        else:
+        elif t.shape == (n,):
             time_cyc = self._phase_cyc - t[:, None] * self._omega_cyc
+        else:
+            raise ValueError(f"t_s has shape {t.shape}: must be a scalar or ({n},)")
         dtype = self._dtype
         m = self._phase_cyc.size
         cycles = pts[:, :2] @ self._k_ne_cyc
