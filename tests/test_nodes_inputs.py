@@ -25,12 +25,20 @@ def t_ns(k: int) -> int:
 
 
 class _Capture:
-    """Stands in for a node's publisher: keeps every message published."""
+    """Stands in for a node's publisher: keeps every message published. The nodes publish
+    serialised bytes (rov_msgs_py.cdr_writers); they are read back as the publisher's type, so
+    what is checked is what a subscriber would receive."""
 
-    def __init__(self) -> None:
+    def __init__(self, publisher: Any) -> None:
+        self.msg_type = publisher.msg_type
         self.msgs: list[Any] = []
 
     def publish(self, msg: Any) -> None:
+        from rclpy.serialization import deserialize_message
+
+        if isinstance(msg, bytes):
+            msg = deserialize_message(msg, self.msg_type)
+        assert isinstance(msg, self.msg_type), type(msg)
         self.msgs.append(msg)
 
 
@@ -72,7 +80,7 @@ def _filter_node(context: Any, extra: list[Any] | None = None) -> tuple[Any, _Ca
 
     overrides = [Parameter("use_sim_time", Parameter.Type.BOOL, True), *(extra or [])]
     node = CbfSafetyFilterNode(context=context, parameter_overrides=overrides)
-    wrench, state = _Capture(), _Capture()
+    wrench, state = _Capture(node._wrench_pub), _Capture(node._state_pub)
     node._wrench_pub, node._state_pub = wrench, state
     return node, wrench, state
 
@@ -187,7 +195,7 @@ def test_reference_rejects_non_finite_odometry_with_future_stamp(context: Any) -
     # On sim time, like in lockstep: the stamps are checked against the node's clock.
     sim_time = [Parameter("use_sim_time", Parameter.Type.BOOL, True)]
     node = ReferenceSourceNode(context=context, parameter_overrides=sim_time)
-    out = _Capture()
+    out = _Capture(node._pub)
     node._pub = out
     cbs = _callbacks(node)
     for k in range(10):
@@ -212,7 +220,7 @@ def test_controller_not_blocked_by_future_reference(context: Any) -> None:
 
     sim_time = [Parameter("use_sim_time", Parameter.Type.BOOL, True)]
     node = NominalControllerNode(context=context, parameter_overrides=sim_time)
-    out = _Capture()
+    out = _Capture(node._pub)
     node._pub = out
     cbs = _callbacks(node)
     params = ReferenceParams.from_dict({})
@@ -352,7 +360,7 @@ def test_reference_starts_at_the_first_odometry_stamp_on_the_wall_clock(context:
     # Realtime (no sim time): a driver stamps with the system clock, ~1.8e9 s. The reference
     # must start at the start reference, not 1.8e9 s into the climb (5 m, a 15 m step).
     node = ReferenceSourceNode(context=context)
-    out = _Capture()
+    out = _Capture(node._pub)
     node._pub = out
     cbs = _callbacks(node)
     t0 = time.time_ns()
@@ -382,7 +390,7 @@ def test_observer_takes_the_latest_imu_at_or_before_each_odometry_sample(context
     sim_time = [Parameter("use_sim_time", Parameter.Type.BOOL, True)]
     node = DisturbanceObserverNode(context=context, parameter_overrides=sim_time)
     assert node.sync.approximate == {"imu": 50_000_000}
-    out = _Capture()
+    out = _Capture(node._pub)
     node._pub = out
     cbs = _callbacks(node)
     imu_ns = [3_000_000 + j * 10_000_000 for j in range(100)]
@@ -427,7 +435,7 @@ def test_observer_imu_stops_samples_released_after_the_timeout(context: Any) -> 
         Parameter("sync_timeout_s", Parameter.Type.DOUBLE, 0.05),
     ]
     node = DisturbanceObserverNode(context=context, parameter_overrides=overrides)
-    out = _Capture()
+    out = _Capture(node._pub)
     node._pub = out
     cbs = _callbacks(node)
     g = np.array([0.0, 0.0, -9.82])

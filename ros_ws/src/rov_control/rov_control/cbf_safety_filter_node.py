@@ -396,9 +396,9 @@ class CbfSafetyFilterNode(Node):
         self._report_transitions(modes, t_ns)
         for name, on in modes.items():
             values[name] = float(on)
-        self._wrench_pub.publish(conversions.wrench_to_msg(t_ns, tau))
+        self._wrench_pub.publish(conversions.wrench_to_cdr(t_ns, tau))
         self._state_pub.publish(
-            cbf_state.to_msg(values, stamp_ns=t_ns, formulation=self.control.cbf.formulation)
+            cbf_state.to_cdr(values, stamp_ns=t_ns, formulation=self.control.cbf.formulation)
         )
         self._update_health(values, modes)
 

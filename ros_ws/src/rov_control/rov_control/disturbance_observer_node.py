@@ -253,7 +253,7 @@ class DisturbanceObserverNode(Node):
             )
         tau = np.zeros(6)
         tau[0] = tau_hat
-        self._pub.publish(conversions.wrench_to_msg(sample.stamp_ns, tau))
+        self._pub.publish(conversions.wrench_to_cdr(sample.stamp_ns, tau))
 
 
 def main(args: Sequence[str] | None = None) -> None:

@@ -178,7 +178,7 @@ class NominalControllerNode(Node):
         tau_nom = self.stage.compute(
             odom.eta, odom.nu, ref.eta_ref, ref.eta_ref_dot, ref.eta_ref_ddot, tau_hat
         )
-        self._pub.publish(conversions.wrench_to_msg(sample.stamp_ns, tau_nom))
+        self._pub.publish(conversions.wrench_to_cdr(sample.stamp_ns, tau_nom))
         self.health.values["samples"] = self.health.values.get("samples", 0) + 1
 
 

@@ -107,7 +107,7 @@ class ReferenceSourceNode(Node):
         eta, eta_dot, eta_ddot = reference_at(self.params, self.reference_clock.time_s(t_ns))
         if first:
             self.get_logger().info(f"reference time origin: first odometry stamp {t_ns} ns")
-        self._pub.publish(conversions.reference_to_msg(t_ns, eta, eta_dot, eta_ddot))
+        self._pub.publish(conversions.reference_to_cdr(t_ns, eta, eta_dot, eta_ddot))
 
 
 def main(args: Sequence[str] | None = None) -> None:

@@ -130,6 +130,24 @@ def message_class() -> type:
     return CbfState
 
 
+class _Fields:
+    """What a CbfState carries, computed once for both writers (:func:`to_msg`, :func:`to_cdr`)."""
+
+    def __init__(self, values: Mapping[str, float], stamp_ns: int | None) -> None:
+        from .stamps import seconds_to_ns
+
+        d = complete(values)
+        self.t_ns = seconds_to_ns(d["stamp_s"]) if stamp_ns is None else int(stamp_ns)
+        self.floats = [d[k] for k in FLOAT_LABELS]
+        self.flags = tuple(bool(d[k]) if math.isfinite(d[k]) else False for k in FLAG_LABELS)
+        status = d["qp_status"]
+        if not math.isfinite(status):
+            status = QP_STATUS_UNSOLVED
+        if status != int(status):
+            raise ValueError(f"cbf state: qp_status = {status!r}: must be an integer")
+        self.qp_status = int(status)
+
+
 def to_msg(
     values: Mapping[str, float],
     *,
@@ -139,26 +157,36 @@ def to_msg(
 ) -> CbfState:
     """The typed message of a mapping. ``stamp_ns`` (exact) wins over ``values['stamp_s']``."""
     from .conversions import ns_to_time
-    from .stamps import seconds_to_ns
 
-    d = complete(values)
+    f = _Fields(values, stamp_ns)
     msg = message_class()()
-    t_ns = seconds_to_ns(d["stamp_s"]) if stamp_ns is None else int(stamp_ns)
-    msg.header.stamp = ns_to_time(t_ns)
+    msg.header.stamp = ns_to_time(f.t_ns)
     msg.header.frame_id = frame_id
-    for k in FLOAT_LABELS:
-        setattr(msg, FIELD_OF_LABEL[k], d[k])
-    for k in FLAG_LABELS:
-        v = d[k]
-        setattr(msg, FIELD_OF_LABEL[k], bool(v) if math.isfinite(v) else False)
-    status = d["qp_status"]
-    if not math.isfinite(status):
-        status = QP_STATUS_UNSOLVED
-    if status != int(status):
-        raise ValueError(f"cbf state: qp_status = {status!r}: must be an integer")
-    msg.qp_status = int(status)
+    for k, v in zip(FLOAT_LABELS, f.floats, strict=True):
+        setattr(msg, FIELD_OF_LABEL[k], v)
+    for k, v in zip(FLAG_LABELS, f.flags, strict=True):
+        setattr(msg, FIELD_OF_LABEL[k], v)
+    msg.qp_status = f.qp_status
     msg.formulation = formulation
     return msg
+
+
+def to_cdr(
+    values: Mapping[str, float],
+    *,
+    stamp_ns: int | None = None,
+    frame_id: str = "base_link_fsd",
+    formulation: str = "",
+) -> bytes:
+    """The serialised bytes of :func:`to_msg`'s message (``Publisher.publish`` takes them as
+    they are; rov_msgs_py.cdr_writers): the filter node publishes one a sample."""
+    from . import cdr_writers
+
+    f = _Fields(values, stamp_ns)
+    # Message order: the ten floats before the flags, solve_time_us after qp_status.
+    return cdr_writers.cbf_state(
+        f.t_ns, frame_id, np.array(f.floats[:-1]), f.flags, f.qp_status, f.floats[-1], formulation
+    )
 
 
 def msg_stamp_ns(msg: Any) -> int:

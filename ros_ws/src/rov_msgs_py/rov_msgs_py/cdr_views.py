@@ -30,7 +30,16 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["DECODERS", "N_DOUBLES", "OdometryCdr", "WrenchCdr", "decode_odometry", "decode_wrench"]
+__all__ = [
+    "DECODERS",
+    "N_DOUBLES",
+    "HeaderView",
+    "OdometryCdr",
+    "StampView",
+    "WrenchCdr",
+    "decode_odometry",
+    "decode_wrench",
+]
 
 CDR_LE = b"\x00\x01"
 N_DOUBLES = 85  # 7 pose + 36 pose covariance + 6 twist + 36 twist covariance
@@ -38,13 +47,13 @@ _HEAD = struct.Struct("<iI")  # sec, nanosec
 _LEN = struct.Struct("<I")
 
 
-class _Stamp(NamedTuple):
+class StampView(NamedTuple):
     sec: int
     nanosec: int
 
 
-class _Header(NamedTuple):
-    stamp: _Stamp
+class HeaderView(NamedTuple):
+    stamp: StampView
     frame_id: str
 
 
@@ -52,7 +61,7 @@ class OdometryCdr(NamedTuple):
     """The decoded message: ``header`` and ``child_frame_id`` as in the rclpy message (what
     ``conversions.stamp_ns`` reads), the 85 doubles in wire order (read-only view)."""
 
-    header: _Header
+    header: HeaderView
     child_frame_id: str
     values: np.ndarray
 
@@ -76,7 +85,7 @@ def _string(data: bytes, off: int) -> tuple[str, int] | None:
         return None
 
 
-def _header(data: bytes) -> tuple[_Header, int] | None:
+def _header(data: bytes) -> tuple[HeaderView, int] | None:
     """The std_msgs/Header at the start of the payload and the offset after it, or None."""
     if len(data) < 16 or data[:2] != CDR_LE:
         return None
@@ -84,7 +93,7 @@ def _header(data: bytes) -> tuple[_Header, int] | None:
     frame = _string(data, 12)
     if frame is None:
         return None
-    return _Header(_Stamp(sec, nanosec), frame[0]), frame[1]
+    return HeaderView(StampView(sec, nanosec), frame[0]), frame[1]
 
 
 def _doubles(data: bytes, off: int, n: int) -> np.ndarray | None:
@@ -116,7 +125,7 @@ class WrenchCdr(NamedTuple):
     """A decoded WrenchStamped: ``header`` as in the rclpy message, ``values`` = [force,
     torque] (6,) in wire order (read-only view)."""
 
-    header: _Header
+    header: HeaderView
     values: np.ndarray
 
     @property

@@ -26,8 +26,8 @@ from sensor_msgs.msg import Imu
 from std_msgs.msg import Header
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
-from . import enu_ned, frames, stamps
-from .cdr_views import OdometryCdr, WrenchCdr
+from . import cdr_writers, enu_ned, frames, stamps
+from .cdr_views import HeaderView, OdometryCdr, StampView, WrenchCdr
 
 REFERENCE_JOINT_NAME: str = frames.BASE_LINK_FSD
 
@@ -126,6 +126,29 @@ class OdometrySample:
         return stamps.ns_to_seconds(self.t_ns)
 
 
+def odometry_values(
+    eta: np.ndarray,
+    nu: np.ndarray,
+    pose_covariance: np.ndarray | None = None,
+    twist_covariance: np.ndarray | None = None,
+) -> np.ndarray:
+    """The 85 float64 of an Odometry in message order (position, orientation x y z w, pose
+    covariance, twist linear, angular, twist covariance): the one mapping of eta, nu to its
+    fields, shared by `odometry_to_msg` and `odometry_to_cdr`."""
+    e = _arr(eta, (6,), "eta")
+    n = _arr(nu, (6,), "nu")
+    v = np.zeros(85)
+    v[0:3] = e[:3]
+    v[3:7] = enu_ned.euler_to_quaternion(e[3], e[4], e[5])
+    # None: all-zero covariance (ROS: zeros = unset).
+    if pose_covariance is not None:
+        v[7:43] = _cov(pose_covariance, 6, "pose_covariance").reshape(36)
+    v[43:49] = n
+    if twist_covariance is not None:
+        v[49:85] = _cov(twist_covariance, 6, "twist_covariance").reshape(36)
+    return v
+
+
 def odometry_to_msg(
     t_ns: int,
     eta: np.ndarray,
@@ -141,25 +164,30 @@ def odometry_to_msg(
     the Euler-angle variances of the sensor model are used for the rotation block.
     Covariances may be given as full (6, 6) or as their diagonal (6,).
     """
-    e = _arr(eta, (6,), "eta")
-    n = _arr(nu, (6,), "nu")
-    msg = Odometry()
-    fill_header(msg.header, t_ns, frame_id)
-    msg.child_frame_id = child_frame_id
-    _set_v3(msg.pose.pose.position, e[:3])
-    _set_quat(msg.pose.pose.orientation, enu_ned.euler_to_quaternion(e[3], e[4], e[5]))
-    # None: the message's default all-zero covariance (ROS: zeros = unset), not copied again.
-    if pose_covariance is not None:
-        msg.pose.covariance = _cov(pose_covariance, 6, "pose_covariance").reshape(36)
-    _set_v3(msg.twist.twist.linear, n[:3])
-    _set_v3(msg.twist.twist.angular, n[3:])
-    if twist_covariance is not None:
-        msg.twist.covariance = _cov(twist_covariance, 6, "twist_covariance").reshape(36)
-    return msg
+    values = odometry_values(eta, nu, pose_covariance, twist_covariance)
+    stamp = StampView(*stamps.ns_to_sec_nanosec(_ns(t_ns)))
+    return _odometry_message(OdometryCdr(HeaderView(stamp, frame_id), child_frame_id, values))
+
+
+def odometry_to_cdr(
+    t_ns: int,
+    eta: np.ndarray,
+    nu: np.ndarray,
+    pose_covariance: np.ndarray | None = None,
+    twist_covariance: np.ndarray | None = None,
+    frame_id: str = frames.MAP_NED,
+    child_frame_id: str = frames.BASE_LINK_FSD,
+) -> bytes:
+    """The serialised bytes of `odometry_to_msg`'s message, for ``Publisher.publish`` (it takes
+    bytes as they are: 3 us against 25-40 us for building and converting the message;
+    rov_msgs_py.cdr_writers)."""
+    values = odometry_values(eta, nu, pose_covariance, twist_covariance)
+    return cdr_writers.odometry(_ns(t_ns), frame_id, child_frame_id, values)
 
 
 def _odometry_message(view: OdometryCdr) -> Odometry:
-    """The rclpy Odometry with the content of a CDR view (rare path: non-marine frames)."""
+    """The rclpy Odometry with the content of a CDR view (a reader's rare path: non-marine
+    frames) or of `odometry_values` (`odometry_to_msg`)."""
     v = view.values.tolist()
     msg = Odometry()
     msg.header.stamp.sec, msg.header.stamp.nanosec = view.header.stamp
@@ -253,6 +281,28 @@ class ImuSample:
         return stamps.ns_to_seconds(self.t_ns)
 
 
+def imu_values(
+    euler: np.ndarray,
+    angular_rate_body: np.ndarray,
+    specific_force_body: np.ndarray,
+    orientation_covariance: np.ndarray | None = None,
+    angular_velocity_covariance: np.ndarray | None = None,
+    linear_acceleration_covariance: np.ndarray | None = None,
+) -> np.ndarray:
+    """The 37 float64 of an Imu in message order (orientation x y z w, its covariance 9,
+    angular velocity 3, its covariance 9, linear acceleration 3, its covariance 9), shared by
+    `imu_to_msg` and `imu_to_cdr`."""
+    ang = _arr(euler, (3,), "euler")
+    v = np.empty(37)
+    v[0:4] = enu_ned.euler_to_quaternion(ang[0], ang[1], ang[2])
+    v[4:13] = _cov(orientation_covariance, 3, "orientation_covariance").reshape(9)
+    v[13:16] = _arr(angular_rate_body, (3,), "angular_rate_body")
+    v[16:25] = _cov(angular_velocity_covariance, 3, "angular_velocity_covariance").reshape(9)
+    v[25:28] = _arr(specific_force_body, (3,), "specific_force_body")
+    v[28:37] = _cov(linear_acceleration_covariance, 3, "linear_acceleration_covariance").reshape(9)
+    return v
+
+
 def imu_to_msg(
     t_ns: int,
     euler: np.ndarray,
@@ -268,22 +318,45 @@ def imu_to_msg(
     linear_acceleration is the specific force an accelerometer measures (REP-145: gravity
     included, +g up when level, i.e. -g along body z of FSD).
     """
-    ang = _arr(euler, (3,), "euler")
+    v = imu_values(
+        euler,
+        angular_rate_body,
+        specific_force_body,
+        orientation_covariance,
+        angular_velocity_covariance,
+        linear_acceleration_covariance,
+    ).tolist()
     msg = Imu()
     fill_header(msg.header, t_ns, frame_id)
-    _set_quat(msg.orientation, enu_ned.euler_to_quaternion(ang[0], ang[1], ang[2]))
-    _set_v3(msg.angular_velocity, _arr(angular_rate_body, (3,), "angular_rate_body"))
-    _set_v3(msg.linear_acceleration, _arr(specific_force_body, (3,), "specific_force_body"))
-    msg.orientation_covariance = _cov(orientation_covariance, 3, "orientation_covariance").reshape(
-        9
-    )
-    msg.angular_velocity_covariance = _cov(
-        angular_velocity_covariance, 3, "angular_velocity_covariance"
-    ).reshape(9)
-    msg.linear_acceleration_covariance = _cov(
-        linear_acceleration_covariance, 3, "linear_acceleration_covariance"
-    ).reshape(9)
+    _set_quat(msg.orientation, v[0:4])
+    msg.orientation_covariance = np.array(v[4:13])
+    _set_v3(msg.angular_velocity, v[13:16])
+    msg.angular_velocity_covariance = np.array(v[16:25])
+    _set_v3(msg.linear_acceleration, v[25:28])
+    msg.linear_acceleration_covariance = np.array(v[28:37])
     return msg
+
+
+def imu_to_cdr(
+    t_ns: int,
+    euler: np.ndarray,
+    angular_rate_body: np.ndarray,
+    specific_force_body: np.ndarray,
+    orientation_covariance: np.ndarray | None = None,
+    angular_velocity_covariance: np.ndarray | None = None,
+    linear_acceleration_covariance: np.ndarray | None = None,
+    frame_id: str = frames.BASE_LINK_FSD,
+) -> bytes:
+    """The serialised bytes of `imu_to_msg`'s message (rov_msgs_py.cdr_writers)."""
+    v = imu_values(
+        euler,
+        angular_rate_body,
+        specific_force_body,
+        orientation_covariance,
+        angular_velocity_covariance,
+        linear_acceleration_covariance,
+    )
+    return cdr_writers.stamped_doubles(_ns(t_ns), frame_id, v)
 
 
 def imu_from_msg(msg: Imu) -> ImuSample:
@@ -328,6 +401,12 @@ def wrench_to_msg(
     return msg
 
 
+def wrench_to_cdr(t_ns: int, tau: np.ndarray, frame_id: str = frames.BASE_LINK_FSD) -> bytes:
+    """The serialised bytes of `wrench_to_msg`'s message (rov_msgs_py.cdr_writers): 2 us
+    against about 15 us for the message and its conversion, nine times a sample."""
+    return cdr_writers.stamped_doubles(_ns(t_ns), frame_id, _arr(tau, (6,), "tau"))
+
+
 def wrench_from_msg(msg: WrenchStamped | WrenchCdr) -> tuple[int, np.ndarray]:
     """(t_ns, tau (6,)) in base_link_fsd; a `base_link` (FLU) wrench is converted. ``msg`` may
     also be the CDR view of a raw subscription (rov_msgs_py.cdr_views): the same numbers."""
@@ -349,6 +428,11 @@ def wrench_from_msg(msg: WrenchStamped | WrenchCdr) -> tuple[int, np.ndarray]:
 def clock_to_msg(t_ns: int) -> Clock:
     """rosgraph_msgs/Clock at an exact time."""
     return Clock(clock=ns_to_time(_ns(t_ns)))
+
+
+def clock_to_cdr(t_ns: int) -> bytes:
+    """The serialised bytes of `clock_to_msg`'s message (rov_msgs_py.cdr_writers)."""
+    return cdr_writers.clock(_ns(t_ns))
 
 
 def clock_from_msg(msg: Clock) -> int:
@@ -383,25 +467,47 @@ def reference_to_msg(
     rates (not body rates: the controllers work in eta, eq. (9)-(11)). Velocities and
     accelerations round-trip bit-exactly.
     """
-    e = _arr(eta_ref, (6,), "eta_ref")
-    ed = _arr(eta_ref_dot, (6,), "eta_ref_dot")
-    edd = _arr(eta_ref_ddot, (6,), "eta_ref_ddot")
+    transform, twists = _reference_fields(eta_ref, eta_ref_dot, eta_ref_ddot)
+    tr, ve, ac = transform.tolist(), twists[0].tolist(), twists[1].tolist()
     msg = MultiDOFJointTrajectory()
     fill_header(msg.header, t_ns, frames.MAP_NED)
     msg.joint_names = [REFERENCE_JOINT_NAME]
     point = MultiDOFJointTrajectoryPoint()
-    transform, velocity, acceleration = Transform(), Twist(), Twist()
-    _set_v3(transform.translation, e[:3])
-    _set_quat(transform.rotation, enu_ned.euler_to_quaternion(e[3], e[4], e[5]))
-    _set_v3(velocity.linear, ed[:3])
-    _set_v3(velocity.angular, ed[3:])
-    _set_v3(acceleration.linear, edd[:3])
-    _set_v3(acceleration.angular, edd[3:])
-    point.transforms = [transform]
+    transform_msg, velocity, acceleration = Transform(), Twist(), Twist()
+    _set_v3(transform_msg.translation, tr[:3])
+    _set_quat(transform_msg.rotation, tr[3:])
+    _set_v3(velocity.linear, ve[:3])
+    _set_v3(velocity.angular, ve[3:])
+    _set_v3(acceleration.linear, ac[:3])
+    _set_v3(acceleration.angular, ac[3:])
+    point.transforms = [transform_msg]
     point.velocities = [velocity]
     point.accelerations = [acceleration]
     msg.points = [point]
     return msg
+
+
+def _reference_fields(
+    eta_ref: np.ndarray, eta_ref_dot: np.ndarray, eta_ref_ddot: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """(transform (7,): translation, rotation x y z w; twists (2, 6): velocity, acceleration) of
+    a reference, shared by `reference_to_msg` and `reference_to_cdr`."""
+    e = _arr(eta_ref, (6,), "eta_ref")
+    transform = np.concatenate([e[:3], enu_ned.euler_to_quaternion(e[3], e[4], e[5])])
+    twists = np.stack(
+        [_arr(eta_ref_dot, (6,), "eta_ref_dot"), _arr(eta_ref_ddot, (6,), "eta_ref_ddot")]
+    )
+    return transform, twists
+
+
+def reference_to_cdr(
+    t_ns: int, eta_ref: np.ndarray, eta_ref_dot: np.ndarray, eta_ref_ddot: np.ndarray
+) -> bytes:
+    """The serialised bytes of `reference_to_msg`'s message (rov_msgs_py.cdr_writers)."""
+    transform, twists = _reference_fields(eta_ref, eta_ref_dot, eta_ref_ddot)
+    return cdr_writers.one_point_trajectory(
+        _ns(t_ns), frames.MAP_NED, REFERENCE_JOINT_NAME, transform, twists
+    )
 
 
 def reference_from_msg(msg: MultiDOFJointTrajectory) -> ReferenceSample:

@@ -60,17 +60,19 @@ HEALTH_CONDITIONS: dict[str, Condition] = {
 }
 
 
-def odometry_msg(t_ns: int, m: Measurement) -> Odometry:
-    """/rov/odometry of one measurement; covariance sigma^2 on the diagonal (decisions D15)."""
-    return conversions.odometry_to_msg(
+def odometry_cdr(t_ns: int, m: Measurement) -> bytes:
+    """/rov/odometry of one measurement, serialised (published as it is, rov_msgs_py.cdr_writers);
+    covariance sigma^2 on the diagonal (decisions D15)."""
+    return conversions.odometry_to_cdr(
         t_ns, m.eta, m.nu, pose_covariance=m.eta_sigma**2, twist_covariance=m.nu_sigma**2
     )
 
 
-def imu_msg(t_ns: int, m: Measurement) -> Imu:
-    """/rov/imu of one measurement: AHRS attitude (measured Euler angles), gyro, accelerometer."""
+def imu_cdr(t_ns: int, m: Measurement) -> bytes:
+    """/rov/imu of one measurement, serialised: AHRS attitude (measured Euler angles), gyro,
+    accelerometer."""
     att_sigma = m.eta_sigma[3:]
-    return conversions.imu_to_msg(
+    return conversions.imu_to_cdr(
         t_ns,
         m.eta[3:],
         m.angular_rate_body,
@@ -118,7 +120,7 @@ class SensorsNode(Node):
         )
         self._latest: tuple[Any, np.ndarray] | None = None
         self._latest_accel: np.ndarray | None = None
-        self._last_out: tuple[int, Odometry, Imu] | None = None
+        self._last_out: tuple[int, bytes, bytes] | None = None
         sensor_qos = qos.to_rclpy(qos.qos_for(topics.ROV_ODOMETRY))
         self._odom_pub = lean_publisher(self, Odometry, topics.ROV_ODOMETRY, sensor_qos)
         self._imu_pub = lean_publisher(
@@ -200,7 +202,8 @@ class SensorsNode(Node):
         # A delayed sample keeps the stamp of the instant it was taken (t_ns * 1e-9 round trip
         # is exact below 2^53 ns).
         t_ns = round(m.t_s * 1e9)
-        odom, imu = odometry_msg(t_ns, m), imu_msg(t_ns, m)
+        # Serialised bytes, published as they are (rov_msgs_py.cdr_writers).
+        odom, imu = odometry_cdr(t_ns, m), imu_cdr(t_ns, m)
         self._last_out = (t_ns, odom, imu)
         self._odom_pub.publish(odom)
         self._imu_pub.publish(imu)

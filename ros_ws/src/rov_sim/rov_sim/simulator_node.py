@@ -68,7 +68,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
-from rov_msgs_py import conversions, frames, qos, topics
+from rov_msgs_py import cdr_writers, conversions, frames, qos, topics
 from rov_msgs_py.diagnostics import ERROR, OK, WARN, Condition, NodeHealth
 from rov_msgs_py.node_health import NodeDiagnostics
 from rov_msgs_py.node_io import graph_topic, lean_publisher, lean_subscription
@@ -136,6 +136,13 @@ def accel_to_msg(t_ns: int, nu_dot: np.ndarray) -> AccelStamped:
     msg.accel.linear.x, msg.accel.linear.y, msg.accel.linear.z = (float(v) for v in a[:3])
     msg.accel.angular.x, msg.accel.angular.y, msg.accel.angular.z = (float(v) for v in a[3:])
     return msg
+
+
+def accel_to_cdr(t_ns: int, nu_dot: np.ndarray) -> bytes:
+    """The serialised bytes of :func:`accel_to_msg`'s message (AccelStamped has WrenchStamped's
+    layout: a header and six float64; rov_msgs_py.cdr_writers)."""
+    a = np.asarray(nu_dot, dtype=float).reshape(6)
+    return cdr_writers.stamped_doubles(t_ns, frames.BASE_LINK_FSD, a)
 
 
 def accel_from_msg(msg: AccelStamped) -> tuple[int, np.ndarray]:
@@ -358,15 +365,17 @@ class SimulatorNode(Node):
         if out is None or out.t_s != self.plant.t_s:
             out = self.plant.output()
         if self.time_mode == "lockstep":
-            self._clock_pub.publish(conversions.clock_to_msg(t_ns))
+            self._clock_pub.publish(conversions.clock_to_cdr(t_ns))
         # The sensor chain's inputs first: the disturbance records are off the critical path and
         # go out while the other processes already work on the sample.
-        self._truth_pub.publish(conversions.odometry_to_msg(t_ns, out.eta, out.nu))
-        self._accel_pub.publish(accel_to_msg(t_ns, out.nu_dot))
+        # Serialised bytes, published as they are (rov_msgs_py.cdr_writers): nine messages a
+        # sample were half of this node's CPU as rclpy messages.
+        self._truth_pub.publish(conversions.odometry_to_cdr(t_ns, out.eta, out.nu))
+        self._accel_pub.publish(accel_to_cdr(t_ns, out.nu_dot))
         for key, pub in self._dist_pubs.items():
-            pub.publish(conversions.wrench_to_msg(t_ns, out.disturbance[key]))
+            pub.publish(conversions.wrench_to_cdr(t_ns, out.disturbance[key]))
         # The wrench that acted over the interval ending at t_k (achieved by the thrusters).
-        self._achieved_pub.publish(conversions.wrench_to_msg(t_ns, out.tau_thrust))
+        self._achieved_pub.publish(conversions.wrench_to_cdr(t_ns, out.tau_thrust))
 
     def _step_plant(self, k: int) -> bool:
         """One ZOH interval; False (and the run ends with an error status) if the plant failed."""

@@ -1,0 +1,135 @@
+"""rov_msgs_py.cdr_writers: every serialised message the nodes publish against rclpy's own.
+
+For each writer, on random content and on every frame-id length mod 8 (which moves the
+alignment of everything after the strings): the bytes have the length rclpy's serialisation
+gives, read back into the same message (every field, floats bit for bit), and differ from rclpy's
+bytes only where ours are zero (CDR padding, which the middleware leaves unwritten).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rclpy")
+
+from geometry_msgs.msg import AccelStamped, WrenchStamped
+from rclpy.serialization import deserialize_message, serialize_message
+from rosgraph_msgs.msg import Clock
+from rov_msgs_py import cbf_state, cdr_writers, conversions
+from sensor_msgs.msg import Imu
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+
+def _stamp(rng: np.random.Generator) -> int:
+    return int(rng.integers(0, 2**31 - 1)) * 1_000_000_000 + int(rng.integers(0, 10**9))
+
+
+def _same_as_rclpy(ours: bytes, reference: Any) -> None:
+    theirs = serialize_message(reference)
+    assert isinstance(ours, bytes)
+    assert len(ours) == len(theirs)
+    assert deserialize_message(ours, type(reference)) == reference
+    differing = [i for i in range(len(ours)) if ours[i] != theirs[i]]
+    assert all(ours[i] == 0 for i in differing), differing
+
+
+@pytest.mark.parametrize("n", range(8))
+def test_wrench_and_accel(n: int) -> None:
+    rng = np.random.default_rng(n)
+    frame = "f" * n
+    t, tau = _stamp(rng), rng.normal(size=6) * 1e3
+    _same_as_rclpy(
+        conversions.wrench_to_cdr(t, tau, frame), conversions.wrench_to_msg(t, tau, frame)
+    )
+    # AccelStamped: the same layout (a header, six float64) under another type.
+    ours = cdr_writers.stamped_doubles(t, frame, tau)
+    accel = deserialize_message(ours, AccelStamped)
+    assert [accel.accel.linear.x, accel.accel.angular.z] == [tau[0], tau[5]]
+    assert deserialize_message(ours, WrenchStamped).wrench.torque.y == tau[4]
+
+
+def test_simulator_accel_message() -> None:
+    from rov_sim.simulator_node import accel_to_cdr, accel_to_msg
+
+    nu_dot = np.random.default_rng(3).normal(size=6)
+    _same_as_rclpy(accel_to_cdr(123_456_789, nu_dot), accel_to_msg(123_456_789, nu_dot))
+
+
+@pytest.mark.parametrize("n", range(8))
+def test_odometry(n: int) -> None:
+    rng = np.random.default_rng(10 + n)
+    eta = rng.normal(size=6) * np.array([10, 10, 10, 0.5, 0.5, 3])
+    nu = rng.normal(size=6)
+    for pose_cov, twist_cov in ((None, None), (rng.random(6), rng.normal(size=(6, 6)))):
+        args = (_stamp(rng), eta, nu, pose_cov, twist_cov, "m" * n, "c" * (7 - n))
+        _same_as_rclpy(conversions.odometry_to_cdr(*args), conversions.odometry_to_msg(*args))
+
+
+@pytest.mark.parametrize("n", range(8))
+def test_imu(n: int) -> None:
+    rng = np.random.default_rng(20 + n)
+    args = (
+        _stamp(rng),
+        rng.normal(size=3) * 0.5,
+        rng.normal(size=3),
+        rng.normal(size=3) * 9.8,
+        rng.random(3),
+        rng.normal(size=(3, 3)),
+        None,
+        "i" * n,
+    )
+    _same_as_rclpy(conversions.imu_to_cdr(*args), conversions.imu_to_msg(*args))
+    assert isinstance(deserialize_message(conversions.imu_to_cdr(*args), Imu), Imu)
+
+
+def test_clock() -> None:
+    for t in (0, 1, 999_999_999, 1_000_000_000, 250 * 10**9 + 66_666_667, (2**31 - 1) * 10**9):
+        ours = conversions.clock_to_cdr(t)
+        _same_as_rclpy(ours, conversions.clock_to_msg(t))
+        assert conversions.clock_from_msg(deserialize_message(ours, Clock)) == t
+
+
+def test_reference() -> None:
+    rng = np.random.default_rng(30)
+    for _ in range(5):
+        args = (_stamp(rng), rng.normal(size=6) * 0.7, rng.normal(size=6), rng.normal(size=6))
+        ours = conversions.reference_to_cdr(*args)
+        _same_as_rclpy(ours, conversions.reference_to_msg(*args))
+        back = conversions.reference_from_msg(deserialize_message(ours, MultiDOFJointTrajectory))
+        np.testing.assert_array_equal(back.eta_ref_dot, args[2])
+        np.testing.assert_array_equal(back.eta_ref_ddot, args[3])
+
+
+@pytest.mark.parametrize("formulation", ["", "a", "ab", "abc", "abcd", "paper_hocbf", "x" * 13])
+def test_cbf_state(formulation: str) -> None:
+    rng = np.random.default_rng(len(formulation))
+    values = {k: float(rng.normal()) for k in cbf_state.FLOAT_LABELS}
+    values.update({k: float(rng.integers(0, 2)) for k in cbf_state.FLAG_LABELS})
+    values.update(stamp_s=12.5, qp_status=1.0, gamma_rate=float("nan"), active=float("nan"))
+    for frame in ("base_link_fsd", "b"):
+        kw: dict[str, Any] = {"stamp_ns": _stamp(rng), "frame_id": frame}
+        ours = cbf_state.to_cdr(values, formulation=formulation, **kw)
+        reference = cbf_state.to_msg(values, formulation=formulation, **kw)
+        # NaN != NaN: compare the read-back mapping, then the bytes with the NaN made equal.
+        back = cbf_state.from_msg(deserialize_message(ours, cbf_state.message_class()))
+        want = cbf_state.from_msg(reference)
+        np.testing.assert_array_equal(
+            np.array([back[k] for k in want]), np.array([want[k] for k in want])
+        )
+        assert deserialize_message(ours, cbf_state.message_class()).formulation == formulation
+        theirs = serialize_message(reference)
+        assert len(ours) == len(theirs)
+        differing = [i for i in range(len(ours)) if ours[i] != theirs[i]]
+        assert all(ours[i] == 0 for i in differing), differing
+
+
+def test_stamps_out_of_range_are_refused() -> None:
+    with pytest.raises(ValueError, match="int32"):
+        conversions.wrench_to_cdr(2**31 * 10**9, np.zeros(6))
+    with pytest.raises(TypeError, match="integer"):
+        conversions.odometry_to_cdr(1.5, np.zeros(6), np.zeros(6))  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="shape"):
+        conversions.wrench_to_cdr(0, np.zeros(5))
