@@ -140,3 +140,80 @@ def test_raw_subscription_keeps_the_message_info_for_two_parameter_callbacks() -
         np.arange(6.0)
     )
     assert int(info["source_timestamp"]) > 0
+
+
+IMU_FIELDS = (
+    "t_ns",
+    "quaternion",
+    "euler",
+    "angular_rate_body",
+    "specific_force_body",
+    "orientation_covariance",
+    "angular_velocity_covariance",
+    "linear_acceleration_covariance",
+)
+
+
+@pytest.mark.parametrize("n_frame", range(0, 9))
+def test_imu_view_gives_the_same_sample_as_the_message_bit_for_bit(n_frame: int) -> None:
+    from rov_msgs_py.cdr_views import decode_imu
+
+    rng = np.random.default_rng(40 + n_frame)
+    args = (rng.normal(size=3) * 0.5, rng.normal(size=3), rng.normal(size=3) * 9.8)
+    covs = (rng.random(3), rng.normal(size=(3, 3)), rng.random(3))
+    for frame_id in ("base_link_fsd", "base_link"):
+        msg = conversions.imu_to_msg(123_000_000_007, *args, *covs, frame_id=frame_id)
+        view = decode_imu(serialize_message(msg))
+        assert view is not None and view.header.frame_id == frame_id
+        assert conversions.is_finite_message(view)
+        a, b = conversions.imu_from_msg(msg), conversions.imu_from_msg(view)
+        for name in IMU_FIELDS:
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    # Another frame: refused by the same code as the message's; a bad value seen anywhere.
+    msg = conversions.imu_to_msg(5, *args, *covs, frame_id="x" * n_frame)
+    data = serialize_message(msg)
+    for m in (msg, decode_imu(data)):
+        with pytest.raises(ValueError, match="must be 'base_link_fsd' or 'base_link'"):
+            conversions.imu_from_msg(m)
+    assert decode_imu(data[:-8]) is None and decode_imu(data + bytes(8)) is None
+    msg.linear_acceleration_covariance[8] = float("nan")
+    assert not conversions.is_finite_message(decode_imu(serialize_message(msg)))
+
+
+def test_reference_view_gives_the_same_sample_as_the_message_bit_for_bit() -> None:
+    from rov_msgs_py.cdr_views import decode_one_point_trajectory
+
+    rng = np.random.default_rng(50)
+    for _ in range(20):
+        eta = rng.normal(size=6) * np.array([10, 10, 10, 0.5, 0.5, 3])
+        msg = conversions.reference_to_msg(
+            int(rng.integers(0, 2**40)), eta, rng.normal(size=6), rng.normal(size=6)
+        )
+        view = decode_one_point_trajectory(serialize_message(msg))
+        assert view is not None and conversions.is_finite_message(view)
+        a, b = conversions.reference_from_msg(msg), conversions.reference_from_msg(view)
+        assert a.t_ns == b.t_ns == conversions.stamp_ns(view)
+        for name in ("eta_ref", "eta_ref_dot", "eta_ref_ddot"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    # Other joint names: a view, refused like the message; other layouts: no view (rclpy
+    # deserialises, reference_from_msg refuses the message).
+    for names in ([], ["base_link_fsd", "other"], ["other"]):
+        msg.joint_names = names
+        view = decode_one_point_trajectory(serialize_message(msg))
+        assert view is not None and list(view.joint_names) == names
+        for m in (msg, view):
+            with pytest.raises(ValueError, match="joint_names"):
+                conversions.reference_from_msg(m)
+    msg.joint_names = ["base_link_fsd"]
+    two = deserialize_message(serialize_message(msg), type(msg))
+    two.points = [msg.points[0], msg.points[0]]
+    assert decode_one_point_trajectory(serialize_message(two)) is None
+    no_acc = deserialize_message(serialize_message(msg), type(msg))
+    no_acc.points[0].accelerations = []
+    assert decode_one_point_trajectory(serialize_message(no_acc)) is None
+    data = serialize_message(msg)
+    assert decode_one_point_trajectory(data[:-4]) is None
+    assert decode_one_point_trajectory(data + bytes(8)) is None
+    bad = deserialize_message(data, type(msg))
+    bad.points[0].velocities[0].angular.z = float("-inf")
+    assert not conversions.is_finite_message(decode_one_point_trajectory(serialize_message(bad)))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import sys
@@ -64,6 +65,9 @@ def test_recorder_records_and_closes_on_signal(tmp_path: Path, ros_domain_id, si
             ex.spin_once(timeout_sec=0.05)
             assert proc.poll() is None, proc.stdout.read().decode()
         assert pub_w.get_subscription_count() == 1 and pub_c.get_subscription_count() == 1
+        # nice_increment (default 10): the recorder yields the CPU to the control chain.
+        mine = os.getpriority(os.PRIO_PROCESS, 0)
+        assert os.getpriority(os.PRIO_PROCESS, proc.pid) == min(mine + 10, 19)
         # Discovery is asymmetric: the writer can see the reader before the reader has matched the
         # writer, and a volatile reader drops what arrives in between. Give it a moment.
         time.sleep(1.0)
@@ -126,6 +130,13 @@ def test_recorder_rejects_bad_parameters(tmp_path: Path, ros_domain_id) -> None:
         "-p",
         "qos_depth:=0",
     ]
-    res = subprocess.run(cmd, env=ros_domain_id.env, capture_output=True, timeout=60)
-    assert res.returncode == 2
-    assert b"recorder.qos_depth = 0" in res.stderr
+    for bad, message in (
+        ("qos_depth:=0", b"recorder.qos_depth = 0: must be >= 1"),
+        ("nice_increment:=20", b"recorder.nice_increment = 20: must be in 0..19"),
+        ("nice_increment:=-1", b"recorder.nice_increment = -1: must be in 0..19"),
+    ):
+        res = subprocess.run(
+            [*cmd[:-1], bad], env=ros_domain_id.env, capture_output=True, timeout=60
+        )
+        assert res.returncode == 2, bad
+        assert message in res.stderr, res.stderr

@@ -1,4 +1,5 @@
-"""Fixed-layout messages read straight from their CDR bytes: nav_msgs/Odometry, WrenchStamped.
+"""Fixed-layout messages read straight from their CDR bytes: nav_msgs/Odometry, WrenchStamped,
+sensor_msgs/Imu and the reference's one-point trajectory_msgs/MultiDOFJointTrajectory.
 
 Why: every sample, four control nodes and the sensors node each receive one Odometry, and three
 nodes a WrenchStamped (the simulator and the observer /rov/wrench, the filter the nominal
@@ -15,7 +16,11 @@ first byte after it: int32 sec, uint32 nanosec, string frame_id (uint32 length w
 the bytes, the NUL), string child_frame_id (aligned to 4), then 85 float64 aligned to 8: pose
 position (3) and orientation (x, y, z, w), pose covariance (36), twist linear (3) and angular
 (3), twist covariance (36). WrenchStamped: the same header, then 6 float64 aligned to 8: force
-(x, y, z), torque (x, y, z).
+(x, y, z), torque (x, y, z). Imu: the header, then 37 float64 (the observer's IMU input, 19 us
+as a message). MultiDOFJointTrajectory: the header, joint_names (uint32 count, strings), points
+(count), per point transforms, velocities and accelerations (each a count, then 7, 6 and 6
+float64 aligned to 8) and time_from_start (int32, uint32); only the one-point, one-of-each form
+the reference uses is decoded (31 us as a message, the controller's reference input).
 
 Anything else (big-endian or XCDR2 encapsulation, a truncated or over-long buffer, a string
 that is not NUL-terminated UTF-8) is not decoded here: a decoder returns None and
@@ -33,11 +38,16 @@ import numpy as np
 __all__ = [
     "DECODERS",
     "N_DOUBLES",
+    "N_IMU_DOUBLES",
     "HeaderView",
+    "ImuCdr",
     "OdometryCdr",
     "StampView",
+    "TrajectoryPointCdr",
     "WrenchCdr",
+    "decode_imu",
     "decode_odometry",
+    "decode_one_point_trajectory",
     "decode_wrench",
 ]
 
@@ -142,8 +152,106 @@ def decode_wrench(data: bytes) -> WrenchCdr | None:
     return None if values is None else WrenchCdr(head[0], values)
 
 
+N_IMU_DOUBLES = 37  # orientation 4 + covariance 9, angular velocity 3 + 9, acceleration 3 + 9
+
+
+class ImuCdr(NamedTuple):
+    """A decoded sensor_msgs/Imu: ``header``, ``values`` (37,) in wire order: orientation x y z
+    w, its covariance (9), angular velocity (3), its covariance, linear acceleration (3), its
+    covariance (read-only view)."""
+
+    header: HeaderView
+    values: np.ndarray
+
+    @property
+    def finite(self) -> bool:
+        return bool(np.isfinite(self.values).all())
+
+
+def decode_imu(data: bytes) -> ImuCdr | None:
+    """The Imu in ``data`` (serialised CDR: a header and 37 float64), or None."""
+    head = _header(data)
+    if head is None:
+        return None
+    values = _doubles(data, head[1], N_IMU_DOUBLES)
+    return None if values is None else ImuCdr(head[0], values)
+
+
+class TrajectoryPointCdr(NamedTuple):
+    """A decoded trajectory_msgs/MultiDOFJointTrajectory of exactly one point with one
+    transform, one velocity and one acceleration (the reference's layout): ``values`` (19,) =
+    translation (3), rotation x y z w, velocity linear and angular (6), acceleration (6)."""
+
+    header: HeaderView
+    joint_names: tuple[str, ...]
+    values: np.ndarray
+    time_from_start: StampView
+
+    @property
+    def finite(self) -> bool:
+        return bool(np.isfinite(self.values).all())
+
+
+_I32_U32 = struct.Struct("<iI")
+
+
+def _count(data: bytes, off: int) -> tuple[int, int] | None:
+    """(uint32 sequence length at ``off`` aligned to 4, offset after it), or None."""
+    off = 4 + ((off - 4 + 3) & ~3)
+    if off + 4 > len(data):
+        return None
+    return _LEN.unpack_from(data, off)[0], off + 4
+
+
+def _aligned_doubles(data: bytes, off: int, n: int) -> tuple[np.ndarray, int] | None:
+    off = 4 + ((off - 4 + 7) & ~7)
+    if off + 8 * n > len(data):
+        return None
+    return np.frombuffer(data, dtype="<f8", count=n, offset=off), off + 8 * n
+
+
+def decode_one_point_trajectory(data: bytes) -> TrajectoryPointCdr | None:
+    """The one-point trajectory in ``data``, or None for any other layout (more points or
+    transforms, a malformed buffer: rclpy then deserialises it and the reader judges the
+    message)."""
+    head = _header(data)
+    if head is None:
+        return None
+    header, off = head
+    c = _count(data, off)
+    if c is None or c[0] > 64:
+        return None
+    names: list[str] = []
+    off = c[1]
+    for _ in range(c[0]):
+        name = _string(data, 4 + ((off - 4 + 3) & ~3))
+        if name is None:
+            return None
+        names.append(name[0])
+        off = name[1]
+    parts: list[np.ndarray] = []
+    for n_doubles in (None, 7, 6, 6):  # points, transforms, velocities, accelerations
+        c = _count(data, off)
+        if c is None or c[0] != 1:
+            return None
+        off = c[1]
+        if n_doubles is not None:
+            d = _aligned_doubles(data, off, n_doubles)
+            if d is None:
+                return None
+            parts.append(d[0])
+            off = d[1]
+    off = 4 + ((off - 4 + 3) & ~3)
+    if not 0 <= len(data) - (off + 8) < 4:
+        return None
+    sec, nanosec = _I32_U32.unpack_from(data, off)
+    return TrajectoryPointCdr(header, tuple(names), np.concatenate(parts), StampView(sec, nanosec))
+
+
 # Message type name (rosidl "pkg/msg/Name") -> decoder of its raw subscriptions.
 DECODERS = {
     "nav_msgs/msg/Odometry": decode_odometry,
     "geometry_msgs/msg/WrenchStamped": decode_wrench,
+    "sensor_msgs/msg/Imu": decode_imu,
+    "trajectory_msgs/msg/MultiDOFJointTrajectory": decode_one_point_trajectory,
 }

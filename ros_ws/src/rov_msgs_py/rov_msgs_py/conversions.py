@@ -27,7 +27,7 @@ from std_msgs.msg import Header
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
 from . import cdr_writers, enu_ned, frames, stamps
-from .cdr_views import HeaderView, OdometryCdr, StampView, WrenchCdr
+from .cdr_views import HeaderView, ImuCdr, OdometryCdr, StampView, TrajectoryPointCdr, WrenchCdr
 
 REFERENCE_JOINT_NAME: str = frames.BASE_LINK_FSD
 
@@ -109,6 +109,18 @@ def _cov(c: Any, n: int, name: str) -> np.ndarray:
     return a
 
 
+def _put_cov(v: np.ndarray, start: int, c: Any, n: int, name: str) -> None:
+    """Write covariance ``c`` (None, (n,) diagonal or (n, n)) row-major into v[start:start+n*n]
+    (already zero): a diagonal straight onto the diagonal, as `_cov` would give it."""
+    if c is None:
+        return
+    a = np.asarray(c, dtype=np.float64)
+    if a.shape == (n,):
+        v[start : start + n * n : n + 1] = a
+    else:
+        v[start : start + n * n] = _cov(a, n, name).reshape(n * n)
+
+
 # ---------------------------------------------------------------- odometry
 @dataclass(frozen=True)
 class OdometrySample:
@@ -141,11 +153,9 @@ def odometry_values(
     v[0:3] = e[:3]
     v[3:7] = enu_ned.euler_to_quaternion(e[3], e[4], e[5])
     # None: all-zero covariance (ROS: zeros = unset).
-    if pose_covariance is not None:
-        v[7:43] = _cov(pose_covariance, 6, "pose_covariance").reshape(36)
+    _put_cov(v, 7, pose_covariance, 6, "pose_covariance")
     v[43:49] = n
-    if twist_covariance is not None:
-        v[49:85] = _cov(twist_covariance, 6, "twist_covariance").reshape(36)
+    _put_cov(v, 49, twist_covariance, 6, "twist_covariance")
     return v
 
 
@@ -293,13 +303,13 @@ def imu_values(
     angular velocity 3, its covariance 9, linear acceleration 3, its covariance 9), shared by
     `imu_to_msg` and `imu_to_cdr`."""
     ang = _arr(euler, (3,), "euler")
-    v = np.empty(37)
+    v = np.zeros(37)
     v[0:4] = enu_ned.euler_to_quaternion(ang[0], ang[1], ang[2])
-    v[4:13] = _cov(orientation_covariance, 3, "orientation_covariance").reshape(9)
+    _put_cov(v, 4, orientation_covariance, 3, "orientation_covariance")
     v[13:16] = _arr(angular_rate_body, (3,), "angular_rate_body")
-    v[16:25] = _cov(angular_velocity_covariance, 3, "angular_velocity_covariance").reshape(9)
+    _put_cov(v, 16, angular_velocity_covariance, 3, "angular_velocity_covariance")
     v[25:28] = _arr(specific_force_body, (3,), "specific_force_body")
-    v[28:37] = _cov(linear_acceleration_covariance, 3, "linear_acceleration_covariance").reshape(9)
+    _put_cov(v, 28, linear_acceleration_covariance, 3, "linear_acceleration_covariance")
     return v
 
 
@@ -359,14 +369,21 @@ def imu_to_cdr(
     return cdr_writers.stamped_doubles(_ns(t_ns), frame_id, v)
 
 
-def imu_from_msg(msg: Imu) -> ImuSample:
-    """Marine-frame content of an Imu; a `base_link` (FLU, attitude in ENU) message is converted."""
-    q = _from_quat(msg.orientation)
-    w = _from_v3(msg.angular_velocity)
-    f = _from_v3(msg.linear_acceleration)
-    oc = np.array(msg.orientation_covariance, dtype=np.float64).reshape(3, 3)
-    wc = np.array(msg.angular_velocity_covariance, dtype=np.float64).reshape(3, 3)
-    fc = np.array(msg.linear_acceleration_covariance, dtype=np.float64).reshape(3, 3)
+def imu_from_msg(msg: Imu | ImuCdr) -> ImuSample:
+    """Marine-frame content of an Imu; a `base_link` (FLU, attitude in ENU) message is converted.
+    ``msg`` may also be the CDR view of a raw subscription (rov_msgs_py.cdr_views)."""
+    if type(msg) is ImuCdr:
+        v = msg.values
+        q, oc = v[0:4].copy(), v[4:13].reshape(3, 3).copy()
+        w, wc = v[13:16].copy(), v[16:25].reshape(3, 3).copy()
+        f, fc = v[25:28].copy(), v[28:37].reshape(3, 3).copy()
+    else:
+        q = _from_quat(msg.orientation)
+        w = _from_v3(msg.angular_velocity)
+        f = _from_v3(msg.linear_acceleration)
+        oc = np.array(msg.orientation_covariance, dtype=np.float64).reshape(3, 3)
+        wc = np.array(msg.angular_velocity_covariance, dtype=np.float64).reshape(3, 3)
+        fc = np.array(msg.linear_acceleration_covariance, dtype=np.float64).reshape(3, 3)
     if msg.header.frame_id == frames.BASE_LINK_FLU:
         q = enu_ned.quaternion_enu_to_ned(q)
         w, f = enu_ned.flu_to_fsd(w), enu_ned.flu_to_fsd(f)
@@ -510,10 +527,19 @@ def reference_to_cdr(
     )
 
 
-def reference_from_msg(msg: MultiDOFJointTrajectory) -> ReferenceSample:
-    """Inverse of `reference_to_msg`; raises ValueError on any other layout."""
+def reference_from_msg(msg: MultiDOFJointTrajectory | TrajectoryPointCdr) -> ReferenceSample:
+    """Inverse of `reference_to_msg`; raises ValueError on any other layout. ``msg`` may also be
+    the CDR view of a raw subscription (rov_msgs_py.cdr_views: the one-point layout only)."""
     if msg.header.frame_id != frames.MAP_NED:
         raise ValueError(f"reference header.frame_id = {msg.header.frame_id!r}: must be 'map_ned'")
+    if type(msg) is TrajectoryPointCdr:
+        if list(msg.joint_names) != [REFERENCE_JOINT_NAME]:
+            raise ValueError(
+                "reference: must have joint_names ['base_link_fsd'] and exactly 1 point"
+            )
+        v = msg.values
+        eta = np.concatenate([v[0:3], enu_ned.quaternion_to_euler(v[3:7])])
+        return ReferenceSample(time_to_ns(msg.header.stamp), eta, v[7:13].copy(), v[13:19].copy())
     if list(msg.joint_names) != [REFERENCE_JOINT_NAME] or len(msg.points) != 1:
         raise ValueError("reference: must have joint_names ['base_link_fsd'] and exactly 1 point")
     p = msg.points[0]
@@ -531,6 +557,9 @@ def reference_from_msg(msg: MultiDOFJointTrajectory) -> ReferenceSample:
 
 
 # ---------------------------------------------------------------- validation
+_VIEWS = (OdometryCdr, WrenchCdr, ImuCdr, TrajectoryPointCdr)
+
+
 def is_finite_message(msg: Any) -> bool:
     """True when every floating-point field of a ROS message (recursively) is finite.
 
@@ -539,7 +568,7 @@ def is_finite_message(msg: Any) -> bool:
     float arrays checked whole, instead of a Python recursion over every field of every message
     (that recursion was ~0.1 ms per Odometry, a quarter of a trivial node's callback time).
     """
-    if type(msg) is OdometryCdr or type(msg) is WrenchCdr:
+    if type(msg) in _VIEWS:
         return msg.finite
     plan = _finite_plans.get(type(msg))
     if plan is None:

@@ -29,10 +29,11 @@ def lean_subscription(
 ) -> Any:
     """A subscription without the default QoS event handlers (see :func:`lean_publisher`).
 
-    An Odometry or WrenchStamped subscription takes the serialised message (``raw=True``) and
-    hands ``callback`` its CDR view (``rov_msgs_py.cdr_views``: ``conversions.stamp_ns``,
-    ``is_finite_message``, ``odometry_from_msg`` and ``wrench_from_msg`` accept it like the
-    message), decoded without building rclpy's message objects; a message the view does not
+    An Odometry, WrenchStamped, Imu or MultiDOFJointTrajectory subscription takes the
+    serialised message (``raw=True``) and hands ``callback`` its CDR view
+    (``rov_msgs_py.cdr_views``: ``conversions.stamp_ns``, ``is_finite_message`` and the
+    ``*_from_msg`` readers accept it like the message), decoded without building rclpy's
+    message objects; a message the view does not
     decode (another encoding, a malformed buffer) is deserialised by rclpy and passed on as the
     message, so it meets the same checks as before. A callback taking ``(msg, info)`` still gets
     the message info.

@@ -19,10 +19,19 @@ Parameters (validated at start; a bad value is a ValueError naming it):
   qos_depth (int, 100, >= 1)  subscription queue depth
   compression (string, 'none' | 'zstd' | 'lz4')  MCAP chunk compression
   flush_period_s (double, 1.0, > 0)  longest time data stays in the writer's buffer
+  nice_increment (int, 10, 0..19)  added to the process's scheduling niceness at start-up
+
+Why the recorder lowers its own priority: it is off the control path, but it is woken by every
+message of every topic (16 a sample), and on a machine with few cores its wake-ups compete with
+the control chain's. At niceness +10 the kernel's fair scheduler gives a woken control node the
+core first; the recorder still gets all the CPU left over (it needs about a tenth of a core at
+the paper's rate) and its queues (``qos_depth``) hold what arrives while it waits. 0 keeps the
+launcher's priority; raising a priority needs privileges and is not done here.
 """
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 import threading
@@ -61,6 +70,7 @@ class RecorderParams:
     qos_depth: int = 100
     compression: str = "none"
     flush_period_s: float = 1.0
+    nice_increment: int = 10
 
     @classmethod
     def from_values(
@@ -72,6 +82,7 @@ class RecorderParams:
         qos_depth: int,
         compression: str,
         flush_period_s: float,
+        nice_increment: int = 10,
     ) -> RecorderParams:
         if not output_dir:
             raise ValueError("recorder.output_dir = '': must be a non-empty directory path")
@@ -85,6 +96,8 @@ class RecorderParams:
             )
         if not flush_period_s > 0:
             raise ValueError(f"recorder.flush_period_s = {flush_period_s}: must be > 0")
+        if not 0 <= nice_increment <= 19:
+            raise ValueError(f"recorder.nice_increment = {nice_increment}: must be in 0..19")
         try:
             ns = topics.validate_namespace(namespace)
         except ValueError as e:
@@ -111,7 +124,15 @@ class RecorderParams:
             raise ValueError("recorder.topics: contains duplicates")
         if not bag_name:
             bag_name = time.strftime("rov_%Y%m%d_%H%M%S", time.gmtime())
-        return cls(output_dir, bag_name, tuple(resolved), qos_depth, compression, flush_period_s)
+        return cls(
+            output_dir,
+            bag_name,
+            tuple(resolved),
+            qos_depth,
+            compression,
+            flush_period_s,
+            nice_increment,
+        )
 
 
 def _subscription_qos(contract_topic: str, depth: int) -> qos.QosSpec:
@@ -147,6 +168,14 @@ class RecorderNode(Node):
         self.declare_parameter(
             "flush_period_s", 1.0, desc("max buffering time, > 0", ParameterType.PARAMETER_DOUBLE)
         )
+        self.declare_parameter(
+            "nice_increment",
+            10,
+            desc(
+                "niceness added at start-up, 0..19 (yield the CPU to the control chain)",
+                ParameterType.PARAMETER_INTEGER,
+            ),
+        )
         p = self.get_parameters(
             [
                 "output_dir",
@@ -156,11 +185,12 @@ class RecorderNode(Node):
                 "qos_depth",
                 "compression",
                 "flush_period_s",
+                "nice_increment",
             ]
         )
         v = [x.value for x in p]
         self.params = RecorderParams.from_values(
-            v[0], v[1], list(v[2]), v[3], int(v[4]), v[5], float(v[6])
+            v[0], v[1], list(v[2]), v[3], int(v[4]), v[5], float(v[6]), int(v[7])
         )
         bag_dir = Path(self.params.output_dir) / self.params.bag_name
         self.writer = mcap_io.BagWriter(
@@ -247,6 +277,10 @@ def main(args: list[str] | None = None) -> int:
     node = None
     try:
         node = RecorderNode()
+        # The process's priority, not the node's: set here so a test that builds the node in its
+        # own process keeps its priority.
+        if node.params.nice_increment:
+            os.nice(node.params.nice_increment)
         # One executor for the node's lifetime: rclpy.spin_once(node) adds and removes the node on
         # the global executor at every call, rebuilding its wait set per message (that was most
         # of the recorder's CPU). The 50 ms timeout only bounds the reaction to a stop signal.
