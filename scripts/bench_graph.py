@@ -17,8 +17,10 @@
    measured on one steady clock, so neither clock offsets nor the stamping clock enter);
    likewise /bench/wrench - /bench/odometry for the bare chain.
 3. CPU: user + system seconds of every node process (rusage at reaping, /proc while running),
-   printed as ms per sample; composed, each node's callback CPU (thread CPU clock around every
-   callback) and the remainder of the process (executor + middleware, ``executor``).
+   printed as ms per sample, in total and after sample 0 (the steady state); composed, each
+   node's callback CPU (thread CPU clock around every callback) and the remainder of the process
+   (executor + middleware, ``executor``); in realtime, every process's steady CPU per sample with
+   the bare relays' beside it (what a trivial rclpy node costs per hop on this machine).
 
 The last line is exactly
 ``composed_lockstep_rtf=<x> processes_lockstep_rtf=<y> latency_p99_over_bare=<z>``.
@@ -33,6 +35,7 @@ import os
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -134,17 +137,25 @@ class LatencyProbe:
 
 
 class StartCpu:
-    """CPU seconds of every graph process at the first /clock (sample 0), read from /proc: the
-    CPU after it is the steady state, without imports, construction and discovery."""
+    """CPU seconds of every graph process at the first /clock (sample 0; in realtime, once
+    ``ready()`` says both chains deliver), read from /proc: the CPU after it is the steady
+    state, without imports, construction and discovery."""
 
-    def __init__(self) -> None:
+    def __init__(self, ready: Callable[[], bool] | None = None) -> None:
         self.at_start: dict[str, float] | None = None
+        self.at_ns = 0  # perf_counter_ns when at_start was read
+        self.ready = ready
 
     def __call__(self, group: object, monitor: object) -> None:
         from rov_bringup.processes import proc_cpu_seconds
 
-        if self.at_start is not None or monitor.snapshot().clock_count == 0:  # type: ignore[attr-defined]
+        if self.at_start is not None:
             return
+        if self.ready is None and monitor.snapshot().clock_count == 0:  # type: ignore[attr-defined]
+            return
+        if self.ready is not None and not self.ready():
+            return
+        self.at_ns = time.perf_counter_ns()
         self.at_start = {}
         for name, proc in group.nodes.items():  # type: ignore[attr-defined]
             cpu = proc_cpu_seconds(proc.pid) if proc.alive else None
@@ -191,6 +202,7 @@ def main(argv: list[str] | None = None) -> int:
         if not value > 0:
             p.error(f"{opt} = {value}: must be > 0")
     from rov_bringup import graph_run
+    from rov_msgs_py import topics
 
     out = args.out or Path(tempfile.mkdtemp(prefix="bench_graph_"))
     report: dict[str, object] = {"machine_cpus": os.cpu_count()}
@@ -251,13 +263,23 @@ def main(argv: list[str] | None = None) -> int:
         for name, (_role, src, dst) in chain.items()
     }
     probe = LatencyProbe()
+    # Steady CPU of every process, the bare relays included (a bare hop is the floor of what
+    # an rclpy node costs per sample), from the moment both chains deliver.
+    rt_cpu = StartCpu(
+        ready=lambda: all(probe.arrivals.get(t) for t in (topics.ROV_WRENCH, BARE_TOPICS[-1]))
+    )
+
+    def rt_hook(group: object, monitor: object) -> None:
+        probe(group, monitor)
+        rt_cpu(group, monitor)
+
     rt = graph_run.run_graph(
         args.scenario,
         out / "realtime",
         mode="realtime",
         duration_s=args.realtime_s,
         domain_id=args.domain_id,
-        hooks=graph_run.RunHooks(while_running=probe),
+        hooks=graph_run.RunHooks(while_running=rt_hook),
         extra_processes={n: ("bench_graph", params) for n, (_m, params) in extra.items()},
         progress=True,
         extra_args={n: ["--relay", chain[n][0]] for n in chain},
@@ -266,6 +288,11 @@ def main(argv: list[str] | None = None) -> int:
     graph_lat = _stats(probe.latencies_ms("/rov/odometry", "/rov/wrench", window))
     bare_lat = _stats(probe.latencies_ms(BARE_TOPICS[0], BARE_TOPICS[-1], window))
     ratio = graph_lat["p99_ms"] / bare_lat["p99_ms"] if bare_lat["n"] else float("nan")
+    # Samples after the steady-state mark: the /rov/odometry arrivals after it (both chains
+    # run at the sample rate).
+    rt_samples = sum(
+        1 for t in probe.arrivals.get(topics.ROV_ODOMETRY, {}).values() if t >= rt_cpu.at_ns
+    )
     report["realtime"] = {
         "ok": rt.ok,
         "failures": rt.failures,
@@ -273,6 +300,14 @@ def main(argv: list[str] | None = None) -> int:
         "graph_latency": graph_lat,
         "bare_chain_latency": bare_lat,
         "cpu_s": {n: round(c["total_s"], 2) for n, c in rt.cpu.items()},
+        "steady_samples": rt_samples if rt_cpu.at_start is not None else 0,
+        "steady_cpu_ms_per_sample": _per_sample(
+            {
+                n: c["total_s"] - (rt_cpu.at_start or {}).get(n, c["total_s"])
+                for n, c in rt.cpu.items()
+            },
+            rt_samples if rt_cpu.at_start is not None else 0,
+        ),
     }
     report["load_average_end"] = os.getloadavg()
     (out / "bench_graph.json").write_text(json.dumps(report, indent=2, default=str))
@@ -289,6 +324,14 @@ def main(argv: list[str] | None = None) -> int:
         for name, ms in lr["callback_cpu_ms_per_sample"].items():
             what = "rest: executor, middleware, start-up" if name == "executor" else "callbacks"
             print(f"    {name:<20} {ms:7.3f} ms in {what}")
+    rr = report["realtime"]
+    assert isinstance(rr, dict)
+    print(
+        f"realtime: CPU ms per sample after both chains deliver ({rr['steady_samples']} samples;"
+        " bare_* = the bare relay chain, a trivial rclpy node per hop)"
+    )
+    for name, ms in rr["steady_cpu_ms_per_sample"].items():
+        print(f"  {name:<22} {ms:7.3f} ms")
     print(f"load average (1, 5, 15 min) at the end: {report['load_average_end']}")
     print(f"results in {out}", file=sys.stderr)
     print(

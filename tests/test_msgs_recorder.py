@@ -43,6 +43,21 @@ def _start_recorder(out: Path, env: dict[str, str]) -> subprocess.Popen:
     return subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
 
 
+def _thread_niceness(pid: int) -> dict[str, tuple[str, int]]:
+    """thread id -> (name, niceness) of every thread of a process (Linux /proc)."""
+    out: dict[str, tuple[str, int]] = {}
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        try:
+            stat = task.joinpath("stat").read_text()
+            out[task.name] = (
+                task.joinpath("comm").read_text().strip(),
+                int(stat.rsplit(")", 1)[1].split()[16]),
+            )
+        except (FileNotFoundError, ProcessLookupError):  # a thread that just ended
+            pass
+    return out
+
+
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_recorder_records_and_closes_on_signal(tmp_path: Path, ros_domain_id, sig) -> None:
     proc = _start_recorder(tmp_path, ros_domain_id.env)
@@ -65,9 +80,17 @@ def test_recorder_records_and_closes_on_signal(tmp_path: Path, ros_domain_id, si
             ex.spin_once(timeout_sec=0.05)
             assert proc.poll() is None, proc.stdout.read().decode()
         assert pub_w.get_subscription_count() == 1 and pub_c.get_subscription_count() == 1
-        # nice_increment (default 10): the recorder yields the CPU to the control chain.
-        mine = os.getpriority(os.PRIO_PROCESS, 0)
-        assert os.getpriority(os.PRIO_PROCESS, proc.pid) == min(mine + 10, 19)
+        # nice_increment (default 10): the recorder yields the CPU to the control chain, with
+        # every thread (the middleware's receive threads are woken first by each message). Its
+        # subscriptions match before it lowers its priority: wait for that.
+        want = min(os.getpriority(os.PRIO_PROCESS, 0) + 10, 19)
+        niceness: dict[str, tuple[str, int]] = {}
+        while time.monotonic() < deadline:
+            niceness = _thread_niceness(proc.pid)
+            if len(niceness) > 3 and all(n == want for _c, n in niceness.values()):
+                break
+            time.sleep(0.05)
+        assert len(niceness) > 3 and all(n == want for _c, n in niceness.values()), niceness
         # Discovery is asymmetric: the writer can see the reader before the reader has matched the
         # writer, and a volatile reader drops what arrives in between. Give it a moment.
         time.sleep(1.0)

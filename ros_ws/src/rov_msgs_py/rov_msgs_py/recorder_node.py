@@ -264,6 +264,37 @@ class RecorderNode(Node):
         self.get_logger().info(f"closed bag {self.writer.bag_dir} with {n} messages")
 
 
+def lower_priority(increment: int) -> None:
+    """Add ``increment`` to the niceness of every thread of this process.
+
+    On Linux niceness belongs to a thread, and ``os.nice`` changes only the caller's: the
+    middleware's threads (Fast DDS's shared-memory and UDP receive threads, which are woken by
+    every message first) were created by ``rclpy.init`` and would keep the launcher's priority.
+    Threads created later inherit their creator's niceness.
+    """
+    if increment <= 0:
+        return
+    tasks = Path("/proc/self/task")
+    if not tasks.is_dir():  # not Linux: the process-wide call is all there is
+        os.nice(increment)
+        return
+    target = min(os.getpriority(os.PRIO_PROCESS, 0) + increment, 19)
+    # A thread may start while the list is walked, from a thread not yet changed: walk again
+    # until a walk changes nothing.
+    for _ in range(10):
+        changed = 0
+        for task in tasks.iterdir():
+            try:
+                tid = int(task.name)
+                if os.getpriority(os.PRIO_PROCESS, tid) != target:
+                    os.setpriority(os.PRIO_PROCESS, tid, target)
+                    changed += 1
+            except (ProcessLookupError, PermissionError):  # a thread that just ended
+                pass
+        if not changed:
+            return
+
+
 def main(args: list[str] | None = None) -> int:
     """Console entry point: record until SIGINT/SIGTERM, then close the bag cleanly."""
     stop = threading.Event()
@@ -279,8 +310,7 @@ def main(args: list[str] | None = None) -> int:
         node = RecorderNode()
         # The process's priority, not the node's: set here so a test that builds the node in its
         # own process keeps its priority.
-        if node.params.nice_increment:
-            os.nice(node.params.nice_increment)
+        lower_priority(node.params.nice_increment)
         # One executor for the node's lifetime: rclpy.spin_once(node) adds and removes the node on
         # the global executor at every call, rebuilding its wait set per message (that was most
         # of the recorder's CPU). The 50 ms timeout only bounds the reaction to a stop signal.
