@@ -105,6 +105,27 @@ def test_eta_pose_round_trip() -> None:
     assert np.allclose(enu_ned.pose_enu_to_eta_ned(p, q), eta, atol=1e-15, rtol=0)
 
 
+def test_sample_time_is_the_exactly_rounded_fraction() -> None:
+    """t_k = round(k * 1e9 / rate) of the exact rational value, ties to even, as
+    ``round(Fraction(k) * 10**9 / Fraction(rate))`` gives it: the integer form the nodes use
+    must agree with it for every rate and sample."""
+    from fractions import Fraction
+
+    rates = [15.0, 60.0, 100.0, 7.0, 1 / 3, 0.1, 49.99, 1e-3, 2e9, 4e9 / 3, 3e9]
+    rates += [float(r) for r in RNG.uniform(0.01, 1000.0, size=40)]
+    for rate in rates:
+        ks = [0, 1, 2, 3, 14, 15, 3749, 3750, 10**6, 2**40]
+        ks += [int(k) for k in RNG.integers(0, 2**45, size=50)]
+        for k in ks:
+            exact = round(Fraction(k) * 10**9 / Fraction(rate))
+            assert stamps.sample_time_ns(k, rate) == exact, (k, rate)
+    # Ties: rate 2e9 puts every odd k exactly half-way (k / 2 ns): to even.
+    assert [stamps.sample_time_ns(k, 2e9) for k in range(6)] == [0, 0, 1, 2, 2, 2]
+    for bad in (0.0, -15.0, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="rate_hz"):
+            stamps.sample_time_ns(1, bad)
+
+
 def test_stamps_exact() -> None:
     assert stamps.seconds_to_ns(0.1) == 100_000_000
     assert stamps.seconds_to_ns(250.0) == 250_000_000_000

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from fractions import Fraction
+from functools import lru_cache
 from numbers import Integral
 
 import numpy as np
@@ -54,9 +55,20 @@ def sample_time_ns(k: int, rate_hz: float) -> int:
     Computing t_k from k (not by accumulating a float period) keeps the stamp of sample k the same
     in every node, so equality of stamps identifies the sample.
     """
+    p, q = _rate_ratio(rate_hz)
+    # t_k = k * 1e9 * q / p exactly, rounded half to even (what round() of the Fraction gives),
+    # in integers: Fraction arithmetic cost 28 us a call, and every node calls this per message.
+    whole, rest = divmod(int(k) * NS_PER_S * q, p)
+    twice = 2 * rest
+    return whole + 1 if twice > p or (twice == p and whole & 1) else whole
+
+
+@lru_cache(maxsize=64)
+def _rate_ratio(rate_hz: float) -> tuple[int, int]:
+    """The float rate as the exact ratio p / q of two integers (p, q > 0)."""
     if rate_hz <= 0 or not np.isfinite(rate_hz):
         raise ValueError(f"rate_hz = {rate_hz!r}: must be finite and > 0")
-    return round(Fraction(int(k)) * NS_PER_S / Fraction(float(rate_hz)))
+    return float(rate_hz).as_integer_ratio()
 
 
 def sample_count(duration_s: float, rate_hz: float) -> int:
