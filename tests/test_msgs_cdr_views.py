@@ -217,3 +217,30 @@ def test_reference_view_gives_the_same_sample_as_the_message_bit_for_bit() -> No
     bad = deserialize_message(data, type(msg))
     bad.points[0].velocities[0].angular.z = float("-inf")
     assert not conversions.is_finite_message(decode_one_point_trajectory(serialize_message(bad)))
+
+
+def test_undecodable_raw_bytes_are_dropped_not_raised() -> None:
+    """A buffer neither the view nor rclpy can read (a truncated Imu from a broken driver) is
+    dropped with a warning, as a typed subscription drops it; the node's callback never sees
+    it and nothing is raised into the executor."""
+    import rclpy
+    from rov_msgs_py.cdr_views import ImuCdr
+    from rov_msgs_py.node_io import lean_subscription
+    from sensor_msgs.msg import Imu
+
+    context = rclpy.context.Context()
+    rclpy.init(context=context)
+    got: list[object] = []
+    try:
+        node = rclpy.create_node("cdr_view_drop_probe", context=context)
+        sub = lean_subscription(node, Imu, "/cdr_drop_probe", got.append, 10)
+        good = serialize_message(conversions.imu_to_msg(7, np.zeros(3), np.ones(3), np.ones(3)))
+        for bad in (good[:20], b"\x00\x01\x00\x00" + bytes(3), b"\x00\x01\x00\x00\xff\xff\xff\xff"):
+            sub.callback(bad)
+        assert got == []
+        sub.callback(good)
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
+    ((msg,),) = [got]
+    assert isinstance(msg, ImuCdr) and conversions.stamp_ns(msg) == 7

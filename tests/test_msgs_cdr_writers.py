@@ -133,3 +133,21 @@ def test_stamps_out_of_range_are_refused() -> None:
         conversions.odometry_to_cdr(1.5, np.zeros(6), np.zeros(6))  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="shape"):
         conversions.wrench_to_cdr(0, np.zeros(5))
+
+
+def test_malformed_content_is_refused_before_it_is_sent() -> None:
+    # A NUL inside a string: rclpy's message path would cut it, a reader of our bytes would not.
+    with pytest.raises(ValueError, match="NUL"):
+        conversions.wrench_to_cdr(0, np.zeros(6), "base\x00link")
+    # A wrong number of doubles would be a malformed message for every reader.
+    with pytest.raises(ValueError, match="the layout takes 6 or 37"):
+        cdr_writers.stamped_doubles(0, "f", np.zeros(5))
+    with pytest.raises(ValueError, match="the layout takes 85"):
+        cdr_writers.odometry(0, "a", "b", np.zeros(84))
+    with pytest.raises(ValueError, match="the layout takes 12"):
+        cdr_writers.one_point_trajectory(0, "a", "b", np.zeros(7), np.zeros(11))
+    # qp_status outside int32: the same ValueError from both writers.
+    values = {k: 0.0 for k in cbf_state.CBF_STATE_LABELS} | {"qp_status": float(2**31)}
+    for write in (cbf_state.to_msg, cbf_state.to_cdr):
+        with pytest.raises(ValueError, match=r"qp_status = 2147483648\.0: must be an int32"):
+            write(values, stamp_ns=0)

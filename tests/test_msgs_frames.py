@@ -119,6 +119,8 @@ def test_sample_time_is_the_exactly_rounded_fraction() -> None:
         for k in ks:
             exact = round(Fraction(k) * 10**9 / Fraction(rate))
             assert stamps.sample_time_ns(k, rate) == exact, (k, rate)
+    # A numpy scalar or 0-d array rate works as before.
+    assert stamps.sample_time_ns(1, np.float64(15.0)) == stamps.sample_time_ns(1, np.array(15.0))
     # Ties: rate 2e9 puts every odd k exactly half-way (k / 2 ns): to even.
     assert [stamps.sample_time_ns(k, 2e9) for k in range(6)] == [0, 0, 1, 2, 2, 2]
     for bad in (0.0, -15.0, float("nan"), float("inf")):

@@ -143,8 +143,8 @@ class _Fields:
         status = d["qp_status"]
         if not math.isfinite(status):
             status = QP_STATUS_UNSOLVED
-        if status != int(status):
-            raise ValueError(f"cbf state: qp_status = {status!r}: must be an integer")
+        if status != int(status) or not -(2**31) <= status < 2**31:
+            raise ValueError(f"cbf state: qp_status = {status!r}: must be an int32 integer")
         self.qp_status = int(status)
 
 

@@ -73,6 +73,10 @@ class _Writer:
         self.raw(_U32.pack(value))
 
     def string(self, text: str) -> None:
+        if "\x00" in text:
+            # rclpy's message path would cut the string at the NUL; refuse instead of sending
+            # bytes a reader decodes differently.
+            raise ValueError(f"string {text!r}: must not contain a NUL character")
         data = text.encode("utf-8") + b"\x00"
         self.u32(len(data))
         self.raw(data)
@@ -94,8 +98,15 @@ def _stamp(t_ns: int) -> bytes:
     return _STAMP.pack(*stamps.ns_to_sec_nanosec(t_ns))
 
 
-def _f64(values: np.ndarray) -> bytes:
-    return np.ascontiguousarray(values, dtype="<f8").tobytes()
+def _f64(values: np.ndarray, sizes: tuple[int, ...]) -> bytes:
+    """The float64 fields; ``values`` must have one of the layout's ``sizes`` (a wrong count
+    would be a malformed message for every reader)."""
+    a = np.ascontiguousarray(values, dtype="<f8")
+    if a.size not in sizes:
+        raise ValueError(
+            f"{a.size} float64 values: the layout takes {' or '.join(map(str, sizes))}"
+        )
+    return a.tobytes()
 
 
 def stamped_doubles(t_ns: int, frame_id: str, values: np.ndarray) -> bytes:
@@ -104,14 +115,14 @@ def stamped_doubles(t_ns: int, frame_id: str, values: np.ndarray) -> bytes:
     x y z w, its covariance 9, angular_velocity 3, its covariance 9, linear_acceleration 3, its
     covariance 9)."""
     strings = _strings(8, (frame_id,), 8)[0]
-    return ENCAPSULATION + _stamp(t_ns) + strings + _f64(values)
+    return ENCAPSULATION + _stamp(t_ns) + strings + _f64(values, (6, 37))
 
 
 def odometry(t_ns: int, frame_id: str, child_frame_id: str, values: np.ndarray) -> bytes:
     """nav_msgs/Odometry: header, child_frame_id, then 85 float64 (pose position 3, orientation
     x y z w, pose covariance 36, twist linear 3, angular 3, twist covariance 36)."""
     strings = _strings(8, (frame_id, child_frame_id), 8)[0]
-    return ENCAPSULATION + _stamp(t_ns) + strings + _f64(values)
+    return ENCAPSULATION + _stamp(t_ns) + strings + _f64(values, (85,))
 
 
 def clock(t_ns: int) -> bytes:
@@ -145,13 +156,13 @@ def one_point_trajectory(
     time_from_start is 0: ``transform`` (7: translation, rotation x y z w), ``twists`` (2, 6):
     the velocity and the acceleration (linear, angular)."""
     prefix = _trajectory_prefix(frame_id, joint_name)
-    tw = np.ascontiguousarray(twists, dtype="<f8").reshape(2, 6)
+    tw = np.frombuffer(_f64(twists, (12,)), dtype="<f8").reshape(2, 6)
     return b"".join(
         (
             ENCAPSULATION,
             _stamp(t_ns),
             prefix,
-            _f64(transform),
+            _f64(transform, (7,)),
             _ONE_THEN_ALIGN8,
             tw[0].tobytes(),
             _ONE_THEN_ALIGN8,
@@ -190,7 +201,7 @@ def cbf_state(
             ENCAPSULATION,
             _stamp(t_ns),
             head[0],
-            _f64(floats),
+            _f64(floats, (10,)),
             _CBF_TAIL.pack(*(1 if f else 0 for f in flags)),
             bytes(w.buf),
         )

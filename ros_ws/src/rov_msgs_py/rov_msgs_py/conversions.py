@@ -66,6 +66,11 @@ def fill_header(h: Header, t_ns: int, frame_id: str) -> None:
     h.frame_id = frame_id
 
 
+def check_ns(t_ns: Any) -> int:
+    """``t_ns`` as an int; TypeError for anything but an integer number of nanoseconds."""
+    return _ns(t_ns)
+
+
 def _ns(t_ns: Any) -> int:
     if not isinstance(t_ns, Integral) or isinstance(t_ns, bool):
         raise TypeError(

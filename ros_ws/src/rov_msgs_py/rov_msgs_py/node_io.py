@@ -35,8 +35,9 @@ def lean_subscription(
     ``*_from_msg`` readers accept it like the message), decoded without building rclpy's
     message objects; a message the view does not
     decode (another encoding, a malformed buffer) is deserialised by rclpy and passed on as the
-    message, so it meets the same checks as before. A callback taking ``(msg, info)`` still gets
-    the message info.
+    message, so it meets the same checks as before; bytes rclpy cannot deserialise either are
+    dropped with a throttled warning, as a typed subscription drops them. A callback taking
+    ``(msg, info)`` still gets the message info.
     """
     from rclpy.event_handler import SubscriptionEventCallbacks
 
@@ -51,17 +52,32 @@ def lean_subscription(
             if not isinstance(data, bytes):  # a message object (a test calling the callback)
                 return data
             decoded = decode(data)
-            return decoded if decoded is not None else deserialize_message(data, msg_type)
+            if decoded is not None:
+                return decoded
+            try:
+                return deserialize_message(data, msg_type)
+            except Exception as exc:  # rclpy raises its RMWError for bad CDR
+                # What a typed subscription does with bytes the middleware cannot read: the
+                # sample is dropped (with a log line here), the node goes on.
+                node.get_logger().warning(
+                    f"{topic}: undecodable message dropped ({type(exc).__name__}: {exc})",
+                    throttle_duration_sec=1.0,
+                )
+                return None
 
         if _takes_info(callback):
 
             def deliver(data: Any, info: Any) -> None:
-                callback(view(data), info)
+                msg = view(data)
+                if msg is not None:
+                    callback(msg, info)
 
         else:
 
             def deliver(data: Any) -> None:
-                callback(view(data))
+                msg = view(data)
+                if msg is not None:
+                    callback(msg)
 
     return node.create_subscription(
         msg_type,

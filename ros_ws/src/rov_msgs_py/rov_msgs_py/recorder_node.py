@@ -280,16 +280,16 @@ def lower_priority(increment: int) -> None:
         return
     target = min(os.getpriority(os.PRIO_PROCESS, 0) + increment, 19)
     # A thread may start while the list is walked, from a thread not yet changed: walk again
-    # until a walk changes nothing.
+    # until a walk changes nothing. Only ever lowered: a thread already nicer keeps its value.
     for _ in range(10):
         changed = 0
         for task in tasks.iterdir():
             try:
                 tid = int(task.name)
-                if os.getpriority(os.PRIO_PROCESS, tid) != target:
+                if os.getpriority(os.PRIO_PROCESS, tid) < target:
                     os.setpriority(os.PRIO_PROCESS, tid, target)
                     changed += 1
-            except (ProcessLookupError, PermissionError):  # a thread that just ended
+            except ProcessLookupError:  # the thread ended between the listing and the call
                 pass
         if not changed:
             return

@@ -55,7 +55,7 @@ def sample_time_ns(k: int, rate_hz: float) -> int:
     Computing t_k from k (not by accumulating a float period) keeps the stamp of sample k the same
     in every node, so equality of stamps identifies the sample.
     """
-    p, q = _rate_ratio(rate_hz)
+    p, q = _rate_ratio(float(rate_hz))
     # t_k = k * 1e9 * q / p exactly, rounded half to even (what round() of the Fraction gives),
     # in integers: Fraction arithmetic cost 28 us a call, and every node calls this per message.
     whole, rest = divmod(int(k) * NS_PER_S * q, p)

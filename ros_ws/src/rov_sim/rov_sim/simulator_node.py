@@ -142,7 +142,7 @@ def accel_to_cdr(t_ns: int, nu_dot: np.ndarray) -> bytes:
     """The serialised bytes of :func:`accel_to_msg`'s message (AccelStamped has WrenchStamped's
     layout: a header and six float64; rov_msgs_py.cdr_writers)."""
     a = np.asarray(nu_dot, dtype=float).reshape(6)
-    return cdr_writers.stamped_doubles(t_ns, frames.BASE_LINK_FSD, a)
+    return cdr_writers.stamped_doubles(conversions.check_ns(t_ns), frames.BASE_LINK_FSD, a)
 
 
 def accel_from_msg(msg: AccelStamped) -> tuple[int, np.ndarray]:
