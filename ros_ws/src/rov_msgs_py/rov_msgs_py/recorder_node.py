@@ -19,14 +19,18 @@ Parameters (validated at start; a bad value is a ValueError naming it):
   qos_depth (int, 100, >= 1)  subscription queue depth
   compression (string, 'none' | 'zstd' | 'lz4')  MCAP chunk compression
   flush_period_s (double, 1.0, > 0)  longest time data stays in the writer's buffer
-  nice_increment (int, 10, 0..19)  added to the process's scheduling niceness at start-up
+  nice_increment (int, 10, 0..19)  added to every thread's scheduling niceness at start-up
 
 Why the recorder lowers its own priority: it is off the control path, but it is woken by every
 message of every topic (16 a sample), and on a machine with few cores its wake-ups compete with
 the control chain's. At niceness +10 the kernel's fair scheduler gives a woken control node the
 core first; the recorder still gets all the CPU left over (it needs about a tenth of a core at
-the paper's rate) and its queues (``qos_depth``) hold what arrives while it waits. 0 keeps the
-launcher's priority; raising a priority needs privileges and is not done here.
+the paper's rate). What arrives while it waits stays in the publishers' reliable histories (the
+contract depth, 10 for the sensor and command topics) and then in its own queues
+(``qos_depth``); starved longer than that it would lose messages (the graph tests check every
+bag is complete). Every thread is changed, the middleware's receive threads included
+(:func:`lower_priority`). 0 keeps the launcher's priority; raising a priority needs privileges
+and is not done here.
 """
 
 from __future__ import annotations
