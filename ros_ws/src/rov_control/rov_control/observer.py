@@ -120,7 +120,8 @@ def surge_acceleration_from_imu(
     omega = np.asarray(angular_rate_body, dtype=float)
     v = np.asarray(velocity_body, dtype=float)
     gravity_body = rotation_body_to_ned(phi, theta, 0.0).T @ np.array([0.0, 0.0, g])
-    return float(f[0] + gravity_body[0] - np.cross(omega, v)[0])
+    # (omega x v)_x = q w - r v, in the operation order of numpy.cross (same bits, no call).
+    return float(f[0] + gravity_body[0] - (omega[1] * v[2] - omega[2] * v[1]))
 
 
 class ThrustModel:

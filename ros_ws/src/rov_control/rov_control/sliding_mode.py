@@ -39,7 +39,7 @@ from typing import ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from rov_msgs_py.kinematics import J, rotation_body_to_ned, wrap_angle
+from rov_msgs_py.kinematics import J, cross, rotation_body_to_ned, wrap_angle
 from rov_msgs_py.param_schema import Section, param
 
 from rov_control.surge_model import SurgeModelParams, drag_force
@@ -137,7 +137,7 @@ def restoring_force(params: SlidingModeParams, eta: ArrayLike) -> NDArray[np.flo
     f_w = r_ned_to_body @ np.array([0.0, 0.0, params.weight_n])
     f_b = r_ned_to_body @ np.array([0.0, 0.0, -params.buoyancy_n])
     force = f_w + f_b
-    moment = np.cross(params.cog_body_m, f_w) + np.cross(params.cob_body_m, f_b)
+    moment = cross(params.cog_body_m, f_w) + cross(params.cob_body_m, f_b)
     return -np.concatenate([force, moment])
 
 

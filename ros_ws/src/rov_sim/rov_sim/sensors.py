@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
-from rov_msgs_py.kinematics import rotation_body_to_ned
+from rov_msgs_py.kinematics import cross, rotation_body_to_ned
 from rov_msgs_py.param_schema import Section, param
 
 from rov_sim.delay_line import DelayLine, delay_steps
@@ -117,7 +117,7 @@ def specific_force_body(
     nu = np.asarray(nu, dtype=float)
     nu_dot = np.asarray(nu_dot, dtype=float)
     rot = rotation_body_to_ned(eta[3], eta[4], eta[5])
-    return nu_dot[:3] + np.cross(nu[3:], nu[:3]) - rot.T @ np.array([0.0, 0.0, g])
+    return nu_dot[:3] + cross(nu[3:], nu[:3]) - rot.T @ np.array([0.0, 0.0, g])
 
 
 class SensorModel:
