@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Benchmark the node graph: lockstep speed, realtime sensor-to-wrench latency, per-node CPU.
 
-    bench_graph.py [--scenario scenarios/paper.yaml] [--lockstep-s 60] [--realtime-s 20]
+    bench_graph.py [--scenario scenarios/paper.yaml] [--lockstep-s 60] [--realtime-s 60]
                    [--out DIR]
 
 1. Lockstep, twice: the scenario through the whole graph for ``--lockstep-s`` simulated seconds
@@ -12,7 +12,9 @@
    last).
 2. Realtime: the graph against the wall clock for ``--realtime-s``, and in the same run a bare
    relay chain of the same hop count (source -> relay -> relay -> relay, trivial rclpy nodes, one
-   process each, same QoS and message types). Latency of a sample = arrival of the /rov/wrench
+   process each, same QoS and message types; written the plain rclpy way, with message objects,
+   while the graph's nodes publish bytes and read CDR views: about 0.1 ms of its 2.3 ms median
+   is that conversion). Latency of a sample = arrival of the /rov/wrench
    stamped t at this process - arrival of the /rov/odometry stamped t at this process (both
    measured on one steady clock, so neither clock offsets nor the stamping clock enter);
    likewise /bench/wrench - /bench/odometry for the bare chain.
@@ -189,7 +191,9 @@ def main(argv: list[str] | None = None) -> int:
     p = cli.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--scenario", type=Path, default=REPO / "scenarios" / "paper.yaml")
     p.add_argument("--lockstep-s", type=float, default=60.0)
-    p.add_argument("--realtime-s", type=float, default=20.0)
+    # 60 s = 900 samples: a p99 has 9 samples above it (3 of 320 in 20 s, where single runs of
+    # the same code gave ratios from 1.1 to 2.1; docs/executors.md).
+    p.add_argument("--realtime-s", type=float, default=60.0)
     p.add_argument("--out", type=Path, default=None)
     p.add_argument(
         "--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: a free one)"
