@@ -194,7 +194,7 @@ def odometry_to_cdr(
     child_frame_id: str = frames.BASE_LINK_FSD,
 ) -> bytes:
     """The serialised bytes of `odometry_to_msg`'s message, for ``Publisher.publish`` (it takes
-    bytes as they are: 3 us against 25-40 us for building and converting the message;
+    bytes as they are: about 7 us against 34 us for building and converting the message;
     rov_msgs_py.cdr_writers)."""
     values = odometry_values(eta, nu, pose_covariance, twist_covariance)
     return cdr_writers.odometry(_ns(t_ns), frame_id, child_frame_id, values)
@@ -425,7 +425,7 @@ def wrench_to_msg(
 
 def wrench_to_cdr(t_ns: int, tau: np.ndarray, frame_id: str = frames.BASE_LINK_FSD) -> bytes:
     """The serialised bytes of `wrench_to_msg`'s message (rov_msgs_py.cdr_writers): 2 us
-    against about 15 us for the message and its conversion, nine times a sample."""
+    against about 13 us for the message and its conversion, nine times a sample."""
     return cdr_writers.stamped_doubles(_ns(t_ns), frame_id, _arr(tau, (6,), "tau"))
 
 

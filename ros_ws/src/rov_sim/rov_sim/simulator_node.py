@@ -368,8 +368,8 @@ class SimulatorNode(Node):
             self._clock_pub.publish(conversions.clock_to_cdr(t_ns))
         # The sensor chain's inputs first: the disturbance records are off the critical path and
         # go out while the other processes already work on the sample.
-        # Serialised bytes, published as they are (rov_msgs_py.cdr_writers): nine messages a
-        # sample were half of this node's CPU as rclpy messages.
+        # Serialised bytes, published as they are (rov_msgs_py.cdr_writers): building nine rclpy
+        # messages a sample cost this node about 0.2 ms (docs/executors.md).
         self._truth_pub.publish(conversions.odometry_to_cdr(t_ns, out.eta, out.nu))
         self._accel_pub.publish(accel_to_cdr(t_ns, out.nu_dot))
         for key, pub in self._dist_pubs.items():
