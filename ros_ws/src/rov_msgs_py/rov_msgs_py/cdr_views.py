@@ -53,7 +53,7 @@ __all__ = [
 
 CDR_LE = b"\x00\x01"
 N_DOUBLES = 85  # 7 pose + 36 pose covariance + 6 twist + 36 twist covariance
-_HEAD = struct.Struct("<iI")  # sec, nanosec
+_HEAD = struct.Struct("<iI")  # sec, nanosec (builtin_interfaces Time and Duration)
 _LEN = struct.Struct("<I")
 
 
@@ -79,6 +79,12 @@ class OdometryCdr(NamedTuple):
     def finite(self) -> bool:
         """Every float field finite (the message has no others)."""
         return bool(np.isfinite(self.values).all())
+
+
+def _aligned(off: int, n: int) -> int:
+    """``off`` (a buffer index) moved up to a multiple of ``n``, counted from the first byte
+    after the 4-byte encapsulation header, as CDR aligns."""
+    return 4 + ((off - 4 + n - 1) & -n)
 
 
 def _string(data: bytes, off: int) -> tuple[str, int] | None:
@@ -108,7 +114,7 @@ def _header(data: bytes) -> tuple[HeaderView, int] | None:
 
 def _doubles(data: bytes, off: int, n: int) -> np.ndarray | None:
     """n float64 at ``off`` aligned to 8 (relative to the payload), ending the message."""
-    off = 4 + ((off - 4 + 7) & ~7)
+    off = _aligned(off, 8)
     # CDR may pad the end to a multiple of 4, never more.
     if not 0 <= len(data) - (off + 8 * n) < 4:
         return None
@@ -121,7 +127,7 @@ def decode_odometry(data: bytes) -> OdometryCdr | None:
     if head is None:
         return None
     header, off = head
-    off = 4 + ((off - 4 + 3) & ~3)  # alignment counts from the first byte after encapsulation
+    off = _aligned(off, 4)  # alignment counts from the first byte after encapsulation
     child = _string(data, off)
     if child is None:
         return None
@@ -192,19 +198,16 @@ class TrajectoryPointCdr(NamedTuple):
         return bool(np.isfinite(self.values).all())
 
 
-_I32_U32 = struct.Struct("<iI")
-
-
 def _count(data: bytes, off: int) -> tuple[int, int] | None:
     """(uint32 sequence length at ``off`` aligned to 4, offset after it), or None."""
-    off = 4 + ((off - 4 + 3) & ~3)
+    off = _aligned(off, 4)
     if off + 4 > len(data):
         return None
     return _LEN.unpack_from(data, off)[0], off + 4
 
 
 def _aligned_doubles(data: bytes, off: int, n: int) -> tuple[np.ndarray, int] | None:
-    off = 4 + ((off - 4 + 7) & ~7)
+    off = _aligned(off, 8)
     if off + 8 * n > len(data):
         return None
     return np.frombuffer(data, dtype="<f8", count=n, offset=off), off + 8 * n
@@ -224,7 +227,7 @@ def decode_one_point_trajectory(data: bytes) -> TrajectoryPointCdr | None:
     names: list[str] = []
     off = c[1]
     for _ in range(c[0]):
-        name = _string(data, 4 + ((off - 4 + 3) & ~3))
+        name = _string(data, _aligned(off, 4))
         if name is None:
             return None
         names.append(name[0])
@@ -241,10 +244,10 @@ def decode_one_point_trajectory(data: bytes) -> TrajectoryPointCdr | None:
                 return None
             parts.append(d[0])
             off = d[1]
-    off = 4 + ((off - 4 + 3) & ~3)
+    off = _aligned(off, 4)
     if not 0 <= len(data) - (off + 8) < 4:
         return None
-    sec, nanosec = _I32_U32.unpack_from(data, off)
+    sec, nanosec = _HEAD.unpack_from(data, off)
     return TrajectoryPointCdr(header, tuple(names), np.concatenate(parts), StampView(sec, nanosec))
 
 
