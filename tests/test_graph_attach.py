@@ -91,10 +91,12 @@ def test_launcher_announces_domain_and_a_shell_attaches(
         )
         seen["probe"] = (res.returncode, res.stdout.strip(), res.stderr[-2000:])
 
-    # 30 s of simulated time (several seconds of wall time): the simulator is still running
-    # while the probe starts and discovers the graph.
+    # 150 s of simulated time: about 11 s of wall time at the graph's 13-14x, so the simulator
+    # is still running while the probe starts (1-3 s for Python, rclpy and discovery) and lists
+    # the graph. 30 s (about 2 s of wall time since the graph got faster) let the simulator end
+    # first in one CI run.
     hooks = graph_run.RunHooks(at_sim_time=[(0.5, attach)])
-    result = graph_run.run_graph(PAPER, out, duration_s=30.0, domain_id=domain, hooks=hooks)
+    result = graph_run.run_graph(PAPER, out, duration_s=150.0, domain_id=domain, hooks=hooks)
     assert result.ok, result.failures
     assert result.domain_id == domain
     assert seen["file"] == f"{domain}\n"
