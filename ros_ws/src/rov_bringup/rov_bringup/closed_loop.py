@@ -193,6 +193,8 @@ def run_closed_loop(
         settling_window_s=window,
         wall_time_s=wall,
         missed_deadlines=0,
+        structure=scenario.structure,
+        hull_m=scenario.vehicle.dimensions_m,
     )
     return RunResult(series, metrics, wall)
 

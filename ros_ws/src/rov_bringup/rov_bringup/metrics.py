@@ -18,6 +18,7 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
+from rov_msgs_py.structure import HULL_DIMENSIONS_M, StructureParams, clearance_m
 
 __all__ = [
     "ACTIVE_THRESHOLD_N",
@@ -85,6 +86,8 @@ def compute_metrics(
     settling_window_s: float | None = None,
     wall_time_s: float | None = None,
     missed_deadlines: int | None = 0,
+    structure: StructureParams | None = None,
+    hull_m: tuple[float, float, float] = HULL_DIMENSIONS_M,
 ) -> dict[str, Any]:
     """docs/metrics.md metrics of one run.
 
@@ -183,6 +186,28 @@ def compute_metrics(
         out["max_error_m"] = None
     out["entered_band"] = bool(inside.any())
 
+    # --- safety (toward the structure) and task (away from it) split, clearance ---
+    # A violation past delta_1 moves the vehicle toward the pile: a safety failure wherever it
+    # happens, so it is measured over the whole run; one past delta_2 is a task failure,
+    # measured after entry like the band metrics (the paper's case starts outside, at -0.2 m).
+    toward = x1[finite_x] - delta_1_m
+    out["violation_toward_m"] = float(max(toward.max(), 0.0)) if toward.size else None
+    if inside.any():
+        away = delta_2_m - x1[valid]
+        out["violation_away_m"] = float(max(away.max(), 0.0)) if away.size else None
+    else:
+        out["violation_away_m"] = None
+    eta_true = series["eta_true"]
+    if structure is not None and np.ndim(eta_true) == 2 and np.shape(eta_true)[1] == 6:
+        clear = np.asarray(clearance_m(np.asarray(eta_true, dtype=float), structure, hull_m))
+        ok = np.isfinite(clear)
+        out["min_clearance_m"] = _opt(clear[ok].min()) if ok.any() else None
+        out["t_min_clearance_s"] = _opt(t[ok][np.argmin(clear[ok])]) if ok.any() else None
+        out["contact_samples"] = int(np.count_nonzero(ok & (clear <= 0.0)))
+    else:
+        out["min_clearance_m"] = out["t_min_clearance_s"] = None
+        out["contact_samples"] = None
+
     # --- filter activity, the paper's C (Fig. 4c) ---
     if u_safe is not None and u_nom is not None:
         ok = np.isfinite(u_safe) & np.isfinite(u_nom)
@@ -255,6 +280,9 @@ def compute_metrics(
 
     out["nan_counts"] = nan_counts
     out["nan_samples_total"] = int(sum(nan_counts.values()))
+    # What the vehicle did and was told: a NaN here is a fault; gamma or the estimate are NaN by
+    # design in runs without a filter or before the first sample arrives (latency).
+    out["nan_samples_state_command"] = int(nan_counts.get("x1", 0) + nan_counts.get("u_applied", 0))
     return out
 
 

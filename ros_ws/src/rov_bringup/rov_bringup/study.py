@@ -172,16 +172,39 @@ def config_key(config: Mapping[str, Any]) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
+def _state_or_command_nan(metrics: Mapping[str, Any]) -> bool:
+    """NaN in the vehicle's state or the applied command (never gamma or the estimate, which
+    are NaN by design without a filter and before the first delayed sample)."""
+    n = metrics.get("nan_samples_state_command")
+    if n is None:  # a result file written before the key existed
+        counts = metrics.get("nan_counts") or {}
+        n = int(counts.get("x1", 0)) + int(counts.get("u_applied", 0))
+    return int(n) > 0
+
+
 def keeps_band(metrics: Mapping[str, Any] | None) -> bool:
-    """The operability criterion of one run: entered the band, time_in_band_after_entry >=
-    IN_BAND_MIN and max_violation_m <= VIOLATION_TOL_M, no NaN samples."""
+    """The operability criterion of one run (the task): entered the band,
+    time_in_band_after_entry >= IN_BAND_MIN and max_violation_m <= VIOLATION_TOL_M, and no NaN in
+    the vehicle's state or the applied command."""
     if not metrics:
         return False
     tib = metrics.get("time_in_band_after_entry")
     viol = metrics.get("max_violation_m")
-    if tib is None or viol is None or (metrics.get("nan_samples_total") or 0) > 0:
+    if tib is None or viol is None or _state_or_command_nan(metrics):
         return False
     return float(tib) >= IN_BAND_MIN and float(viol) <= VIOLATION_TOL_M
+
+
+def is_safe(metrics: Mapping[str, Any] | None) -> bool:
+    """The safety criterion of one run: no contact (clearance > 0 on every sample) and the body
+    origin never more than VIOLATION_TOL_M past delta_1 toward the structure."""
+    if not metrics:
+        return False
+    toward = metrics.get("violation_toward_m")
+    contacts = metrics.get("contact_samples")
+    if toward is None or contacts is None or _state_or_command_nan(metrics):
+        return False
+    return int(contacts) == 0 and float(toward) <= VIOLATION_TOL_M
 
 
 __all__ = [
@@ -196,6 +219,7 @@ __all__ = [
     "apply_cell",
     "config_key",
     "controller_variant",
+    "is_safe",
     "keeps_band",
     "robust_gamma",
     "run_config",

@@ -19,6 +19,7 @@ from typing import Any, ClassVar
 
 from rov_msgs_py.param_schema import ParamSpec, Section, fail, param, subsection
 from rov_msgs_py.scenario_file import read_scenario_dict
+from rov_msgs_py.structure import StructureParams
 
 from rov_sim.current import CurrentParams
 from rov_sim.environment import EnvironmentParams
@@ -99,6 +100,7 @@ class PlantConfig(Section):
     jet: JetParams = subsection(JetParams)
     sensors: SensorParams = subsection(SensorParams)
     actuation: ActuationParams = subsection(ActuationParams)
+    structure: StructureParams = subsection(StructureParams)
     raw: Mapping[str, Any] = field(default_factory=dict, metadata={"spec": ParamSpec(derived=True)})
 
     def check(self) -> None:
