@@ -90,12 +90,28 @@ def node_parameters(
         },
         "nominal_controller": {
             "control": _pick(
-                control, ("mode", "thrust_limits", "nominal", "surge_model", "sliding_mode")
+                control,
+                (
+                    "mode",
+                    "thrust_limits",
+                    "surge_disturbance_bound_n",
+                    "nominal",
+                    "surge_model",
+                    "sliding_mode",
+                ),
             ),
         },
         "cbf_safety_filter": {
             "control": _pick(
-                control, ("mode", "thrust_limits", "cbf", "sampled_cbf", "surge_model")
+                control,
+                (
+                    "mode",
+                    "thrust_limits",
+                    "surge_disturbance_bound_n",
+                    "cbf",
+                    "sampled_cbf",
+                    "surge_model",
+                ),
             ),
             "timing": rate,
         },

@@ -3,8 +3,9 @@
 ``rov_sim.plant_config.PlantConfig`` holds what the simulator and sensors need; this class adds the
 ``reference`` and ``control`` sections (owned by ``rov_control``) and checks, before anything
 starts, the rules that span the two: the reference must lie inside the safe band, the controller
-samples at the sensor rate, and the observer's gravity is the plant's. This is the only module
-that sees both packages (``rov_bringup`` is the floor above them).
+samples at the sensor rate, the observer's gravity is the plant's, and the controller's surge
+disturbance bound (the floor of its surge thrust limit) covers the plant's jet. This is the only
+module that sees both packages (``rov_bringup`` is the floor above them).
 """
 
 from __future__ import annotations
@@ -44,6 +45,18 @@ class Scenario(PlantConfig):
                 x_ref,
                 f"inside the safe band (control.cbf.delta_2_m = {cbf.delta_2_m} < surge_m < "
                 f"control.cbf.delta_1_m = {cbf.delta_1_m})",
+            )
+
+        # The controller's envelope must cover the plant's sustained push: the thrust limits'
+        # floor (control.surge_disturbance_bound_n, ControlParams.check) is judged against it.
+        bound = self.control.surge_disturbance_bound_n
+        if self.jet.enabled and self.jet.force_n > bound:
+            raise fail(
+                "control",
+                "surge_disturbance_bound_n",
+                bound,
+                f">= jet.force_n = {self.jet.force_n:g} N (the largest sustained surge push the "
+                "controller must overcome includes the jet)",
             )
 
     @property

@@ -55,7 +55,14 @@ from typing import ClassVar
 import numpy as np
 import osqp
 import scipy.sparse as sp
-from rov_msgs_py.param_schema import Section, param, subsection
+from rov_msgs_py.param_schema import (
+    ENVELOPE_FROZEN,
+    TIGHTEN_LOWER,
+    TIGHTEN_RAISE,
+    Section,
+    param,
+    subsection,
+)
 
 from rov_control.surge_model import SurgeModelParams, drag_force
 
@@ -66,6 +73,12 @@ ACTIVE_TOLERANCE_N = 1e-6  # docs/metrics.md, filter_active_fraction
 SATURATION_TOLERANCE_N = 1e-6
 QP_NOT_SOLVED = int(osqp.SolverStatus.OSQP_UNSOLVED)
 QP_SOLVED = int(osqp.SolverStatus.OSQP_SOLVED)
+# Why the decay rates and gamma's law are frozen at run time (rov_msgs_py.param_schema).
+_DECAY_WHY = (
+    "the barrier's decay rate: larger gives up the restoring action past the edge, smaller "
+    "breaks the sampled loop"
+)
+_GAIN_WHY = "gamma's adaptation law eq. (21): e.g. k3 = 0 stops gamma from growing past the edge"
 
 
 @dataclass(frozen=True)
@@ -77,21 +90,45 @@ class CbfParams(Section):
         "paper", "paper: eq. (18)-(25) as published; sampled: the sampled-data variant",
         choices=FORMULATIONS,
     )  # fmt: skip
-    delta_1_m: float = param(-0.08, "forward (structure-side) band edge delta_1", "m",
-                             runtime=True)  # fmt: skip
-    delta_2_m: float = param(-0.15, "backward band edge delta_2", "m", runtime=True)
-    t1_s: float = param(0.01, "T1 of eq. (19) (Tab. V)", "s", gt=0, runtime=True)
-    t2_s: float = param(0.4, "T2 of eq. (20) (Tab. V)", "s", gt=0, runtime=True)
-    t3_s: float = param(0.01, "T3 of eq. (23) (Tab. V)", "s", gt=0, runtime=True)
-    t4_s: float = param(0.4, "T4 of eq. (24) (Tab. V)", "s", gt=0, runtime=True)
-    k1: float = param(0.01, "k1 of eq. (21) (Tab. V)", "m/s^2 per m/s", ge=0, runtime=True)
-    k2: float = param(25.0, "k2 of eq. (21) (Tab. V)", "m/s^2 per m/s", ge=0, runtime=True)
-    k3: float = param(100.0, "k3 of eq. (21) (Tab. V)", "m/s^2 per m", ge=0, runtime=True)
-    gamma0: float = param(1.0, "gamma(0) (Tab. V)", "m/s^2")
-    gamma_min: float | None = param(None, "lower clamp on gamma (the paper: none)", "m/s^2",
-                                    runtime=True)  # fmt: skip
-    gamma_max: float | None = param(None, "upper clamp on gamma (the paper: none)", "m/s^2",
-                                    runtime=True)  # fmt: skip
+    # The envelope (rov_msgs_py.param_schema): the band edges may only narrow at run time; the
+    # decay rates and gamma's gains are frozen (neither direction is always safer: a large T1
+    # gives up the restoring action past delta_1, a small one is the sampled loop's instability,
+    # docs/MODEL.md; k3 = 0 stops gamma from growing past the edge).
+    delta_1_m: float = param(
+        -0.08, "forward (structure-side) band edge delta_1; x1 = 0 is the bow on the face", "m",
+        lt=0, envelope=TIGHTEN_LOWER,
+        envelope_why="delta_1 is the structure-side edge: lower keeps the vehicle farther off",
+    )  # fmt: skip
+    delta_2_m: float = param(
+        -0.15, "backward band edge delta_2", "m", envelope=TIGHTEN_RAISE,
+        envelope_why="a higher delta_2 narrows the band",
+    )  # fmt: skip
+    t1_s: float = param(0.01, "T1 of eq. (19) (Tab. V)", "s", gt=0, envelope=ENVELOPE_FROZEN,
+                        envelope_why=_DECAY_WHY)  # fmt: skip
+    t2_s: float = param(0.4, "T2 of eq. (20) (Tab. V)", "s", gt=0, envelope=ENVELOPE_FROZEN,
+                        envelope_why=_DECAY_WHY)  # fmt: skip
+    t3_s: float = param(0.01, "T3 of eq. (23) (Tab. V)", "s", gt=0, envelope=ENVELOPE_FROZEN,
+                        envelope_why=_DECAY_WHY)  # fmt: skip
+    t4_s: float = param(0.4, "T4 of eq. (24) (Tab. V)", "s", gt=0, envelope=ENVELOPE_FROZEN,
+                        envelope_why=_DECAY_WHY)  # fmt: skip
+    k1: float = param(0.01, "k1 of eq. (21) (Tab. V)", "m/s^2 per m/s", ge=0,
+                      envelope=ENVELOPE_FROZEN, envelope_why=_GAIN_WHY)  # fmt: skip
+    k2: float = param(25.0, "k2 of eq. (21) (Tab. V)", "m/s^2 per m/s", ge=0,
+                      envelope=ENVELOPE_FROZEN, envelope_why=_GAIN_WHY)  # fmt: skip
+    k3: float = param(100.0, "k3 of eq. (21) (Tab. V)", "m/s^2 per m", ge=0,
+                      envelope=ENVELOPE_FROZEN, envelope_why=_GAIN_WHY)  # fmt: skip
+    gamma0: float = param(1.0, "gamma(0) (Tab. V)", "m/s^2", envelope=ENVELOPE_FROZEN,
+                          envelope_why=_GAIN_WHY)  # fmt: skip
+    # A larger gamma tightens U_f (eq. 20: "- gamma"): a clamp may only move up at run time;
+    # unset is no clamp (gamma_min: -inf, the loosest; gamma_max: +inf, the tightest).
+    gamma_min: float | None = param(
+        None, "lower clamp on gamma (the paper: none)", "m/s^2", envelope=TIGHTEN_RAISE,
+        unset_as=-math.inf, envelope_why="a larger gamma tightens the forward constraint",
+    )  # fmt: skip
+    gamma_max: float | None = param(
+        None, "upper clamp on gamma (the paper: none)", "m/s^2", envelope=TIGHTEN_RAISE,
+        unset_as=math.inf, envelope_why="a larger gamma tightens the forward constraint",
+    )  # fmt: skip
     # Add the observer estimate to the constraints (u + tau_hat in eq. 20, 24). Off: the paper
     # leaves tau_dis out of the CBF and relies on gamma for robustness.
     use_disturbance_estimate: bool = param(

@@ -48,6 +48,7 @@ from rov_msgs_py.node_health import NodeDiagnostics
 from rov_msgs_py.node_io import ReceiverClock, lean_publisher, synced_subscription
 from rov_msgs_py.node_parameters import (
     LOCKSTEP_SYNC_TIMEOUT_S,
+    REALTIME_MAX_SAMPLE_AGE_S,
     REALTIME_NOMINAL_DEADLINE_S,
     REALTIME_SYNC_TIMEOUT_S,
     ConfigError,
@@ -217,6 +218,7 @@ class CbfSafetyFilterNode(Node):
             check_positive,
         )
         future_tol_ns, window_ns = declare_stamp_checks(self, rate)
+        self.max_sample_age_ns = self._declare_max_sample_age()
         self.control: ControlParams = build(
             "control", ControlParams.from_dict, tree.get("control", {})
         )
@@ -237,6 +239,8 @@ class CbfSafetyFilterNode(Node):
         self._last_odometry_arrival_ns: int | None = None
         self._watch_start_ns: int | None = None
         self._rejected_since_publish: list[str] = []
+        self.stale_samples_dropped = 0
+        self._dropping_old = False
         # Degraded-mode flags as last published (a log line per transition, not per sample).
         self.modes: dict[str, bool] = {k: False for k in DEGRADED_MODES}
         self.stale = False
@@ -342,7 +346,51 @@ class CbfSafetyFilterNode(Node):
             return None
         return entry[1]
 
+    # ------------------------------------------------------------------ stale samples
+    def _declare_max_sample_age(self) -> int:
+        """``max_sample_age_s`` [ns]: a sample older than this when it would be acted on is
+        dropped (issue 18: after a 3 s stall the filter released the 13-16 samples its DDS
+        reader queues and its synchroniser held, and published a burst of commands for them)."""
+        default = LOCKSTEP_SYNC_TIMEOUT_S if self.clock.sim_time else REALTIME_MAX_SAMPLE_AGE_S
+        return stamps.seconds_to_ns(
+            declare_value(
+                self,
+                "max_sample_age_s",
+                default,
+                "a sample stamped more than this before the filter's clock (sim time in lockstep,"
+                " the system clock in realtime) when it is acted on is dropped, no command is "
+                f"published for it [s]; default {REALTIME_MAX_SAMPLE_AGE_S} s in realtime, "
+                f"{LOCKSTEP_SYNC_TIMEOUT_S} s on sim time (never reached in lockstep)",
+                check_positive,
+            )
+        )
+
+    def _too_old(self, stamp_ns: int) -> bool:
+        """True (and counted, logged once per episode) if the sample is too old to act on: a
+        command for it would be stale at the thrusters, and the last hop drops stale commands
+        anyway (rov_msgs_py.command_watchdog)."""
+        age_ns = self.clock.stamp_ns() - stamp_ns
+        old = age_ns > self.max_sample_age_ns
+        if old:
+            self.health.reject("odometry", "too_old_to_act")
+            self.stale_samples_dropped += 1
+            if not self._dropping_old:
+                self.get_logger().warning(
+                    f"sample {stamp_ns} ns dropped: {age_ns * 1e-9:.3f} s old when acted on, "
+                    f"limit max_sample_age_s = {self.max_sample_age_ns * 1e-9:g} s (no command "
+                    "published for it)"
+                )
+        elif self._dropping_old:
+            self.get_logger().info(
+                f"samples fresh again at {stamp_ns} ns "
+                f"({self.stale_samples_dropped} dropped so far)"
+            )
+        self._dropping_old = old
+        return old
+
     def _process(self, sample: SyncedSample) -> None:
+        if self._too_old(sample.stamp_ns):
+            return
         changed = self.runtime.take()  # parameters set at run time: from this sample on
         if changed is not None:
             self.control = changed

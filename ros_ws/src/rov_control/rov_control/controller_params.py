@@ -6,7 +6,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-from rov_msgs_py.param_schema import Section, param, subsection
+from rov_msgs_py.param_schema import ENVELOPE_FROZEN, TIGHTEN_LOWER, Section, param, subsection
 from rov_msgs_py.wiring import WiringOptions
 
 from rov_control.cbf_filter import CbfParams
@@ -21,6 +21,11 @@ MODES = ("cbf", "nominal", "observer_open_loop", "sliding_mode")
 # Not published in the paper (docs/decisions.md, thrust limits): four vectored horizontal
 # thrusters of about 180 N give 500 N in surge and sway.
 DEFAULT_THRUST_LIMITS = (500.0, 500.0, 500.0, 100.0, 100.0, 100.0)
+# The largest sustained surge disturbance the controller must overcome (either direction): the
+# paper's 150 N jet plus the environment's mean push (about 20 N before the jet, -17 N over the
+# mission, scripts/retreat_check.py) and a margin. Transient peaks (tether snaps up to about
+# 330 N) are not sustained: the thrust limit must only leave the filter authority beyond this.
+DEFAULT_SURGE_DISTURBANCE_BOUND_N = 200.0
 _SUBSECTIONS = ("surge_model", "observer", "nominal", "sliding_mode", "cbf", "sampled_cbf")
 
 
@@ -42,8 +47,26 @@ class ControlParams(Section):
     sampled_cbf: SampledCbfParams = subsection(SampledCbfParams)
     thrust_limits: tuple[float, ...] = param(
         DEFAULT_THRUST_LIMITS, "|tau_i| limits per DOF, applied by the filter", "N, N m",
-        gt=0, length=6, runtime=True,
+        gt=0, length=6, envelope=TIGHTEN_LOWER,
+        envelope_why="the filter must not command more than the thrusters give; the surge "
+        "limit must stay above control.surge_disturbance_bound_n",
     )  # fmt: skip
+    surge_disturbance_bound_n: float = param(
+        DEFAULT_SURGE_DISTURBANCE_BOUND_N, "largest sustained surge disturbance, either "
+        "direction, the controller must overcome (jet included); the surge thrust limit must "
+        "exceed it", "N", gt=0, envelope=ENVELOPE_FROZEN,
+        envelope_why="the thrust limits' floor",
+    )  # fmt: skip
+
+    def check(self) -> None:
+        bound = self.surge_disturbance_bound_n
+        if self.thrust_limits[0] <= bound:
+            raise ValueError(
+                f"control.thrust_limits = {list(self.thrust_limits)}: the surge limit (first "
+                f"element) must be > control.surge_disturbance_bound_n = {bound:g} N (below it "
+                "the vehicle cannot hold station against the jet and the filter has no authority "
+                "left to keep the band)"
+            )
 
     @property
     def filter_enabled(self) -> bool:
@@ -77,6 +100,7 @@ class ControlParams(Section):
         cbf = CbfParams.from_dict(d.get("cbf"), model=model, thrust_limit_n=limits[0])
         return cls(
             mode=base.mode,
+            surge_disturbance_bound_n=base.surge_disturbance_bound_n,
             surge_model=model,
             observer=ObserverParams.from_dict(
                 d.get("observer"), model=model, gravity_m_s2=gravity_m_s2

@@ -50,7 +50,7 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import ArrayLike
 from rov_msgs_py.kinematics import rotation_body_to_ned
-from rov_msgs_py.param_schema import Section, param, subsection
+from rov_msgs_py.param_schema import ENVELOPE_FROZEN, Section, param, subsection
 
 from rov_control.surge_model import SurgeModelParams, drag_force
 
@@ -65,15 +65,23 @@ STATUS_NON_INCREASING_TIME = "non_increasing_time"  # t_k <= t_{k-1}: estimate h
 STATUS_WARMING_UP = "warming_up"  # first sample with differentiated velocity: no u_dot yet
 
 
+_OBSERVER_WHY = "the estimation error bound the safety filter assumes rests on the observer's gains"
+
+
 @dataclass(frozen=True)
 class ObserverParams(Section):
     """eq. (7) gains and options. a = b = 10 1/s: about 0.5 s settling (Fig. 2a,
     docs/decisions.md, observer)."""
 
     SECTION: ClassVar[str] = "control.observer"
-    a_per_s: float = param(10.0, "observer gain a of eq. (7)", "1/s", gt=0, runtime=True)
+    # Envelope, frozen at run time (rov_msgs_py.param_schema): the estimate's error bound
+    # (control.sampled_cbf.disturbance_error_bound_n) and the filter's feed-forward rest on the
+    # observer's convergence, and neither direction of a gain is always better (faster is
+    # noisier).
+    a_per_s: float = param(10.0, "observer gain a of eq. (7)", "1/s", gt=0,
+                           envelope=ENVELOPE_FROZEN, envelope_why=_OBSERVER_WHY)  # fmt: skip
     b_per_s: float = param(10.0, "observer gain b of eq. (7) (a = b: unbiased)", "1/s", gt=0,
-                           runtime=True)  # fmt: skip
+                           envelope=ENVELOPE_FROZEN, envelope_why=_OBSERVER_WHY)  # fmt: skip
     input: str = param(
         "applied", "force fed to eq. (7): the applied wrench, the nominal one (paper) or the "
         "modelled thrust (applied wrench through the assumed delay and lag)",

@@ -9,8 +9,16 @@ metadata, read the values back and hand them to ``from_dict``. A bad value in a 
 reported with the same name the user wrote and the allowed range, and the process exits with
 status 2 (``rov_msgs_py.node_runtime.run_node``).
 
-Parameters are declared with ``dynamic_typing`` so that ``10`` for a float parameter or a wrong
-type reaches ``from_dict`` (which names the parameter) instead of an rclpy type exception.
+Parameters are declared with ``dynamic_typing`` so that a wrong type reaches ``from_dict``
+(which names the parameter) instead of an rclpy type exception; an integer given for a float
+parameter (``-p control.cbf.k1:=1``, ``k1: 1`` in a params file) is declared as the double it
+stands for, so the parameter keeps its type (``ros2 param get`` shows a double), and a set at run
+time gets the same conversion (``rov_msgs_py.runtime_params``).
+
+The safety envelope (``rov_msgs_py.param_schema``, ``envelope``): with the read-only node
+parameter ``lock_envelope`` true (the vehicle mode, ``run_scenario.py --vehicle-mode``) every
+envelope field is declared read-only, so rclpy refuses a run-time set of it before any callback
+of ours runs; its description says why.
 """
 
 from __future__ import annotations
@@ -20,7 +28,15 @@ import math
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Any
 
-from .param_schema import ParamSpec, field_kind, spec_of
+from .param_schema import (
+    ENVELOPE_FROZEN,
+    TIGHTEN_LOWER,
+    TIGHTEN_RAISE,
+    ParamSpec,
+    check_field,
+    field_kind,
+    spec_of,
+)
 
 EXIT_CONFIG_ERROR = 2
 
@@ -38,6 +54,12 @@ LOCKSTEP_WRENCH_TIMEOUT_S = 30.0
 # goes out within the sample (a late nominal is replaced, docs/nodes.md); lockstep: the long
 # wait, so that results stay deterministic (the simulator is the deadline authority).
 REALTIME_NOMINAL_DEADLINE_S = 0.02
+# The safety filter drops a sample older than this (against its clock) when it would act on it
+# (docs/nodes.md, the filter as the last line of defence): three 15 Hz sample periods, above the
+# chain's worst latency seen under load (p99 47 ms, max 64 ms: docs/interface.md) and below the
+# last hop's command age limit (rov_msgs_py.command_watchdog, 0.5 s), so the filter never
+# publishes a command the thrusters would drop.
+REALTIME_MAX_SAMPLE_AGE_S = 0.2
 # Stamp plausibility (docs/nodes.md, time and staleness): a message stamped more than one sample
 # period ahead of the receiver's clock, or more than STAMP_WINDOW_S behind it, is rejected.
 DEFAULT_SAMPLE_RATE_HZ = 15.0
@@ -58,6 +80,34 @@ FIXED_REASON = (
     "read-only: fixed at start-up because it shapes the node's wiring, state or time base "
     "(restart the node to change it)"
 )
+LOCK_ENVELOPE = "lock_envelope"
+LOCKED_REASON = (
+    "read-only: safety envelope, run-time sets disabled (vehicle mode, lock_envelope = true)"
+)
+
+
+def envelope_locked(node: Any) -> bool:
+    """The node's ``lock_envelope`` parameter (declared here on first use, read-only): the
+    vehicle mode, in which no envelope field is settable at run time (module docstring)."""
+    if not node.has_parameter(LOCK_ENVELOPE):
+        from rcl_interfaces.msg import ParameterDescriptor
+
+        descriptor = ParameterDescriptor(
+            name=LOCK_ENVELOPE,
+            description=(
+                "vehicle mode: refuse every run-time set of a safety-envelope parameter (band "
+                "edges, thrust limits, decay rates, gains, error bounds), tightenings included; "
+                "without DDS security any process on the domain can call the parameter "
+                "services (docs/running.md, securing the graph); " + FIXED_REASON
+            ),
+            additional_constraints="true or false",
+            read_only=True,
+            dynamic_typing=True,
+        )
+        value = _declare(node, LOCK_ENVELOPE, False, descriptor)
+        if not isinstance(value.value, bool):
+            raise ConfigError(f"parameter {LOCK_ENVELOPE} = {value.value!r}: must be true or false")
+    return bool(node.get_parameter(LOCK_ENVELOPE).value)
 
 
 def _range_ends(spec: ParamSpec) -> tuple[float | None, float | None]:
@@ -72,6 +122,7 @@ def _descriptor(
     read_only: bool = True,
     spec: ParamSpec | None = None,
     kind: Any = None,
+    locked: bool = False,
 ) -> Any:
     """A ParameterDescriptor; with a :class:`ParamSpec` it carries the unit, the allowed values,
     (for numbers) the range that ``ros2 param describe`` shows, and ``read_only`` unless the
@@ -80,8 +131,9 @@ def _descriptor(
     optional float has no range in the descriptor: its "unset" value NaN is in no range."""
     from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 
+    envelope_locked_here = spec is not None and bool(spec.envelope) and locked
     if spec is not None:
-        read_only = not spec.runtime
+        read_only = not spec.runtime or envelope_locked_here
     descriptor = ParameterDescriptor(
         name=name, description=description, dynamic_typing=True, read_only=read_only
     )
@@ -95,7 +147,7 @@ def _descriptor(
     if spec.optional:
         allowed = (allowed + "; " if allowed else "") + "NaN = unset (off)"
     unit = f" [{spec.unit}]" if spec.unit else ""
-    when = "settable at run time" if spec.runtime else FIXED_REASON
+    when = _when_text(spec, envelope_locked_here)
     descriptor.description = (
         f"{spec.doc}{unit}" + (f"; allowed: {allowed}" if allowed else "") + f"; {when}"
     )
@@ -122,12 +174,53 @@ def _descriptor(
     return descriptor
 
 
+def _when_text(spec: ParamSpec, locked: bool) -> str:
+    """The run-time rule of a field as its descriptor states it."""
+    why = f" ({spec.envelope_why})" if spec.envelope_why else ""
+    if locked:
+        return LOCKED_REASON + why
+    if spec.envelope == ENVELOPE_FROZEN:
+        return "read-only: safety envelope, frozen at run time" + why
+    if spec.envelope == TIGHTEN_LOWER:
+        return "settable at run time, safety envelope: only to a lower value" + why
+    if spec.envelope == TIGHTEN_RAISE:
+        return "settable at run time, safety envelope: only to a higher value" + why
+    return "settable at run time" if spec.runtime else FIXED_REASON
+
+
+def as_declared_type(value: Any, default: Any) -> Any:
+    """An integer (or integer list) given for a float (or float list) parameter as the float(s)
+    it stands for; every other value unchanged (module docstring)."""
+    if hasattr(value, "tolist") and not isinstance(value, str | bytes):
+        value = value.tolist()
+    if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if (
+        isinstance(default, list | tuple)
+        and default
+        and all(isinstance(v, float) for v in default)
+        and isinstance(value, list | tuple)
+        and value
+        and all(isinstance(v, int) and not isinstance(v, bool) for v in value)
+    ):
+        return [float(v) for v in value]
+    return value
+
+
 def _declare(node: Any, name: str, default: Any, descriptor: Any) -> Any:
-    """declare_parameter with rclpy's own range/type refusals turned into a ConfigError."""
+    """declare_parameter with rclpy's own range/type refusals turned into a ConfigError, and an
+    integer override of a float parameter declared as a double (:func:`as_declared_type`)."""
     from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 
+    value, ignore_override = default, False
+    override = parameter_overrides(node).get(name)
+    if override is not None:
+        given = override.value
+        converted = as_declared_type(given, default)
+        if converted is not given:
+            value, ignore_override = converted, True
     try:
-        return node.declare_parameter(name, default, descriptor)
+        return node.declare_parameter(name, value, descriptor, ignore_override=ignore_override)
     except (InvalidParameterValueException, InvalidParameterTypeException) as exc:
         raise ConfigError(f"parameter {name}: {exc}") from None
 
@@ -331,11 +424,22 @@ def declare_dataclass(
         if spec.derived:
             continue
         kind = field_kind(cls, f)
+        if is_overridden(node, name) and isinstance(kind, type) and kind in (float, int, tuple):
+            # The section's own rule and words first (the scenario loader's error), before
+            # rclpy's descriptor range check refuses the value in its own words.
+            given = _normalise(
+                as_declared_type(parameter_overrides(node)[name].value, default), default, spec
+            )
+            try:
+                check_field(cls, f.name, given)
+            except ValueError as exc:
+                raise ConfigError(str(exc)) from None
+        locked = envelope_locked(node) if spec.envelope else False
         _declare(
             node,
             name,
             _ros_default(default, spec, kind),
-            _descriptor(name, text, spec=spec, kind=kind),
+            _descriptor(name, text, spec=spec, kind=kind, locked=locked),
         )
         declared_fields(node)[name] = DeclaredField(name, default, spec)
         value = _normalise(node.get_parameter(name).value, default, spec)
@@ -384,6 +488,27 @@ def check_unknown_overrides(node: Any, sections: Iterable[str]) -> None:
             )
 
 
+def check_no_unknown_parameters(node: Any) -> None:
+    """Refuse a params-file key or ``-p`` name that the node never declared (a typo such as
+    ``odometry_timout_s``): ROS would ignore it silently and the node would run on the default.
+    Call it once the node has declared everything (``rov_msgs_py.node_runtime.run_node`` does,
+    right after building the node); the error names the closest known parameters."""
+    import difflib
+
+    unknown = sorted(n for n in parameter_overrides(node) if not node.has_parameter(n))
+    if not unknown:
+        return
+    known = sorted(node.list_parameters([], 0).names)  # depth 0: recursive, every name
+    name = unknown[0]
+    close = difflib.get_close_matches(name, known, n=3, cutoff=0.6)
+    hint = f"; did you mean {', '.join(close)}?" if close else ""
+    more = f" (and {len(unknown) - 1} more: {', '.join(unknown[1:])})" if len(unknown) > 1 else ""
+    raise ConfigError(
+        f"parameter {name}: unknown parameter of node {node.get_name()}{more}{hint} "
+        "(`ros2 param list` on a running node shows the known ones)"
+    )
+
+
 def build(what: str, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
     """Call a ``from_dict``-style constructor; turn its ValueError into a :class:`ConfigError`."""
     try:
@@ -391,7 +516,11 @@ def build(what: str, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
     except ConfigError:
         raise
     except (ValueError, TypeError) as exc:
-        raise ConfigError(f"{what}: {exc}") from None
+        text = str(exc)
+        # A section's error already names the key ("control.cbf.delta_2_m = ..."): the same
+        # words as the scenario loader's, without a prefix.
+        named = text.startswith((f"{what}.", f"{what} =", f"{what}["))
+        raise ConfigError(text if named else f"{what}: {text}") from None
 
 
 def check_non_negative(value: Any) -> float:

@@ -8,7 +8,7 @@ import threading
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from .node_parameters import EXIT_CONFIG_ERROR
+from .node_parameters import EXIT_CONFIG_ERROR, check_no_unknown_parameters
 from .shutdown_watchdog import Heartbeat, ShutdownWatchdog
 
 # Environment switch for rclpy's parameter services: on by default (``ros2 param list/get/
@@ -265,11 +265,19 @@ def run_node(
     from rclpy.executors import ExternalShutdownException
     from rclpy.signals import SignalHandlerOptions
 
-    # Stop signals are the runtime's own (StopSignals), not rclpy's.
-    rclpy.init(
-        args=list(args) if args is not None else sys.argv,
-        signal_handler_options=SignalHandlerOptions.NO,
-    )
+    argv = list(args) if args is not None else list(sys.argv)
+    problem = params_file_problem(argv)
+    if problem is None:
+        try:
+            # Stop signals are the runtime's own (StopSignals), not rclpy's.
+            rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+        except Exception as exc:  # rclpy's RCLError: a -p value or params file rcl refuses
+            if type(exc).__name__ != "RCLError":
+                raise
+            problem = "command-line arguments refused by rcl: " + _one_line(str(exc))
+    if problem is not None:
+        print(f"[{name}] ERROR: invalid parameter: {problem}", file=sys.stderr, flush=True)
+        return EXIT_CONFIG_ERROR
     stop = StopSignals().install()
     context = rclpy.get_default_context()
     # Bounds the exit once the shutdown began (a stop signal, or the spin ended by itself).
@@ -279,11 +287,12 @@ def run_node(
     try:
         try:
             node = node_factory()
+            # A params-file key or -p name nothing declared: a typo, refused (one line, 2).
+            check_no_unknown_parameters(node)
             executor = make_executor("single" if needs_message_info(node) else None)
         except ValueError as exc:
-            msg = f"invalid parameter: {exc}"
-            rclpy.logging.get_logger(name).error(msg)
-            print(f"[{name}] ERROR: {msg}", file=sys.stderr, flush=True)
+            # One line on stderr (the ROS logger would print a second one there).
+            print(f"[{name}] ERROR: invalid parameter: {exc}", file=sys.stderr, flush=True)
             return EXIT_CONFIG_ERROR
         executor.add_node(node)
         profiler = _start_profiler()
@@ -304,6 +313,53 @@ def run_node(
         watchdog.finished()
         stop.restore()
     return code
+
+
+def _one_line(text: str) -> str:
+    return " ".join(text.split())
+
+
+def params_file_problem(argv: Sequence[str]) -> str | None:
+    """One line naming the first ``-p name:=value`` whose value is not YAML, or ``--params-file``
+    of ``argv`` that cannot be read or is not a params file (YAML syntax, not a mapping of node
+    names to ``ros__parameters`` mappings), or None. rcl would refuse them with a multi-line
+    RCLError and a traceback; PyYAML reads them first so the error names the file, line and
+    column."""
+    import yaml
+
+    ros_args = argv[argv.index("--ros-args") + 1 :] if "--ros-args" in argv else []
+    for i, a in enumerate(ros_args[:-1]):
+        if a not in ("-p", "--param"):
+            continue
+        rule = ros_args[i + 1]
+        name, sep, text = rule.partition(":=")
+        if not sep:
+            return f"-p {rule}: must be name:=value"
+        try:
+            yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            what = getattr(exc, "problem", None) or str(exc)
+            return f"-p {name}:={text}: {_one_line(str(what))} (the value is read as YAML)"
+    files = [argv[i + 1] for i, a in enumerate(argv[:-1]) if a == "--params-file"]
+    for path in files:
+        try:
+            with open(path, encoding="utf-8") as fh:
+                doc = yaml.safe_load(fh)
+        except OSError as exc:
+            return f"params file {path}: {exc.strerror or exc}"
+        except yaml.YAMLError as exc:
+            mark = getattr(exc, "problem_mark", None)
+            where = f" line {mark.line + 1} column {mark.column + 1}:" if mark else ""
+            what = getattr(exc, "problem", None) or str(exc)
+            return f"params file {path}:{where} {_one_line(str(what))} (YAML syntax)"
+        if not isinstance(doc, dict) or not doc:
+            return f"params file {path}: must be a mapping of node names to ros__parameters"
+        for node_name, body in doc.items():
+            if not isinstance(body, dict) or not isinstance(body.get("ros__parameters"), dict):
+                return (
+                    f"params file {path}: entry {node_name!r} must hold a mapping 'ros__parameters'"
+                )
+    return None
 
 
 def close_nodes(nodes: Sequence[Any]) -> None:

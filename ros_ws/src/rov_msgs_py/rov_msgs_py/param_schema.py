@@ -14,6 +14,24 @@ SI unit, allowed range and a one-line description; everything else is derived fr
 * the parameter reference table ``docs/parameters.md`` (``scripts/gen_param_docs.py``).
 
 Cross-field rules (``delta_2_m < delta_1_m``) stay in the section's :meth:`Section.check`.
+
+Run time and the safety envelope (docs/nodes.md, parameters at run time). A field's ``runtime``
+flag says that a running node accepts a new value (``ros2 param set``). Fields the safety
+guarantee depends on (the band edges, thrust limits, decay rates and gains of the invariance,
+error bounds: the *envelope*) say so with ``envelope``:
+
+* ``envelope=TIGHTEN_LOWER`` / ``TIGHTEN_RAISE``: settable at run time (``runtime`` is implied),
+  but only in the direction that tightens the envelope, relative to the value in force: a
+  smaller (``lower``) or larger (``raise``) value, element-wise for a vector; the set is refused
+  otherwise, with the reason (:func:`check_tightening`). ``unset_as`` gives an optional field's
+  ``None`` its place in that order (``gamma_min``: None = no lower clamp = -inf);
+* ``envelope=ENVELOPE_FROZEN``: part of the envelope but with no direction that is always
+  tighter (a decay rate too small gives up the restoring action, too large breaks the sampled
+  loop): never settable at run time (``runtime`` must stay off);
+* a node started with ``lock_envelope`` (the vehicle mode) refuses every run-time set of an
+  envelope field, tightenings included.
+
+The cross-field rules (``check``) apply to every set as at start-up.
 No ROS imports.
 """
 
@@ -27,15 +45,28 @@ from dataclasses import dataclass
 from typing import Any, ClassVar
 
 __all__ = [
+    "ENVELOPES",
+    "ENVELOPE_FROZEN",
+    "TIGHTEN_LOWER",
+    "TIGHTEN_RAISE",
     "ParamSpec",
     "Section",
+    "check_field",
+    "check_tightening",
     "fail",
     "field_kind",
     "param",
+    "runtime_text",
     "section_rows",
     "spec_of",
     "subsection",
 ]
+
+# ParamSpec.envelope: how a run-time change of an envelope field may move (module docstring).
+TIGHTEN_LOWER = "lower"  # a smaller value is tighter
+TIGHTEN_RAISE = "raise"  # a larger value is tighter
+ENVELOPE_FROZEN = "frozen"  # envelope, fixed while the node runs
+ENVELOPES = (TIGHTEN_LOWER, TIGHTEN_RAISE, ENVELOPE_FROZEN)
 
 
 def _fmt(value: Any) -> str:
@@ -63,6 +94,18 @@ class ParamSpec:
     optional: bool = False  # None (YAML null) allowed: "off"
     derived: bool = False  # set by the program from other sections, never by the user
     runtime: bool = False  # safe to change while a node runs (gains, limits)
+    # Safety envelope: "" (not part of it), TIGHTEN_LOWER / TIGHTEN_RAISE (run-time changes
+    # only in that direction) or ENVELOPE_FROZEN (never at run time). See the module docstring.
+    envelope: str = ""
+    # An optional envelope field's None in the tightening order (-inf or inf).
+    unset_as: float | None = None
+    # Why the field is part of the envelope (shown by ros2 param describe and docs).
+    envelope_why: str = ""
+
+    @property
+    def tightens(self) -> bool:
+        """A run-time change is accepted in one direction only."""
+        return self.envelope in (TIGHTEN_LOWER, TIGHTEN_RAISE)
 
     def bounds_text(self) -> str:
         parts = []
@@ -100,8 +143,20 @@ def param(
     optional: bool = False,
     derived: bool = False,
     runtime: bool = False,
+    envelope: str = "",
+    unset_as: float | None = None,
+    envelope_why: str = "",
 ) -> Any:
-    """A dataclass field with its :class:`ParamSpec` (defaults must be immutable values)."""
+    """A dataclass field with its :class:`ParamSpec` (defaults must be immutable values).
+
+    ``envelope`` (module docstring): TIGHTEN_LOWER / TIGHTEN_RAISE imply ``runtime``;
+    ENVELOPE_FROZEN refuses ``runtime=True`` (a programming error, raised at import)."""
+    if envelope and envelope not in ENVELOPES:
+        raise ValueError(f"envelope = {envelope!r}: must be one of {', '.join(ENVELOPES)}")
+    if envelope == ENVELOPE_FROZEN and runtime:
+        raise ValueError("an envelope field frozen at run time cannot be runtime=True")
+    if envelope in (TIGHTEN_LOWER, TIGHTEN_RAISE):
+        runtime = True
     spec = ParamSpec(
         unit=unit,
         doc=doc,
@@ -114,6 +169,9 @@ def param(
         optional=optional or default is None,
         derived=derived,
         runtime=runtime,
+        envelope=envelope,
+        unset_as=unset_as,
+        envelope_why=envelope_why,
     )
     return dataclasses.field(default=default, metadata={"spec": spec})
 
@@ -202,6 +260,77 @@ def _check_value(section: str, name: str, value: Any, hint: Any, spec: ParamSpec
     return value  # nested sections and derived objects: checked by their own class
 
 
+def _order_value(value: Any, spec: ParamSpec) -> Any:
+    if value is None:
+        return spec.unset_as
+    if isinstance(value, str | bytes) or not isinstance(value, Iterable):
+        return float(value)
+    return [float(v) for v in value]
+
+
+def check_tightening(name: str, spec: ParamSpec, old: Any, new: Any) -> None:
+    """Raise ValueError (the refusal's reason) unless ``new`` is at least as tight as ``old``
+    under ``spec.envelope``; a field outside the envelope passes, a frozen one never does.
+
+    ``old`` and ``new`` are validated field values (floats, tuples of floats, or None for an
+    optional field, ordered by ``spec.unset_as``)."""
+    if not spec.envelope:
+        return
+    why = f" ({spec.envelope_why})" if spec.envelope_why else ""
+    if spec.envelope == ENVELOPE_FROZEN:
+        raise ValueError(
+            f"{name}: part of the safety envelope, frozen at run time{why}; restart the node "
+            "to change it"
+        )
+    a, b = _order_value(old, spec), _order_value(new, spec)
+    if a is None or b is None:
+        if a == b:
+            return
+        raise ValueError(f"{name} = {_fmt(new)}: unset/set changes have no order here")
+    lower = spec.envelope == TIGHTEN_LOWER
+    if isinstance(a, list) and isinstance(b, list):
+        if len(a) != len(b):
+            return  # a length error: the field's own validation refuses it
+        pairs = enumerate(zip(a, b, strict=True))
+        loose = [i for i, (x, y) in pairs if (y > x if lower else y < x)]
+        if not loose:
+            return
+        i = loose[0]
+        shown = _fmt(list(new) if isinstance(new, tuple) else new)
+        rel = "<=" if lower else ">="
+        raise ValueError(
+            f"{name} = {shown}: a run-time change may only tighten the safety envelope: "
+            f"element {i} must be {rel} {a[i]:g}, the value in force{why}; restart the node to "
+            "loosen it"
+        )
+    if (b > a) if lower else (b < a):
+        rel = "<=" if lower else ">="
+        shown_old = "unset" if old is None else _fmt(old)
+        raise ValueError(
+            f"{name} = {_fmt(new)}: a run-time change may only tighten the safety envelope: "
+            f"must be {rel} {shown_old}, the value in force{why}; restart the node to loosen it"
+        )
+
+
+def runtime_text(spec: ParamSpec) -> str:
+    """The *run time* column of docs/parameters.md for one field."""
+    if spec.envelope == TIGHTEN_LOWER:
+        return "envelope: only lower"
+    if spec.envelope == TIGHTEN_RAISE:
+        return "envelope: only higher"
+    if spec.envelope == ENVELOPE_FROZEN:
+        return "envelope: frozen"
+    return "settable" if spec.runtime else ""
+
+
+def check_field(cls: type, name: str, value: Any) -> Any:
+    """The validated value of one field of the section ``cls``, or the section's own error
+    (``"control.cbf.delta_1_m = 1.0: must be a finite number < 0"``, the scenario loader's text):
+    what a node checks a start-up override with before rclpy's range check words it otherwise."""
+    f = {x.name: x for x in dataclasses.fields(cls)}[name]
+    return _check_value(getattr(cls, "SECTION", ""), name, value, _hints(cls)[name], spec_of(f))
+
+
 class Section:
     """Mixin for a frozen parameter dataclass: validation from field metadata, ``from_dict``.
 
@@ -265,7 +394,8 @@ def validate(obj: Any) -> None:
 
 def section_rows(cls: type, prefix: str | None = None) -> list[tuple[str, str, str, str, str, str]]:
     """(key, default, unit, allowed, run time, description) for every user field, nested ones
-    expanded; ``run time`` is ``"settable"`` for a ``runtime`` field, else ``""``."""
+    expanded; ``run time`` is :func:`runtime_text` (``settable``, the envelope's rule, or
+    ``""``)."""
     prefix = cls.SECTION if prefix is None else prefix
     rows: list[tuple[str, str, str, str, str, str]] = []
     hints = _hints(cls)
@@ -289,6 +419,6 @@ def section_rows(cls: type, prefix: str | None = None) -> list[tuple[str, str, s
             if default is None
             else _fmt(list(default) if isinstance(default, tuple) else default)
         )
-        runtime = "settable" if spec.runtime else ""
+        runtime = runtime_text(spec)
         rows.append((f"{prefix}.{f.name}", shown, spec.unit, allowed, runtime, spec.doc))
     return rows

@@ -44,8 +44,19 @@ any other writer is matched (DDS match count above the configured node's publish
 or a publisher of another node in the graph), only the continuation of the stream followed so far
 (the writer's publication sequence number, +1 per message) is applied and every other message is
 refused, with one warning naming the foreign node(s). Every accepted wrench is clipped to
-``wrench_limits``; in realtime only stamps within ``realtime_max_command_age_s`` of the system
-clock are accepted, and a held wrench older than that is replaced by zero. A plant integration
+``wrench_limits``.
+
+Command watchdog (the last hop's fallback, ``rov_sim.command_gate`` over
+``rov_msgs_py.command_watchdog``, parameters ``command_watchdog.*``): a command is applied once,
+in stamp order, and only while fresh: in realtime one stamped more than
+``command_watchdog.max_command_age_s`` before the system clock (or more than
+``future_tolerance_s`` after it) or not after the last applied one is dropped, never applied
+late; in lockstep only the command stamped for the awaited sample is taken. No fresh command for
+``command_watchdog.timeout_s`` (steady clock in realtime, sim time in lockstep: missed
+deadlines) starts the retreat, ``retreat_force_n`` along body -x (away from the structure) for
+``retreat_duration_s``, then the hold, ``hold_force_n`` along -x, until a fresh command arrives.
+A normal lockstep run never misses a deadline, so it never gets here (bit-identical to the
+in-process runner). A plant integration
 error (a MoorDyn failure, a non-finite or diverged state) ends the run: error log, a
 ``/sim/status`` with ``ok: false`` and ``error``, exit code 1.
 """
@@ -69,6 +80,7 @@ from rclpy.parameter import Parameter
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
 from rov_msgs_py import cdr_writers, conversions, frames, qos, topics
+from rov_msgs_py.command_watchdog import CommandWatchdogParams
 from rov_msgs_py.diagnostics import ERROR, OK, WARN, Condition, NodeHealth
 from rov_msgs_py.node_health import NodeDiagnostics
 from rov_msgs_py.node_io import graph_topic, lean_publisher, lean_subscription
@@ -80,6 +92,7 @@ from rov_msgs_py.node_parameters import (
     check_int_at_least,
     check_positive,
     check_string,
+    declare_dataclass,
     declare_value,
 )
 from rov_msgs_py.node_runtime import node_options, run_node
@@ -88,6 +101,7 @@ from rov_msgs_py.stamps import sample_count, sample_time_ns
 from rov_msgs_py.wiring import WiringOptions, startup_entries
 from std_msgs.msg import String
 
+from rov_sim.command_gate import CommandGate
 from rov_sim.plant import DISTURBANCE_KEYS, Plant, PlantOutput
 from rov_sim.plant_config import PlantConfig, load_plant_config
 
@@ -108,6 +122,9 @@ HEALTH_CONDITIONS: dict[str, Condition] = {
     "deadline_missed": Condition(WARN, "deadline(s) missed in the last few seconds"),
     "wrench_refused": Condition(ERROR, "foreign /rov/wrench publisher(s): commands refused"),
     "plant_failed": Condition(ERROR, "plant integration failed: run stopped"),
+    "command_fallback": Condition(
+        ERROR, "no fresh /rov/wrench: retreat / hold away from the structure"
+    ),
 }
 
 
@@ -224,14 +241,7 @@ class SimulatorNode(Node):
                 _check_limits,
             )
         )
-        self.max_command_age_s = declare_value(
-            self,
-            "realtime_max_command_age_s",
-            0.5,
-            "realtime: a /rov/wrench stamped more than this before (or 0.05 s after) the system"
-            " clock is refused, and a held one that old is replaced by zero [s]",
-            check_positive,
-        )
+        self.command_gate = self._declare_command_gate()
         self.scenario = build("scenario_file", load_scenario_with_seed, path, seed)
         self.startup_topics = declare_value(
             self,
@@ -293,7 +303,6 @@ class SimulatorNode(Node):
         self._sources_matched = -1
         self._sources_ok = True
         self._unknown_since_ns: int | None = None
-        self._tau_wall_ns: int | None = None
 
         sim_qos = qos.to_rclpy(qos.qos_for(topics.SIM_GROUND_TRUTH))
         self._clock_pub = lean_publisher(
@@ -330,6 +339,34 @@ class SimulatorNode(Node):
             f"{self.time_mode}, {self.n_samples} samples at {self.rate_hz} Hz"
         )
 
+    # ------------------------------------------------------------------ command watchdog
+    def _declare_command_gate(self) -> CommandGate:
+        """The ``command_watchdog.*`` parameters (rov_msgs_py.command_watchdog) and the gate."""
+        values = declare_dataclass(self, "command_watchdog", CommandWatchdogParams)
+        params = build("command_watchdog", CommandWatchdogParams.from_dict, values)
+        log = self.get_logger()
+        return CommandGate(
+            params,
+            lambda text: log.warning(text, throttle_duration_sec=1.0),
+            log.info,
+        )
+
+    def _gate_arrival_ns(self) -> int:
+        """The watchdog's arrival clock: sim time of the sample in lockstep (missed deadlines
+        advance it), the steady clock in realtime."""
+        if self.time_mode == "lockstep":
+            return sample_time_ns(self.k, self.rate_hz)
+        return time.monotonic_ns()
+
+    def _take_command(self, t_ns: int, tau: np.ndarray) -> bool:
+        """Offer an accepted, clipped command to the watchdog; False if it was dropped."""
+        clock_ns = self.get_clock().now().nanoseconds if self.time_mode == "realtime" else None
+        if self.command_gate.offer(t_ns, tau, self._gate_arrival_ns(), clock_ns) is not None:
+            self.wrench_stale += 1
+            return False
+        self.tau = tau
+        return True
+
     def _refresh_health(self, now_s: float) -> None:
         """/diagnostics conditions and values from the run's counters (steady time now_s)."""
         h = self.health
@@ -342,6 +379,7 @@ class SimulatorNode(Node):
         h.set("deadline_missed", now_s - since < MISSED_DEADLINE_WARN_S)
         h.set("wrench_refused", bool(self.foreign_publishers))
         h.set("plant_failed", self.error is not None)
+        h.set("command_fallback", self._started and self.command_gate.mode != "command")
         h.values.update(
             {
                 "time mode": self.time_mode,
@@ -353,6 +391,7 @@ class SimulatorNode(Node):
                 "wrench refused": self.wrench_refused,
                 "wrench clipped": self.wrench_clipped,
                 "wrench stale": self.wrench_stale,
+                "command mode": self.command_gate.mode,
                 "foreign publishers": ", ".join(self.foreign_publishers),
             }
         )
@@ -466,6 +505,7 @@ class SimulatorNode(Node):
         self._started = True
         self._wall_t0 = time.monotonic()
         self._rt_start_ns = self.get_clock().now().nanoseconds
+        self.command_gate.start(self._gate_arrival_ns())
         if self.time_mode == "lockstep":
             self._emit(0)
 
@@ -531,26 +571,21 @@ class SimulatorNode(Node):
             return  # a foreign writer's message: ignored, the filter's stream keeps acting
         tau = self._clip(tau)
         if self.time_mode == "realtime":
-            if trusted:
-                age_ns = self.get_clock().now().nanoseconds - t_ns
-                self.commands_received += 1
-                if age_ns > self.scenario.timing.sample_period_s * 1e9:
-                    self.late_commands += 1
-                self.max_command_age_ns = max(self.max_command_age_ns, age_ns)
-                if age_ns > self.max_command_age_s * 1e9 or age_ns < -50_000_000:
-                    self.wrench_stale += 1
-                    self.get_logger().warning(
-                        f"/rov/wrench stamped {age_ns * 1e-9:+.3f} s before now refused",
-                        throttle_duration_sec=1.0,
-                    )
-                    return
-            self.tau = tau
-            self._tau_wall_ns = time.monotonic_ns()
+            age_ns = self.get_clock().now().nanoseconds - t_ns
+            self.commands_received += 1
+            if age_ns > self.scenario.timing.sample_period_s * 1e9:
+                self.late_commands += 1
+            self.max_command_age_ns = max(self.max_command_age_ns, age_ns)
+            self._take_command(t_ns, tau)  # stale or replayed: dropped (counted, logged)
             return
         if not self._waiting or t_ns != self._expected_stamp_ns():
-            return  # a late answer to a sample already advanced past, or a stray stamp
-        self.tau = tau
-        self._advance()
+            # A late answer to a sample already advanced past, or a stray stamp: the sample
+            # index is the command's age in lockstep, so it is never applied.
+            if self._started and t_ns < self._expected_stamp_ns():
+                self.wrench_stale += 1
+            return
+        if self._take_command(t_ns, tau):
+            self._advance()
 
     def _on_timer(self) -> None:
         if self.done:
@@ -590,9 +625,10 @@ class SimulatorNode(Node):
                 self.missed_deadlines += 1
                 self.get_logger().warning(
                     f"missed deadline at t = {sample_time_ns(self.k, self.rate_hz) * 1e-9:.4f} s:"
-                    " holding the previous wrench",
+                    " the previous wrench until command_watchdog.timeout_s, then the retreat",
                     throttle_duration_sec=1.0,
                 )
+                self.tau = self.command_gate.wrench(self._gate_arrival_ns())
                 self._advance()
             return
         self._realtime_tick()
@@ -603,15 +639,8 @@ class SimulatorNode(Node):
         elapsed_ns = int((time.monotonic() - self._wall_t0) * 1e9)
         start_ns = self._rt_start_ns
         steps = 0
-        if (
-            self._tau_wall_ns is not None
-            and time.monotonic_ns() - self._tau_wall_ns > self.max_command_age_s * 1e9
-        ):
-            self.get_logger().warning(
-                "no fresh /rov/wrench: thrusters held at zero", throttle_duration_sec=1.0
-            )
-            self.tau = np.zeros(6)
-            self._tau_wall_ns = None
+        # The last fresh command, or the retreat / hold once commands stopped.
+        self.tau = self.command_gate.wrench(self._gate_arrival_ns())
         step_ns = sample_time_ns(1, self.rate_hz)
         while self.k < self.n_samples and sample_time_ns(self.k, self.rate_hz) <= elapsed_ns:
             due_ns = sample_time_ns(self.k, self.rate_hz)
@@ -675,6 +704,7 @@ class SimulatorNode(Node):
             "wrench_clipped": self.wrench_clipped,
             "wrench_stale": self.wrench_stale,
             "foreign_wrench_publishers": list(self.foreign_publishers),
+            **self.command_gate.status(),
         }
 
     def _fail(self, text: str) -> None:
