@@ -17,20 +17,26 @@ It stands where the simulator and its sensors node stand in a simulated run: it 
 both stamped with the system clock at the instant of the measurement, and both published a
 random delay in [0, ``jitter_s``] after it (seeded with ``seed``), the way a real driver's
 processing and transport delay its messages. It subscribes to ``/rov/wrench`` (the filtered
-command, body frame, N and N m, stamped with the odometry stamp it answers) and here only counts
-and logs it: a real driver hands it to the thruster allocation, and applies zero thrust when no
-command arrived for its own command timeout.
+command, body frame, N and N m, stamped with the odometry stamp it answers) and passes every
+command through the last hop's command watchdog (``rov_msgs_py.command_watchdog``, the same one
+the simulator runs; parameters ``command_watchdog.*``): a command stamped more than
+``max_command_age_s`` before the system clock, or not after the last applied one, is dropped,
+never applied late; with no fresh command for ``timeout_s`` the thrusters get the retreat
+(``retreat_force_n`` along body -x, away from the structure, for ``retreat_duration_s``), then the
+hold. Every ``thruster_period_s`` the wrench to apply (``applied``) is taken from the watchdog;
+here it is only logged, a real driver hands it to the thruster allocation.
 
 The vehicle "motion" is a deterministic hold at ``position_m`` (level, heading 0, at rest): the
 IMU then reads the specific force [0, 0, -g] of a vehicle at rest in body FSD (REP-145, gravity
 included). A real driver fills the same messages from its sensors instead; everything else
 (frames, covariances, stamps, QoS) is what the control nodes expect and should be kept.
 
-Parameters (ROS parameters, validated at start; a bad value exits with status 2 and one line
-naming the parameter): ``odometry_rate_hz`` (15, in (0, 1000]), ``imu_rate_hz`` (100, in
-(0, 1000]), ``jitter_s`` (0, in [0, 0.1]), ``seed`` (1, integer >= 0), ``position_m``
-([-0.1, 0.0, 20.0]: N, E, D in map_ned, the paper's surge reference and start depth),
-``gravity_m_s2`` (9.82).
+Parameters (ROS parameters, validated at start; a bad value or an unknown name exits with
+status 2 and one line naming the parameter): ``odometry_rate_hz`` (15, in (0, 1000]),
+``imu_rate_hz`` (100, in (0, 1000]), ``jitter_s`` (0, in [0, 0.1]), ``seed`` (1, integer >= 0),
+``position_m`` ([-0.1, 0.0, 20.0]: N, E, D in map_ned, the paper's surge reference and start
+depth), ``gravity_m_s2`` (9.82), ``thruster_period_s`` (0.02), ``command_watchdog.*``
+(docs/interface.md, vehicle driver contract).
 """
 
 from __future__ import annotations
@@ -46,13 +52,18 @@ from typing import Any
 import numpy as np
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rov_msgs_py import conversions, frames, qos, topics
+from rov_msgs_py.command_watchdog import MODE_COMMAND, CommandWatchdog, CommandWatchdogParams
 from rov_msgs_py.node_parameters import (
     EXIT_CONFIG_ERROR,
+    build,
     check_int_at_least,
+    check_no_unknown_parameters,
     check_non_negative,
     check_positive,
+    declare_dataclass,
     declare_value,
 )
 from rov_msgs_py.node_runtime import node_options
@@ -129,6 +140,25 @@ class ExampleVehicleDriver(Node):
             "gravity for the IMU's specific force [m/s^2]",
             check_positive,
         )
+        thruster_period_s = declare_value(
+            self,
+            "thruster_period_s",
+            0.02,
+            "period of the thruster update: the wrench to apply, from the command watchdog [s]",
+            check_positive,
+        )
+        watchdog_params = build(
+            "command_watchdog",
+            CommandWatchdogParams.from_dict,
+            declare_dataclass(self, "command_watchdog", CommandWatchdogParams),
+        )
+        check_no_unknown_parameters(self)  # a typo in a params file is an error, not a default
+        # The last hop's watchdog: armed now, so a command stream that never starts counts as
+        # one that stopped.
+        self.watchdog = CommandWatchdog(watchdog_params)
+        self.watchdog.start(time.monotonic_ns())
+        self.applied = np.zeros(6)  # what the thrusters get (here: logged only)
+        self._mode = MODE_COMMAND
         self.rng = np.random.default_rng(seed)
         self.periods_ns = {"odometry": round(1e9 / odom_rate), "imu": round(1e9 / imu_rate)}
         self.odom_pub = self.create_publisher(
@@ -144,7 +174,11 @@ class ExampleVehicleDriver(Node):
             qos.to_rclpy(qos.qos_for(topics.ROV_WRENCH)),
         )
         self.wrench_count = 0
+        self.dropped = 0
         self.counts = {"odometry": 0, "imu": 0}
+        self.create_timer(
+            thruster_period_s, self._thruster_update, clock=Clock(clock_type=ClockType.STEADY_TIME)
+        )
         # Publishing runs on its own thread (rclpy publishers may be used from any thread), so
         # that the IMU's 1 ms ticks do not wait behind the executor's callbacks.
         self._stop = threading.Event()
@@ -232,8 +266,8 @@ class ExampleVehicleDriver(Node):
 
     # ------------------------------------------------------------------ the command
     def _on_wrench(self, msg: WrenchStamped) -> None:
-        # A real driver: check the stamp (not older than its command timeout), then allocate
-        # the body wrench to the thrusters. Here: count it and log it once a second.
+        # Every command goes through the watchdog: its age against the system clock (the
+        # stamp is the sample time t_k it answers), never applied twice or out of order.
         if not conversions.is_finite_message(msg):
             self.get_logger().warning(
                 "wrench: non-finite message ignored", throttle_duration_sec=1.0
@@ -244,6 +278,14 @@ class ExampleVehicleDriver(Node):
         except ValueError as exc:  # a wrong frame: never apply a command in an unknown frame
             self.get_logger().warning(f"wrench: {exc}", throttle_duration_sec=1.0)
             return
+        reason = self.watchdog.offer(stamp_ns, tau, time.monotonic_ns(), self._now_ns())
+        if reason is not None:
+            self.dropped += 1
+            self.get_logger().warning(
+                f"wrench stamped {stamp_ns} ns dropped ({reason}): never applied late",
+                throttle_duration_sec=1.0,
+            )
+            return
         self.wrench_count += 1
         self.get_logger().info(
             f"wrench stamped {stamp_ns} ns: surge {tau[0]:.2f} N, heave {tau[2]:.2f} N "
@@ -251,6 +293,21 @@ class ExampleVehicleDriver(Node):
             f"{self.counts['imu']} imu)",
             throttle_duration_sec=1.0,
         )
+
+    def _thruster_update(self) -> None:
+        """The wrench for the thruster allocation now: the last fresh command, or the retreat
+        and then the hold once the commands stopped (one log line per transition)."""
+        self.applied = self.watchdog.wrench(time.monotonic_ns())
+        mode = self.watchdog.mode
+        if mode != self._mode:
+            if mode == MODE_COMMAND:
+                self.get_logger().info("fresh /rov/wrench again: commands applied")
+            else:
+                self.get_logger().warning(
+                    f"no fresh /rov/wrench: {mode}, surge {self.applied[0]:.0f} N (away from "
+                    "the structure)"
+                )
+            self._mode = mode
 
     def close(self) -> None:
         """Stop the publishing thread before the node is destroyed."""

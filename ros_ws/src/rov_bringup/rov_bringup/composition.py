@@ -162,9 +162,12 @@ def run_composed(
     executor_kind: str = "events",
     cpu_report: Path | None = None,
     namespace: str = "",
+    restore_signals: bool = True,
 ) -> int:
     """Build the nodes on one context and one executor, spin until the simulator is done (or a
-    stop signal); return the exit code (the simulator's, 2 on a configuration error)."""
+    stop signal); return the exit code (the simulator's, 2 on a configuration error).
+    ``restore_signals`` as for ``node_runtime.run_node``: the process's own entry point keeps
+    its stop handling to the end and exits through ``node_runtime.exit_process``."""
     import rclpy
     from rclpy.executors import ExternalShutdownException
     from rclpy.signals import SignalHandlerOptions
@@ -228,7 +231,8 @@ def run_composed(
         if cpu_report is not None:
             _write_cpu_report(cpu_report, clock)
         watchdog.finished()
-        stop.restore()
+        if restore_signals:
+            stop.restore()
     return code
 
 
@@ -271,8 +275,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"{node_runtime.EXECUTOR_ENV} = {kind!r}: must be one of {node_runtime.EXECUTORS}"
         )
     topics.validate_namespace(args.namespace)
-    return run_composed(nodes, kind, args.cpu_report, args.namespace)
+    return run_composed(nodes, kind, args.cpu_report, args.namespace, restore_signals=False)
 
 
 if __name__ == "__main__":
-    sys.exit(cli.run(main, prog="composition"))
+    # Without the interpreter's finalization, as a node process (node_runtime.exit_process).
+    node_runtime.exit_process(cli.run(main, prog="composition"))

@@ -32,7 +32,6 @@ Each degraded mode logs one line per transition, not per sample.
 from __future__ import annotations
 
 import math
-import sys
 import time
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -59,7 +58,7 @@ from rov_msgs_py.node_parameters import (
     declare_tree,
     declare_value,
 )
-from rov_msgs_py.node_runtime import node_options, run_node
+from rov_msgs_py.node_runtime import node_main, node_options
 from rov_msgs_py.runtime_params import RuntimeParameters
 from rov_msgs_py.sample_sync import (
     REJECT_DUPLICATE,
@@ -522,7 +521,7 @@ class CbfSafetyFilterNode(Node):
 
 
 def main(args: Sequence[str] | None = None) -> None:
-    sys.exit(run_node(CbfSafetyFilterNode, args, NODE_NAME))
+    node_main(CbfSafetyFilterNode, args, NODE_NAME)
 
 
 if __name__ == "__main__":

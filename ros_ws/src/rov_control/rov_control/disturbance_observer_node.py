@@ -23,7 +23,6 @@ Parameters: ``control.observer.*``, ``control.surge_model.*``, ``environment.gra
 
 from __future__ import annotations
 
-import sys
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -47,7 +46,7 @@ from rov_msgs_py.node_parameters import (
     declare_tree,
     declare_value,
 )
-from rov_msgs_py.node_runtime import node_options, run_node
+from rov_msgs_py.node_runtime import node_main, node_options
 from rov_msgs_py.runtime_params import RuntimeParameters
 from rov_msgs_py.sample_sync import StampSynchronizer, SyncedSample, sample_time_s
 from sensor_msgs.msg import Imu
@@ -257,7 +256,7 @@ class DisturbanceObserverNode(Node):
 
 
 def main(args: Sequence[str] | None = None) -> None:
-    sys.exit(run_node(DisturbanceObserverNode, args, NODE_NAME))
+    node_main(DisturbanceObserverNode, args, NODE_NAME)
 
 
 if __name__ == "__main__":

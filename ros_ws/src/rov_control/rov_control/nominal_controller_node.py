@@ -18,7 +18,6 @@ Parameters: ``control.mode``, ``control.thrust_limits``, ``control.nominal.*``,
 
 from __future__ import annotations
 
-import sys
 import time
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -38,7 +37,7 @@ from rov_msgs_py.node_parameters import (
     declare_sync_timeout,
     declare_tree,
 )
-from rov_msgs_py.node_runtime import node_options, run_node
+from rov_msgs_py.node_runtime import node_main, node_options
 from rov_msgs_py.runtime_params import RuntimeParameters
 from rov_msgs_py.sample_sync import StampSynchronizer, SyncedSample
 from trajectory_msgs.msg import MultiDOFJointTrajectory
@@ -183,7 +182,7 @@ class NominalControllerNode(Node):
 
 
 def main(args: Sequence[str] | None = None) -> None:
-    sys.exit(run_node(NominalControllerNode, args, NODE_NAME))
+    node_main(NominalControllerNode, args, NODE_NAME)
 
 
 if __name__ == "__main__":

@@ -15,7 +15,6 @@ Parameters: ``reference.*`` exactly as the scenario's ``reference`` section.
 
 from __future__ import annotations
 
-import sys
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -33,7 +32,7 @@ from rov_msgs_py.node_parameters import (
     declare_stamp_checks,
     declare_sync_timeout,
 )
-from rov_msgs_py.node_runtime import node_options, run_node
+from rov_msgs_py.node_runtime import node_main, node_options
 from rov_msgs_py.runtime_params import RuntimeParameters
 from rov_msgs_py.sample_sync import StampSynchronizer
 
@@ -111,7 +110,7 @@ class ReferenceSourceNode(Node):
 
 
 def main(args: Sequence[str] | None = None) -> None:
-    sys.exit(run_node(ReferenceSourceNode, args, NODE_NAME))
+    node_main(ReferenceSourceNode, args, NODE_NAME)
 
 
 if __name__ == "__main__":

@@ -142,14 +142,14 @@ class CommandWatchdog:
 
     def judge(self, stamp_ns: int, clock_ns: int | None) -> str | None:
         """Why a command stamped ``stamp_ns`` would be dropped now, or None if it is fresh."""
-        if self._last_stamp_ns is not None and stamp_ns <= self._last_stamp_ns:
-            return DROP_REPLAYED
         if clock_ns is not None:
             age_ns = int(clock_ns) - int(stamp_ns)
             if age_ns > round(self.params.max_command_age_s * 1e9):
                 return DROP_STALE
             if -age_ns > round(self.params.future_tolerance_s * 1e9):
                 return DROP_FUTURE
+        if self._last_stamp_ns is not None and stamp_ns <= self._last_stamp_ns:
+            return DROP_REPLAYED
         return None
 
     def offer(

@@ -6,7 +6,7 @@ import signal
 import sys
 import threading
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import Any, NoReturn
 
 from .node_parameters import EXIT_CONFIG_ERROR, check_no_unknown_parameters
 from .shutdown_watchdog import Heartbeat, ShutdownWatchdog
@@ -251,15 +251,25 @@ def _spin_step(executor: Any, timeout_s: float, errors: ExecutorErrorBudget) -> 
 
 
 def run_node(
-    node_factory: Callable[[], Any], args: Sequence[str] | None = None, name: str = "node"
+    node_factory: Callable[[], Any],
+    args: Sequence[str] | None = None,
+    name: str = "node",
+    *,
+    restore_signals: bool = True,
 ) -> int:
     """Init rclpy, build the node, spin until it is done or interrupted; return the exit code.
 
     The executor is :func:`make_executor`'s (``$ROV_EXECUTOR``). A :class:`ConfigError` (or
-    ValueError) raised while the node is built is logged as an error
-    naming the parameter and gives exit code 2. A node ends the spin by completing its
+    ValueError) raised while the node is built, a params file or ``-p`` value that is not YAML
+    (:func:`params_file_problem`) and a parameter override nothing declared give one line on
+    stderr naming the parameter and exit code 2. A node ends the spin by completing its
     ``done_future`` (an ``rclpy.task.Future``) and chooses its code with ``exit_code`` (default
     0); without one it spins until shutdown (SIGINT / SIGTERM).
+
+    ``restore_signals``: put the previous SIGINT / SIGTERM handlers back at the end (a caller
+    whose process goes on, a test). A node process passes False through :func:`node_main`: its
+    stop handler stays until the process is gone, so a repeated stop signal during the teardown
+    changes nothing (see :func:`exit_process`).
     """
     import rclpy
     from rclpy.executors import ExternalShutdownException
@@ -311,8 +321,44 @@ def run_node(
         watchdog.begin()
         close_nodes([node] if node is not None else [])
         watchdog.finished()
-        stop.restore()
+        if restore_signals:
+            stop.restore()
     return code
+
+
+def exit_process(code: int) -> NoReturn:
+    """End this process now with ``code``: run the atexit handlers (rclpy's logging shutdown
+    among them), flush stdout and stderr, then ``os._exit``, without the interpreter's
+    finalization.
+
+    Why (issue 18, the stop): the finalization's last full garbage collection over every
+    module's objects (numpy, scipy, numba, rclpy: 60 000 - 100 000 objects per node) took about
+    0.3 s per node on an idle core, and more than 2 s with six node processes finalizing at once
+    on two loaded cores (a backtrace taken 1 s after the teardown showed the main thread in
+    ``gc_collect_main`` under ``finalize_modules``). The launcher re-sends SIGINT every 2 s to a
+    process still alive (rov_bringup.processes.SIGINT_REPEAT_S), and with the stop handler
+    already restored to Python's default the repeat raised KeyboardInterrupt inside the
+    finalization: the node "exited with code -2" after a clean teardown. The teardown itself
+    (nodes destroyed, rclpy shut down) is complete before this is called; nothing of a node
+    needs the finalization (the recorder, which writes the bag, ends on its own path)."""
+    import atexit
+    import os
+
+    try:
+        atexit._run_exitfuncs()
+    finally:
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):
+                pass
+        os._exit(code)
+
+
+def node_main(node_factory: Callable[[], Any], args: Sequence[str] | None, name: str) -> NoReturn:
+    """The entry point of a node process: :func:`run_node` with the stop handler kept to the
+    end, then :func:`exit_process` with its code."""
+    exit_process(run_node(node_factory, args, name, restore_signals=False))
 
 
 def _one_line(text: str) -> str:

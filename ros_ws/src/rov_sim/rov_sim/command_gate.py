@@ -31,11 +31,14 @@ Log = Callable[[str], None]
 class CommandGate:
     """Judges each command, tells the node what to apply, logs each fallback transition."""
 
-    def __init__(self, params: CommandWatchdogParams, warn: Log, info: Log) -> None:
+    def __init__(self, params: CommandWatchdogParams, warn: Log, info: Log, drop: Log) -> None:
+        """``warn`` / ``info``: one line per fallback transition; ``drop``: a dropped command
+        (the node throttles it, a backlog can be many)."""
         self.watchdog = CommandWatchdog(params)
         self.params = params
         self._warn = warn
         self._info = info
+        self._drop = drop
         self._mode = MODE_COMMAND
         self.last_drop: str | None = None
 
@@ -65,7 +68,7 @@ class CommandGate:
             detail = f"stamped {stamp_ns} ns, not after the last applied {last} ns"
         else:
             detail = f"stamped {stamp_ns} ns"
-        self._warn(f"/rov/wrench dropped ({reason}: {detail}); never applied late")
+        self._drop(f"/rov/wrench dropped ({reason}: {detail}); never applied late")
         return reason
 
     def wrench(self, arrival_ns: int) -> NDArray[np.float64]:

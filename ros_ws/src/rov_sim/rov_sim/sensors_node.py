@@ -18,7 +18,6 @@ Parameters: ``scenario_file`` (its ``sensors``, ``environment`` and ``seed``), `
 
 from __future__ import annotations
 
-import sys
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -42,7 +41,7 @@ from rov_msgs_py.node_parameters import (
     check_string,
     declare_value,
 )
-from rov_msgs_py.node_runtime import node_options, run_node
+from rov_msgs_py.node_runtime import node_main, node_options
 from rov_msgs_py.runtime_params import RuntimeParameters
 from rov_msgs_py.sample_sync import StampSynchronizer, SyncedSample, sample_time_s
 from sensor_msgs.msg import Imu
@@ -217,7 +216,7 @@ class SensorsNode(Node):
 
 
 def main(args: Sequence[str] | None = None) -> None:
-    sys.exit(run_node(SensorsNode, args, NODE_NAME))
+    node_main(SensorsNode, args, NODE_NAME)
 
 
 if __name__ == "__main__":

@@ -66,7 +66,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import sys
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -95,7 +94,7 @@ from rov_msgs_py.node_parameters import (
     declare_dataclass,
     declare_value,
 )
-from rov_msgs_py.node_runtime import node_options, run_node
+from rov_msgs_py.node_runtime import node_main, node_options
 from rov_msgs_py.runtime_params import RuntimeParameters
 from rov_msgs_py.stamps import sample_count, sample_time_ns
 from rov_msgs_py.wiring import WiringOptions, startup_entries
@@ -347,8 +346,9 @@ class SimulatorNode(Node):
         log = self.get_logger()
         return CommandGate(
             params,
+            lambda text: log.warning(text),
+            lambda text: log.info(text),
             lambda text: log.warning(text, throttle_duration_sec=1.0),
-            log.info,
         )
 
     def _gate_arrival_ns(self) -> int:
@@ -752,7 +752,7 @@ def _raise(text: str) -> Any:
 
 
 def main(args: Sequence[str] | None = None) -> None:
-    sys.exit(run_node(SimulatorNode, args, NODE_NAME))
+    node_main(SimulatorNode, args, NODE_NAME)
 
 
 if __name__ == "__main__":

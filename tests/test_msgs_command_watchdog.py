@@ -1,0 +1,80 @@
+"""rov_msgs_py.command_watchdog: the last hop's rules, on injected clocks (no ROS)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from rov_msgs_py.command_watchdog import (
+    DROP_FUTURE,
+    DROP_REPLAYED,
+    DROP_STALE,
+    MODE_COMMAND,
+    MODE_HOLD,
+    MODE_RETREAT,
+    CommandWatchdog,
+    CommandWatchdogParams,
+    fallback_wrench,
+)
+
+S = 1_000_000_000
+TOWARD = np.array([80.0, 1.0, 2.0, 0.1, 0.2, 0.3])  # a command pushing toward the pile
+
+
+def test_fresh_command_then_retreat_then_hold() -> None:
+    """The last command while younger than timeout_s, then retreat_force_n along -x for
+    retreat_duration_s, then hold_force_n along -x; a fresh command ends the fallback."""
+    p = CommandWatchdogParams(hold_force_n=20.0)
+    w = CommandWatchdog(p)
+    assert w.offer(10 * S, TOWARD, arrival_ns=100 * S) is None
+    np.testing.assert_array_equal(w.wrench(100 * S + S // 2), TOWARD)  # 0.5 s: still fresh
+    assert w.mode == MODE_COMMAND
+    retreat = w.wrench(100 * S + S // 2 + 1)
+    np.testing.assert_array_equal(retreat, [-200.0, 0, 0, 0, 0, 0])
+    assert w.mode == MODE_RETREAT and w.retreats == 1
+    np.testing.assert_array_equal(w.wrench(103 * S + S // 2 - 1), retreat)  # 3 s of retreat
+    np.testing.assert_array_equal(w.wrench(103 * S + S // 2), [-20.0, 0, 0, 0, 0, 0])
+    assert w.mode == MODE_HOLD
+    np.testing.assert_array_equal(w.wrench(1000 * S), [-20.0, 0, 0, 0, 0, 0])  # hold lasts
+    assert w.offer(11 * S, TOWARD * 0.5, arrival_ns=1000 * S) is None
+    np.testing.assert_array_equal(w.wrench(1000 * S), TOWARD * 0.5)
+    assert w.mode == MODE_COMMAND and w.retreats == 1
+
+
+def test_the_default_hold_is_zero_and_the_retreat_is_away_from_the_structure() -> None:
+    p = CommandWatchdogParams()
+    assert p.hold_force_n == 0.0 and p.retreat_force_n > 0.0
+    tau = fallback_wrench(p.retreat_force_n)
+    assert tau[0] < 0.0 and np.all(tau[1:] == 0.0)  # body -x: away from the pile
+
+
+def test_stale_future_and_replayed_commands_are_dropped_never_applied() -> None:
+    w = CommandWatchdog()
+    clock = 50 * S
+    assert w.offer(clock - S // 10, TOWARD, arrival_ns=0, clock_ns=clock) is None
+    assert w.offer(clock - S, -TOWARD, arrival_ns=1, clock_ns=clock) == DROP_STALE
+    assert w.offer(clock + S // 5, -TOWARD, arrival_ns=1, clock_ns=clock) == DROP_FUTURE
+    assert w.offer(clock - S // 10, -TOWARD, arrival_ns=1, clock_ns=clock) == DROP_REPLAYED
+    assert w.offer(clock - S // 5, -TOWARD, arrival_ns=1, clock_ns=clock) == DROP_REPLAYED
+    np.testing.assert_array_equal(w.wrench(2), TOWARD)
+    assert w.dropped == {DROP_STALE: 1, DROP_FUTURE: 1, DROP_REPLAYED: 2}
+    # Lockstep: no clock, only the order.
+    assert w.offer(clock, TOWARD, arrival_ns=3) is None
+
+
+def test_a_stream_that_never_starts_is_a_stream_that_stopped() -> None:
+    w = CommandWatchdog()
+    np.testing.assert_array_equal(w.wrench(5 * S), np.zeros(6))  # not armed: idle
+    w.start(5 * S)
+    np.testing.assert_array_equal(w.wrench(5 * S + S // 2), np.zeros(6))
+    assert w.wrench(5 * S + S)[0] == -200.0 and w.mode == MODE_RETREAT
+
+
+def test_parameters_validated_like_every_section() -> None:
+    with pytest.raises(ValueError, match=r"command_watchdog.hold_force_n = 300.0: must be <="):
+        CommandWatchdogParams(hold_force_n=300.0)
+    with pytest.raises(ValueError, match=r"command_watchdog.timeout_s = 0.0: must be"):
+        CommandWatchdogParams.from_dict({"timeout_s": 0.0})
+    with pytest.raises(ValueError, match="unknown key"):
+        CommandWatchdogParams.from_dict({"timeout": 1.0})
+    with pytest.raises(ValueError, match="finite"):
+        CommandWatchdog().offer(0, np.array([np.nan] * 6), 0)
