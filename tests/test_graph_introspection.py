@@ -168,15 +168,25 @@ def _same(a: Any, b: Any) -> bool:
 def test_describe_shows_ranges_units_and_read_only(graph: Graph) -> None:
     graph.add(_node_class("cbf_safety_filter"))
     client = graph.params("cbf_safety_filter")
-    names = ["control.cbf.t1_s", "control.cbf.gamma_min", "control.mode", "control.thrust_limits"]
+    names = [
+        "control.cbf.t1_s",
+        "control.cbf.delta_1_m",
+        "control.cbf.gamma_min",
+        "control.mode",
+        "control.thrust_limits",
+    ]
     d = {x.name: x for x in wait(client.describe_parameters(names)).descriptors}
-    t1 = d["control.cbf.t1_s"]
-    assert not t1.read_only
-    assert "[s]" in t1.description and "settable at run time" in t1.description
+    t1 = d["control.cbf.t1_s"]  # envelope, frozen at run time
+    assert t1.read_only
+    assert "[s]" in t1.description and "safety envelope, frozen at run time" in t1.description
     assert [(r.from_value, r.to_value) for r in t1.floating_point_range] == [(0.0, math.inf)]
     assert t1.additional_constraints == "> 0"
+    d1 = d["control.cbf.delta_1_m"]  # envelope, only lower
+    assert not d1.read_only and "only to a lower value" in d1.description
+    assert [(r.from_value, r.to_value) for r in d1.floating_point_range] == [(-math.inf, 0.0)]
     gmin = d["control.cbf.gamma_min"]
     assert not gmin.read_only and "NaN = unset" in gmin.additional_constraints
+    assert "only to a higher value" in gmin.description
     assert list(gmin.floating_point_range) == []  # NaN ("unset") is in no range
     mode = d["control.mode"]
     assert mode.read_only and "read-only: fixed at start-up because" in mode.description
@@ -198,33 +208,34 @@ def _result(graph: Graph, remote: str, params: list[Parameter]) -> Any:
 
 def test_set_runtime_parameters_validated_and_refused(graph: Graph) -> None:
     node = graph.add(_node_class("cbf_safety_filter"))
-    ok = _result(graph, "cbf_safety_filter", [Parameter("control.cbf.k2", value=30.0)])
+    ok = _result(graph, "cbf_safety_filter", [Parameter("control.cbf.delta_1_m", value=-0.09)])
     assert ok.successful, ok.reason
-    # Below the descriptor's range: rclpy's own range check names it.
-    low = _result(graph, "cbf_safety_filter", [Parameter("control.cbf.t1_s", value=-1.0)])
-    assert not low.successful and "Min: 0.0" in low.reason and "control.cbf.t1_s" in low.reason
+    # Above the descriptor's range: rclpy's own range check names it.
+    high = _result(graph, "cbf_safety_filter", [Parameter("control.cbf.delta_1_m", value=1.0)])
+    assert not high.successful and "Max: 0.0" in high.reason
+    assert "control.cbf.delta_1_m" in high.reason
     # The open end point passes the closed descriptor range; the section's rule refuses it.
-    zero = _result(graph, "cbf_safety_filter", [Parameter("control.cbf.t1_s", value=0.0)])
+    zero = _result(graph, "cbf_safety_filter", [Parameter("control.cbf.delta_1_m", value=0.0)])
     assert not zero.successful
-    assert zero.reason == "control.cbf.t1_s = 0.0: must be a finite number > 0"
+    assert zero.reason == "control.cbf.delta_1_m = 0.0: must be a finite number < 0"
     # Cross-field rule, the same as at start-up.
     cross = _result(graph, "cbf_safety_filter", [Parameter("control.cbf.delta_2_m", value=-0.05)])
     assert not cross.successful
-    assert cross.reason == "control.cbf.delta_2_m = -0.05: must be < control.cbf.delta_1_m = -0.08"
+    assert cross.reason == "control.cbf.delta_2_m = -0.05: must be < control.cbf.delta_1_m = -0.09"
     fixed = _result(graph, "cbf_safety_filter", [Parameter("control.mode", value="nominal")])
     assert not fixed.successful and "read-only" in fixed.reason
     sim = _result(graph, "cbf_safety_filter", [Parameter("use_sim_time", value=True)])
     assert not sim.successful and sim.reason.startswith("use_sim_time: read-only at run time")
     values = _dump(graph, "cbf_safety_filter")
-    assert values["control.cbf.k2"] == 30.0 and values["control.cbf.t1_s"] == 0.01
+    assert values["control.cbf.delta_1_m"] == -0.09 and values["control.cbf.t1_s"] == 0.01
     assert values["control.cbf.delta_2_m"] == -0.15 and values["use_sim_time"] is False
-    assert node.runtime.changed == {"control.cbf.k2": 30.0}
-    # A gamma clamp set to a number and back to NaN (unset).
-    on = _result(graph, "cbf_safety_filter", [Parameter("control.cbf.gamma_max", value=2.0)])
+    assert node.runtime.changed == {"control.cbf.delta_1_m": -0.09}
+    # A gamma clamp: a lower clamp set (tighter than none) and back to NaN (none: looser).
+    on = _result(graph, "cbf_safety_filter", [Parameter("control.cbf.gamma_min", value=-2.0)])
     assert on.successful, on.reason
-    off = _result(graph, "cbf_safety_filter", [Parameter("control.cbf.gamma_max", value=math.nan)])
-    assert off.successful, off.reason
-    assert node.runtime.changed["control.cbf.gamma_max"] is None
+    off = _result(graph, "cbf_safety_filter", [Parameter("control.cbf.gamma_min", value=math.nan)])
+    assert not off.successful and "only tighten the safety envelope" in off.reason
+    assert node.runtime.changed["control.cbf.gamma_min"] == -2.0
 
 
 def test_runtime_thrust_limit_takes_effect_at_the_next_sample(graph: Graph) -> None:
@@ -270,16 +281,16 @@ def test_runtime_thrust_limit_takes_effect_at_the_next_sample(graph: Graph) -> N
     assert wait_for(lambda: graph.client.count_subscribers(topics.ROV_WRENCH) > 0, 5.0)
     time.sleep(0.3)  # the filter's /rov/wrench writer matches our reader
     assert sample() == 300.0
-    limit = Parameter("control.thrust_limits", value=[100.0] * 6)
+    limit = Parameter("control.thrust_limits", value=[250.0, 500.0, 500.0, 100.0, 100.0, 100.0])
     res = _result(graph, "cbf_safety_filter", [limit])
     assert res.successful, res.reason
-    assert sample() == 100.0
+    assert sample() == 250.0
     bad = _result(graph, "cbf_safety_filter", [Parameter("control.thrust_limits", value=[1.0] * 5)])
     assert not bad.successful and "a list of 6 numbers" in bad.reason
-    assert sample() == 100.0
+    assert sample() == 250.0
 
 
-def test_controller_and_observer_gains_settable(graph: Graph) -> None:
+def test_controller_gains_settable_observer_gains_frozen(graph: Graph) -> None:
     """Each control node validates its own runtime parameters; the rebuilt parameters wait for
     the next sample (none here, so the live ones are unchanged)."""
     ctrl = graph.add(_node_class("nominal_controller"))
@@ -289,9 +300,11 @@ def test_controller_and_observer_gains_settable(graph: Graph) -> None:
     assert ctrl.runtime._pending.nominal.kp == 12.0 and ctrl.control.nominal.kp == 10.0
     bad = _result(graph, "nominal_controller", [Parameter("control.nominal.kd", value=-1.0)])
     assert not bad.successful and "control.nominal.kd" in bad.reason
+    # The observer's gains are part of the safety envelope (the filter's error bound rests on
+    # them): frozen at run time.
     res = _result(graph, "disturbance_observer", [Parameter("control.observer.a_per_s", value=5.0)])
-    assert res.successful, res.reason
-    assert obs.runtime._pending.observer.a_per_s == 5.0
+    assert not res.successful and "read-only" in res.reason
+    assert obs.runtime._pending is None
     fixed = _result(
         graph, "disturbance_observer", [Parameter("control.observer.input", value="nominal")]
     )
@@ -445,3 +458,88 @@ def test_launcher_params_file_with_null_optional_loads(graph: Graph, tmp_path: P
     )
     assert math.isnan(node.get_parameter("control.cbf.gamma_min").value)
     assert node.control.cbf.gamma_min is None and node.control.cbf.gamma_max == 2.0
+
+
+def test_envelope_may_only_tighten_at_run_time(graph: Graph) -> None:
+    """issue 18, item 3: a run-time set of an envelope parameter is refused, with the reason,
+    unless it tightens the envelope relative to the value in force; the cross-field rules of
+    the scenario loader apply as well (the surge limit above the disturbance bound)."""
+    node = graph.add(_node_class("cbf_safety_filter"))
+
+    def set_(name: str, value: Any) -> Any:
+        return _result(graph, "cbf_safety_filter", [Parameter(name, value=value)])
+
+    loose = set_("control.cbf.delta_1_m", -0.01)  # toward the structure
+    assert not loose.successful
+    assert loose.reason.startswith("control.cbf.delta_1_m = -0.01: a run-time change may only")
+    assert "must be <= -0.08, the value in force" in loose.reason
+    assert set_("control.cbf.delta_1_m", -0.09).successful
+    again = set_("control.cbf.delta_1_m", -0.085)  # looser than the value now in force
+    assert not again.successful and "must be <= -0.09" in again.reason
+    assert not set_("control.cbf.delta_2_m", -0.2).successful  # a wider band
+    assert set_("control.cbf.delta_2_m", -0.14).successful
+    huge = set_("control.thrust_limits", [1e9, 500.0, 500.0, 100.0, 100.0, 100.0])
+    assert not huge.successful and "element 0 must be <= 500" in huge.reason
+    weak = set_("control.thrust_limits", [120.0, 500.0, 500.0, 100.0, 100.0, 100.0])
+    assert not weak.successful
+    assert "must be > control.surge_disturbance_bound_n = 200 N" in weak.reason
+    assert set_("control.thrust_limits", [400.0, 500.0, 500.0, 100.0, 100.0, 100.0]).successful
+    assert not set_("control.thrust_limits", [450.0, 500.0, 500.0, 100.0, 100.0, 100.0]).successful
+    for name, value in (("control.cbf.k3", 0.0), ("control.cbf.t1_s", 1e9)):
+        frozen = set_(name, value)
+        assert not frozen.successful and "read-only" in frozen.reason, name
+    assert not set_("control.cbf.gamma_max", 2.0).successful  # a clamp where none was: looser
+    assert not set_("control.surge_disturbance_bound_n", 100.0).successful
+    assert node.runtime.changed == {
+        "control.cbf.delta_1_m": -0.09,
+        "control.cbf.delta_2_m": -0.14,
+        "control.thrust_limits": (400.0, 500.0, 500.0, 100.0, 100.0, 100.0),
+    }
+    values = _dump(graph, "cbf_safety_filter")
+    assert values["control.cbf.delta_1_m"] == -0.09 and values["control.cbf.k3"] == 100.0
+
+
+def test_vehicle_mode_refuses_every_envelope_set(graph: Graph) -> None:
+    """lock_envelope (the vehicle mode): no envelope parameter is settable at run time, a
+    tightening included; other run-time parameters still are."""
+    locked = [Parameter("lock_envelope", value=True)]
+    graph.add(_node_class("cbf_safety_filter"), parameter_overrides=locked)
+    graph.add(_node_class("nominal_controller"), parameter_overrides=locked)
+    tight = _result(graph, "cbf_safety_filter", [Parameter("control.cbf.delta_1_m", value=-0.09)])
+    assert not tight.successful and "read-only" in tight.reason
+    (d1,) = wait(
+        graph.params("cbf_safety_filter").describe_parameters(["control.cbf.delta_1_m"])
+    ).descriptors
+    assert d1.read_only and "vehicle mode, lock_envelope = true" in d1.description
+    limits = Parameter("control.thrust_limits", value=[400.0, 500.0, 500.0, 100.0, 100.0, 100.0])
+    assert not _result(graph, "nominal_controller", [limits]).successful
+    gain = _result(graph, "nominal_controller", [Parameter("control.nominal.kp", value=12.0)])
+    assert gain.successful, gain.reason
+    off = _result(graph, "cbf_safety_filter", [Parameter("lock_envelope", value=False)])
+    assert not off.successful and "read-only" in off.reason
+
+
+def test_an_integer_for_a_double_stays_a_double(graph: Graph) -> None:
+    """``-p control.cbf.k1:=1`` and a run-time set of an integer: the parameter keeps its
+    double type (ros2 param get shows 1.0), the value is the same number."""
+    graph.add(
+        _node_class("cbf_safety_filter"),
+        cli_args=["--ros-args", "-p", "control.cbf.k1:=1", "-p", "odometry_timeout_s:=1"],
+    )
+    ctrl = graph.add(_node_class("nominal_controller"))
+    client = graph.params("cbf_safety_filter")
+    k1, timeout = wait(client.get_parameters(["control.cbf.k1", "odometry_timeout_s"])).values
+    assert k1.type == ParameterType.PARAMETER_DOUBLE and k1.double_value == 1.0
+    assert timeout.type == ParameterType.PARAMETER_DOUBLE and timeout.double_value == 1.0
+    # An integer list for a list of doubles (a tighter surge limit).
+    limits = Parameter("control.thrust_limits", value=[400, 500, 500, 100, 100, 100])
+    edge = _result(graph, "cbf_safety_filter", [limits])
+    assert edge.successful, edge.reason
+    (value,) = wait(client.get_parameters(["control.thrust_limits"])).values
+    assert value.type == ParameterType.PARAMETER_DOUBLE_ARRAY
+    assert list(value.double_array_value) == [400.0, 500.0, 500.0, 100.0, 100.0, 100.0]
+    res = _result(graph, "nominal_controller", [Parameter("control.nominal.kp", value=12)])
+    assert res.successful, res.reason
+    assert ctrl.runtime._pending.nominal.kp == 12.0
+    (kp,) = wait(graph.params("nominal_controller").get_parameters(["control.nominal.kp"])).values
+    assert kp.type == ParameterType.PARAMETER_DOUBLE
