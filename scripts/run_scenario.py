@@ -48,6 +48,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         help="run the six nodes besides the recorder in ONE process on one EventsExecutor"
         " (default: one process per node, for realtime and fault isolation)",
     )
+    p.add_argument(
+        "--vehicle-mode",
+        action="store_true",
+        help="lock_envelope on every node: no run-time set of a safety-envelope parameter (band"
+        " edges, thrust limits, decay rates, gains, error bounds), tightenings included; without"
+        " DDS security any process on the domain can call the parameter services",
+    )
     p.add_argument("--no-figures", action="store_true", help="skip the PNGs")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     args = p.parse_args(argv)
@@ -84,6 +91,7 @@ def main(argv: list[str] | None = None) -> int:
             progress=not args.quiet,
             namespace=args.namespace,
             compose=args.compose,
+            vehicle_mode=args.vehicle_mode,
         )
     except (ValueError, FileExistsError, FileNotFoundError) as exc:  # a user error: one line
         print(f"run_scenario: {cli.one_line(exc)}", file=sys.stderr)

@@ -27,6 +27,18 @@ def test_params_document_is_rcl_form_with_homogeneous_lists() -> None:
     assert params["x"] == [1, 2] and all(isinstance(v, int) for v in params["x"])
 
 
+def test_vehicle_mode_locks_the_envelope_of_every_node(tmp_path: Path) -> None:
+    """run_scenario.py --vehicle-mode: lock_envelope on every node's params file (every node
+    declares it through RuntimeParameters, so it is an unknown parameter nowhere:
+    test_graph_introspection dumps and reloads each node's parameters)."""
+    scenario, path = params_files.prepare_scenario(PAPER, tmp_path, duration_s=3.0)
+    p = params_files.node_parameters(scenario, path, "lockstep", tmp_path / "bag")
+    assert not any("lock_envelope" in v for v in p.values())
+    params_files.lock_envelope(p)
+    assert set(p) == set(wiring.GRAPH_NODES)
+    assert all(v["lock_envelope"] is True for v in p.values())
+
+
 def test_node_parameters_carry_the_scenario_sections(tmp_path: Path) -> None:
     scenario, path = params_files.prepare_scenario(PAPER, tmp_path, seed=7, duration_s=3.0)
     raw = scenario.raw

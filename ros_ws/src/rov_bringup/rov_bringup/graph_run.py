@@ -24,6 +24,7 @@ from rov_bringup import composition
 from rov_bringup.monitor import GraphMonitor
 from rov_bringup.params_files import (
     TIME_MODES,
+    lock_envelope,
     node_parameters,
     prepare_scenario,
     write_params_file,
@@ -184,6 +185,7 @@ def run_graph(
     watchdog_samples: int | None = 15,
     namespace: str = "",
     compose: bool = False,
+    vehicle_mode: bool = False,
 ) -> GraphRunResult:
     """Run the whole graph once: params, processes, matching, simulation, clean stop.
 
@@ -204,6 +206,9 @@ def run_graph(
     deliver is one too (recorded once per silence, the run goes on; None disables it). SIGINT
     and SIGTERM to the launcher both stop the graph cleanly.
 
+    ``vehicle_mode``: every node starts with ``lock_envelope`` true, so no safety-envelope
+    parameter is settable at run time (docs/nodes.md, parameters at run time).
+
     ``compose``: the six nodes other than the recorder run in ONE process on one EventsExecutor
     (:mod:`rov_bringup.composition`, named ``composed`` in the logs, exit codes and CPU); it
     ends when the simulator does. The recorder stays its own process. A node of the composed
@@ -221,6 +226,8 @@ def run_graph(
     total_s = scenario.duration_s
     params = node_parameters(scenario, scenario_file.resolve(), mode, bag_dir.resolve(), overrides)
     params["recorder"]["namespace"] = ns
+    if vehicle_mode:
+        lock_envelope(params)
     if compose:
         # Composed, the simulator starts with its process, before the launcher has seen the
         # graph (per process it is started only after): it also waits for this launcher's

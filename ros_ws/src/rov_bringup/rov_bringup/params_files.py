@@ -136,6 +136,14 @@ def node_parameters(
     return per_node
 
 
+def lock_envelope(per_node: dict[str, dict[str, Any]]) -> None:
+    """The vehicle mode: ``lock_envelope`` true for every node (each declares it,
+    rov_msgs_py.node_parameters.envelope_locked), so no safety-envelope parameter is settable
+    at run time."""
+    for params in per_node.values():
+        params["lock_envelope"] = True
+
+
 def _deep_merge(dst: dict[str, Any], src: Mapping[str, Any]) -> None:
     for k, v in src.items():
         if isinstance(v, Mapping) and isinstance(dst.get(k), dict):
