@@ -336,6 +336,44 @@ def test_filter_rejects_a_future_stamped_odometry_and_flags_it(context: Any) -> 
     node.destroy_node()
 
 
+def test_filter_flags_a_zero_norm_quaternion(context: Any) -> None:
+    """An odometry message whose orientation is the zero quaternion (no attitude) is rejected
+    as invalid before the synchroniser and flagged input_rejected on /rov/cbf/state (issue 18)."""
+    from rov_msgs_py import cbf_state, conversions
+
+    node, wrench, state = _filter_node(context)
+    cbs = _callbacks(node)
+    for k in range(4):
+        _set_clock(cbs, t_ns(k))
+        msg = _odom(t_ns(k), -0.1, 0.0)
+        if k == 2:
+            q = msg.pose.pose.orientation
+            q.x = q.y = q.z = q.w = 0.0
+        cbs["/rov/odometry"](msg)
+        cbs["/rov/wrench_nominal"](_wrench(t_ns(k), 20.0))
+    stamps = [conversions.wrench_from_msg(m)[0] for m in wrench.msgs]
+    assert t_ns(2) not in stamps and t_ns(3) in stamps
+    flags = {
+        round(f["stamp_s"] * RATE_HZ): f["input_rejected"]
+        for f in map(cbf_state.from_msg, state.msgs)
+    }
+    assert flags[3] == 1.0 and flags[1] == 0.0
+    assert node.health.rejected["odometry invalid"] == 1  # /diagnostics: rejected odometry invalid
+    node.destroy_node()
+
+
+def test_stamp_rejections_say_the_age_and_the_limit() -> None:
+    from rov_msgs_py.node_io import stamp_rejection_detail
+    from rov_msgs_py.sample_sync import StampSynchronizer
+
+    sync = StampSynchronizer("odometry", future_tolerance_ns=66_666_667, max_age_ns=10**9)
+    old = stamp_rejection_detail(sync, "too_old", 10**9, 6 * 10**9)
+    assert old == ": 5.000 s behind the clock, limit stamp_window_s = 1 s"
+    ahead = stamp_rejection_detail(sync, "future_stamp", 7 * 10**9, 6 * 10**9)
+    assert ahead == ": 1.000 s ahead of the clock, limit future_stamp_tolerance_s = 0.0666667 s"
+    assert stamp_rejection_detail(sync, "duplicate", 1, 2) == ""
+
+
 @pytest.mark.parametrize(
     ("name", "value"),
     [("nominal_deadline_s", 0.1), ("nominal_deadline_s", -1.0), ("stamp_window_s", 0.0)],

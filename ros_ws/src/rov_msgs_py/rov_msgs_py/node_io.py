@@ -142,6 +142,29 @@ class ReceiverClock:
         return self.node.get_clock() if self.sim_time else Clock(clock_type=ClockType.STEADY_TIME)
 
 
+# A message whose content the contract refuses (conversions raised): sample_sync's other
+# reasons are about stamps.
+REJECT_INVALID = "invalid"
+
+
+def stamp_rejection_detail(sync: Any, reason: str, t_ns: int, clock_ns: int | None) -> str:
+    """``": 5.000 s behind the clock, limit stamp_window_s = 1 s"`` for a ``too_old`` stamp (the
+    same for ``future_stamp`` with ``future_stamp_tolerance_s``), else ""."""
+    from .sample_sync import REJECT_FUTURE, REJECT_TOO_OLD
+
+    if clock_ns is None or t_ns < 0:
+        return ""
+    age_s = (clock_ns - t_ns) * 1e-9
+    if reason == REJECT_TOO_OLD and sync.max_age_ns is not None:
+        return (
+            f": {age_s:.3f} s behind the clock, limit stamp_window_s = {sync.max_age_ns * 1e-9:g} s"
+        )
+    if reason == REJECT_FUTURE and sync.future_tolerance_ns is not None:
+        limit = sync.future_tolerance_ns * 1e-9
+        return f": {-age_s:.3f} s ahead of the clock, limit future_stamp_tolerance_s = {limit:g} s"
+    return ""
+
+
 def synced_subscription(
     node: Any,
     sync: Any,
@@ -159,16 +182,18 @@ def synced_subscription(
 
     A non-finite message is rejected before the synchroniser sees its stamp (a NaN with a bogus
     far-future stamp must not move any stamp floor) and reported to ``on_non_finite`` (default:
-    a throttled warning); an unconvertible message or a stamp the synchroniser refuses (duplicate,
-    out of order, late, stamped too far ahead of / behind ``clock()``, the receiver's clock) is
-    logged (throttled), reported to ``on_rejected(channel, t_ns, reason)`` and dropped; an
-    accepted one calls ``on_accepted(channel, t_ns)``.
+    a throttled warning); an unconvertible message (reason ``invalid``: a zero-norm quaternion,
+    an unknown frame) or a stamp the synchroniser refuses (duplicate, out of order, late,
+    stamped too far ahead of / behind ``clock()``, the receiver's clock: the log line says by how
+    much and the limit) is logged (throttled), reported to ``on_rejected(channel, t_ns, reason)``
+    and dropped; an accepted one calls ``on_accepted(channel, t_ns)``.
     """
     import time
 
     from rov_msgs_py import conversions, qos
 
     def callback(msg: Any) -> None:
+        t_ns = -1
         try:
             t_ns = conversions.stamp_ns(msg)
             if not conversions.is_finite_message(msg):
@@ -181,13 +206,22 @@ def synced_subscription(
                 return
             value = convert(msg)
         except ValueError as exc:
-            node.get_logger().warning(f"{channel}: {exc}", throttle_duration_sec=1.0)
+            # A message whose content the contract refuses (a zero-norm quaternion, an unknown
+            # frame): rejected and reported like a bad stamp, so the node flags it
+            # (/rov/cbf/state input_rejected, /diagnostics), never only logged.
+            node.get_logger().warning(
+                f"{channel}: message stamped {t_ns} ns rejected ({REJECT_INVALID}: {exc})",
+                throttle_duration_sec=1.0,
+            )
+            if on_rejected is not None:
+                on_rejected(channel, t_ns, REJECT_INVALID)
             return
         clock_ns = None if clock is None else clock()
         result = sync.add(channel, t_ns, value, time.monotonic_ns(), clock_ns)
         if not result.accepted:
+            detail = stamp_rejection_detail(sync, result.reason, t_ns, clock_ns)
             node.get_logger().warning(
-                f"{channel}: stamp {t_ns} ns rejected ({result.reason})",
+                f"{channel}: stamp {t_ns} ns rejected ({result.reason}{detail})",
                 throttle_duration_sec=1.0,
             )
             if on_rejected is not None:
