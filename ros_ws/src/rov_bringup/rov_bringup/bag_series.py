@@ -1,15 +1,30 @@
 """A recorded bag -> the Series mapping of docs/CONTRACTS.md, summary.json and figures from it.
 
 The graph runs' results are computed FROM THE BAG, never from a node's memory, so a recorded
-real-vehicle or replayed run is evaluated exactly like a simulated one. The sample grid is the
-stamps of ``/rov/odometry`` (one row per control sample t_k, docs/decisions.md, time); every other
-topic is joined on identical integer-nanosecond header stamps (``/rov/cbf/state`` included), and a
-value that has no message with that stamp is NaN (a hole in the data is visible, never
-interpolated). Messages whose stamp is not a sample instant (the filter's stale safe command is
-stamped with its own clock) are kept apart in ``extra_*`` entries.
+real-vehicle or replayed run is evaluated exactly like a simulated one. One row per control
+sample (docs/decisions.md, time): the control topics (``/rov/cbf/state`` included) are joined on
+identical integer-nanosecond header stamps, the sample's identity, and a value that has no
+message with that stamp is NaN (a hole in the data is visible, never interpolated). Messages
+whose stamp is not a sample instant (the filter's stale safe command is stamped with its own
+clock) are kept apart in ``extra_*`` entries.
+
+Time and ground truth. The metrics are judged on ground-truth time, which no sensor can shift:
+
+* lockstep (the odometry stamps are the simulator's sample instants): the rows are the odometry
+  stamps, the ground truth is the message with the same stamp, ``t_s`` is that stamp;
+* otherwise (realtime, the sensors stamp with their own clock): the rows are the odometry
+  messages in the order they were published (their DDS source timestamp: the publishing
+  process's clock when it wrote the message, which a wrong header stamp does not change), each
+  with the ground truth the simulator had published by then, and ``t_s`` is that ground-truth
+  message's stamp since the simulator's first (its sample 0): simulated time. A sensor clock
+  that jumps back 5 s therefore shifts only ``t_ns`` (the recorded stamps), not the truth a row
+  is judged by or its time (issue 18: a violation of 0.107 m in the ground truth was reported as
+  0.046 m when the rows were keyed on the shifted stamps). A stamp seen again (a duplicate) is
+  a row with ground truth only: the chain acts once per stamp.
 
 Ground truth (``/sim/ground_truth``, ``/sim/disturbance/*``) is absent in a real-vehicle bag;
-those entries are then NaN, and the metrics that need them come out None.
+the rows are then the odometry stamps, those entries are NaN, and the metrics that need them
+come out None.
 """
 
 from __future__ import annotations
@@ -73,17 +88,24 @@ def sim_status(bag: str | Path) -> dict[str, Any] | None:
     return status
 
 
+def _on_truth_stamps(stamps_ns: np.ndarray, truth_ns: np.ndarray) -> bool:
+    """True when the odometry stamps are the simulator's sample instants (lockstep): most of
+    them are ground-truth stamps."""
+    if stamps_ns.size == 0 or truth_ns.size == 0:
+        return False
+    return float(np.isin(stamps_ns, truth_ns).mean()) >= 0.5
+
+
 def series_from_bag(
     bag: str | Path, invalid: dict[str, int] | None = None
 ) -> dict[str, np.ndarray]:
-    """The Series (docs/CONTRACTS.md) of a bag: one row per /rov/odometry stamp. Recorded
-    messages that are invalid for their topic are skipped and counted in ``invalid``."""
+    """The Series (docs/CONTRACTS.md) of a bag: one row per control sample, on ground-truth
+    time (module docstring). Recorded messages that are invalid for their topic are skipped and
+    counted in ``invalid``."""
     per_topic = topic_series.load_series(bag, invalid=invalid)
     odom = per_topic.get(topics.ROV_ODOMETRY)
     if odom is None or odom["t_ns"].size == 0:
         raise ValueError(f"{bag}: no {topics.ROV_ODOMETRY} messages; cannot build the sample grid")
-    grid = np.unique(odom["t_ns"])  # sorted; a duplicated stamp is one sample
-    n = grid.size
     empty6 = (np.zeros(0, dtype=np.int64), np.zeros((0, 6)))
 
     def get(topic: str, key: str) -> tuple[np.ndarray, np.ndarray]:
@@ -92,31 +114,38 @@ def series_from_bag(
             return empty6
         return s["t_ns"], np.asarray(s[key], dtype=float)
 
-    # t_s counts from the first sample (0 in lockstep, where stamps are sim time; the system
-    # clock's epoch in realtime), so that scenario times (jet switch-on, metrics) line up in both
-    # modes; t_ns keeps the stamps themselves.
-    series: dict[str, np.ndarray] = {
-        "t_s": (grid - grid[0]) * 1e-9,
-        "t_ns": grid.astype(np.int64),
-    }
-    series["eta_true"] = _join_truth(grid, *get(topics.SIM_GROUND_TRUTH, "eta"))
-    series["nu_true"] = _join_truth(grid, *get(topics.SIM_GROUND_TRUTH, "nu"))
-    series["eta_meas"] = _join(grid, *get(topics.ROV_ODOMETRY, "eta"))
-    series["nu_meas"] = _join(grid, *get(topics.ROV_ODOMETRY, "nu"))
-    series["eta_ref"] = _join(grid, *get(topics.ROV_REFERENCE, "eta_ref"))
-    series["tau_nominal"] = _join(grid, *get(topics.ROV_WRENCH_NOMINAL, "tau"))
-    series["tau_applied"] = _join(grid, *get(topics.ROV_WRENCH, "tau"))
-    series["tau_hat_surge_n"] = _join(grid, *get(topics.ROV_DISTURBANCE_ESTIMATE, "tau"))[:, 0]
-    for key in DISTURBANCE_KEYS:
-        series[f"dist_{key}"] = _join_truth(grid, *get(topics.SIM_DISTURBANCE[key], "tau"))
+    truth = per_topic.get(topics.SIM_GROUND_TRUTH)
+    series: dict[str, np.ndarray]
+    if truth is None or truth["t_ns"].size == 0 or _on_truth_stamps(odom["t_ns"], truth["t_ns"]):
+        grid = np.unique(odom["t_ns"])  # sorted; a duplicated stamp is one sample
+        # t_s counts from the first sample (0 in lockstep, where stamps are sim time).
+        series = {"t_s": (grid - grid[0]) * 1e-9, "t_ns": grid.astype(np.int64)}
+        sample_ns = grid
+        series["eta_true"] = _join_truth(grid, *get(topics.SIM_GROUND_TRUTH, "eta"))
+        series["nu_true"] = _join_truth(grid, *get(topics.SIM_GROUND_TRUTH, "nu"))
+        for key in DISTURBANCE_KEYS:
+            series[f"dist_{key}"] = _join_truth(grid, *get(topics.SIM_DISTURBANCE[key], "tau"))
+    else:
+        series, sample_ns, truth_ns = _rows_on_truth_time(odom, truth)
+        for key in DISTURBANCE_KEYS:
+            # The simulator stamps every output of a step alike: the truth row's stamp.
+            series[f"dist_{key}"] = _join(truth_ns, *get(topics.SIM_DISTURBANCE[key], "tau"))
+    grid = np.unique(odom["t_ns"])  # every sample stamp (extra_* are the others)
+    series["eta_meas"] = _join(sample_ns, *get(topics.ROV_ODOMETRY, "eta"))
+    series["nu_meas"] = _join(sample_ns, *get(topics.ROV_ODOMETRY, "nu"))
+    series["eta_ref"] = _join(sample_ns, *get(topics.ROV_REFERENCE, "eta_ref"))
+    series["tau_nominal"] = _join(sample_ns, *get(topics.ROV_WRENCH_NOMINAL, "tau"))
+    series["tau_applied"] = _join(sample_ns, *get(topics.ROV_WRENCH, "tau"))
+    series["tau_hat_surge_n"] = _join(sample_ns, *get(topics.ROV_DISTURBANCE_ESTIMATE, "tau"))[:, 0]
 
+    n = sample_ns.size
     state = per_topic.get(topics.ROV_CBF_STATE)
     labels = cbf_state.CBF_STATE_LABELS
     if state is not None and "t_ns" in state:
         st_ns = np.asarray(state["t_ns"], dtype=np.int64)  # header stamps: exact, no snapping
         on_grid = np.isin(st_ns, grid)
         for key in labels:
-            series[key] = _join(grid, st_ns, np.asarray(state[key], dtype=float))
+            series[key] = _join(sample_ns, st_ns, np.asarray(state[key], dtype=float))
         # Off-grid states: the stale-odometry safe command stamped with the filter's clock.
         for key in ("stamp_s", "u_safe", "input_stale", "input_fault"):
             series[f"extra_state_{key}"] = np.asarray(state[key], dtype=float)[~on_grid]
@@ -129,6 +158,39 @@ def series_from_bag(
         series["extra_wrench_t_s"] = wrench["t_ns"][off] * 1e-9
         series["extra_wrench_tau"] = np.asarray(wrench["tau"], dtype=float)[off].reshape(-1, 6)
     return series
+
+
+# A row that stands for no sample (a repeated stamp) is joined on a stamp no message has.
+_NO_SAMPLE_NS = np.iinfo(np.int64).min
+
+
+def _rows_on_truth_time(
+    odom: dict[str, np.ndarray], truth: dict[str, np.ndarray]
+) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray]:
+    """(series with t_s, t_ns, eta_true, nu_true; the sample stamp of each row, or
+    _NO_SAMPLE_NS for a repeated one; the ground-truth stamp of each row) for the realtime case
+    of the module docstring: the odometry messages in publication order, each with the latest
+    ground truth published at or before it."""
+    order = np.argsort(odom["publish_time_ns"], kind="stable")
+    stamps = np.asarray(odom["t_ns"], dtype=np.int64)[order]
+    published = np.asarray(odom["publish_time_ns"], dtype=np.int64)[order]
+    t_order = np.argsort(truth["publish_time_ns"], kind="stable")
+    t_pub = np.asarray(truth["publish_time_ns"], dtype=np.int64)[t_order]
+    idx = np.searchsorted(t_pub, published, side="right") - 1
+    keep = idx >= 0  # an odometry message before any ground truth samples nothing: no row
+    stamps, idx = stamps[keep], idx[keep]
+    first = np.zeros(stamps.size, dtype=bool)
+    first[np.unique(stamps, return_index=True)[1]] = True
+    sample_ns = np.where(first, stamps, _NO_SAMPLE_NS)
+    truth_ns = np.asarray(truth["t_ns"], dtype=np.int64)[t_order][idx]
+    t0_ns = int(np.min(truth["t_ns"]))
+    series = {
+        "t_s": (truth_ns - t0_ns) * 1e-9,
+        "t_ns": stamps,
+        "eta_true": np.asarray(truth["eta"], dtype=float)[t_order][idx].reshape(-1, 6),
+        "nu_true": np.asarray(truth["nu"], dtype=float)[t_order][idx].reshape(-1, 6),
+    }
+    return series, sample_ns, truth_ns
 
 
 def observer_step(scenario: Any, series: Mapping[str, np.ndarray]) -> tuple[Any, Any, Any]:

@@ -54,6 +54,11 @@ NODE_OUTPUTS: dict[str, str] = {
     "nominal_controller": topics.ROV_WRENCH_NOMINAL,
     "cbf_safety_filter": topics.ROV_WRENCH,
 }
+# The topics that originate the chain's time (the sensor driver's outputs) and who publishes
+# them: their stamps are checked against each message's DDS source timestamp in realtime
+# (rov_bringup.stamp_faults), and a stamp fault is blamed on the publisher, not on the nodes
+# downstream that reject the stamps and fall silent.
+STAMP_SOURCES: dict[str, str] = {topics.ROV_ODOMETRY: "sensors", topics.ROV_IMU: "sensors"}
 STOP_SIGNAL_TEXT = {signal.SIGINT: "interrupted (Ctrl-C)", signal.SIGTERM: "interrupted (SIGTERM)"}
 
 
@@ -203,7 +208,10 @@ def run_graph(
     Supervision (docs/running.md): a node that exits before the stop, or has to be ended with
     SIGTERM / SIGKILL at the stop, is a failure; in realtime a node whose output topic
     (:data:`NODE_OUTPUTS`) is silent for ``watchdog_samples`` sample periods while all its inputs
-    deliver is one too (recorded once per silence, the run goes on; None disables it). SIGINT
+    deliver is one too (recorded once per silence, the run goes on; None disables it), and so is
+    the publisher of a sensor topic whose stamps jump back, repeat or stray from its own clock
+    (:data:`STAMP_SOURCES`, ``what`` = clock); the nodes that reject those stamps and fall
+    silent are not blamed. SIGINT
     and SIGTERM to the launcher both stop the graph cleanly.
 
     ``vehicle_mode``: every node starts with ``lock_envelope`` true, so no safety-envelope
@@ -311,6 +319,11 @@ def run_graph(
         t0 = monitor.first_arrival(topics.SIM_GROUND_TRUTH) if monitor is not None else None
         if t0 is None or now - t0 < limit or (monitor is not None and monitor.snapshot().status):
             return  # before sample 0 (start-up wait), or the simulator has finished
+        assert monitor is not None
+        for fault in monitor.take_stamp_faults():
+            node_failed(STAMP_SOURCES.get(fault.topic, fault.topic), "clock", fault.text())
+        # Inputs with implausible stamps are no inputs: their consumers reject them.
+        unusable = monitor.faulty_stamp_topics()
         for node, out_topic in NODE_OUTPUTS.items():
             proc = group.nodes.get(sim_name if compose else node)
             if node in allowed or not proc or not proc.alive:
@@ -320,7 +333,9 @@ def run_graph(
                 continue  # its first output is still on the way
             last = max(last, t0)
             feeding = all(
-                now - arrivals.get(t, (0, 0.0))[1] < limit for t in inputs_of[node] if t in arrivals
+                now - arrivals.get(t, (0, 0.0))[1] < limit and t not in unusable
+                for t in inputs_of[node]
+                if t in arrivals
             )
             if now - last > limit and feeding:
                 if node not in silent_now:
@@ -339,7 +354,7 @@ def run_graph(
         supervise = mode == "realtime" and watchdog_samples is not None
         if supervise:
             watched = set(NODE_OUTPUTS.values()) | {t for ts in inputs_of.values() for t in ts}
-            monitor.watch(sorted(watched))
+            monitor.watch(sorted(watched), stamp_topics=STAMP_SOURCES)
         composed = [n for n in wiring.GRAPH_NODES if compose and n in composition.COMPOSABLE]
         for name in wiring.GRAPH_NODES:
             if name != "simulator" and name not in composed:

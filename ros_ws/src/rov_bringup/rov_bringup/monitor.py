@@ -13,6 +13,7 @@ from typing import Any
 from rov_msgs_py import topics
 
 from rov_bringup.ros_environment import venv_prefix
+from rov_bringup.stamp_faults import StampChecker, StampFault
 
 
 @dataclass
@@ -56,6 +57,8 @@ class GraphMonitor:
         )
         self.node.create_subscription(String, self._full(topics.SIM_STATUS), self._on_status, 10)
         self._arrivals: dict[str, list[float]] = {}
+        self.stamps = StampChecker()
+        self._stamp_faults: list[StampFault] = []
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._stop = threading.Event()
@@ -88,31 +91,62 @@ class GraphMonitor:
         with self._lock:
             self.state.status = status
 
-    def watch(self, topic_names: Iterable[str]) -> None:
+    def watch(self, topic_names: Iterable[str], stamp_topics: Iterable[str] = ()) -> None:
         """Count arrivals (and the wall time of the last) on each topic, raw (no decoding),
-        with the contract QoS: the launcher's liveness watchdog (docs/running.md)."""
+        with the contract QoS: the launcher's liveness watchdog (docs/running.md). The header
+        stamps of ``stamp_topics`` are checked against each message's DDS source timestamp and
+        the previous stamp (rov_bringup.stamp_faults; realtime only: in lockstep stamps are sim
+        time and the simulator's resends repeat them)."""
         from rov_msgs_py import mcap_io, qos
+        from rov_msgs_py.cdr_views import header_stamp_ns
 
+        checked = set(stamp_topics)
         for topic in topic_names:
             if topic in self._arrivals:
                 continue
             self._arrivals[topic] = [0, 0.0, 0.0]
 
+            def arrived(topic: str) -> float:
+                entry = self._arrivals[topic]
+                entry[0] += 1
+                entry[1] = time.monotonic()
+                if entry[0] == 1:
+                    entry[2] = entry[1]
+                return entry[1]
+
             def on_msg(_raw: Any, topic: str = topic) -> None:
                 with self._lock:
-                    entry = self._arrivals[topic]
-                    entry[0] += 1
-                    entry[1] = time.monotonic()
-                    if entry[0] == 1:
-                        entry[2] = entry[1]
+                    arrived(topic)
+
+            def on_stamped(raw: Any, info: Any, topic: str = topic) -> None:
+                stamp = header_stamp_ns(raw) if isinstance(raw, bytes) else None
+                source = info.get("source_timestamp") if isinstance(info, dict) else None
+                with self._lock:
+                    now = arrived(topic)
+                    if stamp is not None:
+                        fault = self.stamps.check(topic, stamp, source, now)
+                        if fault is not None:
+                            self._stamp_faults.append(fault)
 
             self.node.create_subscription(
                 mcap_io.message_class(topics.topic_type(topic)),
                 self._full(topic),
-                on_msg,
+                on_stamped if topic in checked else on_msg,
                 qos.to_rclpy(qos.qos_for(topic)),
                 raw=True,
             )
+
+    def take_stamp_faults(self) -> list[StampFault]:
+        """Stamp-fault episodes begun since the last call (rov_bringup.stamp_faults)."""
+        with self._lock:
+            out, self._stamp_faults = self._stamp_faults, []
+        return out
+
+    def faulty_stamp_topics(self) -> set[str]:
+        """Checked topics with a stamp fault in the last second: their consumers are starved,
+        not silent by their own fault."""
+        with self._lock:
+            return self.stamps.faulty(time.monotonic())
 
     def arrivals(self) -> dict[str, tuple[int, float]]:
         """topic -> (messages received, monotonic time of the last one; 0.0 before any)."""

@@ -112,6 +112,15 @@ def _header(data: bytes) -> tuple[HeaderView, int] | None:
     return HeaderView(StampView(sec, nanosec), frame[0]), frame[1]
 
 
+def header_stamp_ns(data: bytes) -> int | None:
+    """The header stamp [ns] of a serialised message that starts with a std_msgs/Header (little-
+    endian plain CDR), or None: what the launcher's stamp check reads without decoding."""
+    if len(data) < 12 or data[:2] != CDR_LE:
+        return None
+    sec, nanosec = _HEAD.unpack_from(data, 4)
+    return sec * 1_000_000_000 + nanosec
+
+
 def _doubles(data: bytes, off: int, n: int) -> np.ndarray | None:
     """n float64 at ``off`` aligned to 8 (relative to the payload), ending the message."""
     off = _aligned(off, 8)

@@ -1,7 +1,9 @@
 """Load a recorded bag into numpy series per topic (for plots, metrics and summaries).
 
 Each topic maps to a dict of arrays with one row per message in log-time order. Every topic has
-`log_time_ns`; stamped types add `t_ns` (header stamp, int64) and `t_s` (float):
+`log_time_ns` (the recorder's clock at receipt) and `publish_time_ns` (the DDS source timestamp:
+the publisher's system clock when it wrote the message, whatever its header says); stamped types
+add `t_ns` (header stamp, int64) and `t_s` (float):
   nav_msgs/Odometry            eta (K, 6), nu (K, 6)  [map_ned / base_link_fsd]
   sensor_msgs/Imu              euler (K, 3), angular_rate_body (K, 3), specific_force_body (K, 3)
   geometry_msgs/WrenchStamped  tau (K, 6)  [base_link_fsd]
@@ -99,12 +101,13 @@ def load_series(
         if r is None:
             continue
         r["log_time_ns"] = m.log_time_ns
+        r["publish_time_ns"] = m.publish_time_ns
         split = _topics.split_namespace(m.topic)
         rows.setdefault(m.topic if split is None else split[1], []).append(r)
     out: dict[str, dict[str, np.ndarray]] = {}
     for topic, rs in rows.items():
         series = {k: np.array([r[k] for r in rs]) for k in rs[0]}
-        for k in ("t_ns", "log_time_ns"):
+        for k in ("t_ns", "log_time_ns", "publish_time_ns"):
             if k in series:
                 series[k] = series[k].astype(np.int64)
         if "t_ns" in series:

@@ -13,7 +13,13 @@ The noise is seeded like the in-process runner (``rov_sim.sensors.sensor_seed``)
 scenario seed gives the same noise stream, sample for sample.
 
 Parameters: ``scenario_file`` (its ``sensors``, ``environment`` and ``seed``), ``seed`` override
-(-1 = the scenario's), ``time_mode`` (lockstep | realtime), ``sync_timeout_s``.
+(-1 = the scenario's), ``time_mode`` (lockstep | realtime), ``sync_timeout_s``, and for fault
+injection ``clock_fault.offset_s`` / ``clock_fault.freeze`` (``rov_sim.sensor_clock``: a wrong,
+stepped or stuck driver clock; settable at run time, from the next measurement).
+
+In realtime the sampling timer runs on the steady clock: a step of the system clock (an NTP
+correction) must not stall or burst the 15 Hz measurements; the stamps stay the system clock at
+the measurement, as the driver contract says (docs/interface.md).
 """
 
 from __future__ import annotations
@@ -25,6 +31,7 @@ from typing import Any
 import numpy as np
 from geometry_msgs.msg import AccelStamped
 from nav_msgs.msg import Odometry
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rov_msgs_py import conversions, qos, stamps, topics
 from rov_msgs_py.diagnostics import WARN, Condition, NodeHealth
@@ -39,6 +46,7 @@ from rov_msgs_py.node_parameters import (
     check_int_at_least,
     check_positive,
     check_string,
+    declare_tree,
     declare_value,
 )
 from rov_msgs_py.node_runtime import node_main, node_options
@@ -46,6 +54,7 @@ from rov_msgs_py.runtime_params import RuntimeParameters
 from rov_msgs_py.sample_sync import StampSynchronizer, SyncedSample, sample_time_s
 from sensor_msgs.msg import Imu
 
+from rov_sim.sensor_clock import SensorClock, SensorClockFault
 from rov_sim.sensors import Measurement, SensorModel, sensor_seed
 from rov_sim.simulator_node import (
     TIME_MODES,
@@ -127,14 +136,24 @@ class SensorsNode(Node):
         )
         self.health = NodeHealth(HEALTH_CONDITIONS)
         self.diagnostics = NodeDiagnostics(self, "sensor models", self.health)
-        self.runtime = RuntimeParameters(self)  # no runtime parameters; refuses use_sim_time
+        fault_tree = declare_tree(self, {"clock_fault": (SensorClockFault, ())})
+        self.clock_fault = SensorClock(
+            build("clock_fault", SensorClockFault.from_dict, fault_tree.get("clock_fault"))
+        )
+        self.runtime = RuntimeParameters(
+            self, lambda t: SensorClockFault.from_dict(t.get("clock_fault")), fault_tree
+        )
         sim_qos = qos.to_rclpy(qos.qos_for(topics.SIM_GROUND_TRUTH))
         lean_subscription(self, Odometry, topics.SIM_GROUND_TRUTH, self._on_truth, sim_qos)
         lean_subscription(
             self, AccelStamped, topics.SIM_GROUND_TRUTH_ACCEL, self._on_accel, sim_qos
         )
         if self.time_mode == "realtime":
-            self.create_timer(1.0 / scenario.sensors.rate_hz, self._on_realtime_timer)
+            self.create_timer(
+                1.0 / scenario.sensors.rate_hz,
+                self._on_realtime_timer,
+                clock=Clock(clock_type=ClockType.STEADY_TIME),
+            )
         self.get_logger().info(
             f"sensors ready: {self.time_mode}, seed {scenario.seed} "
             f"(noise stream {sensor_seed(scenario.seed)}), {scenario.sensors}"
@@ -200,12 +219,23 @@ class SensorsNode(Node):
             return
         # A delayed sample keeps the stamp of the instant it was taken (t_ns * 1e-9 round trip
         # is exact below 2^53 ns).
-        t_ns = round(m.t_s * 1e9)
+        t_ns = self._stamp(round(m.t_s * 1e9))
         # Serialised bytes, published as they are (rov_msgs_py.cdr_writers).
         odom, imu = odometry_cdr(t_ns, m), imu_cdr(t_ns, m)
         self._last_out = (t_ns, odom, imu)
         self._odom_pub.publish(odom)
         self._imu_pub.publish(imu)
+
+    def _stamp(self, t_ns: int) -> int:
+        """The measurement's stamp through the simulated clock fault (none by default)."""
+        changed = self.runtime.take()
+        if changed is not None:
+            self.clock_fault.fault = changed
+            self.get_logger().warning(
+                f"simulated sensor clock fault (fault injection): offset "
+                f"{changed.offset_s:+.3f} s, freeze {changed.freeze}"
+            )
+        return self.clock_fault.stamp(t_ns)  # t_ns itself without a fault
 
     def _on_realtime_timer(self) -> None:
         if self._latest is None:
