@@ -88,6 +88,7 @@ GRAPH_MODULES = {
     "test_graph_introspection",
     "test_graph_vehicle_driver",
     "test_graph_last_hop",
+    "test_graph_time_faults",
 }
 SLOW_MODULES = {"test_closed_loop_paper", "test_compare_filters", "test_sweep"}
 

@@ -307,6 +307,7 @@ def run_graph(
                 node_failed(n, "died", f"exited early with code {group.nodes[n].returncode}")
         return dead
 
+    stamp_warnings: list[str] = []
     inputs_of = node_inputs(scenario.wiring)
     period_s = 1.0 / scenario.timing.sample_rate_hz
     silent_now: set[str] = set()
@@ -321,6 +322,12 @@ def run_graph(
             return  # before sample 0 (start-up wait), or the simulator has finished
         assert monitor is not None
         for fault in monitor.take_stamp_faults():
+            if fault.writers > 1:  # not attributable (rov_bringup.stamp_faults): a warning
+                stamp_warnings.append(
+                    f"{fault.text()} while {fault.writers} writers publish it (not attributed)"
+                )
+                print(f"WARNING: {stamp_warnings[-1]}", file=sys.stderr, flush=True)
+                continue
             node_failed(STAMP_SOURCES.get(fault.topic, fault.topic), "clock", fault.text())
         # Inputs with implausible stamps are no inputs: their consumers reject them.
         unusable = monitor.faulty_stamp_topics()
@@ -485,8 +492,10 @@ def run_graph(
         f"{name}: ended cleanly only after {count} SIGINTs (the first was not acted on)"
         for name, count in sorted(group.repeated_sigint().items())
     ]
+    warnings += stamp_warnings  # already printed when seen
     for line in warnings:
-        print(f"WARNING: {line}", file=sys.stderr, flush=True)
+        if line not in stamp_warnings:
+            print(f"WARNING: {line}", file=sys.stderr, flush=True)
     # A node that ended its stop with a non-zero status (a traceback at the shutdown, say) is a
     # failure too, named with its log: the recorder's data may be incomplete, and a control
     # node's crash is a defect even after its work is done. Watchdog exits are warnings above.

@@ -59,6 +59,7 @@ class GraphMonitor:
         self._arrivals: dict[str, list[float]] = {}
         self.stamps = StampChecker()
         self._stamp_faults: list[StampFault] = []
+        self._writer_counts: dict[str, tuple[int, float]] = {}
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._stop = threading.Event()
@@ -121,10 +122,11 @@ class GraphMonitor:
             def on_stamped(raw: Any, info: Any, topic: str = topic) -> None:
                 stamp = header_stamp_ns(raw) if isinstance(raw, bytes) else None
                 source = info.get("source_timestamp") if isinstance(info, dict) else None
+                writers = self._writers(topic)
                 with self._lock:
                     now = arrived(topic)
                     if stamp is not None:
-                        fault = self.stamps.check(topic, stamp, source, now)
+                        fault = self.stamps.check(topic, stamp, source, now, writers)
                         if fault is not None:
                             self._stamp_faults.append(fault)
 
@@ -135,6 +137,16 @@ class GraphMonitor:
                 qos.to_rclpy(qos.qos_for(topic)),
                 raw=True,
             )
+
+    def _writers(self, topic: str) -> int:
+        """Publishers of ``topic`` in the graph (re-read at most every 0.5 s: a graph query per
+        message is not needed to tell one writer from several)."""
+        now = time.monotonic()
+        cached = self._writer_counts.get(topic)
+        if cached is None or now - cached[1] > 0.5:
+            cached = (self.node.count_publishers(self._full(topic)), now)
+            self._writer_counts[topic] = cached
+        return cached[0]
 
     def take_stamp_faults(self) -> list[StampFault]:
         """Stamp-fault episodes begun since the last call (rov_bringup.stamp_faults)."""

@@ -17,7 +17,10 @@ system clock when it wrote it; realtime only, where the sensors stamp with that 
 
 A fault starts an episode of the topic, reported once (the caller blames the topic's publisher),
 which ends after ``clear_after_s`` without a fault; during it and that long after, the topic's
-consumers are not blamed for falling silent (their inputs are not usable). No ROS imports.
+consumers are not blamed for falling silent (their inputs are not usable). rclpy 7.1 gives no
+writer id with a message, so a fault seen while more than one writer publishes the topic (an
+injected or foreign publisher besides the sensors) cannot be blamed on the sensors: it carries
+the writer count and the caller reports it as a warning. No ROS imports.
 """
 
 from __future__ import annotations
@@ -40,6 +43,7 @@ class StampFault:
     kind: str  # JUMP_BACK | DUPLICATE | OFFSET
     size_s: float  # by how much (0 for a duplicate); OFFSET: stamp minus source time
     stamp_ns: int
+    writers: int = 1  # publishers of the topic when it was seen (> 1: not attributable)
 
     def text(self) -> str:
         if self.kind == JUMP_BACK:
@@ -69,19 +73,26 @@ class StampChecker:
     _topics: dict[str, _Topic] = field(default_factory=dict)
 
     def check(
-        self, topic: str, stamp_ns: int, source_ns: int | None, now_s: float
+        self,
+        topic: str,
+        stamp_ns: int,
+        source_ns: int | None,
+        now_s: float,
+        writers: int = 1,
     ) -> StampFault | None:
-        """The first fault of a new episode of ``topic`` (to report), else None."""
+        """The first fault of a new episode of ``topic`` (to report), else None; ``writers``:
+        how many publishers the topic has now (recorded with the fault)."""
         t = self._topics.setdefault(topic, _Topic())
         fault = None
-        if t.last_stamp_ns is not None and stamp_ns < t.last_stamp_ns:
-            fault = StampFault(topic, JUMP_BACK, (t.last_stamp_ns - stamp_ns) * 1e-9, stamp_ns)
-        elif t.last_stamp_ns is not None and stamp_ns == t.last_stamp_ns:
-            fault = StampFault(topic, DUPLICATE, 0.0, stamp_ns)
+        last = t.last_stamp_ns
+        if last is not None and stamp_ns < last:
+            fault = StampFault(topic, JUMP_BACK, (last - stamp_ns) * 1e-9, stamp_ns, writers)
+        elif last is not None and stamp_ns == last:
+            fault = StampFault(topic, DUPLICATE, 0.0, stamp_ns, writers)
         elif source_ns is not None and source_ns > 0:
             offset_s = (stamp_ns - source_ns) * 1e-9
             if abs(offset_s) > self.offset_limit_s:
-                fault = StampFault(topic, OFFSET, offset_s, stamp_ns)
+                fault = StampFault(topic, OFFSET, offset_s, stamp_ns, writers)
         t.last_stamp_ns = stamp_ns if t.last_stamp_ns is None else max(stamp_ns, t.last_stamp_ns)
         if fault is None:
             return None

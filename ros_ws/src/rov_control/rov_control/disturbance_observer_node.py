@@ -35,7 +35,12 @@ from rclpy.node import Node
 from rov_msgs_py import conversions, qos, stamps, topics
 from rov_msgs_py.diagnostics import WARN, Condition, NodeHealth
 from rov_msgs_py.node_health import NodeDiagnostics
-from rov_msgs_py.node_io import ReceiverClock, lean_publisher, lean_subscription
+from rov_msgs_py.node_io import (
+    ReceiverClock,
+    lean_publisher,
+    lean_subscription,
+    stamp_rejection_detail,
+)
 from rov_msgs_py.node_parameters import (
     build,
     check_non_negative,
@@ -176,14 +181,17 @@ class DisturbanceObserverNode(Node):
             self.get_logger().warning(f"{channel}: {exc}", throttle_duration_sec=1.0)
             self.health.reject(channel, "unconvertible")
             return
-        result = self.sync.add(channel, t_ns, value, time.monotonic_ns(), self.clock.stamp_ns())
+        clock_ns = self.clock.stamp_ns()
+        result = self.sync.add(channel, t_ns, value, time.monotonic_ns(), clock_ns)
         if not result.accepted and channel == "imu" and result.reason == "late":
             # An independent IMU stream: a message measured before a sample that was already
             # processed (transport jitter) is normal, not a fault; counted in sync.rejected.
             return
         if not result.accepted:
+            detail = stamp_rejection_detail(self.sync, result.reason, t_ns, clock_ns)
             self.get_logger().warning(
-                f"{channel}: stamp {t_ns} ns rejected ({result.reason})", throttle_duration_sec=1.0
+                f"{channel}: stamp {t_ns} ns rejected ({result.reason}{detail})",
+                throttle_duration_sec=1.0,
             )
             self.health.reject(channel, result.reason)
             return

@@ -24,7 +24,12 @@ from rclpy.node import Node
 from rov_msgs_py import conversions, qos, stamps, topics
 from rov_msgs_py.diagnostics import NodeHealth
 from rov_msgs_py.node_health import NodeDiagnostics
-from rov_msgs_py.node_io import ReceiverClock, lean_publisher, lean_subscription
+from rov_msgs_py.node_io import (
+    ReceiverClock,
+    lean_publisher,
+    lean_subscription,
+    stamp_rejection_detail,
+)
 from rov_msgs_py.node_parameters import (
     build,
     check_unknown_overrides,
@@ -92,10 +97,12 @@ class ReferenceSourceNode(Node):
             )
             self.health.reject("odometry", "non-finite")
             return
-        result = self.sync.add("odometry", t_ns, None, time.monotonic_ns(), self.clock.stamp_ns())
+        clock_ns = self.clock.stamp_ns()
+        result = self.sync.add("odometry", t_ns, None, time.monotonic_ns(), clock_ns)
         if not result.accepted:
+            detail = stamp_rejection_detail(self.sync, result.reason, t_ns, clock_ns)
             self.get_logger().warning(
-                f"odometry stamp {t_ns} ns rejected ({result.reason})",
+                f"odometry stamp {t_ns} ns rejected ({result.reason}{detail})",
                 throttle_duration_sec=1.0,
             )
             self.health.reject("odometry", result.reason)
