@@ -318,7 +318,7 @@ def run_graph(
         now = time.monotonic()
         limit = watchdog_samples * period_s
         t0 = monitor.first_arrival(topics.SIM_GROUND_TRUTH) if monitor is not None else None
-        if t0 is None or now - t0 < limit or (monitor is not None and monitor.snapshot().status):
+        if t0 is None or now - t0 < limit or (monitor is not None and monitor.finished()):
             return  # before sample 0 (start-up wait), or the simulator has finished
         assert monitor is not None
         for fault in monitor.take_stamp_faults():
@@ -347,11 +347,17 @@ def run_graph(
             if now - last > limit and feeding:
                 if node not in silent_now:
                     silent_now.add(node)
+                    # The evidence with the verdict: how fresh each input was.
+                    ages = ", ".join(
+                        f"{t} {now - arrivals[t][1]:.2f} s ago"
+                        for t in inputs_of[node]
+                        if t in arrivals
+                    )
                     node_failed(
                         node,
                         "silent",
                         f"no {out_topic} for {now - last:.2f} s (> {watchdog_samples} samples)"
-                        " while its inputs arrived",
+                        f" while its inputs arrived ({ages})",
                     )
             elif now - last <= limit:
                 silent_now.discard(node)

@@ -46,7 +46,15 @@ class GraphMonitor:
         self._rclpy = rclpy
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=int(domain_id))
-        self.node = rclpy.create_node(name, context=self.context, namespace=self._ns or None)
+        # No parameter services: six services are twelve more entities the monitor's executor
+        # walks on every wake-up, and it must keep up with every watched topic (the liveness
+        # watchdog judges by the arrival times it records).
+        self.node = rclpy.create_node(
+            name,
+            context=self.context,
+            namespace=self._ns or None,
+            start_parameter_services=False,
+        )
         self.state = MonitorState()
         self._lock = threading.Lock()
         self.node.create_subscription(
@@ -218,6 +226,14 @@ class GraphMonitor:
             missing = "; ".join(lacking)
             time.sleep(0.05)
         return False, missing
+
+    def finished(self) -> bool:
+        """The simulator has published its end-of-run status. A status without ``final`` is the
+        end-of-run one (the simulator published no other before); a periodic status must say
+        ``final: false``, or the liveness watchdog would stop at the first one."""
+        with self._lock:
+            status = self.state.status
+        return bool(status) and bool(status.get("final", True))
 
     def snapshot(self) -> MonitorState:
         with self._lock:

@@ -717,6 +717,7 @@ class SimulatorNode(Node):
     def _finish(self) -> None:
         self._waiting = False
         status = self.status()
+        status["final"] = True  # the end-of-run status (the launcher's watchdog stops on it)
         self._status_pub.publish(String(data=json.dumps(status)))
         self.get_logger().info(
             f"simulation finished: {status['sim_time_s']:.3f} s simulated in "
