@@ -17,26 +17,25 @@ docs/interface.md, vehicle driver contract) applies ``/rov/wrench`` only while i
   Every other DOF gets zero. The previous command is never held past ``timeout_s``: a held push
   toward the pile is the worst thing a dead controller can leave behind.
 
-Why these defaults (measured with ``scripts/retreat_check.py`` on the paper's case, seed 2024,
-docs/reliability.md, last hop):
+Why these defaults (measured with ``scripts/retreat_check.py`` on the paper's case, seed 2024:
+the plant replayed bit for bit with the closed loop's commands up to the fault, then the stream
+cut, six fault times from 5 s to 240 s, jet on and off, 120 s after each; docs/interface.md,
+vehicle driver contract):
 
-* the environment's largest push toward the structure over the mission (waves, current and
-  tether, the jet aside, which pushes away) is about 21 N before the jet starts (20 m depth) and
-  about 85 N near the end of the climb (5 m depth, larger wave forces); the mean is away from
-  the pile (about -17 N: the tether pulls back toward its topside end, the current comes from
-  the North-West). With zero thrust the waves alone carried the vehicle from the band through
-  the face within 2-3 s (issue 18);
+* the environment's largest push toward the structure (waves, current and tether; the jet pushes
+  away) is +21 N before the jet starts (20 m depth) and +75 N near the end of the climb (5 m
+  depth, larger wave forces); the mean is away from the pile (-17 N: the tether pulls toward its
+  topside end, the current comes from the North-West). With zero thrust from the band the
+  vehicle passed delta_1 in 4 of the 12 cases, once through the face (x1 = +0.082 m);
 * 200 N beats the largest push by more than 2x and stays well inside the surge thrust limit
-  (500 N); held for 3 s it opens about 1 m of clearance whatever the wave phase;
-* the hold, 30 N away, is more than the largest mean push toward the structure the scenarios
-  can produce (a current from the other side: about +9 N; the mean of the wave drift is
-  smaller), so the vehicle never comes back toward the pile on average, while it only drifts
-  away slowly (about 0.3-0.4 m/s against the drag of Tab. IV) and keeps the tether slack.
-  Zero is not the hold: it is safe after the jet has started (the jet pushes away) but not
-  before, and the last hop does not know whether the jet runs;
-* 0.5 s timeout: more than a few missed samples at 15 Hz (a stall of the chain for one or two
-  samples keeps the last command, the zero-order hold the controller is designed for), little
-  enough that the vehicle has not yet moved far (issue 18: 2.3 s from the band to the face).
+  (500 N); held for 3 s it opened 2.0-3.1 m of clearance in every case;
+* the hold is zero: after the retreat the vehicle never came back closer than 2.03 m in 120 s.
+  A constant force along body -x is not a safer hold: without attitude control the vehicle
+  tumbles within some 10 s, body -x stops pointing away, and a 30 N hold brought it back to
+  -0.61 m. Zero is safe only after the retreat (from the band it is what crossed the face);
+* 0.5 s timeout: a stall of a sample or two keeps the last command (the zero-order hold the
+  controller is designed for, at most -0.094 m in the cases above), little enough that the
+  vehicle has not yet moved far (issue 18: 2.3 s from the band to the face).
 
 No ROS imports; times are integer nanoseconds.
 """
