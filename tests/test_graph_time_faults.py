@@ -70,10 +70,11 @@ def test_sensor_clock_faults_are_blamed_on_the_sensors_and_metrics_stay_on_truth
     truth = topic_series.load_series(result.bag_dir)[topics.SIM_GROUND_TRUTH]
     x_truth = truth["eta"][:, 0]
     t_truth = (truth["t_ns"] - truth["t_ns"].min()) * 1e-9
-    # Each row's truth is the plant at the row's time (the latest published truth at or before
-    # the odometry's publication: within one physics step of motion).
+    # Each row's truth is the plant at the row's time (the latest truth published before the
+    # odometry was: the step due at that time or one or two before, if the simulator's tick
+    # ran late), never the plant at the shifted stamp.
     for row in np.linspace(0, t.size - 1, 40).astype(int):
         k = np.searchsorted(t_truth, t[row], side="right") - 1
-        assert series["eta_true"][row, 0] == x_truth[k]
+        assert series["eta_true"][row, 0] in x_truth[max(k - 2, 0) : k + 1], row
     entered = t > 3.0
     assert abs(series["eta_true"][entered, 0].max() - x_truth[t_truth > 3.0].max()) < 0.005

@@ -15,8 +15,9 @@ Time and ground truth. The metrics are judged on ground-truth time, which no sen
 * otherwise (realtime, the sensors stamp with their own clock): the rows are the odometry
   messages in the order they were published (their DDS source timestamp: the publishing
   process's clock when it wrote the message, which a wrong header stamp does not change), each
-  with the ground truth the simulator had published by then, and ``t_s`` is that ground-truth
-  message's stamp since the simulator's first (its sample 0): simulated time. A sensor clock
+  with the ground truth the simulator had published by then, and ``t_s`` is the instant of the
+  message's publication since the simulator's sample 0, on the simulator's clock (it stamps
+  step k with its start time plus k steps on the system clock): simulated time. A sensor clock
   that jumps back 5 s therefore shifts only ``t_ns`` (the recorded stamps), not the truth a row
   is judged by or its time (issue 18: a violation of 0.107 m in the ground truth was reported as
   0.046 m when the rows were keyed on the shifted stamps). A stamp seen again (a duplicate) is
@@ -178,14 +179,24 @@ def _rows_on_truth_time(
     t_pub = np.asarray(truth["publish_time_ns"], dtype=np.int64)[t_order]
     idx = np.searchsorted(t_pub, published, side="right") - 1
     keep = idx >= 0  # an odometry message before any ground truth samples nothing: no row
-    stamps, idx = stamps[keep], idx[keep]
+    stamps, idx, published = stamps[keep], idx[keep], published[keep]
+    truth_ns = np.asarray(truth["t_ns"], dtype=np.int64)[t_order][idx]
+    t0_ns = int(np.min(truth["t_ns"]))
+    # The row's time: the instant of the sample's publication on the simulator's clock. The
+    # realtime simulator stamps step k with its start time plus k steps on the system clock
+    # (the clock the source timestamps are on too), so this is simulated time; strictly
+    # increasing with the publications (two samples published after one truth message, the
+    # plant late or finished, are two instants, not one). A row whose publication does not
+    # come after the previous row's (identical source timestamps) is no new instant: left out.
+    t_ns_sim = published - t0_ns
+    later = np.ones(t_ns_sim.size, dtype=bool)
+    later[1:] = np.diff(published) > 0
+    stamps, idx, truth_ns, t_ns_sim = stamps[later], idx[later], truth_ns[later], t_ns_sim[later]
     first = np.zeros(stamps.size, dtype=bool)
     first[np.unique(stamps, return_index=True)[1]] = True
     sample_ns = np.where(first, stamps, _NO_SAMPLE_NS)
-    truth_ns = np.asarray(truth["t_ns"], dtype=np.int64)[t_order][idx]
-    t0_ns = int(np.min(truth["t_ns"]))
     series = {
-        "t_s": (truth_ns - t0_ns) * 1e-9,
+        "t_s": t_ns_sim * 1e-9,
         "t_ns": stamps,
         "eta_true": np.asarray(truth["eta"], dtype=float)[t_order][idx].reshape(-1, 6),
         "nu_true": np.asarray(truth["nu"], dtype=float)[t_order][idx].reshape(-1, 6),
