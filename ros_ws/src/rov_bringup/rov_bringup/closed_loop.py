@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 import yaml
-from rov_control.cbf_filter import CbfDiagnostics
+from rov_control.cbf_sampled import SampledDiagnostics
 from rov_control.control_chain import FilterStage, NominalStage, ObserverStage
 from rov_control.controller_params import ControlParams
 from rov_control.reference import ReferenceClock, reference_at
@@ -37,7 +37,9 @@ from rov_sim.sensors import SensorModel, sensor_seed
 from rov_bringup.metrics import compute_metrics, write_summary
 from rov_bringup.scenario import Scenario, load_scenario
 
-DIAGNOSTIC_KEYS = CbfDiagnostics.labels()
+# The sampled filter's diagnostics extend the paper filter's; a key a filter does not report
+# stays NaN.
+DIAGNOSTIC_KEYS = SampledDiagnostics.labels()
 
 
 def as_published(eta: np.ndarray) -> np.ndarray:
@@ -163,7 +165,8 @@ def run_closed_loop(
             series["tau_applied"][k] = out.tau_applied
             series["tau_hat_surge_n"][k] = tau_hat
             if out.diagnostics is not None:
-                for key, value in zip(DIAGNOSTIC_KEYS, out.diagnostics.to_array(), strict=True):
+                diag = out.diagnostics
+                for key, value in zip(diag.labels(), diag.to_array(), strict=True):
                     series[key][k] = value
             else:
                 series["u_nom"][k] = tau_nom[0]

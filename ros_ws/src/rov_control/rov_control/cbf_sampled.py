@@ -1,108 +1,171 @@
-"""Sampled-data adaptive CBF for surge: zero-order hold, first-order thruster lag, known delays.
+"""Sampled-data adaptive CBF for the structure-relative position: a robust backup barrier.
 
-A variant of the paper's adaptive HOCBF filter (eq. 18-25, :mod:`rov_control.cbf_filter`) that is
-posed in discrete time on the exact zero-order-hold (ZOH) discretisation of the surge model, so its
-guarantee holds at the control rate instead of only in the limit T -> 0. The derivation, the
-invariance condition and the parameter table are in docs/model_cbf_sampled.md; in short:
+A variant of the paper's adaptive HOCBF filter (eq. 18-25, :mod:`rov_control.cbf_filter`) that
+keeps the paper's two-sided band [delta_2, delta_1], its observer estimate tau_hat (eq. 7) and its
+gamma law (eq. 21), and is posed so that its guarantee holds with the sampling, the thrust limit,
+a thruster lag and latency, and the full kinematics. The derivation, the invariance argument and
+the parameters are in docs/model_cbf_sampled.md; in short, per sample k:
 
-1. Model (paper eq. 5-6) with thruster lag: m x2' = -d(x2) x2 + F + tau_dis, x1' = x2,
-   T_a F' = u - F (T_a = 0: F = u). The drag is linearised about the current (predicted)
-   velocity v0: d(x2) x2 ~ c0 x2 - d_quad |v0| v0, c0 = d_lin + 2 d_quad |v0|.
-2. Augmented state z = [x1, x2, (F,) w] with w = tau_hat + d_quad |v0| v0 held constant over a
-   sample (the estimate of eq. 7 plus the linearisation offset). Exact ZOH: z+ = Phi z + G u +
-   (disturbance-error terms), Phi and G from one matrix exponential (Van Loan).
-3. Predictor (Molnar, Kiss, Ames & Orosz, "Safety-Critical Control with Input Delay in Dynamic
-   Environment"; Kiss, Das, Molnar & Ames, "Integral Control Barrier Functions with Input Delay:
-   Prediction, Feasibility, and Robustness"): the state measured D_m seconds ago is propagated
-   over D_m + D_c with the commands this filter already issued, to the instant at which the
-   command u_k starts to act. The lag state F is not measured: it is reconstructed from the same
-   command history. A worst-case prediction-error bound enters every constraint as a margin.
-4. High-order discrete CBF (Agrawal & Sreenath, "Discrete Control Barrier Functions for
-   Safety-Critical Control of Discrete Systems with Application to Bipedal Robot Navigation";
-   high-order chain as in the continuous HOCBF of eq. 18-19): psi_0 = h, psi_{i+1}(z) =
-   psi_i(Phi z) - (1 - lambda_{i+1}) psi_i(z) - (robustness margins). All r levels are enforced:
-   psi_i(z_{k+1}) >= (1 - lambda_{i+1}) psi_i(z_k), i = 0..r-1 (r = 2 without lag, 3 with), each
-   an affine inequality in the scalar u_k, so the QP stays one-dimensional.
-5. gamma (eq. 21) tightens the top forward level by max(gamma, 0) T^2 (the discrete counterpart
-   of "- gamma" in U_f, eq. 20); the barrier values fed to eq. (21) are B1f = x1 - delta_1 and
-   B2f = -psi_1^f / T (the paper's sign: <= 0 is safe; for T_a = 0, B2f ~ x2 + B1f / (T/lambda_1),
-   eq. 19 with T1 = T / lambda_1).
+1. State from the full kinematics (paper eq. 1): x1 = N, x2 = N_dot = (J(Theta) nu)_1 with the
+   measured attitude, so the North velocity that heave and sway carry through pitch and yaw
+   (w sin(theta) ...) is in the barrier's state, and b = cos(theta) cos(psi) scales the surge
+   force's share along North. The other forces are one term w = b tau_hat (eq. 7) + c c_v + m a_c
+   (c_v = N_dot - b u the coupling velocity, a_c its rate, from the last two samples).
+2. Prediction (:mod:`rov_control.surge_prediction`; Molnar, Kiss, Ames & Orosz, "Safety-Critical
+   Control with Input Delay in Dynamic Environment", predictor feedback): the measured state is
+   propagated over the measurement and command delay with the commands already issued, the
+   thruster lag state reconstructed from them.
+3. Backup barrier (Chen, Jankovic, Santillo & Ames, "Backup Control Barrier Functions:
+   Formulation and Comparative Study", 2021; discrete form of Agrawal & Sreenath, "Discrete
+   Control Barrier Functions for Safety-Critical Control of Discrete Systems"): the command u_k
+   is admissible toward the structure if, after one sample of u_k, the full retreat (-L, the
+   thrust limit) keeps x1 below the forward edge on the whole horizon, for every disturbance in a
+   tube around the estimate; and away from it if the full push (+L) keeps x1 above delta_2. Both
+   conditions are affine in u_k, so U_f (eq. 20) and U_b (eq. 24) stay half-lines and the QP (25)
+   stays one-dimensional (OSQP, warm-started, docs/decisions.md D9). h(z_{k+1}) >= (1 - lambda)
+   h(z_k) with the decay rate lambda = ``decay_rate``.
+4. Robustness: every condition holds for each actuation variant of a set (the assumed lag
+   x (1 -+ ``lag_uncertainty``), the assumed delay +- ``latency_uncertainty_samples``), and the
+   tube's force level adapts to the filter's own measured prediction errors (bounded, with a
+   fixed time constant, outliers clipped), so the standoff from the structure grows with the
+   measured disturbance level ahead of a violation.
+5. Forward edge: the smaller of delta_1 and the x1 at which the hull's most forward corner, at the
+   largest forward reach of the attitude seen over ``attitude_window_s``, comes within
+   ``min_clearance_m`` of the pile's face (rov_msgs_py.structure).
+6. gamma (eq. 21) with B1f = x1 - delta_1 and B2f = x2 + B1f / T1 on the measured state, bounded
+   to [0, gamma_max], its rate clipped, frozen while the command is already the full retreat
+   (anti-windup); it adds m gamma to the forward tube, the counterpart of "- gamma" in U_f.
+7. Conflict policy: when U_f and U_b do not intersect, the forward (structure-side) bound is kept
+   and the command is the admissible value nearest U_b; the thrust limit always wins; the nominal
+   command is never passed through a violated bound.
 
-Conflict and bad-input policy are those of :class:`rov_control.cbf_filter.CbfSafetyFilter`
-(forward constraint wins, the thrust limit always wins, NaN state -> 0 N), implemented by the
-shared :func:`feasible_interval` / :func:`closed_form_safe_input`.
+Operability: the width of the interval of x1 in which a vehicle at rest satisfies both conditions
+(``operability_margin_m``); below ``operability_alarm_margin_m`` the band cannot be held with the
+measured disturbance and the alarm is raised before the band is lost.
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
-import scipy.linalg
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 from rov_msgs_py.param_schema import Section, param, subsection
+from rov_msgs_py.structure import HULL_DIMENSIONS_M, forward_reach_m
 
 from rov_control.cbf_filter import (
+    QP_NOT_SOLVED,
     CbfDiagnostics,
     SurgeQp,
-    closed_form_safe_input,
-    feasible_interval,
     finite_inputs,
-    held_gamma_step,
     invalid_state_diagnostics,
     step_diagnostics,
 )
 from rov_control.surge_model import SurgeModelParams
+from rov_control.surge_prediction import (
+    N_STATE_PARAMS,
+    ActuationVariant,
+    LinearSurgeModel,
+    position_map,
+    tube_shape,
+    velocity_error_shape,
+)
 
 SECTION = "control.sampled_cbf"
-# Sub-intervals per segment for the L1 norm of the disturbance-to-barrier kernel (the worst-case
-# effect of a bounded, time-varying error over one interval; see docs/model_cbf_sampled.md).
-MARGIN_SUBDIVISIONS = 8
-# |coefficient of u_k| [m/N] below which a level does not depend on u_k (never met in practice).
-COEFFICIENT_EPS = 1e-15
+# Commands kept to rebuild the lag state (their share decays as exp(-H T / T_a)).
+HISTORY_SAMPLES = 30
+SUBSTEPS = 2  # barrier evaluations per sample on the backup horizon (the peak between samples)
 
 
 @dataclass(frozen=True)
 class SampledCbfParams(Section):
-    """Sampled-data adaptive CBF parameters (docs/model_cbf_sampled.md); defaults: the paper's
-    ideal actuation (no thruster lag, no latency). A scenario with thrusters or latency sets
-    actuator_time_constant_s / measurement_delay_s (scenarios/paper_actuated.yaml), together with
-    control.observer.input: modelled_thrust (the estimate must not contain F - u: the predictor
-    already models the lag)."""
+    """Sampled-data adaptive CBF parameters (docs/model_cbf_sampled.md). The defaults are the
+    paper's ideal actuation; a scenario with thrusters or latency sets actuator_time_constant_s
+    and measurement_delay_s (scenarios/paper_actuated.yaml) with control.observer.input:
+    modelled_thrust."""
 
     SECTION: ClassVar[str] = "control.sampled_cbf"
     delta_1_m: float = param(-0.08, "forward band edge (from control.cbf.delta_1_m)", "m",
                              derived=True)  # fmt: skip
     delta_2_m: float = param(-0.15, "backward band edge (from control.cbf.delta_2_m)", "m",
                              derived=True)  # fmt: skip
-    # Discrete CBF decay rates (Agrawal & Sreenath): h(k+1) >= (1 - lambda) h(k), 0 < lambda <= 1.
-    lambda_1: float = param(0.5, "position-level decay rate (T1 = T / lambda_1)", gt=0, le=1)
-    lambda_2: float = param(0.7, "velocity-level decay rate (T2 = T / lambda_2)", gt=0, le=1)
-    lambda_3: float = param(0.9, "thrust-level decay rate (with a lag only)", gt=0, le=1)
     actuator_time_constant_s: float = param(
-        0.0, "thruster lag T_a the filter assumes (0: F = u)", "s", ge=0
+        0.0, "thruster lag T_a the filter assumes (0: instantaneous)", "s", ge=0, le=2
     )
     measurement_delay_s: float = param(
-        0.0, "age of the measured state when the filter runs", "s", ge=0
+        0.0, "age of the measurement when the filter runs", "s", ge=0, le=2
     )
-    command_delay_s: float = param(0.0, "from the filter's output to the command acting", "s", ge=0)
-    # |tau_dis(t) - tau_hat_k| <= bound + rate |t - t_k| (includes the drag linearisation error).
+    command_delay_s: float = param(0.0, "from the filter's output to the command acting", "s",
+                                   ge=0, le=2)  # fmt: skip
+    lag_uncertainty: float = param(
+        0.5, "relative error of the assumed lag the filter is robust to", ge=0, lt=1
+    )
+    latency_uncertainty_samples: int = param(
+        1, "error of the assumed delay, in samples, the filter is robust to", ge=0, le=3
+    )
+    horizon_s: float = param(2.0, "backup horizon (the retreat must stop the vehicle within it)",
+                             "s", gt=0, le=10)  # fmt: skip
+    decay_rate: float = param(
+        0.5, "discrete CBF decay lambda: h(k+1) >= (1 - lambda) h(k)", gt=0, le=1
+    )
     disturbance_error_bound_n: float = param(
-        50.0, "bound on the observer's estimation error", "N", ge=0
+        30.0, "floor of the tube's force level (estimate error in calm water)", "N", ge=0
     )
-    disturbance_rate_bound_n_s: float = param(
-        60.0, "bound on the disturbance's rate of change", "N/s", ge=0
+    disturbance_error_max_n: float = param(
+        400.0, "ceiling of the adapted tube force level", "N", gt=0
     )
-    k1: float = param(0.01, "k1 of eq. (21)", ge=0)
-    k2: float = param(25.0, "k2 of eq. (21)", ge=0)
-    k3: float = param(100.0, "k3 of eq. (21)", ge=0)
-    # [m/s^2], eq. (20). 0: the margins above carry the robustness; gamma only grows (eq. 21) if
-    # the state leaves K, i.e. if the stated bounds were violated.
-    gamma0: float = param(0.0, "gamma(0); 0: the margins carry the robustness", "m/s^2")
+    error_adaptation_time_s: float = param(
+        20.0, "time constant of the measured prediction-error level", "s", gt=0
+    )
+    error_quantile_factor: float = param(
+        3.0, "tube level = factor x the RMS measured prediction error (as a held force)", gt=0
+    )
+    position_noise_m: float = param(
+        0.003, "1-sigma noise of the measured x1 (sensors.position_sigma_m)", "m", ge=0
+    )
+    velocity_noise_m_s: float = param(
+        0.003, "1-sigma noise of the measured velocity (sensors.linear_velocity_sigma_m_s)",
+        "m/s", ge=0,
+    )  # fmt: skip
+    position_margin_m: float = param(0.004, "position measurement error margin", "m", ge=0)
+    velocity_margin_m_s: float = param(0.005, "North velocity error margin", "m/s", ge=0)
+    min_clearance_m: float = param(
+        0.04, "smallest hull-to-face clearance the forward edge keeps", "m", ge=0
+    )
+    attitude_window_s: float = param(
+        10.0, "window of the largest forward reach of the hull (pitch, yaw, roll)", "s", ge=0
+    )
+    face_north_m: float = param(0.23, "North of the pile's face (from structure.face_north_m)", "m")
+    hull_dimensions_m: tuple[float, ...] = param(
+        HULL_DIMENSIONS_M, "hull L, W, H (from vehicle.dimensions_m)", "m", gt=0, length=3
+    )
+    coupling_filter_time_s: float = param(
+        0.1, "low-pass time constant of the coupling acceleration a_c", "s", ge=0
+    )
+    coupling_acceleration_max_m_s2: float = param(
+        2.0, "bound on |a_c| (a larger one is an outlier)", "m/s^2", gt=0
+    )
+    t1_s: float = param(0.5, "T1 of B2f = x2 + B1f / T1 in the gamma law (eq. 19, 21)", "s", gt=0)
+    k1: float = param(2.0, "k1 of eq. (21): decay inside K", "m/s^2 per m/s", ge=0)
+    k2: float = param(25.0, "k2 of eq. (21) (Tab. V)", "m/s^2 per m/s", ge=0)
+    k3: float = param(100.0, "k3 of eq. (21) (Tab. V)", "m/s^2 per m", ge=0)
+    gamma0: float = param(0.0, "gamma(0)", "m/s^2", ge=0)
+    gamma_max_m_s2: float = param(1.0, "upper bound on gamma (anti-windup)", "m/s^2", gt=0)
+    gamma_rate_max_m_s3: float = param(
+        2.0, "bound on |d gamma / dt| (one bad sample cannot throw gamma)", "m/s^3", gt=0
+    )
+    fallback_retreat_n: float = param(
+        250.0, "surge retreat on a sample without a trusted state (beats the pre-jet push)", "N",
+        ge=0,
+    )  # fmt: skip
+    operability_alarm_margin_m: float = param(
+        0.01, "operability alarm below this room for the vehicle at rest", "m", ge=0
+    )
     thrust_limit_n: float = param(
-        500.0, "from control.thrust_limits[0] (the margins use it)", "N", derived=True
+        500.0, "from control.thrust_limits[0] (the backup uses it)", "N", derived=True
     )
     model: SurgeModelParams = subsection(SurgeModelParams, derived=True)
 
@@ -115,394 +178,348 @@ class SampledCbfParams(Section):
         lim = self.thrust_limit_n
         if not (isinstance(lim, int | float) and math.isfinite(lim) and lim > 0):
             raise ValueError(f"control.thrust_limits[0] = {lim!r}: must be > 0")
+        if self.disturbance_error_max_n < self.disturbance_error_bound_n:
+            raise ValueError(
+                f"{s}.disturbance_error_max_n = {self.disturbance_error_max_n!r}: must be >= "
+                f"{s}.disturbance_error_bound_n = {self.disturbance_error_bound_n!r}"
+            )
+        if self.gamma0 > self.gamma_max_m_s2:
+            raise ValueError(
+                f"{s}.gamma0 = {self.gamma0!r}: must be <= {s}.gamma_max_m_s2 = "
+                f"{self.gamma_max_m_s2!r}"
+            )
         object.__setattr__(self, "thrust_limit_n", float(lim))
         object.__setattr__(self, "delta_1_m", float(self.delta_1_m))
         object.__setattr__(self, "delta_2_m", float(self.delta_2_m))
 
-    @property
-    def order(self) -> int:
-        """r: integrators between u and x1 (2, or 3 with the thruster lag)."""
-        return 3 if self.actuator_time_constant_s > 0.0 else 2
 
-    @property
-    def lambdas(self) -> tuple[float, ...]:
-        return (self.lambda_1, self.lambda_2, self.lambda_3)[: self.order]
+@dataclass(frozen=True)
+class SampledDiagnostics(CbfDiagnostics):
+    """A step of the sampled-data filter: the paper filter's diagnostics plus its own."""
 
-
-# --------------------------------------------------------------------------------------------
-# Model: exact ZOH discretisation of the linearised, lag-augmented surge model
-# --------------------------------------------------------------------------------------------
+    clearance_m: float = math.nan
+    forward_edge_m: float = math.nan
+    error_bound_n: float = math.nan
+    operability_margin_m: float = math.nan
+    operability_alarm: bool = False
 
 
-def linearised_drag(model: SurgeModelParams, v0_m_s: float) -> tuple[float, float]:
-    """(c0 [N s/m], offset [N]) with d(x2) x2 ~ c0 x2 - offset about x2 = v0 (eq. 6 drag).
-
-    c0 = d_lin + 2 d_quad |v0| (tangent); offset = d_quad |v0| v0. The remainder is
-    d_quad (|x2| x2 - |v0| v0 - 2 |v0| (x2 - v0)), at most d_quad (x2 - v0)^2 in magnitude.
-    """
-    c0 = model.drag_linear_n_s_m + 2.0 * model.drag_quadratic_n_s2_m2 * abs(v0_m_s)
-    return c0, model.drag_quadratic_n_s2_m2 * abs(v0_m_s) * v0_m_s
-
-
-def zoh_matrices(
-    model: SurgeModelParams, actuator_time_constant_s: float, c0_n_s_m: float, h_s: float
-) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    """(Phi, G_u, G_e) of z(t+h) = Phi z(t) + G_u u + G_e e for u, e constant over [t, t+h].
-
-    z = [x1, x2, F, w] (lag) or [x1, x2, w] (T_a = 0); w is a constant force state (tau_hat plus
-    the linearisation offset), e an additive force error. Continuous model:
-        x1' = x2,  m x2' = -c0 x2 + F + w + e,  T_a F' = u - F,  w' = 0    (paper eq. 5-6 + lag)
-    Exact ZOH via the exponential of the augmented matrix [[A, B], [0, 0]] (Van Loan).
-    """
-    m = model.mass_kg
-    ta = actuator_time_constant_s
-    if ta > 0.0:
-        a = np.array(
-            [
-                [0.0, 1.0, 0.0, 0.0],
-                [0.0, -c0_n_s_m / m, 1.0 / m, 1.0 / m],
-                [0.0, 0.0, -1.0 / ta, 0.0],
-                [0.0, 0.0, 0.0, 0.0],
-            ]
-        )
-        b = np.array([[0.0, 0.0], [0.0, 1.0 / m], [1.0 / ta, 0.0], [0.0, 0.0]])
-    else:
-        a = np.array([[0.0, 1.0, 0.0], [0.0, -c0_n_s_m / m, 1.0 / m], [0.0, 0.0, 0.0]])
-        b = np.array([[0.0, 0.0], [1.0 / m, 1.0 / m], [0.0, 0.0]])
-    n = a.shape[0]
-    big = np.zeros((n + 2, n + 2))
-    big[:n, :n] = a
-    big[:n, n:] = b
-    e = scipy.linalg.expm(big * h_s)
-    return e[:n, :n], e[:n, n], e[:n, n + 1]
-
-
-def _error_kernel(
-    model: SurgeModelParams, ta: float, c0: float, h: float
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """(Phi(h), K) with K[j] the state response to a unit error on sub-interval j of [0, h]."""
-    n_sub = MARGIN_SUBDIVISIONS
-    phi_s, _, ge_s = zoh_matrices(model, ta, c0, h / n_sub)
-    cols = []
-    acc = ge_s.copy()
-    for _ in range(n_sub):  # the last sub-interval's error has propagated 0 sub-steps
-        cols.append(acc.copy())
-        acc = phi_s @ acc
-    phi = np.linalg.matrix_power(phi_s, n_sub)
-    return phi, np.array(cols[::-1])
-
-
-# --------------------------------------------------------------------------------------------
-# Barrier chain and the constraints on u_k (closed form)
-# --------------------------------------------------------------------------------------------
+def north_state(eta: NDArray[np.float64], nu: NDArray[np.float64]) -> tuple[float, float, float]:
+    """(x1, x2, b): North position, North velocity (J(Theta) nu)_1 (paper eq. 1; Fossen 2021
+    eq. 2.18, first row of R_b^n) and b = R_11 = cos(theta) cos(psi)."""
+    phi, theta, psi = float(eta[3]), float(eta[4]), float(eta[5])
+    cphi, sphi = math.cos(phi), math.sin(phi)
+    cth, sth = math.cos(theta), math.sin(theta)
+    cpsi, spsi = math.cos(psi), math.sin(psi)
+    r11 = cpsi * cth
+    r12 = -spsi * cphi + cpsi * sth * sphi
+    r13 = spsi * sphi + cpsi * cphi * sth
+    x2 = r11 * float(nu[0]) + r12 * float(nu[1]) + r13 * float(nu[2])
+    return float(eta[0]), x2, r11
 
 
 @dataclass(frozen=True)
-class BarrierChain:
-    """psi_i(z) = a[i] @ z + b[i], i = 0..r-1, for one direction; g[i] = a[i] @ G_u."""
+class _Tables:
+    """Everything the step evaluates, precomputed for one parameter set (module docstring)."""
 
-    a: NDArray[np.float64]  # (r + 1, n): row r is the top constraint's linear form
-    b: NDArray[np.float64]  # (r + 1,)
-    g: NDArray[np.float64]  # (r,)
-
-
-def barrier_chain(
-    params: SampledCbfParams,
-    phi: NDArray[np.float64],
-    g_u: NDArray[np.float64],
-    step_kernel: NDArray[np.float64],
-    pred_kernel: NDArray[np.float64],
-    forward: bool,
-) -> BarrierChain:
-    """High-order discrete CBF chain (Agrawal & Sreenath; HOCBF chain of eq. 18-19, 22-23).
-
-    psi_0 = delta_1 - x1 (forward, = -B1f of eq. 18) or x1 - delta_2 (backward, = -B1b, eq. 22).
-    psi_{i+1}(z) = psi_i(Phi z) - (1 - lambda_{i+1}) psi_i(z) - m_i - 2 p_i, where
-      m_i = e_step sum_j |a_i K_step[j]| + |a_i[w]| rate T   (one-step disturbance error, w drift)
-      p_i = e_pred sum_j |a_{i+1} K_pred[j]|                  (predictor error, Molnar et al.)
-    The kernels passed in are already scaled by e_step / e_pred. Row r of ``a``/``b`` is the
-    level r-1 constraint's form psi_r (not itself a barrier); ``b`` excludes gamma.
-    """
-    n = phi.shape[0]
-    r = params.order
-    lam = params.lambdas
-    a = np.zeros((r + 1, n))
-    b = np.zeros(r + 1)
-    a[0, 0] = -1.0 if forward else 1.0
-    b[0] = params.delta_1_m if forward else -params.delta_2_m
-    drift = params.disturbance_rate_bound_n_s  # w state drift bound [N/s] (times T below)
-    for i in range(r):
-        a[i + 1] = (phi - (1.0 - lam[i]) * np.eye(n)).T @ a[i]
-        m_i = float(np.abs(step_kernel @ a[i]).sum()) + abs(a[i, -1]) * drift
-        p_i = float(np.abs(pred_kernel @ a[i + 1]).sum())
-        b[i + 1] = lam[i] * b[i] - m_i - 2.0 * p_i
-    g = a[:r] @ g_u
-    return BarrierChain(a, b, g)
+    variants: tuple[ActuationVariant, ...]
+    # Backup barrier, all variants stacked: x1(s_j) = P @ p + beta * b u_k + kappa * b U.
+    p_map: NDArray[np.float64]  # (V J, n_p)
+    beta: NDArray[np.float64]  # (V J,)
+    kappa: NDArray[np.float64]  # (V J,)
+    tube: NDArray[np.float64]  # (V J,) H0 at the age D_v + s_j [m/N]
+    vel_shape: NDArray[np.float64]  # (V J,)
+    # Open-loop prediction of the measurement ``check_steps`` samples ahead (nominal variant).
+    check_steps: int
+    check_map: NDArray[np.float64]  # (n_p + check_steps,)
+    check_tube: float  # H0 at the check horizon [m/N]
+    check_noise_var: float  # variance of that error from the sensor noise alone [m^2]
 
 
-def chain_bounds(
-    chain: BarrierChain,
-    pred_kernel: NDArray[np.float64],
-    z_hat: NDArray[np.float64],
-    top_tightening: float,
-) -> tuple[float, float]:
-    """(lower, upper) bound on u_k from psi_i(z_{k+1}) >= (1 - lambda_{i+1}) psi_i(z_k), all i.
-
-    Level i in terms of the predicted state z_hat (true state within the prediction error):
-        psi_{i+1}(z_hat) + p_i + g_i u_k >= (top_tightening if i = r-1 else 0)
-    (p_i added back once: psi_{i+1} holds 2 p_i, one is consumed by the error of z_hat itself.)
-    """
-    lo, hi = -math.inf, math.inf
-    r = chain.g.size
-    for i in range(r):
-        p_i = float(np.abs(pred_kernel @ chain.a[i + 1]).sum())
-        rhs = (top_tightening if i == r - 1 else 0.0) - (chain.a[i + 1] @ z_hat + chain.b[i + 1])
-        rhs -= p_i
-        gi = float(chain.g[i])
-        if gi < -COEFFICIENT_EPS:
-            hi = min(hi, rhs / gi)
-        elif gi > COEFFICIENT_EPS:
-            lo = max(lo, rhs / gi)
-    return lo, hi
-
-
-@dataclass(frozen=True)
-class Prediction:
-    """Predicted state at the instant u_k starts to act, and its scaled error kernel."""
-
-    z_hat: NDArray[np.float64]
-    pred_kernel: NDArray[np.float64]  # rows: responses to a unit error, times e_pred
-
-
-def sampled_input_bounds(
-    params: SampledCbfParams,
-    sample_period_s: float,
-    z_hat: NDArray[np.float64],
-    gamma: float,
-    pred_kernel: NDArray[np.float64] | None = None,
-) -> tuple[float, float, BarrierChain, BarrierChain]:
-    """Closed-form (u_min, u_max) and the two chains at the predicted state ``z_hat``.
-
-    The drag is linearised about z_hat[1]; z_hat[-1] must be tau_hat plus the linearisation
-    offset about z_hat[1] (see :func:`augmented_state`). u_min is the backward bound (eq. 22-24),
-    u_max the forward one (eq. 18-20) tightened by max(gamma, 0) T^2.
-    """
-    p = params
-    t = sample_period_s
-    ta = p.actuator_time_constant_s
-    c0, _ = linearised_drag(p.model, float(z_hat[1]))
-    _, g_u, _ = zoh_matrices(p.model, ta, c0, t)
-    phi, k_step = _error_kernel(p.model, ta, c0, t)
-    e_step = p.disturbance_error_bound_n + p.disturbance_rate_bound_n_s * (p.command_delay_s + t)
-    k_step = k_step * e_step
-    if pred_kernel is None:
-        pred_kernel = np.zeros((1, phi.shape[0]))
-    fwd = barrier_chain(p, phi, g_u, k_step, pred_kernel, forward=True)
-    bwd = barrier_chain(p, phi, g_u, k_step, pred_kernel, forward=False)
-    # gamma tightens only the top forward level, like "- gamma" in U_f (eq. 20); a negative
-    # gamma (eq. 21 lets it decrease inside K) would loosen it and is not applied.
-    f_lo, u_max = chain_bounds(fwd, pred_kernel, z_hat, max(gamma, 0.0) * t * t)
-    u_min, b_hi = chain_bounds(bwd, pred_kernel, z_hat, 0.0)
-    # Coefficients have the expected sign (forward: upper bounds only); keep any stray one.
-    return max(u_min, f_lo), min(u_max, b_hi), fwd, bwd
-
-
-def augmented_state(
-    params: SampledCbfParams, x1_m: float, x2_m_s: float, thrust_n: float, tau_hat_n: float
-) -> NDArray[np.float64]:
-    """z = [x1, x2, (F,) w], w = tau_hat + d_quad |x2| x2 (drag linearised about x2)."""
-    _, offset = linearised_drag(params.model, x2_m_s)
-    w = tau_hat_n + offset
-    if params.actuator_time_constant_s > 0.0:
-        return np.array([x1_m, x2_m_s, thrust_n, w])
-    return np.array([x1_m, x2_m_s, w])
-
-
-def safe_set_levels(
-    params: SampledCbfParams,
-    sample_period_s: float,
-    x1_m: float,
-    x2_m_s: float,
-    thrust_n: float = 0.0,
-    tau_hat_n: float = 0.0,
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """(psi^f_0..r-1, psi^b_0..r-1) at a state without delay; all >= 0 <=> the state is in K.
-
-    K is the set whose forward invariance the filter guarantees (docs/model_cbf_sampled.md);
-    the prediction margins of a delayed filter are included via its delays.
-    """
-    z = augmented_state(params, x1_m, x2_m_s, thrust_n, tau_hat_n)
-    kernel = _prediction_kernel_only(params, sample_period_s, x2_m_s)
-    _, _, fwd, bwd = sampled_input_bounds(params, sample_period_s, z, params.gamma0, kernel)
-    r = params.order
-    return fwd.a[:r] @ z + fwd.b[:r], bwd.a[:r] @ z + bwd.b[:r]
-
-
-def _prediction_kernel_only(
-    params: SampledCbfParams, sample_period_s: float, v0: float
-) -> NDArray[np.float64]:
-    """The scaled prediction-error kernel of a delay window with the drag frozen at v0."""
-    n_full, rho = _split_delay(params, sample_period_s)
-    ta = params.actuator_time_constant_s
-    c0, _ = linearised_drag(params.model, v0)
-    segs = ([rho] if rho > 0.0 else []) + [sample_period_s] * n_full
-    return _stack_kernels(params, [(c0, h) for h in segs], ta)
-
-
-def _split_delay(params: SampledCbfParams, t: float) -> tuple[int, float]:
-    """D = D_m + D_c = N T + rho, 0 <= rho < T (rho below 1e-9 T counts as 0)."""
-    d = params.measurement_delay_s + params.command_delay_s
-    n = math.floor(d / t + 1e-9)
-    rho = d - n * t
-    if rho < 1e-9 * t:
-        rho = 0.0
-    return n, rho
-
-
-def _stack_kernels(
-    params: SampledCbfParams, segments: list[tuple[float, float]], ta: float
-) -> NDArray[np.float64]:
-    """Error responses at the window end for consecutive segments (c0, h), scaled by e_pred."""
-    n = 4 if ta > 0.0 else 3
-    rows: list[NDArray[np.float64]] = []
-    for c0, h in segments:
-        phi, k = _error_kernel(params.model, ta, c0, h)
-        rows = [phi @ row for row in rows]
-        rows.extend(list(k))
-    if not rows:
-        return np.zeros((1, n))
-    p = params
-    e_pred = p.disturbance_error_bound_n + p.disturbance_rate_bound_n_s * max(
-        p.measurement_delay_s, p.command_delay_s
+def _variants(p: SampledCbfParams, t: float) -> tuple[ActuationVariant, ...]:
+    d = p.measurement_delay_s + p.command_delay_s
+    lags = {p.actuator_time_constant_s}
+    if p.actuator_time_constant_s > 0.0 and p.lag_uncertainty > 0.0:
+        lags |= {
+            p.actuator_time_constant_s * (1.0 - p.lag_uncertainty),
+            p.actuator_time_constant_s * (1.0 + p.lag_uncertainty),
+        }
+    n = p.latency_uncertainty_samples
+    delays = {max(d + i * t, 0.0) for i in range(-n, n + 1)}
+    nominal = ActuationVariant(p.actuator_time_constant_s, d)
+    rest = sorted(
+        {ActuationVariant(lag, dl) for lag in lags for dl in delays} - {nominal},
+        key=lambda v: (v.lag_s, v.delay_s),
     )
-    return np.array(rows) * e_pred
+    return (nominal, *rest)
 
 
-def sampled_safe_input(
-    params: SampledCbfParams,
-    sample_period_s: float,
-    z_hat: NDArray[np.float64],
-    gamma: float,
-    u_nom_n: float,
-    pred_kernel: NDArray[np.float64] | None = None,
-) -> float:
-    """Test oracle: the exact minimiser of (u - u_nom)^2 over the sampled CBF interval."""
-    u_min, u_max, _, _ = sampled_input_bounds(params, sample_period_s, z_hat, gamma, pred_kernel)
-    return closed_form_safe_input(u_nom_n, u_min, u_max, params.thrust_limit_n)
-
-
-# --------------------------------------------------------------------------------------------
-# The filter
-# --------------------------------------------------------------------------------------------
+def build_tables(p: SampledCbfParams, sample_period_s: float) -> _Tables:
+    """Precompute the maps of the module docstring for the parameter set ``p``."""
+    t = float(sample_period_s)
+    model = LinearSurgeModel(p.model.mass_kg, p.model.drag_linear_n_s_m)
+    hist = HISTORY_SAMPLES
+    n_p = N_STATE_PARAMS + hist + 2  # ..., b u_k, b U
+    i_uk, i_back = n_p - 2, n_p - 1
+    n_eval = max(1, math.ceil(p.horizon_s / t * SUBSTEPS))
+    s_eval = [(j + 1) * t / SUBSTEPS for j in range(n_eval)]
+    variants = _variants(p, t)
+    rows, tubes, vels = [], [], []
+    for v in variants:
+        q = position_map(model, v, t, hist, [i_uk, i_back], s_eval, n_p)
+        rows.append(q)
+        age = v.delay_s + np.array(s_eval)
+        tubes.append(tube_shape(model, age))
+        vels.append(velocity_error_shape(model, age))
+    full = np.vstack(rows)
+    # Measured prediction error: x1 at the measurement check_steps samples later, from this one.
+    nominal = variants[0]
+    check = max(1, round((nominal.delay_s + t + nominal.lag_s) / t))
+    n_c = N_STATE_PARAMS + hist + check
+    future = [N_STATE_PARAMS + hist + i for i in range(check)]
+    cmap = position_map(model, nominal, t, hist, future, [-nominal.delay_s + check * t], n_c)[0]
+    return _Tables(
+        variants=variants,
+        p_map=np.ascontiguousarray(full[:, : N_STATE_PARAMS + hist]),
+        beta=full[:, i_uk].copy(),
+        kappa=full[:, i_back].copy(),
+        tube=np.concatenate(tubes),
+        vel_shape=np.concatenate(vels),
+        check_steps=check,
+        check_map=cmap,
+        check_tube=float(tube_shape(model, np.array([check * t]))[0]),
+        # Noise at both ends: position twice, the velocity through its propagation.
+        check_noise_var=2.0 * p.position_noise_m**2
+        + (p.velocity_noise_m_s * float(velocity_error_shape(model, np.array([check * t]))[0]))
+        ** 2,
+    )
 
 
 class SampledCbfSafetyFilter:
-    """Stateful sampled-data filter: gamma, the issued-command history, the lag state, OSQP."""
+    """Stateful filter: the command history, the error level, gamma, the attitude window, OSQP."""
 
     def __init__(self, params: SampledCbfParams, sample_period_s: float) -> None:
-        self.params = params
         if not (math.isfinite(sample_period_s) and sample_period_s > 0):
             raise ValueError(f"sample_period_s = {sample_period_s!r}: must be > 0")
         self.sample_period_s = float(sample_period_s)
-        self._n_full, self._rho = _split_delay(params, self.sample_period_s)
         self._qp = SurgeQp()
+        self._params = params
+        self._tables = build_tables(params, self.sample_period_s)
         self.reset()
 
+    @property
+    def params(self) -> SampledCbfParams:
+        return self._params
+
+    @params.setter
+    def params(self, value: SampledCbfParams) -> None:
+        """A run-time change rebuilds the tables; the history and the adapted levels carry on."""
+        self._params = value
+        self._tables = build_tables(value, self.sample_period_s)
+
     def reset(self) -> None:
-        self.gamma: float = self.params.gamma0
-        self._gamma_rate_prev: float = 0.0
+        p = self._params
+        self.gamma: float = p.gamma0
+        self._gamma_rate_prev = 0.0
         self._t_prev: float | None = None
-        # Issued commands u_j and the lag state F_j at the instant u_j starts to act, j = 0, 1, ..
-        # Before the first step the thrusters are idle (u = F = 0).
-        self._u_hist: list[float] = []
-        self._f_hist: list[float] = [0.0]
-        self.last_prediction: Prediction | None = None
+        self._u_hist: deque[float] = deque([0.0] * HISTORY_SAMPLES, maxlen=HISTORY_SAMPLES)
+        self._coupling_prev: tuple[float, float, float, float] | None = None  # t, c_v, b, u
+        self._a_c = 0.0
+        self._err_ms = 0.0  # EWMA of the squared measured prediction error [m^2]
+        self._pending: deque[tuple[int, NDArray[np.float64]]] = deque()
+        self._step = 0
+        self._reach: deque[tuple[float, float]] = deque()  # (t, reach), window maximum
+        self._saturated_retreat = False
 
-    # -- command history ------------------------------------------------------------------------
-    def _u(self, j: int) -> float:
-        return self._u_hist[j] if 0 <= j < len(self._u_hist) else 0.0
+    # -- measured quantities ----------------------------------------------------------------
+    def _coupling_acceleration(self, t_s: float, x2: float, b: float, u: float) -> float:
+        """a_c = d/dt (N_dot - b u) + b_dot u from the last two samples, low-passed and bounded;
+        reset after a gap (it is only meaningful over one sample)."""
+        p = self._params
+        c_v = x2 - b * u
+        prev = self._coupling_prev
+        self._coupling_prev = (t_s, c_v, b, u)
+        if prev is None:
+            return self._a_c
+        dt = t_s - prev[0]
+        if not (0.0 < dt <= 1.5 * self.sample_period_s):
+            self._a_c = 0.0
+            return 0.0
+        raw = (c_v - prev[1]) / dt + (b - prev[2]) / dt * u
+        lim = p.coupling_acceleration_max_m_s2
+        raw = min(max(raw, -lim), lim)
+        tau = p.coupling_filter_time_s
+        k = dt / (tau + dt) if tau > 0.0 else 1.0
+        self._a_c += k * (raw - self._a_c)
+        return self._a_c
 
-    def _f(self, j: int) -> float:
-        return self._f_hist[j] if 0 <= j < len(self._f_hist) else 0.0
+    def _forward_edge(self, t_s: float, eta: NDArray[np.float64]) -> float:
+        """min(delta_1, face - max reach over the window - min clearance) (module docstring 5)."""
+        p = self._params
+        reach = float(forward_reach_m(eta[4], eta[5], eta[3], p.hull_dimensions_m))
+        window = self._reach
+        while window and window[-1][1] <= reach:
+            window.pop()  # a monotone deque keeps the window's maximum at its left end
+        window.append((t_s, reach))
+        while window[0][0] < t_s - p.attitude_window_s:
+            window.popleft()
+        return min(p.delta_1_m, p.face_north_m - window[0][1] - p.min_clearance_m)
 
-    def _record(self, u: float) -> None:
-        ta = self.params.actuator_time_constant_s
-        a = math.exp(-self.sample_period_s / ta) if ta > 0.0 else 0.0
-        self._f_hist.append(a * self._f_hist[-1] + (1.0 - a) * u)  # exact lag ZOH
-        self._u_hist.append(u)
-        keep = self._n_full + 3
-        if len(self._u_hist) > keep:  # bounded memory; indices stay relative to the tail
-            drop = len(self._u_hist) - keep
-            del self._u_hist[:drop]
-            del self._f_hist[:drop]
-
-    def _predict(self, x1: float, x2: float, tau_hat: float) -> Prediction:
-        """Predictor (Molnar et al.): propagate the measurement over D_m + D_c, commands known."""
-        p = self.params
+    def _error_bound_n(self, x1: float, features: NDArray[np.float64], b: float) -> float:
+        """Tube force level from the measured open-loop prediction error (module docstring 4)."""
+        p = self._params
+        tb = self._tables
         t = self.sample_period_s
-        ta = p.actuator_time_constant_s
-        k = len(self._u_hist)  # index of the command being computed now
-        n_full, rho = self._n_full, self._rho
-        j0 = k - n_full - (1 if rho > 0.0 else 0)
-        f0 = self._f(j0)
-        if ta > 0.0 and rho > 0.0:  # lag state at the measurement instant (T - rho into j0)
-            s0 = t - rho
-            a0 = math.exp(-s0 / ta)
-            f0 = a0 * f0 + (1.0 - a0) * self._u(j0)
-        segments = ([(rho, j0)] if rho > 0.0 else []) + [
-            (t, j) for j in range(k - n_full, k)
-        ]  # (length, index of the acting command)
-        z = augmented_state(p, x1, x2, f0, tau_hat)
-        seg_drag: list[tuple[float, float]] = []
-        for h, j in segments:
-            c0, off = linearised_drag(p.model, float(z[1]))  # re-linearise per segment
-            z[-1] = tau_hat + off
-            phi, g_u, _ = zoh_matrices(p.model, ta, c0, h)
-            z = phi @ z + g_u * self._u(j)
-            seg_drag.append((c0, h))
-        if ta > 0.0:
-            z[2] = self._f(k)  # exact: the lag state depends on the commands only
-        z = augmented_state(p, float(z[0]), float(z[1]), float(z[2]) if ta > 0 else 0.0, tau_hat)
-        kernel = _stack_kernels(p, seg_drag, ta)
-        return Prediction(z, kernel)
-
-    def _integrate_gamma(self, t_s: float) -> None:
-        # eq. (21), the rate of the previous sample held over the interval
-        self.gamma, self._t_prev = held_gamma_step(
-            self.gamma, self._gamma_rate_prev, self._t_prev, t_s
+        rms = math.sqrt(self._err_ms)
+        # The measured error holds the sensor noise of both measurements; what is left is the
+        # disturbance's share (independent noise: the variances add).
+        dist_rms = math.sqrt(max(self._err_ms - tb.check_noise_var, 0.0))
+        level_now = max(
+            p.disturbance_error_bound_n, p.error_quantile_factor * dist_rms / tb.check_tube
         )
+        # The prediction made check_steps samples ago, with the commands issued since.
+        while self._pending and self._pending[0][0] < self._step - tb.check_steps:
+            self._pending.popleft()
+        if self._pending and self._pending[0][0] == self._step - tb.check_steps:
+            _, old = self._pending.popleft()
+            # b u_{k-n} .. b u_{k-1}: the commands issued since that measurement.
+            issued = b * np.array(list(self._u_hist)[: tb.check_steps][::-1])
+            predicted = float(tb.check_map[: old.size] @ old + tb.check_map[old.size :] @ issued)
+            err = x1 - predicted
+            clip = max(4.0 * rms, 0.02)  # one outlier moves the level by a bounded amount
+            err = min(max(err, -clip), clip)
+            a = t / (p.error_adaptation_time_s + t)
+            self._err_ms += a * (err * err - self._err_ms)
+        self._pending.append((self._step, features))
+        return min(level_now, p.disturbance_error_max_n)
 
+    # -- the step ----------------------------------------------------------------------------
     def step(
-        self, t_s: float, x1_m: float, x2_m_s: float, u_nom_n: float, tau_hat_n: float = 0.0
-    ) -> tuple[float, CbfDiagnostics]:
-        """Filter u_nom with the (delayed) measurement; returns (u_safe [N], diagnostics)."""
-        p = self.params
-        if not (math.isfinite(t_s) and math.isfinite(x1_m) and math.isfinite(x2_m_s)):
-            self._record(0.0)  # 0 N is what is issued; the predictor must know it
-            return 0.0, invalid_state_diagnostics(t_s, self.gamma, u_nom_n)
+        self,
+        t_s: float,
+        eta: ArrayLike,
+        nu: ArrayLike,
+        u_nom_n: float,
+        tau_hat_n: float = 0.0,
+    ) -> tuple[float, SampledDiagnostics]:
+        """Filter u_nom with the (delayed) measurement (eta, nu); returns (u_safe [N], diag)."""
+        p = self._params
+        tb = self._tables
+        eta = np.asarray(eta, dtype=float)
+        nu = np.asarray(nu, dtype=float)
+        lim = p.thrust_limit_n
+        if not (math.isfinite(t_s) and np.isfinite(eta).all() and np.isfinite(nu).all()):
+            # No trusted state: retreat for this sample (away from the structure, docs/nodes.md).
+            u = -min(p.fallback_retreat_n, lim)
+            self._record(u)
+            base = invalid_state_diagnostics(t_s, self.gamma, u_nom_n)
+            return u, SampledDiagnostics(**{**base.__dict__, "u_safe": u})
         u_nom, tau_hat, invalid = finite_inputs(u_nom_n, tau_hat_n)
+        x1, x2, b = north_state(eta, nu)
+        b = max(b, 0.1)  # facing away from the pile is outside the model (|psi| < 84 deg)
+        m = p.model.mass_kg
+        a_c = self._coupling_acceleration(t_s, x2, b, float(nu[0]))
+        w = b * tau_hat + p.model.drag_linear_n_s_m * (x2 - b * float(nu[0])) + m * a_c
 
         self._integrate_gamma(t_s)
-        pred = self._predict(x1_m, x2_m_s, tau_hat)
-        self.last_prediction = pred
-        u_min, u_max, fwd, bwd = sampled_input_bounds(
-            p, self.sample_period_s, pred.z_hat, self.gamma, pred.pred_kernel
-        )
-        lo, hi, crossed, infeasible = feasible_interval(u_min, u_max, p.thrust_limit_n)
+        hist = np.fromiter(self._u_hist, dtype=float, count=HISTORY_SAMPLES)  # u_{k-1} first
+        feat = np.empty(N_STATE_PARAMS + HISTORY_SAMPLES)
+        feat[0], feat[1], feat[2] = x1, x2, w
+        feat[N_STATE_PARAMS:] = b * hist
+        level = self._error_bound_n(x1, feat, b)
+        self._step += 1
 
+        edge = self._forward_edge(t_s, eta)
+        free = tb.p_map @ feat  # x1 on the horizon with u_k = U = 0, every variant
+        margin = p.position_margin_m + p.velocity_margin_m_s * tb.vel_shape
+        tube_f = (level + m * self.gamma) * tb.tube + margin
+        tube_b = level * tb.tube + margin
+        lam = p.decay_rate
+        # Forward (eq. 18-20 counterpart): x1 + tube <= edge under u_k then the full retreat.
+        slack_f = edge - tube_f - free + tb.kappa * b * lim  # >= beta b u_k (+ decay)
+        h_f = float(np.min(slack_f + tb.beta * b * lim))  # h at z_k: retreat from now on
+        # Backward (eq. 22-24 counterpart): x1 - tube >= delta_2 under u_k then the full push.
+        slack_b = free + tb.kappa * b * lim - tube_b - p.delta_2_m  # >= -beta b u_k
+        h_b = float(np.min(slack_b + tb.beta * b * lim))
+        gain = tb.beta * b
+        ok = gain > 1e-12
+        rhs_f = slack_f[ok] - (1.0 - lam) * max(h_f, 0.0)
+        rhs_b = slack_b[ok] - (1.0 - lam) * max(h_b, 0.0)
+        u_max = float(np.min(rhs_f / gain[ok]))
+        u_min = float(np.max(-rhs_b / gain[ok]))
+        crossed = u_min > u_max
+        if crossed:
+            # Forward wins: the command nearest U_b that still satisfies U_f.
+            lo = hi = min(max(u_max, -lim), lim)
+        else:
+            lo, hi = min(max(u_min, -lim), lim), min(max(u_max, -lim), lim)
+        infeasible = u_max < -lim or u_min > lim
         u_safe, status, solve_time_us = self._qp.solve(u_nom, lo, hi)
+        self._saturated_retreat = u_safe <= -lim + 1e-6 and (crossed or u_max <= -lim + 1e-6)
         self._record(u_safe)
 
-        z = pred.z_hat
-        t = self.sample_period_s
-        b1f = float(z[0]) - p.delta_1_m  # eq. (18) at the predicted state
-        b2f = -float(fwd.a[1] @ z + fwd.b[1]) / t  # discrete counterpart of eq. (19)
-        b1b = p.delta_2_m - float(z[0])  # eq. (22)
-        b2b = -float(bwd.a[1] @ z + bwd.b[1]) / t  # eq. (23)
+        b1f = x1 - p.delta_1_m  # eq. (18)
+        b2f = x2 + b1f / p.t1_s  # eq. (19)
+        b1b = p.delta_2_m - x1  # eq. (22)
+        b2b = -x2 + b1b / p.t1_s  # eq. (23)
         rate = p.k1 * min(0.0, b2f) + p.k2 * max(0.0, b2f) + p.k3 * max(0.0, b1f)  # eq. (21)
+        rate = min(max(rate, -p.gamma_rate_max_m_s3), p.gamma_rate_max_m_s3)
+        if self._saturated_retreat:
+            rate = min(rate, 0.0)  # anti-windup: nothing more can be done toward safety
         self._gamma_rate_prev = rate
-        diag = step_diagnostics(
+        room = self._operability_margin(tube_f, tube_b, edge, b, lim, w)
+        base = step_diagnostics(
             t_s, (b1f, b2f, b1b, b2b), self.gamma, rate, u_nom, u_safe, (u_min, u_max),
-            (crossed, infeasible), invalid, (status, solve_time_us), p.thrust_limit_n,
+            (crossed, infeasible), invalid, (status, solve_time_us), lim,
         )  # fmt: skip
-        return u_safe, diag
+        reach = self._reach[-1][1] if self._reach else 0.5 * p.hull_dimensions_m[0]
+        return u_safe, SampledDiagnostics(
+            **base.__dict__,
+            clearance_m=p.face_north_m - x1 - reach,
+            forward_edge_m=edge,
+            error_bound_n=level + m * self.gamma,
+            operability_margin_m=room,
+            operability_alarm=room < p.operability_alarm_margin_m,
+        )
+
+    def _operability_margin(
+        self,
+        tube_f: NDArray[np.float64],
+        tube_b: NDArray[np.float64],
+        edge: float,
+        b: float,
+        lim: float,
+        w: float,
+    ) -> float:
+        """Room [m] for a vehicle at rest holding the estimated force: the width of the x1
+        interval in which both backup conditions hold (x1 enters every trajectory with gain 1)."""
+        tb = self._tables
+        hold = min(max(-w / b, -lim), lim)
+        feat = np.zeros(N_STATE_PARAMS + HISTORY_SAMPLES)
+        feat[2] = w
+        feat[N_STATE_PARAMS:] = b * hold
+        rest = tb.p_map @ feat + tb.beta * b * hold
+        hi = float(np.min(edge - tube_f - rest + tb.kappa * b * lim))
+        lo = float(np.max(self._params.delta_2_m + tube_b - rest - tb.kappa * b * lim))
+        return hi - lo
+
+    def _record(self, u: float) -> None:
+        self._u_hist.appendleft(float(u))
+
+    def _integrate_gamma(self, t_s: float) -> None:
+        """eq. (21), the rate of the previous sample held over the interval, bounded."""
+        p = self._params
+        if self._t_prev is not None and t_s > self._t_prev:
+            g = self.gamma + (t_s - self._t_prev) * self._gamma_rate_prev
+            self.gamma = min(max(g, 0.0), p.gamma_max_m_s2)
+        self._t_prev = t_s if self._t_prev is None else max(self._t_prev, t_s)
+
+
+__all__ = [
+    "QP_NOT_SOLVED",
+    "SampledCbfParams",
+    "SampledCbfSafetyFilter",
+    "SampledDiagnostics",
+    "build_tables",
+    "north_state",
+]

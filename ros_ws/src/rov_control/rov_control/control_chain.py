@@ -157,13 +157,14 @@ class FilterStage:
         # A non-finite nominal entry must never reach the thrusters: zero it (safe fallback).
         tau[~np.isfinite(tau)] = 0.0
         if self.params.filter_enabled:
-            u_safe, diag = self.filter.step(
-                t_s,
-                float(np.asarray(eta)[0]),
-                float(np.asarray(nu)[0]),
-                float(np.asarray(tau_nominal, dtype=float)[0]),
-                tau_hat_n,
-            )
+            u_nom = float(np.asarray(tau_nominal, dtype=float)[0])
+            if isinstance(self.filter, SampledCbfSafetyFilter):
+                # The sampled filter's barrier is on North with the full kinematics (eta, nu).
+                u_safe, diag = self.filter.step(t_s, eta, nu, u_nom, tau_hat_n)
+            else:
+                u_safe, diag = self.filter.step(
+                    t_s, float(np.asarray(eta)[0]), float(np.asarray(nu)[0]), u_nom, tau_hat_n
+                )
             tau[0] = u_safe
         else:
             diag = None
