@@ -21,8 +21,10 @@ largest surge disturbance toward the structure in the paper's case (250 s, seed 
 from ``dist_total[:, 0]``, rounded up), see docs/results.md.
 
 A grid cell is a mapping of axis name -> value; :func:`apply_cell` knows the named axes
-(``hs_m``, ``tp_s``, ``current_speed_m_s``, ``current_from_deg``, ``lag_s``,
-``observer_rate_per_s``) and takes any other key as a dotted path into the scenario mapping.
+(``hs_m``, ``tp_s``, ``current_speed_m_s``, ``current_from_deg``, ``lag_s``, ``latency_samples``,
+``observer_rate_per_s``, and the model errors ``model_lag_error`` (relative) and
+``model_latency_error_samples``) and takes any other key as a dotted path into the scenario
+mapping.
 """
 
 from __future__ import annotations
@@ -144,11 +146,49 @@ def apply_cell(raw: Mapping[str, Any], cell: Mapping[str, Any]) -> dict[str, Any
             # thrust modelled with it (docs/model_cbf_sampled.md, observer input), as in
             # scenarios/paper_actuated.yaml.
             _set_path(d, "control.sampled_cbf.actuator_time_constant_s", lag)
-            _set_path(d, "control.observer.input", "modelled_thrust" if lag > 0.0 else "applied")
             _set_path(d, "control.observer.actuator_time_constant_s", lag)
+        elif axis == "latency_samples":
+            delay = int(value) / _sample_rate_hz(d)
+            _set_path(d, "actuation.measurement_delay_s", delay)
+            _set_path(d, "control.sampled_cbf.measurement_delay_s", delay)
+            _set_path(d, "control.observer.actuation_delay_s", delay)
+        elif axis in ("model_lag_error", "model_latency_error_samples"):
+            continue  # applied below, to whatever lag and latency the cell set
         else:
             _set_path(d, axis, value)
+    # eq. (7) needs the thrust that acted (docs/model_cbf_sampled.md, observer input): with a lag
+    # or a latency it is the modelled thrust, else the applied command.
+    if "lag_s" in cell or "latency_samples" in cell:
+        lagged = float(_get_path(d, "actuation.time_constant_s", 0.0)) > 0.0 and (
+            _get_path(d, "actuation.model", "ideal") == "thrusters"
+        )
+        late = float(_get_path(d, "actuation.measurement_delay_s", 0.0)) > 0.0
+        _set_path(d, "control.observer.input", "modelled_thrust" if lagged or late else "applied")
+    # The controller's model of the actuation off by a relative lag error and whole samples of
+    # latency: the filter's assumed values and the observer's thrust model, not the plant.
+    if "model_lag_error" in cell:
+        for key in ("sampled_cbf.actuator_time_constant_s", "observer.actuator_time_constant_s"):
+            lag = float(_get_path(d, f"control.{key}", 0.0))
+            _set_path(d, f"control.{key}", lag * (1.0 + float(cell["model_lag_error"])))
+    if "model_latency_error_samples" in cell:
+        step = int(cell["model_latency_error_samples"]) / _sample_rate_hz(d)
+        for key in ("sampled_cbf.measurement_delay_s", "observer.actuation_delay_s"):
+            delay = float(_get_path(d, f"control.{key}", 0.0))
+            _set_path(d, f"control.{key}", max(delay + step, 0.0))
     return d
+
+
+def _get_path(d: Mapping[str, Any], dotted: str, default: Any) -> Any:
+    node: Any = d
+    for k in dotted.split("."):
+        if not isinstance(node, Mapping) or k not in node:
+            return default
+        node = node[k]
+    return node
+
+
+def _sample_rate_hz(d: Mapping[str, Any]) -> float:
+    return float(_get_path(d, "timing.sample_rate_hz", 15.0))
 
 
 def run_config(

@@ -111,6 +111,10 @@ class SampledCbfParams(Section):
     decay_rate: float = param(
         0.5, "discrete CBF decay lambda: h(k+1) >= (1 - lambda) h(k)", gt=0, le=1
     )
+    recovery_rate: float = param(
+        0.05, "decay rate of the backward condition while it is violated (gentle return)",
+        gt=0, le=1,
+    )  # fmt: skip
     disturbance_error_bound_n: float = param(
         30.0, "floor of the tube's force level (estimate error in calm water)", "N", ge=0
     )
@@ -228,10 +232,12 @@ class _Tables:
     beta: NDArray[np.float64]  # (V J,)
     kappa: NDArray[np.float64]  # (V J,)
     tube: NDArray[np.float64]  # (V J,) H0 at the age D_v + s_j [m/N]
+    successor: NDArray[np.bool_]  # (V J,) s_j >= T: the horizon of h(z_{k+1})
+    row_variant: NDArray[np.int_]  # (V J,) the variant of each row
     vel_shape: NDArray[np.float64]  # (V J,)
-    # Open-loop prediction of the measurement ``check_steps`` samples ahead (nominal variant).
+    # Open-loop prediction of the measurement ``check_steps`` samples ahead, every variant.
     check_steps: int
-    check_map: NDArray[np.float64]  # (n_p + check_steps,)
+    check_map: NDArray[np.float64]  # (V, n_p + check_steps)
     check_tube: float  # H0 at the check horizon [m/N]
     check_noise_var: float  # variance of that error from the sensor noise alone [m^2]
 
@@ -240,9 +246,10 @@ def _variants(p: SampledCbfParams, t: float) -> tuple[ActuationVariant, ...]:
     d = p.measurement_delay_s + p.command_delay_s
     lags = {p.actuator_time_constant_s}
     if p.actuator_time_constant_s > 0.0 and p.lag_uncertainty > 0.0:
+        # The model is the truth x (1 -+ eps): the truth is the model / (1 +- eps).
         lags |= {
-            p.actuator_time_constant_s * (1.0 - p.lag_uncertainty),
-            p.actuator_time_constant_s * (1.0 + p.lag_uncertainty),
+            p.actuator_time_constant_s / (1.0 + p.lag_uncertainty),
+            p.actuator_time_constant_s / (1.0 - p.lag_uncertainty),
         }
     n = p.latency_uncertainty_samples
     delays = {max(d + i * t, 0.0) for i in range(-n, n + 1)}
@@ -277,13 +284,18 @@ def build_tables(p: SampledCbfParams, sample_period_s: float) -> _Tables:
     check = max(1, round((nominal.delay_s + t + nominal.lag_s) / t))
     n_c = N_STATE_PARAMS + hist + check
     future = [N_STATE_PARAMS + hist + i for i in range(check)]
-    cmap = position_map(model, nominal, t, hist, future, [-nominal.delay_s + check * t], n_c)[0]
+    cmap = np.vstack(
+        [position_map(model, v, t, hist, future, [-v.delay_s + check * t], n_c) for v in variants]
+    )
     return _Tables(
         variants=variants,
         p_map=np.ascontiguousarray(full[:, : N_STATE_PARAMS + hist]),
         beta=full[:, i_uk].copy(),
         kappa=full[:, i_back].copy(),
         tube=np.concatenate(tubes),
+        successor=np.tile(np.array(s_eval) >= t - 1e-9, len(variants))
+        & (np.abs(full[:, i_uk]) > 1e-12),
+        row_variant=np.repeat(np.arange(len(variants)), n_eval),
         vel_shape=np.concatenate(vels),
         check_steps=check,
         check_map=cmap,
@@ -316,6 +328,8 @@ class SampledCbfSafetyFilter:
         """A run-time change rebuilds the tables; the history and the adapted levels carry on."""
         self._params = value
         self._tables = build_tables(value, self.sample_period_s)
+        if self._err_ms.size != len(self._tables.variants):
+            self._err_ms = np.zeros(len(self._tables.variants))
 
     def reset(self) -> None:
         p = self._params
@@ -325,7 +339,9 @@ class SampledCbfSafetyFilter:
         self._u_hist: deque[float] = deque([0.0] * HISTORY_SAMPLES, maxlen=HISTORY_SAMPLES)
         self._coupling_prev: tuple[float, float, float, float] | None = None  # t, c_v, b, u
         self._a_c = 0.0
-        self._err_ms = 0.0  # EWMA of the squared measured prediction error [m^2]
+        self._w_recent: deque[float] = deque(maxlen=3)
+        # EWMA of the squared measured prediction error per variant [m^2]
+        self._err_ms = np.zeros(len(self._tables.variants))
         self._pending: deque[tuple[int, NDArray[np.float64]]] = deque()
         self._step = 0
         self._reach: deque[tuple[float, float]] = deque()  # (t, reach), window maximum
@@ -370,10 +386,13 @@ class SampledCbfSafetyFilter:
         p = self._params
         tb = self._tables
         t = self.sample_period_s
-        rms = math.sqrt(self._err_ms)
+        # The variant that predicts best carries the least model error: its error is the
+        # disturbance's (the others' model error is covered by the robust set, not the tube).
+        best = float(np.min(self._err_ms))
+        rms = math.sqrt(best)
         # The measured error holds the sensor noise of both measurements; what is left is the
         # disturbance's share (independent noise: the variances add).
-        dist_rms = math.sqrt(max(self._err_ms - tb.check_noise_var, 0.0))
+        dist_rms = math.sqrt(max(best - tb.check_noise_var, 0.0))
         level_now = max(
             p.disturbance_error_bound_n, p.error_quantile_factor * dist_rms / tb.check_tube
         )
@@ -384,10 +403,9 @@ class SampledCbfSafetyFilter:
             _, old = self._pending.popleft()
             # b u_{k-n} .. b u_{k-1}: the commands issued since that measurement.
             issued = b * np.array(list(self._u_hist)[: tb.check_steps][::-1])
-            predicted = float(tb.check_map[: old.size] @ old + tb.check_map[old.size :] @ issued)
-            err = x1 - predicted
+            predicted = tb.check_map[:, : old.size] @ old + tb.check_map[:, old.size :] @ issued
             clip = max(4.0 * rms, 0.02)  # one outlier moves the level by a bounded amount
-            err = min(max(err, -clip), clip)
+            err = np.clip(x1 - predicted, -clip, clip)
             a = t / (p.error_adaptation_time_s + t)
             self._err_ms += a * (err * err - self._err_ms)
         self._pending.append((self._step, features))
@@ -419,7 +437,12 @@ class SampledCbfSafetyFilter:
         b = max(b, 0.1)  # facing away from the pile is outside the model (|psi| < 84 deg)
         m = p.model.mass_kg
         a_c = self._coupling_acceleration(t_s, x2, b, float(nu[0]))
-        w = b * tau_hat + p.model.drag_linear_n_s_m * (x2 - b * float(nu[0])) + m * a_c
+        w_now = b * tau_hat + p.model.drag_linear_n_s_m * (x2 - b * float(nu[0])) + m * a_c
+        # Median of the last three: an impulsive force (a tether snap) sampled by the IMU reads
+        # as a sustained one for a whole sample in eq. (7); a step (the jet) passes one sample
+        # late.
+        self._w_recent.append(w_now)
+        w = sorted(self._w_recent)[len(self._w_recent) // 2]
 
         self._integrate_gamma(t_s)
         hist = np.fromiter(self._u_hist, dtype=float, count=HISTORY_SAMPLES)  # u_{k-1} first
@@ -434,19 +457,25 @@ class SampledCbfSafetyFilter:
         margin = p.position_margin_m + p.velocity_margin_m_s * tb.vel_shape
         tube_f = (level + m * self.gamma) * tb.tube + margin
         tube_b = level * tb.tube + margin
+        beta, kappa = tb.beta, tb.kappa
         lam = p.decay_rate
         # Forward (eq. 18-20 counterpart): x1 + tube <= edge under u_k then the full retreat.
-        slack_f = edge - tube_f - free + tb.kappa * b * lim  # >= beta b u_k (+ decay)
-        h_f = float(np.min(slack_f + tb.beta * b * lim))  # h at z_k: retreat from now on
+        slack_f = edge - tube_f - free + kappa * b * lim  # >= beta b u_k (+ decay)
+        h_f = float(np.min(slack_f + beta * b * lim))  # h at z_k: retreat from now on
         # Backward (eq. 22-24 counterpart): x1 - tube >= delta_2 under u_k then the full push.
-        slack_b = free + tb.kappa * b * lim - tube_b - p.delta_2_m  # >= -beta b u_k
-        h_b = float(np.min(slack_b + tb.beta * b * lim))
-        gain = tb.beta * b
-        ok = gain > 1e-12
-        rhs_f = slack_f[ok] - (1.0 - lam) * max(h_f, 0.0)
-        rhs_b = slack_b[ok] - (1.0 - lam) * max(h_b, 0.0)
-        u_max = float(np.min(rhs_f / gain[ok]))
-        u_min = float(np.max(-rhs_b / gain[ok]))
+        # The safety side holds for every actuation variant; the task side for the assumed one
+        # only (the slower variants would only add conservatism there).
+        nom = tb.row_variant == 0
+        slack_b = (free + kappa * b * lim - tube_b - p.delta_2_m)[nom]  # >= -beta b u_k
+        h_b = float(np.min(slack_b + beta[nom] * b * lim))
+        # h(z_{k+1}) >= (1 - lambda) h(z_k) (Agrawal & Sreenath) on the successor's horizon,
+        # s >= T: the points inside the first sample are fixed by the commands already issued.
+        # Outside (h < 0) the condition asks for recovery at the rate lambda, not at once.
+        ok = tb.successor
+        u_max = float(np.min((slack_f[ok] - (1.0 - lam) * h_f) / (beta[ok] * b)))
+        ok_b = tb.successor[nom]
+        lam_b = lam if h_b >= 0.0 else p.recovery_rate
+        u_min = float(np.max(-(slack_b[ok_b] - (1.0 - lam_b) * h_b) / (beta[nom][ok_b] * b)))
         crossed = u_min > u_max
         if crossed:
             # Forward wins: the command nearest U_b that still satisfies U_f.
@@ -499,8 +528,9 @@ class SampledCbfSafetyFilter:
         feat[2] = w
         feat[N_STATE_PARAMS:] = b * hold
         rest = tb.p_map @ feat + tb.beta * b * hold
+        nom = tb.row_variant == 0
         hi = float(np.min(edge - tube_f - rest + tb.kappa * b * lim))
-        lo = float(np.max(self._params.delta_2_m + tube_b - rest - tb.kappa * b * lim))
+        lo = float(np.max((self._params.delta_2_m + tube_b - rest - tb.kappa * b * lim)[nom]))
         return hi - lo
 
     def _record(self, u: float) -> None:
