@@ -108,6 +108,9 @@ class SampledCbfParams(Section):
     )
     horizon_s: float = param(2.0, "backup horizon (the retreat must stop the vehicle within it)",
                              "s", gt=0, le=10)  # fmt: skip
+    backup_force_fraction: float = param(
+        1.0, "the backup's retreat / push as a fraction of the thrust limit", gt=0, le=1
+    )
     decay_rate: float = param(
         0.5, "discrete CBF decay lambda: h(k+1) >= (1 - lambda) h(k)", gt=0, le=1
     )
@@ -460,14 +463,15 @@ class SampledCbfSafetyFilter:
         beta, kappa = tb.beta, tb.kappa
         lam = p.decay_rate
         # Forward (eq. 18-20 counterpart): x1 + tube <= edge under u_k then the full retreat.
-        slack_f = edge - tube_f - free + kappa * b * lim  # >= beta b u_k (+ decay)
-        h_f = float(np.min(slack_f + beta * b * lim))  # h at z_k: retreat from now on
+        back = p.backup_force_fraction * lim  # the backup's force, a margin below the limit
+        slack_f = edge - tube_f - free + kappa * b * back  # >= beta b u_k (+ decay)
+        h_f = float(np.min(slack_f + beta * b * back))  # h at z_k: retreat from now on
         # Backward (eq. 22-24 counterpart): x1 - tube >= delta_2 under u_k then the full push.
         # The safety side holds for every actuation variant; the task side for the assumed one
         # only (the slower variants would only add conservatism there).
         nom = tb.row_variant == 0
-        slack_b = (free + kappa * b * lim - tube_b - p.delta_2_m)[nom]  # >= -beta b u_k
-        h_b = float(np.min(slack_b + beta[nom] * b * lim))
+        slack_b = (free + kappa * b * back - tube_b - p.delta_2_m)[nom]  # >= -beta b u_k
+        h_b = float(np.min(slack_b + beta[nom] * b * back))
         # h(z_{k+1}) >= (1 - lambda) h(z_k) (Agrawal & Sreenath) on the successor's horizon,
         # s >= T: the points inside the first sample are fixed by the commands already issued.
         # Outside (h < 0) the condition asks for recovery at the rate lambda, not at once.
@@ -529,8 +533,9 @@ class SampledCbfSafetyFilter:
         feat[N_STATE_PARAMS:] = b * hold
         rest = tb.p_map @ feat + tb.beta * b * hold
         nom = tb.row_variant == 0
-        hi = float(np.min(edge - tube_f - rest + tb.kappa * b * lim))
-        lo = float(np.max((self._params.delta_2_m + tube_b - rest - tb.kappa * b * lim)[nom]))
+        back = self._params.backup_force_fraction * lim
+        hi = float(np.min(edge - tube_f - rest + tb.kappa * b * back))
+        lo = float(np.max((self._params.delta_2_m + tube_b - rest - tb.kappa * b * back)[nom]))
         return hi - lo
 
     def _record(self, u: float) -> None:
