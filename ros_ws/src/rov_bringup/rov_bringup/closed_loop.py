@@ -106,6 +106,7 @@ def run_closed_loop(
         "eta_ref": np.zeros((n, 6)),
         "tau_nominal": np.zeros((n, 6)),
         "tau_applied": np.zeros((n, 6)),
+        "tau_thrust": np.zeros((n, 6)),
         "tau_hat_surge_n": np.zeros(n),
     }
     for key in DISTURBANCE_KEYS:
@@ -127,6 +128,7 @@ def run_closed_loop(
             series["t_s"][k] = t
             series["eta_true"][k] = truth.eta
             series["nu_true"][k] = truth.nu
+            series["tau_thrust"][k] = truth.tau_thrust
             for key in DISTURBANCE_KEYS:
                 series[f"dist_{key}"][k] = truth.disturbance[key]
             if meas is None:

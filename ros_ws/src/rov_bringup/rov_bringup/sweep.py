@@ -186,8 +186,11 @@ def run_sweep(
     client: Any = None,
     show_progress: bool = True,
     on_result: Callable[[dict[str, Any]], None] | None = None,
+    task: Callable[[Mapping[str, Any]], dict[str, Any]] | None = None,
 ) -> SweepStats:
-    """Execute the pending runs of ``specs`` through Dask; write one result file per run."""
+    """Execute the pending runs of ``specs`` through Dask; write one result file per run.
+    ``task`` (default :func:`execute_run`) maps a run's configuration to its result; it must be
+    importable by the workers (a module-level function)."""
     from dask.distributed import Client, as_completed, progress, wait
 
     out_dir = Path(out_dir)
@@ -205,7 +208,9 @@ def run_sweep(
         try:
             futures = {}
             for spec in todo:
-                fut = client.submit(execute_run, spec.config, key=f"run-{spec.key}", pure=False)
+                fut = client.submit(
+                    task or execute_run, spec.config, key=f"run-{spec.key}", pure=False
+                )
                 futures[fut] = spec
             counts = {"failed": 0}
 
@@ -239,13 +244,17 @@ def run_sweep(
     return SweepStats(len(specs), len(todo), len(specs) - len(todo), failed, wall)
 
 
-def run_serial(specs: Sequence[RunSpec], out_dir: Path) -> SweepStats:
+def run_serial(
+    specs: Sequence[RunSpec],
+    out_dir: Path,
+    task: Callable[[Mapping[str, Any]], dict[str, Any]] | None = None,
+) -> SweepStats:
     """The same runs one after another in this process (reference for the Dask path)."""
     todo = pending(specs, Path(out_dir))
     t0 = time.perf_counter()
     failed = 0
     for spec in todo:
-        outcome = execute_run(spec.config)
+        outcome = (task or execute_run)(spec.config)
         failed += outcome.get("status") != "ok"
         write_result(Path(out_dir), spec, outcome)
     wall = time.perf_counter() - t0

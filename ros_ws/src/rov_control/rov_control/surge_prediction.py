@@ -38,6 +38,7 @@ __all__ = [
     "ActuationVariant",
     "LinearSurgeModel",
     "position_map",
+    "segment_map",
     "tube_shape",
     "velocity_error_shape",
 ]
@@ -89,6 +90,13 @@ def _segment(
     g_u = np.array([e[0, 2], e[1, 2], 1.0])
     g_w = np.array([e[0, 3], e[1, 3], 0.0])
     return phi, g_u, g_w
+
+
+def segment_map(
+    mass_kg: float, drag_n_s_m: float, lag_s: float, h_s: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """(Phi, g_u, g_w) of [x1, x2, F] over h_s (cached): the one discretisation of the model."""
+    return _segment(float(mass_kg), float(drag_n_s_m), float(lag_s), round(float(h_s), 12))
 
 
 def position_map(
