@@ -21,7 +21,8 @@ Two axes:
 
 * ``surge``: x = N, the body origin's North position, x' = (J(Theta) nu)_1 (paper eq. 1); the
   thrust acts along North with b = cos(theta) cos(psi) of the recorded attitude (|v_k| <= b_k L);
-  band [delta_2, delta_1]. ``feasible`` when s <= ``tolerance_m``.
+  band [delta_2, delta_1], its forward edge moved back wherever the recorded attitude would put
+  a hull corner on the pile's face first. ``feasible`` when s <= ``tolerance_m``.
 * ``heave``: x = D (depth), heave thrust, band reference +- ``heave_band_m``: whether the heave
   authority could have held the depth (the heave-pitch coupling of docs/model_cbf_sampled.md).
 
@@ -43,6 +44,7 @@ from numpy.typing import NDArray
 from rov_control.cbf_sampled import north_state
 from rov_control.surge_prediction import segment_map
 from rov_msgs_py.kinematics import rotation_body_to_ned
+from rov_msgs_py.structure import forward_reach_m
 
 __all__ = ["AxisModel", "OracleResult", "oracle_for_run", "solve_axis"]
 
@@ -242,6 +244,8 @@ def oracle_for_run(
     heave_band_m: float = 0.5,
     judge_from_s: float = 5.0,
     tolerance_m: float = 1e-3,
+    face_north_m: float | None = None,
+    hull_m: tuple[float, float, float] | None = None,
 ) -> dict[str, OracleResult]:
     """Both axes of one recorded run (``eta_true``, ``nu_true``, ``tau_applied``, ``eta_ref``)."""
     t = np.asarray(series["t_s"], dtype=float)
@@ -257,9 +261,15 @@ def oracle_for_run(
     f_x = None if thrust is None else b * thrust[:, 0]
     w = recorded_force(surge, t, north[:, 0], north[:, 1], b * cmd[:, 0], f_x)
     f0 = 0.0 if f_x is None else f_x[0]
+    hi = np.full(t.size, float(delta_1_m))
+    if face_north_m is not None and hull_m is not None:
+        # The band's forward edge, or nearer where the recorded attitude puts a hull corner on
+        # the face (a flat face at face_north_m: the cylinder only curves away from it).
+        reach = forward_reach_m(eta[:, 4], eta[:, 5], eta[:, 3], hull_m)
+        hi = np.minimum(hi, face_north_m - reach)
     out = {
         "surge": solve_axis(
-            surge, t, (north[0, 0], north[0, 1], f0), w, delta_2_m, delta_1_m,
+            surge, t, (north[0, 0], north[0, 1], f0), w, delta_2_m, hi,
             limit_scale=b, judge_from_s=judge_from_s, tolerance_m=tolerance_m, axis="surge",
         )
     }  # fmt: skip

@@ -171,6 +171,7 @@ def execute_stress_run(config: Mapping[str, Any]) -> dict[str, Any]:
                 heave_mass_kg=v.mass_kg + v.added_mass_kg[2],
                 heave_drag_n_s_m=v.damping_linear[2], heave_limit_n=heave_lim, lag_s=lag,
                 command_delay_samples=round(act.command_delay_s / sc.timing.sample_period_s),
+                face_north_m=sc.structure.face_north_m, hull_m=sc.vehicle.dimensions_m,
             )  # fmt: skip
             out["oracle"] = {
                 k: {"excursion_m": r.excursion_m, "feasible": r.feasible, "status": r.status}

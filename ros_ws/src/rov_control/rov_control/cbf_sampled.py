@@ -140,7 +140,7 @@ class SampledCbfParams(Section):
     position_margin_m: float = param(0.004, "position measurement error margin", "m", ge=0)
     velocity_margin_m_s: float = param(0.005, "North velocity error margin", "m/s", ge=0)
     min_clearance_m: float = param(
-        0.04, "smallest hull-to-face clearance the forward edge keeps", "m", ge=0
+        0.02, "smallest hull-to-face clearance the forward edge keeps", "m", ge=0
     )
     attitude_window_s: float = param(
         10.0, "window of the largest forward reach of the hull (pitch, yaw, roll)", "s", ge=0
