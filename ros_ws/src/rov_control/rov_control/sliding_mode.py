@@ -11,8 +11,16 @@ written in the NED / Euler-angle coordinates in which the references are given:
 
 * M_ii = m + m_a (sway, heave) or I + I_a (roll, pitch, yaw), Tab. III (docs/decisions.md D2); the
   NED-coordinate inertia J^-T M J^-1 is taken as its small-angle diagonal.
-* The damping compensation D(nu) nu uses the Tab. IV coefficients on the body velocity (the
-  relative velocity is unknown to the controller; the current is left to the robust term).
+* The damping compensation is D(nu) nu with the Tab. IV coefficients on the measured body
+  velocity (default ``damping_compensation: measured``). Off the sliding surface it cancels the
+  drag that opposes a wave's push (a wave lifting the vehicle at 2 m/s: the saturated heave
+  thrust then pushes with the wave). ``reference`` applies the damping at the measured velocity
+  to Slotine & Li's reference velocity nu_r = R^T (eta_d_dot + lambda e) in sway and heave (the
+  attitude rows keep D(nu) nu; on the surface nu_r = nu), which never does that; measured over 8
+  seeds at the shallow end in Hs 3.5 m it held the band less well (2 of 8 seeds against 3 of 8,
+  worst 432 mm beyond delta_2 against 38 mm): the harder heave thrust leaves the vertical
+  thrusters less room for the attitude (docs/model_control.md). The relative velocity is unknown
+  to the controller; the current is left to the robust term.
 * sat() with boundary layer phi replaces sign() to limit chatter (Slotine & Li 7.2); inside the
   layer the robust term is a proportional gain K/phi on s.
 * J^T maps the generalized NED forces to the body wrench (power balance tau . nu = tau_eta .
@@ -99,6 +107,10 @@ class SlidingModeParams(Section):
         0.1, "surge boundary layer phi on s (mode sliding_mode)", "m/s", gt=0, runtime=True
     )
     restoring_compensation: bool = param(True, "cancel the restoring forces g(eta)")
+    damping_compensation: str = param(
+        "measured", "measured: D(nu) nu; reference: D(nu) nu_r in sway and heave (Slotine & Li)",
+        choices=("measured", "reference"),
+    )  # fmt: skip
     weight_n: float = param(1315.2908, "W = m g (Tab. III)", "N", ge=0)
     buoyancy_n: float = param(1315.88, "B = rho g V (Tab. III)", "N", ge=0)
     cog_body_m: tuple[float, float, float] = param(
@@ -152,6 +164,20 @@ def damping_force(params: SlidingModeParams, nu: ArrayLike) -> NDArray[np.float6
     return out
 
 
+def damping_matrix_force(
+    params: SlidingModeParams, nu: ArrayLike, nu_r: ArrayLike
+) -> NDArray[np.float64]:
+    """D(nu) nu_r for sway..yaw: the diagonal damping at the measured velocity applied to the
+    reference velocity (Slotine & Li 1991 ch. 9.2; Fossen 2021 section 16.1); surge row 0."""
+    v = np.asarray(nu, dtype=float)[_IDX]
+    lin = np.asarray(params.damping_linear)
+    quad = np.asarray(params.damping_quadratic)
+    cub = np.asarray(params.damping_cubic)
+    out = np.zeros(6)
+    out[_IDX] = (lin + quad * np.abs(v) + cub * v * v) * np.asarray(nu_r, dtype=float)[_IDX]
+    return out
+
+
 class SlidingModeController:
     """Stateless 5-DOF SMC; :meth:`compute` once per sample."""
 
@@ -183,7 +209,20 @@ class SlidingModeController:
         tau_eta[_IDX] = self._inertia * (
             np.asarray(eta_ref_ddot, dtype=float)[_IDX] + self._lam * e_dot[_IDX]
         ) + self._gain * np.clip(s[_IDX] / self._phi, -1.0, 1.0)
-        tau = j.T @ tau_eta + damping_force(self.params, nu)
+        if self.params.damping_compensation == "reference":
+            # Slotine & Li's reference velocity nu_r = J^-1 (eta_d_dot + lambda e): D(nu) nu_r
+            # equals D(nu) nu on the sliding surface and, off it, never cancels the drag that
+            # opposes an unwanted motion (a wave lifting the vehicle at 2 m/s: D(nu) nu would
+            # command the saturated heave thrust upward, with the wave).
+            # Translations only: the attitude rows keep D(nu) nu (their reference velocity goes
+            # through T_Theta^-1, singular at 90 deg of pitch).
+            eta_r_dot = np.asarray(eta_ref_dot, dtype=float).copy()
+            eta_r_dot[_IDX] += self._lam * e[_IDX]
+            nu_r = np.asarray(nu, dtype=float).copy()
+            nu_r[:3] = rotation_body_to_ned(eta[3], eta[4], eta[5]).T @ eta_r_dot[:3]
+            tau = j.T @ tau_eta + damping_matrix_force(self.params, nu, nu_r)
+        else:
+            tau = j.T @ tau_eta + damping_force(self.params, nu)
         if self.params.restoring_compensation:
             tau += restoring_force(self.params, eta) * np.r_[0.0, np.ones(5)]
         discarded = float(tau[0])

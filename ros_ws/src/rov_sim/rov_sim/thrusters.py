@@ -50,9 +50,13 @@ __all__ = [
 MODELS = ("ideal", "thrusters")
 SATURATIONS = ("surge_priority", "uniform")
 DOF_NAMES = ("surge", "sway", "heave", "roll", "pitch", "yaw")
-# surge_priority: surge first (the CBF's safety-critical DOF), then the translations the SMC
-# needs to hold the station, yaw, and last roll and pitch (passively stable: COB above COM).
-PRIORITY_ORDER = (0, 1, 2, 5, 3, 4)
+# surge_priority: surge first (the CBF's safety-critical DOF), then pitch and roll, then sway,
+# heave and yaw. The attitude comes before heave: with COB only 12 mm above COM the restoring
+# moment at 0.5 rad is 8 N m against wave moments of 200 N m, and a pitched hull both moves its
+# corners toward the structure and turns heave velocity into North velocity. With heave first, a
+# saturated heave (wave loads of 1.5-5 kN against 500 N) left pitch no thrust: at the shallow end
+# in Hs 3.5 m the vehicle pitched past 1 rad and the hull hit the pile (docs/model_actuation.md).
+PRIORITY_ORDER = (0, 4, 3, 1, 2, 5)
 
 # Four horizontal thrusters at 45 deg: each adds f cos(45 deg) to the surge force, so a pure surge
 # limit of 500 N (control.thrust_limits[0], the paper's CBF limit) needs 500 / (4 cos 45 deg)
@@ -198,7 +202,7 @@ class ThrustAllocator:
         - ``uniform``: f = A tau / max_i(|f_i| / limit_i): the achieved wrench is the command
           scaled by one factor, direction of the whole wrench kept;
         - ``surge_priority``: f = sum_j s_j A_j tau_j over the DOFs in PRIORITY_ORDER (surge,
-          sway, heave, yaw, roll, pitch), each s_j in [0, 1] the largest factor the thruster
+          pitch, roll, sway, heave, yaw), each s_j in [0, 1] the largest factor the thruster
           capacity left by the DOFs before it allows: the surge force is delivered exactly
           whenever the layout can deliver it alone, a DOF on other thrusters (heave on the
           verticals) is not cut by a saturated one, and every component keeps its sign.
