@@ -1,7 +1,11 @@
 #!/usr/bin/env python3
-"""The comparative study of issue 11: every controller on the paper's case, on paper_actuated and
-under the reviewer's conditions, the Fig. 2 observer cases, and a graph cross-check; writes
-docs/results.md and docs/figures/results_*.png.
+"""The comparative study: every controller on the paper's case, on paper_actuated and under the
+reviewer's conditions, over N seeds (default 8), the Fig. 2 observer cases, and a graph
+cross-check; writes docs/results.md and docs/figures/results_*.png.
+
+Every table entry is over the seeds: the worst (lowest time in band, largest violation toward and
+away from the structure, lowest clearance) or the median where it says so; the figures and the
+deep/shallow table show the first seed (the scenario's own), and say so.
 
 Controllers are configurations of the same scenario (rov_bringup.study). Runs are in-process
 closed loops (rov_bringup.closed_loop), executed as Dask tasks on a local cluster bound to
@@ -10,10 +14,10 @@ configuration also runs through the ROS graph in lockstep (rov_bringup.graph_run
 rov_bringup.bag_series.series_from_bag) unless ``--no-graph``; ``--graph-duration`` shortens
 that run, and the in-process run it is compared with has the same duration.
 
-Last line: ``paper_in_band=<f> nominal_in_band=<f> pattern_nominal_violation_mm=<f>
-pattern_paper_violation_mm=<f> graph_max_dx1_m=<f|nan>``.
+Last line (worst over the seeds): ``paper_in_band=<f> nominal_in_band=<f>
+pattern_nominal_violation_mm=<f> pattern_paper_violation_mm=<f> graph_max_dx1_m=<f|nan>``.
 
-Usage: report.py [--out-md docs/results.md] [--fig-dir docs/figures] [--duration S]
+Usage: report.py [--out-md docs/results.md] [--fig-dir docs/figures] [--duration S] [--seeds N]
                  [--no-graph] [--graph-duration S] [--workers N | --scheduler ADDR | --serial]
 """
 
@@ -168,17 +172,23 @@ def observer_figure(runs: dict[str, dict], path: Path) -> None:
     plt.close(fig)
 
 
-def execute(tasks: dict[Any, dict], args: argparse.Namespace) -> dict[Any, dict]:
+def execute(
+    tasks: dict[Any, dict], args: argparse.Namespace, keep: set[Any] | None = None
+) -> dict[Any, dict]:
+    """Run every task; the series are kept for the keys in ``keep`` (all when None)."""
     from rov_bringup.sweep import execute_run, local_cluster
 
+    def want(k: Any) -> bool:
+        return keep is None or k in keep
+
     if args.serial:
-        return {k: execute_run(cfg, keep_series=True) for k, cfg in tasks.items()}
+        return {k: execute_run(cfg, keep_series=want(k)) for k, cfg in tasks.items()}
     from dask.distributed import Client, progress
 
     cluster = None if args.scheduler else local_cluster(args.workers)
     client = Client(args.scheduler or cluster)
     try:
-        futs = {k: client.submit(execute_run, cfg, True, pure=False) for k, cfg in tasks.items()}
+        futs = {k: client.submit(execute_run, cfg, want(k), pure=False) for k, cfg in tasks.items()}
         if sys.stderr.isatty():
             progress(list(futs.values()), notebook=False)
         return {k: f.result() for k, f in futs.items()}
@@ -220,37 +230,41 @@ def graph_check(args: argparse.Namespace, raw: dict[str, Any]) -> dict[str, Any]
     }
 
 
-METRIC_COLS = (
-    ("time_in_band_after_entry", "in band after entry", ".5f"),
-    ("max_violation_m", "max violation [mm]", "mm"),
-    ("rms_error_m", "RMS error [mm]", "mm"),
-    ("chatter_N_per_s", "chatter [N/s]", ".4g"),
-    ("effort_N2s", "effort [N^2 s]", ".4g"),
-    ("filter_active_fraction", "filter active C", ".4f"),
-    ("gamma_min", "gamma min [m/s^2]", ".3g"),
-    ("gamma_max", "gamma max [m/s^2]", ".3g"),
-)
-
-
-def metric_table(runs: dict[str, dict]) -> list[str]:
-    from rov_bringup.study import LABELS
+def metric_table(runs: dict[str, list[dict]]) -> list[str]:
+    """One row per controller, over its seeds: kept k/n, the worst and the medians."""
+    from rov_bringup.study import LABELS, keeps_band
 
     lines = [
-        "| controller | " + " | ".join(c[1] for c in METRIC_COLS) + " |",
-        "|---|" + "---|" * len(METRIC_COLS),
+        "| controller | seeds kept | min in band after entry | worst toward [mm] | worst away [mm]"
+        " | lowest clearance [mm] | RMS error [mm] (median) | chatter [N/s] (median) | filter "
+        "active C (median) | gamma min / max [m/s^2] |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for c, r in runs.items():
-        if r["status"] != "ok":
-            lines.append(f"| {LABELS[c]} | failed: {r.get('error')} |")
+    for c, rs in runs.items():
+        ok = [r["metrics"] for r in rs if r["status"] == "ok"]
+        if not ok:
+            lines.append(f"| {LABELS[c]} | failed: {rs[0].get('error') if rs else 'no run'} |")
             continue
-        m = r["metrics"]
-        cells = []
-        for key, _label, spec in METRIC_COLS:
-            v = m.get(key)
-            cells.append(
-                fmt(None if v is None else 1000 * v, ".3g") if spec == "mm" else fmt(v, spec)
-            )
-        lines.append(f"| {LABELS[c]} | " + " | ".join(cells) + " |")
+
+        def vals(key: str, m: list[dict] = ok) -> list[float]:
+            return [float(x[key]) for x in m if x.get(key) is not None]
+
+        def worst(key: str, f: Any = max, scale: float = 1000.0, spec: str = ".3g") -> str:
+            v = vals(key)
+            return fmt(scale * f(v), spec) if v else "n/a"
+
+        def med(key: str, scale: float = 1.0, spec: str = ".3g") -> str:
+            v = vals(key)
+            return fmt(scale * float(np.median(v)), spec) if v else "n/a"
+
+        g = f"{worst('gamma_min', min, 1.0)} / {worst('gamma_max', max, 1.0)}"
+        lines.append(
+            f"| {LABELS[c]} | {sum(keeps_band(m) for m in ok)}/{len(rs)} | "
+            f"{worst('time_in_band_after_entry', min, 1.0, '.5f')} | "
+            f"{worst('violation_toward_m')} | {worst('violation_away_m')} | "
+            f"{worst('min_clearance_m', min)} | {med('rms_error_m', 1000.0)} | "
+            f"{med('chatter_N_per_s')} | {med('filter_active_fraction', 1.0, '.4f')} | {g} |"
+        )
     return lines
 
 
@@ -259,6 +273,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out-md", type=Path, default=REPO / "docs" / "results.md")
     p.add_argument("--fig-dir", type=Path, default=REPO / "docs" / "figures")
     p.add_argument("--duration", type=float, default=None, help="override every duration [s]")
+    p.add_argument("--seeds", type=int, default=8, help="seeds per set (the scenario's seed + i)")
     p.add_argument("--no-graph", action="store_true", help="skip the graph cross-check")
     p.add_argument("--graph-duration", type=float, default=None, help="graph run length [s]")
     p.add_argument("--controllers", default=None, help="subset (default: all)")
@@ -274,25 +289,35 @@ def main(argv: list[str] | None = None) -> int:
     from rov_msgs_py.scenario_file import read_scenario_dict
 
     controllers = args.controllers.split(",") if args.controllers else list(CONTROLLERS)
+    if args.seeds < 1:
+        print(f"report: --seeds = {args.seeds}: must be >= 1", file=sys.stderr)
+        return 2
     tasks: dict[Any, dict] = {}
     bases = {}
+    keep: set[Any] = set()
     for set_name, (fname, cell) in SETS.items():
         raw = read_scenario_dict(SCEN / fname)
         bases[set_name] = raw
+        seed0 = int(raw["seed"])
         for c in controllers:
-            tasks[(set_name, c)] = run_config(raw, c, cell, int(raw["seed"]), args.duration)
+            for i in range(args.seeds):
+                key = (set_name, c, seed0 + i)
+                tasks[key] = run_config(raw, c, cell, seed0 + i, args.duration)
+                if i == 0:
+                    keep.add(key)
     for fname in OBSERVER_CASES:
         raw = read_scenario_dict(SCEN / fname)
         if args.duration is not None:
             raw["duration_s"] = min(float(raw["duration_s"]), args.duration)
-        tasks[("observer", fname)] = raw
+        tasks[("observer", fname, 0)] = raw
+        keep.add(("observer", fname, 0))
     cache = REPO / "runs" / "report_cache.pkl"
     if args.from_cache:
         with cache.open("rb") as fh:
             results, wall, graph = pickle.load(fh)
     else:
         t0 = time.perf_counter()
-        results = execute(tasks, args)
+        results = execute(tasks, args, keep)
         wall = time.perf_counter() - t0
         print(f"report: {len(tasks)} runs in {wall:.0f} s", file=sys.stderr)
         graph = None
@@ -309,9 +334,13 @@ def main(argv: list[str] | None = None) -> int:
     paper_raw = bases["paper"]
     d2, d1 = paper_raw["control"]["cbf"]["delta_2_m"], paper_raw["control"]["cbf"]["delta_1_m"]
     face = 0.5 * float(paper_raw["vehicle"]["dimensions_m"][0])
-    per_set: dict[str, dict[str, dict]] = {}
-    for (set_name, c), r in results.items():
-        if set_name != "observer":
+    per_set: dict[str, dict[str, dict]] = {}  # the first seed, with its series
+    seeds_of: dict[str, dict[str, list[dict]]] = {}  # every seed
+    for (set_name, c, seed), r in results.items():
+        if set_name == "observer":
+            continue
+        seeds_of.setdefault(set_name, {}).setdefault(c, []).append(r)
+        if (set_name, c, seed) in keep:
             per_set.setdefault(set_name, {})[c] = r
     windows = {
         s: {c: depth_windows(r["series"], d1, d2) for c, r in runs.items() if r["status"] == "ok"}
@@ -323,26 +352,36 @@ def main(argv: list[str] | None = None) -> int:
         t_end = max(float(r["series"]["t_s"][-1]) for r in ok.values()) if ok else 0.0
         zoom = (max(0.0, t_end - 30.0), t_end)  # the shallow end of the climb
         overlay(s, ok, d2, d1, face, args.fig_dir / f"results_{s}_end.png", window=zoom)
-    obs = {f: r for (k, f), r in results.items() if k == "observer" and r["status"] == "ok"}
+    obs = {f: r for (k, f, _), r in results.items() if k == "observer" and r["status"] == "ok"}
     if obs:
         observer_figure(obs, args.fig_dir / "results_observer.png")
 
     def m(s: str, c: str, key: str) -> Any:
-        r = per_set.get(s, {}).get(c)
-        return None if r is None or r["status"] != "ok" else r["metrics"].get(key)
+        """The worst over the seeds: the lowest time in band, the largest anything else."""
+        rs = [r for r in seeds_of.get(s, {}).get(c, []) if r["status"] == "ok"]
+        vals = [r["metrics"].get(key) for r in rs if r["metrics"].get(key) is not None]
+        if not vals:
+            return None
+        return min(vals) if key == "time_in_band_after_entry" else max(vals)
 
     def mm(v: Any) -> str:
         return fmt(None if v is None else 1000 * v, ".3g")
 
     dur = args.duration or float(paper_raw["duration_s"])
     lines = [
-        "# Results: the comparative study (issue 11)",
+        "# Results: the comparative study",
         "",
         "Generated by `scripts/report.py` (do not edit by hand; rerun it). Every controller is a "
         "configuration of the same scenario, nodes and math (`rov_bringup.study`); every number "
-        "comes from `rov_bringup.metrics.compute_metrics` (docs/metrics.md) on an in-process "
-        f"closed-loop run (`rov_bringup.closed_loop`), {dur:g} s, the scenario's seed. "
-        f"{len(tasks)} runs took {wall:.0f} s wall on a shared 2-core machine.",
+        "comes from `rov_bringup.metrics.compute_metrics` (docs/metrics.md) on in-process "
+        f"closed-loop runs (`rov_bringup.closed_loop`), {dur:g} s (the paper's climb), "
+        f"{args.seeds} seeds per set (the scenario's seed and the next {args.seeds - 1}); a table "
+        "entry is the worst over the seeds unless it says median, and 'seeds kept' counts the "
+        "seeds that kept the band (>= 0.999 in band after entry, <= 5 mm outside). The figures "
+        "and the deep/shallow table are the first seed's alone. Whole missions (the climb and "
+        "20 minutes at 5 m), the heavier seas and the faults are in [stress.md](stress.md) and "
+        f"[sweep_results.md](sweep_results.md). {len(tasks)} runs took {wall:.0f} s wall on a "
+        "shared 2-core machine.",
         "",
         "## Controllers",
         "",
@@ -374,15 +413,15 @@ def main(argv: list[str] | None = None) -> int:
         "the paper's eq. (20) and (24).",
         "",
     ]
-    for s, runs in per_set.items():
-        lines += [f"## {SET_TITLES[s]}", "", *metric_table(runs), ""]
+    for s in per_set:
+        lines += [f"## {SET_TITLES[s]}", "", *metric_table(seeds_of[s]), ""]
         lines += [
             f"![{s}](figures/results_{s}.png)",
             "",
             f"The last 30 s (depth 6.8 m to 5 m): ![{s} end](figures/results_{s}_end.png)",
             "",
             f"Deep (D > {DEEP_M:g} m) vs shallow (D < {SHALLOW_M:g} m) part of the climb, t >= "
-            "25 s (jet on):",
+            "25 s (jet on), the first seed only:",
             "",
             "| controller | activity deep | activity shallow | gamma mean deep | gamma mean "
             "shallow | max viol. deep [mm] | max viol. shallow [mm] (toward pile / away) | "
@@ -454,6 +493,8 @@ def main(argv: list[str] | None = None) -> int:
     lines += [
         "## Which of the paper's claims hold here",
         "",
+        f"Worst over the {args.seeds} seeds unless stated (3. is the first seed's).",
+        "",
         f"1. *With the filter the ROV never leaves the band.* Paper case: max violation "
         f"{mm(pv)} mm, in band {fmt(m('paper', 'paper_cbf', 'time_in_band_after_entry'), '.5f')}"
         f". With thrusters and latency (paper_actuated): {mm(av)} mm. Reviewer's conditions: "
@@ -467,6 +508,13 @@ def main(argv: list[str] | None = None) -> int:
         f"{gm(wp, 'deep')} vs shallow {gm(wp, 'shallow')} m/s^2; reviewer's conditions: activity "
         f"{act(wq, 'deep')} vs {act(wq, 'shallow')}, mean gamma {gm(wq, 'deep')} vs "
         f"{gm(wq, 'shallow')} m/s^2.",
+        f"4. *This project's sampled-data filter.* Toward the structure / away from it: paper "
+        f"case {mm(m('paper', 'sampled_cbf', 'violation_toward_m'))} / "
+        f"{mm(m('paper', 'sampled_cbf', 'violation_away_m'))} mm; paper_actuated "
+        f"{mm(m('paper_actuated', 'sampled_cbf', 'violation_toward_m'))} / "
+        f"{mm(m('paper_actuated', 'sampled_cbf', 'violation_away_m'))} mm; reviewer's conditions "
+        f"{mm(m('pattern', 'sampled_cbf', 'violation_toward_m'))} / "
+        f"{mm(m('pattern', 'sampled_cbf', 'violation_away_m'))} mm.",
         "",
     ]
     lines += (

@@ -1,13 +1,17 @@
 #!/usr/bin/env python3
-"""Operability sweep over sea states, current and actuation lag, on dask.distributed (issue 11).
+"""Operability sweep over sea states, current, thruster lag and latency, on dask.distributed.
 
-A grid over Hs, Tp, current speed and direction and thruster lag, several wave seeds per cell,
-for a chosen set of controllers (rov_bringup.study), each run in-process as a Dask task
-(rov_bringup.sweep). Writes into ``--out``: ``runs/<key>.json`` (one per run, keyed by the hash of
-its configuration; an interrupted sweep resumes, failed runs are retried), ``operability.md`` /
-``operability.json`` (per controller and cell: fraction of seeds that keep the band, worst
-violation) and ``operability.png`` (one map per controller). A run keeps the band when
-time_in_band_after_entry >= 0.999 and max_violation_m <= 5 mm (no NaN samples).
+A grid over Hs, Tp, current speed and direction, thruster lag and measurement latency, several
+wave seeds per cell, for a chosen set of controllers (rov_bringup.study), each run in-process as a
+Dask task (rov_bringup.stress.execute_stress_run: the metrics and, for the sampled-data filter,
+the physical oracle of the recorded disturbance, rov_bringup.oracle). Writes into ``--out``:
+``runs/<key>.json`` (one per run, keyed by the hash of its configuration; an interrupted sweep
+resumes, failed runs are retried), ``operability.md`` / ``operability.json`` (per controller and
+cell: fraction of seeds that keep the band, worst violation toward and away from the structure,
+contacts, and the oracle's verdict) and ``operability.png`` (one map per controller and the
+oracle's). A run keeps the band when time_in_band_after_entry >= 0.999 and max_violation_m <=
+5 mm (no NaN in the state or the command). The default (full) grid is the shallow end of the
+climb, 150 s, Hs 1.0-3.5 m, lag 0 / 0.15 / 0.3 s, latency 0 / 1 / 2 samples, 8 seeds.
 
 The last line printed is
 
@@ -43,6 +47,7 @@ QUICK = {
     "current": "0.2",
     "current_from_deg": "-45",
     "lag": "0",
+    "latency": "0",
     "seeds": 2,
     "duration": 40.0,
     "set": [
@@ -50,6 +55,9 @@ QUICK = {
         "reference.start_depth_m=7.4",
     ],
 }
+# The full grid of the operability map (docs/sweep_results.md): the shallow end of the climb and
+# 110 s of work at 5 m, every lag and latency the stress suite asks of the filter.
+FULL_SET = list(QUICK["set"])
 
 
 def floats(text: str) -> list[float]:
@@ -71,6 +79,7 @@ SHORT = {
     "current_speed_m_s": ("U", "m/s"),
     "current_from_deg": ("from", "deg"),
     "lag_s": ("lag", "s"),
+    "latency_samples": ("latency", "samples"),
     "observer_rate_per_s": ("a=b", "1/s"),
 }
 
@@ -99,7 +108,10 @@ def plot(rows: list[dict[str, Any]], controllers: list[str], path: Path) -> None
         lab = short_label(r["cell"])
         if lab not in others:
             others.append(lab)
-    n = len(controllers)
+    with_oracle = [c for c in controllers if any(r["controller"] == c and r.get("oracle_runs")
+                                                  for r in rows)]  # fmt: skip
+    panels = [(c, False) for c in controllers] + [(c, True) for c in with_oracle[:1]]
+    n = len(panels)
     fig, axes = plt.subplots(
         1,
         n,
@@ -108,7 +120,7 @@ def plot(rows: list[dict[str, Any]], controllers: list[str], path: Path) -> None
         constrained_layout=True,
     )
     im = None
-    for i, c in enumerate(controllers):
+    for i, (c, is_oracle) in enumerate(panels):
         ax = axes[0][i]
         grid = np.full((len(others), len(hs)), np.nan)
         for r in rows:
@@ -116,20 +128,28 @@ def plot(rows: list[dict[str, Any]], controllers: list[str], path: Path) -> None
                 continue
             y = others.index(short_label(r["cell"]))
             x = hs.index(float(r["cell"]["hs_m"]))
-            grid[y, x] = r["p_keep"]
-            w = r["worst_violation_m"]
-            txt = "fail" if r["done"] == 0 else ("-" if w is None else f"{1000 * w:.0f}")
-            ax.text(x, y, txt, ha="center", va="center", fontsize=7)
+            if is_oracle:
+                runs = r.get("oracle_runs") or 0
+                grid[y, x] = r["oracle_feasible"] / runs if runs else np.nan
+                txt = f"{r['oracle_feasible']}/{runs}"
+            else:
+                grid[y, x] = r["p_keep"]
+                txt = "fail" if r["done"] == 0 else (
+                    f"{1000 * r['worst_toward_m']:.0f}|{1000 * r['worst_away_m']:.0f}"
+                )  # fmt: skip
+            ax.text(x, y, txt, ha="center", va="center", fontsize=6)
         im = ax.imshow(grid, vmin=0, vmax=1, cmap="RdYlGn", aspect="auto", origin="lower")
         ax.set_xticks(range(len(hs)), [f"{h:g}" for h in hs])
         ax.set_yticks(range(len(others)), others if i == 0 else [], fontsize=7)
         ax.set_xlabel("Hs [m]")
-        ax.set_title(LABELS.get(c, c), fontsize=9)
+        title = "oracle: band holdable" if is_oracle else LABELS.get(c, c)
+        ax.set_title(title, fontsize=9)
     if im is not None:
-        fig.colorbar(im, ax=axes, label="P(keep band) over seeds [-]", shrink=0.8)
+        fig.colorbar(im, ax=axes, label="fraction of seeds [-]", shrink=0.8)
     fig.suptitle(
-        "Operability: colour = fraction of seeds that keep the band; text = worst violation [mm]",
-        fontsize=10,
+        "Operability: colour = fraction of seeds that keep the band (oracle: that could have); "
+        "text = worst mm toward | away from the structure",
+        fontsize=9,
     )
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -141,16 +161,21 @@ def table_md(rows: list[dict[str, Any]], header: str) -> str:
     lines = [
         header,
         "",
-        "| controller | cell | seeds | failed | P(keep) | worst violation [mm] | min in-band |",
-        "|---|---|---|---|---|---|---|",
+        "| controller | cell | seeds | failed | P(keep) | worst toward [mm] | worst away [mm] | "
+        "contacts | min in-band | oracle feasible | kept where feasible |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
-        w = r["worst_violation_m"]
-        ws = "n/a" if w is None else ("never entered" if math.isinf(w) else f"{1000 * w:.2f}")
         tib = r["min_time_in_band"]
+        oracle = kwf = "-"
+        if r.get("oracle_runs"):
+            oracle = f"{r['oracle_feasible']}/{r['oracle_runs']}"
+            kwf = f"{r['kept_where_feasible']}/{r['oracle_feasible']}"
         lines.append(
             f"| {r['controller']} | {cell_label(r['cell'])} | {r['seeds']} | {r['failed']} | "
-            f"{r['p_keep']:.2f} | {ws} | {'n/a' if tib is None else f'{tib:.4f}'} |"
+            f"{r['p_keep']:.2f} | {1000 * r['worst_toward_m']:.1f} | "
+            f"{1000 * r['worst_away_m']:.1f} | {r['contacts']} | "
+            f"{'n/a' if tib is None else f'{tib:.4f}'} | {oracle} | {kwf} |"
         )
     return "\n".join(lines) + "\n"
 
@@ -172,14 +197,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--quick", action="store_true", help="the small grid (under 5 minutes)")
     p.add_argument("--out", type=Path, default=None, help="output directory (runs/sweep)")
     p.add_argument("--base", type=Path, default=REPO / "scenarios" / "paper.yaml")
-    p.add_argument("--controllers", default="paper_cbf,nominal,robust_cbf,sampled_cbf")
-    p.add_argument("--hs", default="1.8,3.0,4.5", help="significant wave heights [m]")
-    p.add_argument("--tp", default="6.75,8.0", help="peak periods [s]")
+    p.add_argument("--controllers", default="paper_cbf,nominal,sampled_cbf")
+    p.add_argument("--hs", default="1.0,1.8,2.5,3.0,3.5", help="significant wave heights [m]")
+    p.add_argument("--tp", default="8.0", help="peak periods [s]")
     p.add_argument("--current", default="0.2", help="current speeds [m/s]")
     p.add_argument("--current-from-deg", default="-45", help="current from-directions [deg]")
-    p.add_argument("--lag", default="0", help="thruster time constants [s] (0: ideal)")
-    p.add_argument("--seeds", type=int, default=3, help="wave seeds per cell (base seed + i)")
-    p.add_argument("--duration", type=float, default=None, help="override duration_s [s]")
+    p.add_argument("--lag", default="0,0.15,0.3", help="thruster time constants [s] (0: ideal)")
+    p.add_argument("--latency", default="0,1,2", help="measurement latencies [samples]")
+    p.add_argument("--seeds", type=int, default=8, help="wave seeds per cell (base seed + i)")
+    p.add_argument("--duration", type=float, default=150.0, help="override duration_s [s]")
     p.add_argument("--set", action="append", default=[], help="base override key=value (YAML)")
     p.add_argument("--scheduler", default=None, help="Dask scheduler address (default: local)")
     p.add_argument("--workers", type=int, default=2, help="local cluster worker processes")
@@ -189,8 +215,7 @@ def main(argv: list[str] | None = None) -> int:
     if "--quick" in argv:  # the quick grid's values are defaults: explicit options still win
         p.set_defaults(**{k: v for k, v in QUICK.items() if k != "set"})
     args = p.parse_args(argv)
-    if args.quick:
-        args.set = list(QUICK["set"]) + list(args.set)
+    args.set = list(QUICK["set"] if args.quick else FULL_SET) + list(args.set)
 
     from rov_bringup import study
     from rov_bringup.study import CONTROLLERS
@@ -218,6 +243,7 @@ def main(argv: list[str] | None = None) -> int:
         "current_speed_m_s": floats(args.current),
         "current_from_deg": floats(args.current_from_deg),
         "lag_s": floats(args.lag),
+        "latency_samples": [int(x) for x in floats(args.latency)],
     }
     seed0 = int(base.get("seed", 0))
     seeds = [seed0 + i for i in range(args.seeds)]
@@ -239,8 +265,10 @@ def main(argv: list[str] | None = None) -> int:
         f"{len(specs)} runs -> {out}",
         file=sys.stderr,
     )
+    from rov_bringup.stress import execute_stress_run
+
     if args.serial:
-        stats = run_serial(specs, out)
+        stats = run_serial(specs, out, task=execute_stress_run)
     else:
         stats = run_sweep(
             specs,
@@ -249,6 +277,7 @@ def main(argv: list[str] | None = None) -> int:
             n_workers=args.workers,
             show_progress=not args.no_progress,
             on_result=None if sys.stderr.isatty() else log_result,
+            task=execute_stress_run,
         )
     rows = aggregate(specs, out)
     safe = {c: max_safe_hs(rows, c) for c in controllers}

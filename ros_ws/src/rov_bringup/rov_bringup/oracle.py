@@ -162,17 +162,25 @@ def _solve_window(
         shape=(2 * m, i_s + 1),
     )  # fmt: skip
     b_ub = np.concatenate([hi[idx], -lo[idx]])
-    bounds = [(None, None)] * nx + [(-float(v), float(v)) for v in lim] + [(0.0, None)]
+    # Box bounds on the states (far outside anything physical) keep the dual simplex's numbers
+    # scaled when the answer is a large excursion.
+    state_box = [(-1e3, 1e3), (-1e2, 1e2), (-1e5, 1e5)]
+    bounds = state_box * n + [(-float(v), float(v)) for v in lim] + [(0.0, 1e3)]
     cost = np.zeros(i_s + 1)
     cost[i_s] = 1.0
-    # Dual simplex without presolve: scipy's HiGHS crashed (SIGSEGV) in presolve on some of
-    # these LPs; without it none did.
-    res = scipy.optimize.linprog(
-        cost, A_ub=a_ub, b_ub=b_ub, A_eq=a_eq, b_eq=b_eq, bounds=bounds, method="highs-ds",
-        options={"presolve": False},
-    )  # fmt: skip
-    if res.status != 0 or res.x is None:
-        return str(res.message)
+    # HiGHS without presolve (scipy's HiGHS crashed, SIGSEGV, in presolve on some of these
+    # LPs): the dual simplex (4x faster here), and the interior point where the simplex stops
+    # with "Not Set" (a large excursion: tests/test_oracle.py).
+    res = None
+    for method in ("highs-ds", "highs-ipm"):
+        res = scipy.optimize.linprog(
+            cost, A_ub=a_ub, b_ub=b_ub, A_eq=a_eq, b_eq=b_eq, bounds=bounds, method=method,
+            options={"presolve": False},
+        )  # fmt: skip
+        if res.status == 0 and res.x is not None:
+            break
+    if res is None or res.status != 0 or res.x is None:
+        return "" if res is None else str(res.message)
     return float(res.x[i_s]), res.x[:nx].reshape(n, 3), res.x[nx : nx + nv]
 
 

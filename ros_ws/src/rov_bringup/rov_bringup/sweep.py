@@ -269,7 +269,8 @@ def cell_label(cell: Mapping[str, Any], skip: Iterable[str] = ()) -> str:
 
 def aggregate(specs: Sequence[RunSpec], out_dir: Path) -> list[dict[str, Any]]:
     """One row per (controller, cell): seeds, finished, failed, keep-band fraction, worst
-    violation, lowest time in band, in the order of ``specs``."""
+    violation (and its split toward / away from the structure), contacts, lowest time in band,
+    the oracle's verdicts (the runs that carry one), in the order of ``specs``."""
     rows: dict[tuple[str, str], dict[str, Any]] = {}
     for spec in specs:
         k = (spec.controller, json.dumps(spec.cell, sort_keys=True))
@@ -284,6 +285,12 @@ def aggregate(specs: Sequence[RunSpec], out_dir: Path) -> list[dict[str, Any]]:
                 "kept": 0,
                 "worst_violation_m": None,
                 "min_time_in_band": None,
+                "contacts": 0,
+                "worst_toward_m": 0.0,
+                "worst_away_m": 0.0,
+                "oracle_runs": 0,
+                "oracle_feasible": 0,
+                "kept_where_feasible": 0,
             },
         )
         row["seeds"] += 1
@@ -295,7 +302,17 @@ def aggregate(specs: Sequence[RunSpec], out_dir: Path) -> list[dict[str, Any]]:
             continue
         row["done"] += 1
         m = rec.get("metrics") or {}
-        row["kept"] += keeps_band(m)
+        kept = keeps_band(m)
+        row["kept"] += kept
+        row["contacts"] += (m.get("contact_samples") or 0) > 0
+        row["worst_toward_m"] = max(row["worst_toward_m"], m.get("violation_toward_m") or 0.0)
+        row["worst_away_m"] = max(row["worst_away_m"], m.get("violation_away_m") or 0.0)
+        oracle = rec.get("oracle")
+        if oracle:
+            feasible = bool(oracle["surge"]["feasible"])
+            row["oracle_runs"] += 1
+            row["oracle_feasible"] += feasible
+            row["kept_where_feasible"] += feasible and kept
         viol = m.get("max_violation_m")
         if viol is None:  # never entered: count as the initial distance to the band
             viol = math.inf
