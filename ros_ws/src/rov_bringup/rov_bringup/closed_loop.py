@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 import yaml
-from rov_control.cbf_filter import CbfDiagnostics
+from rov_control.cbf_sampled import SampledDiagnostics
 from rov_control.control_chain import FilterStage, NominalStage, ObserverStage
 from rov_control.controller_params import ControlParams
 from rov_control.reference import ReferenceClock, reference_at
@@ -37,7 +37,9 @@ from rov_sim.sensors import SensorModel, sensor_seed
 from rov_bringup.metrics import compute_metrics, write_summary
 from rov_bringup.scenario import Scenario, load_scenario
 
-DIAGNOSTIC_KEYS = CbfDiagnostics.labels()
+# The sampled filter's diagnostics extend the paper filter's; a key a filter does not report
+# stays NaN.
+DIAGNOSTIC_KEYS = SampledDiagnostics.labels()
 
 
 def as_published(eta: np.ndarray) -> np.ndarray:
@@ -104,6 +106,7 @@ def run_closed_loop(
         "eta_ref": np.zeros((n, 6)),
         "tau_nominal": np.zeros((n, 6)),
         "tau_applied": np.zeros((n, 6)),
+        "tau_thrust": np.zeros((n, 6)),
         "tau_hat_surge_n": np.zeros(n),
     }
     for key in DISTURBANCE_KEYS:
@@ -125,6 +128,7 @@ def run_closed_loop(
             series["t_s"][k] = t
             series["eta_true"][k] = truth.eta
             series["nu_true"][k] = truth.nu
+            series["tau_thrust"][k] = truth.tau_thrust
             for key in DISTURBANCE_KEYS:
                 series[f"dist_{key}"][k] = truth.disturbance[key]
             if meas is None:
@@ -163,7 +167,8 @@ def run_closed_loop(
             series["tau_applied"][k] = out.tau_applied
             series["tau_hat_surge_n"][k] = tau_hat
             if out.diagnostics is not None:
-                for key, value in zip(DIAGNOSTIC_KEYS, out.diagnostics.to_array(), strict=True):
+                diag = out.diagnostics
+                for key, value in zip(diag.labels(), diag.to_array(), strict=True):
                     series[key][k] = value
             else:
                 series["u_nom"][k] = tau_nom[0]

@@ -186,8 +186,11 @@ def run_sweep(
     client: Any = None,
     show_progress: bool = True,
     on_result: Callable[[dict[str, Any]], None] | None = None,
+    task: Callable[[Mapping[str, Any]], dict[str, Any]] | None = None,
 ) -> SweepStats:
-    """Execute the pending runs of ``specs`` through Dask; write one result file per run."""
+    """Execute the pending runs of ``specs`` through Dask; write one result file per run.
+    ``task`` (default :func:`execute_run`) maps a run's configuration to its result; it must be
+    importable by the workers (a module-level function)."""
     from dask.distributed import Client, as_completed, progress, wait
 
     out_dir = Path(out_dir)
@@ -205,7 +208,9 @@ def run_sweep(
         try:
             futures = {}
             for spec in todo:
-                fut = client.submit(execute_run, spec.config, key=f"run-{spec.key}", pure=False)
+                fut = client.submit(
+                    task or execute_run, spec.config, key=f"run-{spec.key}", pure=False
+                )
                 futures[fut] = spec
             counts = {"failed": 0}
 
@@ -239,13 +244,17 @@ def run_sweep(
     return SweepStats(len(specs), len(todo), len(specs) - len(todo), failed, wall)
 
 
-def run_serial(specs: Sequence[RunSpec], out_dir: Path) -> SweepStats:
+def run_serial(
+    specs: Sequence[RunSpec],
+    out_dir: Path,
+    task: Callable[[Mapping[str, Any]], dict[str, Any]] | None = None,
+) -> SweepStats:
     """The same runs one after another in this process (reference for the Dask path)."""
     todo = pending(specs, Path(out_dir))
     t0 = time.perf_counter()
     failed = 0
     for spec in todo:
-        outcome = execute_run(spec.config)
+        outcome = (task or execute_run)(spec.config)
         failed += outcome.get("status") != "ok"
         write_result(Path(out_dir), spec, outcome)
     wall = time.perf_counter() - t0
@@ -260,7 +269,8 @@ def cell_label(cell: Mapping[str, Any], skip: Iterable[str] = ()) -> str:
 
 def aggregate(specs: Sequence[RunSpec], out_dir: Path) -> list[dict[str, Any]]:
     """One row per (controller, cell): seeds, finished, failed, keep-band fraction, worst
-    violation, lowest time in band, in the order of ``specs``."""
+    violation (and its split toward / away from the structure), contacts, lowest time in band,
+    the oracle's verdicts (the runs that carry one), in the order of ``specs``."""
     rows: dict[tuple[str, str], dict[str, Any]] = {}
     for spec in specs:
         k = (spec.controller, json.dumps(spec.cell, sort_keys=True))
@@ -275,6 +285,12 @@ def aggregate(specs: Sequence[RunSpec], out_dir: Path) -> list[dict[str, Any]]:
                 "kept": 0,
                 "worst_violation_m": None,
                 "min_time_in_band": None,
+                "contacts": 0,
+                "worst_toward_m": 0.0,
+                "worst_away_m": 0.0,
+                "oracle_runs": 0,
+                "oracle_feasible": 0,
+                "kept_where_feasible": 0,
             },
         )
         row["seeds"] += 1
@@ -286,7 +302,17 @@ def aggregate(specs: Sequence[RunSpec], out_dir: Path) -> list[dict[str, Any]]:
             continue
         row["done"] += 1
         m = rec.get("metrics") or {}
-        row["kept"] += keeps_band(m)
+        kept = keeps_band(m)
+        row["kept"] += kept
+        row["contacts"] += (m.get("contact_samples") or 0) > 0
+        row["worst_toward_m"] = max(row["worst_toward_m"], m.get("violation_toward_m") or 0.0)
+        row["worst_away_m"] = max(row["worst_away_m"], m.get("violation_away_m") or 0.0)
+        oracle = rec.get("oracle")
+        if oracle:
+            feasible = bool(oracle["surge"]["feasible"])
+            row["oracle_runs"] += 1
+            row["oracle_feasible"] += feasible
+            row["kept_where_feasible"] += feasible and kept
         viol = m.get("max_violation_m")
         if viol is None:  # never entered: count as the initial distance to the band
             viol = math.inf
