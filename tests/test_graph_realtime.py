@@ -38,9 +38,11 @@ def test_realtime_graph_runs_at_the_sensor_rate_and_answers_every_sample(tmp_pat
     assert np.all(np.isfinite(wrench["tau"]))
 
     series = series_from_bag(result.bag_dir)
-    assert series["t_s"][0] == 0.0
-    # The truth (published every physics step on the simulator's clock) is joined on the grid by
-    # sample-and-hold, and the filter state by its stamp: both complete.
+    # Rows on the simulator's time: the first sample within a sample period of its sample 0,
+    # strictly increasing.
+    assert 0.0 <= series["t_s"][0] < 1.0 / 15.0 and np.all(np.diff(series["t_s"]) > 0.0)
+    # The truth (published every physics step on the simulator's clock) is the latest one
+    # published before each sample, and the filter state joined by its stamp: both complete.
     assert np.all(np.isfinite(series["eta_true"]))
     assert np.all(np.isfinite(series["gamma"][:-3]))
     x1 = series["eta_true"][:, 0]

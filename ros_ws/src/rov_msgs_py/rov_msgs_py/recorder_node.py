@@ -42,7 +42,7 @@ import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
@@ -55,7 +55,7 @@ from . import mcap_io, msgdef, qos, topics
 from .diagnostics import NodeHealth
 from .node_health import NodeDiagnostics
 from .node_parameters import FIXED_REASON
-from .node_runtime import node_options
+from .node_runtime import exit_process, node_options
 from .runtime_params import RuntimeParameters
 from .subscription_pump import SubscriptionPump
 
@@ -299,8 +299,18 @@ def lower_priority(increment: int) -> None:
             return
 
 
-def main(args: list[str] | None = None) -> int:
-    """Console entry point: record until SIGINT/SIGTERM, then close the bag cleanly."""
+def main(args: list[str] | None = None) -> NoReturn:
+    """Console entry point: record until SIGINT/SIGTERM, close the bag cleanly, then end the
+    process without the interpreter's finalization (``node_runtime.exit_process``: its last
+    garbage collection took seconds on a loaded machine, and the launcher's repeated SIGINT then
+    met the default handler the finalization restores: exit -2 after a clean close). The bag is
+    closed (summary, footer, metadata.yaml) before that."""
+    exit_process(record(args))
+
+
+def record(args: list[str] | None = None) -> int:
+    """Record until SIGINT/SIGTERM, then close the bag cleanly; the exit status (2: a bad
+    parameter)."""
     stop = threading.Event()
 
     def handler(signum: int, frame: object) -> None:
@@ -351,4 +361,4 @@ def main(args: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    main()
