@@ -20,14 +20,14 @@ def _values() -> dict[str, float]:
             strict=True,
         )
     }
-    v.update({k: 0.0 for k in cbf_state.FLAG_LABELS})
+    v.update({k: 0.0 for k in cbf_state.FLAG_LABELS + cbf_state.SAFETY_FLAG_LABELS})
     v.update(stamp_s=1234.066666667, active=1.0, input_fault=1.0, odometry_stale=1.0, qp_status=1)
     return v
 
 
 def test_labels_and_message_fields() -> None:
     labels = cbf_state.CBF_STATE_LABELS
-    assert labels[0] == "stamp_s" and len(labels) == 24 and len(set(labels)) == 24
+    assert labels[0] == "stamp_s" and len(labels) == 29 and len(set(labels)) == 29
     cls = cbf_state.message_class()
     assert topics.TOPIC_TYPES[topics.ROV_CBF_STATE] == cbf_state.MSG_TYPE
     assert cls.__module__.startswith("rov_interfaces.msg")
@@ -58,11 +58,20 @@ def test_labels_and_message_fields() -> None:
         "qp_status",
         "solve_time_us",
         "formulation",
+        "clearance_m",
+        "forward_edge_m",
+        "error_bound_n",
+        "operability_margin_m",
+        "operability_alarm",
     ]
     assert fields["header"] == "std_msgs/Header"
     assert all(fields[cbf_state.FIELD_OF_LABEL[k]] == "boolean" for k in cbf_state.FLAG_LABELS)
     assert fields["qp_status"] == "int32" and fields["formulation"] == "string"
     assert all(fields[cbf_state.FIELD_OF_LABEL[k]] == "double" for k in cbf_state.FLOAT_LABELS)
+    assert all(
+        fields[cbf_state.FIELD_OF_LABEL[k]] == "double" for k in cbf_state.SAFETY_FLOAT_LABELS
+    )
+    assert fields["operability_alarm"] == "boolean"
 
 
 def test_round_trip_bit_exact_through_cdr() -> None:
@@ -106,7 +115,7 @@ def test_missing_unknown_and_bad_values_are_named() -> None:
         cbf_state.to_msg({**_values(), "gama": 1.0})
     with pytest.raises(ValueError, match=r"qp_status = 1\.5"):
         cbf_state.to_msg({**_values(), "qp_status": 1.5})
-    with pytest.raises(ValueError, match="24"):
+    with pytest.raises(ValueError, match="29"):
         cbf_state.dict_from_values(np.zeros(17))
     assert cbf_state.dict_from_values(cbf_state.values_from_dict(_values())) == _values()
 

@@ -44,3 +44,11 @@ int32 qp_status
 float64 solve_time_us
 # Filter formulation: "paper" or "sampled" (control.cbf.formulation)
 string formulation
+
+# Safety margins of the sampled-data filter (docs/model_cbf_sampled.md); NaN / false from the
+# paper's filter and without a filter step
+float64 clearance_m            # hull-to-face clearance at the measured attitude (flat face) [m]
+float64 forward_edge_m         # the forward edge x1 is held below (delta_1 or the hull's) [m]
+float64 error_bound_n          # the tube's force level, m gamma toward the structure included [N]
+float64 operability_margin_m   # room for the vehicle at rest between both conditions [m]
+bool operability_alarm         # that room is below control.sampled_cbf.operability_alarm_margin_m

@@ -30,6 +30,9 @@ Field meaning (paper eq. (18)-(25), docs/decisions.md D9, D10, D16):
   odometry_stale the safe command published because no odometry arrived for the timeout
   input_rejected input messages were rejected since the previous publication (non-finite,
                  stamp implausible against the filter's clock, out of order)
+  clearance_m, forward_edge_m, error_bound_n, operability_margin_m, operability_alarm
+                 the sampled-data filter's margins (docs/model_cbf_sampled.md, sections 4,
+                 5, 8); NaN / false from the paper's filter
 
 A mapping handed to :func:`to_msg` must hold every label of :data:`REQUIRED_LABELS`; the others
 default (:data:`OPTIONAL_DEFAULTS`). A NaN flag (a step without a filter computation) is sent as
@@ -77,7 +80,18 @@ FLAG_LABELS: tuple[str, ...] = (
     "odometry_stale",
     "input_rejected",
 )
-CBF_STATE_LABELS: tuple[str, ...] = ("stamp_s", *FLOAT_LABELS, *FLAG_LABELS, "qp_status")
+# The sampled-data filter's margins, after formulation in the message (docs/interface.md).
+SAFETY_FLOAT_LABELS: tuple[str, ...] = (
+    "clearance_m",
+    "forward_edge_m",
+    "error_bound_n",
+    "operability_margin_m",
+)
+SAFETY_FLAG_LABELS: tuple[str, ...] = ("operability_alarm",)
+CBF_STATE_LABELS: tuple[str, ...] = (
+    "stamp_s", *FLOAT_LABELS, *FLAG_LABELS, "qp_status", *SAFETY_FLOAT_LABELS,
+    *SAFETY_FLAG_LABELS,
+)  # fmt: skip
 CBF_STATE_INDEX: dict[str, int] = {k: i for i, k in enumerate(CBF_STATE_LABELS)}
 OPTIONAL_DEFAULTS: dict[str, float] = {
     "gamma_rate": math.nan,
@@ -87,6 +101,8 @@ OPTIONAL_DEFAULTS: dict[str, float] = {
     "estimate_stale": 0.0,
     "odometry_stale": 0.0,
     "input_rejected": 0.0,
+    **dict.fromkeys(SAFETY_FLOAT_LABELS, math.nan),
+    "operability_alarm": 0.0,
 }
 REQUIRED_LABELS: tuple[str, ...] = tuple(k for k in CBF_STATE_LABELS if k not in OPTIONAL_DEFAULTS)
 # Flat label -> message field (ROS field names are lower case).
@@ -146,6 +162,10 @@ class _Fields:
         if status != int(status) or not -(2**31) <= status < 2**31:
             raise ValueError(f"cbf state: qp_status = {status!r}: must be an int32 integer")
         self.qp_status = int(status)
+        self.safety_floats = [d[k] for k in SAFETY_FLOAT_LABELS]
+        self.safety_flags = tuple(
+            bool(d[k]) if math.isfinite(d[k]) else False for k in SAFETY_FLAG_LABELS
+        )
 
 
 def to_msg(
@@ -168,6 +188,10 @@ def to_msg(
         setattr(msg, FIELD_OF_LABEL[k], v)
     msg.qp_status = f.qp_status
     msg.formulation = formulation
+    for k, v in zip(SAFETY_FLOAT_LABELS, f.safety_floats, strict=True):
+        setattr(msg, FIELD_OF_LABEL[k], v)
+    for k, v in zip(SAFETY_FLAG_LABELS, f.safety_flags, strict=True):
+        setattr(msg, FIELD_OF_LABEL[k], v)
     return msg
 
 
@@ -185,8 +209,9 @@ def to_cdr(
     f = _Fields(values, stamp_ns)
     # Message order: the ten floats before the flags, solve_time_us after qp_status.
     return cdr_writers.cbf_state(
-        f.t_ns, frame_id, np.array(f.floats[:-1]), f.flags, f.qp_status, f.floats[-1], formulation
-    )
+        f.t_ns, frame_id, np.array(f.floats[:-1]), f.flags, f.qp_status, f.floats[-1],
+        formulation, np.array(f.safety_floats), f.safety_flags,
+    )  # fmt: skip
 
 
 def msg_stamp_ns(msg: Any) -> int:
@@ -202,6 +227,10 @@ def from_msg(msg: Any) -> dict[str, float]:
     for k in FLAG_LABELS:
         out[k] = 1.0 if getattr(msg, FIELD_OF_LABEL[k]) else 0.0
     out["qp_status"] = float(msg.qp_status)
+    for k in SAFETY_FLOAT_LABELS:
+        out[k] = float(getattr(msg, FIELD_OF_LABEL[k]))
+    for k in SAFETY_FLAG_LABELS:
+        out[k] = 1.0 if getattr(msg, FIELD_OF_LABEL[k]) else 0.0
     return {k: out[k] for k in CBF_STATE_LABELS}
 
 
