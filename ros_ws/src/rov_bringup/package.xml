@@ -18,6 +18,12 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-dask</exec_depend>
   <exec_depend>python3-distributed</exec_depend>
+  <!-- the live view (rov_bringup.live_view_node): the official Foxglove SDK from PyPI -->
+  <exec_depend>python3-foxglove-sdk-pip</exec_depend>
+  <!-- ros2 launch of the files in launch/ (not in the PyPI wheels; a full ROS 2 install has it) -->
+  <exec_depend>ros2launch</exec_depend>
+  <exec_depend>launch_xml</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

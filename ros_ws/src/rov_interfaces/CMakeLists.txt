@@ -39,6 +39,7 @@ set(CMAKE_INSTALL_RPATH "$ORIGIN;$ORIGIN/../../..")
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/CbfState.msg"
+  "msg/Clearance.msg"
   DEPENDENCIES std_msgs builtin_interfaces
 )
 

@@ -62,15 +62,22 @@ def _join_truth(grid_ns: np.ndarray, t_ns: np.ndarray, values: np.ndarray) -> np
 
 
 def sim_status(bag: str | Path) -> dict[str, Any] | None:
-    """The simulator's JSON end-of-run status, if it was recorded."""
-    status = None
+    """The simulator's JSON end-of-run status, if it was recorded: the last one marked
+    ``final`` (or without the key: bags from before the running status), else the last running
+    one (a run stopped before the simulator's end)."""
+    final = last = None
     name = topics.namespaced(topics.SIM_STATUS, topic_series.bag_namespace(bag))
     for m in mcap_io.read_bag(bag, [name]):
         try:
             status = json.loads(m.msg.data)
         except (ValueError, AttributeError):
             continue
-    return status
+        if not isinstance(status, dict):
+            continue
+        last = status
+        if status.get("final", True):
+            final = status
+    return final if final is not None else last
 
 
 def series_from_bag(

@@ -170,7 +170,11 @@ def run_composed(
     from rclpy.signals import SignalHandlerOptions
 
     # Stop signals handled as in a node process of its own (node_runtime.StopSignals).
-    rclpy.init(args=[sys.argv[0]], signal_handler_options=SignalHandlerOptions.NO)
+    # The process's log file in ~/.ros/log is named after it (graph_run.log_file_args).
+    rclpy.init(
+        args=[sys.argv[0], "--ros-args", "--log-file-name", PROCESS_NAME],
+        signal_handler_options=SignalHandlerOptions.NO,
+    )
     stop = node_runtime.StopSignals().install()
     context = rclpy.get_default_context()
     # The exit is bounded once the shutdown began, as for a node process of its own.

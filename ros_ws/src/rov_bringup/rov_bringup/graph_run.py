@@ -20,7 +20,7 @@ from rov_msgs_py.shutdown_watchdog import (
     FAULTHANDLER_MARK,
 )
 
-from rov_bringup import composition
+from rov_bringup import composition, live_view
 from rov_bringup.monitor import GraphMonitor
 from rov_bringup.params_files import (
     TIME_MODES,
@@ -32,14 +32,59 @@ from rov_bringup.processes import ProcessGroup
 from rov_bringup.ros_environment import pick_domain_id, ros_env
 
 
-def format_progress(t_s: float, total_s: float, wall_s: float, width: int = 30) -> str:
+def format_progress(
+    t_s: float,
+    total_s: float,
+    wall_s: float,
+    width: int = 30,
+    live: Mapping[str, Any] | None = None,
+) -> str:
+    """The progress line; with the simulator's running /sim/status (``live``) also the run's
+    health so far: in band since the entry, smallest clearance, missed deadlines, faults."""
     frac = 0.0 if total_s <= 0 else min(max(t_s / total_s, 0.0), 1.0)
     filled = round(frac * width)
     rtf = t_s / wall_s if wall_s > 0 else math.nan
-    return (
+    line = (
         f"[{'#' * filled}{'.' * (width - filled)}] {t_s:7.2f}/{total_s:.2f} s sim"
         f"  {wall_s:6.1f} s wall  x{rtf:5.2f}"
     )
+    if live:
+        frac_in = live.get("in_band_fraction")
+        clearance = live.get("min_clearance_m")
+        line += "  in band " + ("-" if frac_in is None else f"{100.0 * frac_in:5.1f} %")
+        line += "  min clearance " + ("-" if clearance is None else f"{clearance:.3f} m")
+        line += f"  missed {live.get('missed_deadlines', 0)}"
+        faults = {
+            k: v for k, v in (live.get("faults_flagged") or {}).items() if k != "missed_deadlines"
+        }
+        if faults:
+            line += "  " + " ".join(f"{k} {v}" for k, v in sorted(faults.items()))
+    return line
+
+
+@dataclass(frozen=True)
+class LiveView:
+    """The Foxglove live view of a run (``rov_bringup.live_view_node``, docs/ros_tools.md)."""
+
+    port: int = live_view.DEFAULT_PORT
+    host: str = live_view.DEFAULT_HOST
+    topics: tuple[str, ...] = ()  # () = every graph topic
+
+    def parameters(self, mode: str, namespace: str, port_file: Path) -> dict[str, Any]:
+        params: dict[str, Any] = {
+            "host": self.host,
+            "port": int(self.port),
+            "topics": list(self.topics or live_view.default_topics()),
+            "namespace": namespace,
+            "port_file": str(port_file),
+        }
+        if mode == "lockstep":
+            params["use_sim_time"] = True  # log times on the run's clock, as the recorder's
+        return params
+
+
+LIVE_VIEW_NODE = "live_view"
+LIVE_VIEW_MODULE = "rov_bringup.live_view_node"
 
 
 # Each node's answer to its inputs, for the realtime liveness watchdog: a node whose output topic
@@ -119,6 +164,77 @@ def announce_domain(out_dir: Path, domain_id: int) -> Path:
     return path
 
 
+@dataclass(frozen=True)
+class NodeSpec:
+    """How the launcher starts one node of the graph (one process per node): what
+    ``rov_bringup/launch/sim_graph.launch.xml`` starts too (tests/test_ros_files.py)."""
+
+    name: str  # node name = executable name = key of rov_msgs_py.wiring
+    module: str  # python -m <module>
+    params_file: Path
+    ros_args: tuple[str, ...]  # after --params-file: namespace rules, log file name
+
+    @property
+    def package(self) -> str:
+        return self.module.split(".", 1)[0]
+
+
+def log_file_args(name: str) -> list[str]:
+    """``--log-file-name NAME``: rcl names the node's log file in ~/.ros/log after the node
+    (``NAME_<pid>_<time>.log``) instead of after the executable (``python3_<pid>_...``,
+    whatever node a Python process runs). rcl's ``--log-file-name`` (Jazzy)."""
+    return ["--log-file-name", name]
+
+
+def node_specs(files: Mapping[str, Path], namespace: str = "") -> list[NodeSpec]:
+    """The graph's nodes in start order (the simulator last: rov_msgs_py.wiring), each with its
+    params file ``files[name]`` and its ROS arguments under ``namespace``."""
+    ns_args = topics.ros_namespace_args(namespace)
+    return [
+        NodeSpec(
+            name, wiring.NODE_MODULES[name], Path(files[name]), (*ns_args, *log_file_args(name))
+        )
+        for name in wiring.GRAPH_NODES
+    ]
+
+
+def prepare_run(
+    scenario_path: str | Path,
+    out_dir: str | Path,
+    mode: str = "lockstep",
+    seed: int | None = None,
+    duration_s: float | None = None,
+    overrides: Mapping[str, Mapping[str, Any]] | None = None,
+    namespace: str = "",
+    compose: bool = False,
+) -> tuple[Any, Path, dict[str, Path]]:
+    """Write what a run starts from: ``out_dir/scenario.yaml`` (validated, overrides applied)
+    and one params file per node in ``out_dir/params/`` (the bag goes to ``out_dir/bag``).
+    Returns (scenario, scenario file, node -> params file). ``run_scenario.py --prepare-only``
+    stops here, for ``ros2 launch rov_bringup sim_graph.launch.xml params_dir:=OUT/params``."""
+    if mode not in TIME_MODES:
+        raise ValueError(f"mode = {mode!r}: must be one of {TIME_MODES}")
+    out = Path(out_dir)
+    ns = topics.validate_namespace(namespace)
+    scenario, scenario_file = prepare_scenario(Path(scenario_path), out, seed, duration_s)
+    bag_dir = out / "bag"
+    params = node_parameters(scenario, scenario_file.resolve(), mode, bag_dir.resolve(), overrides)
+    params["recorder"]["namespace"] = ns
+    if compose:
+        # Composed, the simulator starts with its process, before the launcher has seen the
+        # graph (per process it is started only after): it also waits for this launcher's
+        # monitor (one more /sim/status reader). Without it, a short run can end before the
+        # monitor has discovered the process at all (seen once: "graph not matched").
+        status_readers = wiring.endpoint_counts(scenario.wiring).get(topics.SIM_STATUS, (0, 0))[1]
+        params["simulator"]["startup_topics"] = [
+            *params["simulator"]["startup_topics"],
+            f"{topics.SIM_STATUS}:0:{status_readers + 1}",
+        ]
+    params_dir = out / "params"
+    files = {n: write_params_file(params_dir / f"{n}.yaml", p) for n, p in params.items()}
+    return scenario, scenario_file, files
+
+
 # ---------------------------------------------------------------- one run of the graph
 @dataclass
 class GraphRunResult:
@@ -184,6 +300,7 @@ def run_graph(
     watchdog_samples: int | None = 15,
     namespace: str = "",
     compose: bool = False,
+    live: LiveView | None = None,
 ) -> GraphRunResult:
     """Run the whole graph once: params, processes, matching, simulation, clean stop.
 
@@ -204,6 +321,10 @@ def run_graph(
     deliver is one too (recorded once per silence, the run goes on; None disables it). SIGINT
     and SIGTERM to the launcher both stop the graph cleanly.
 
+    ``live``: also start the Foxglove live view (:class:`LiveView`, node ``live_view``, its
+    params in ``params/live_view.yaml``, the port it bound in ``out_dir/live_view_port``); it is
+    stopped with the others and, like every node, a failure if it dies.
+
     ``compose``: the six nodes other than the recorder run in ONE process on one EventsExecutor
     (:mod:`rov_bringup.composition`, named ``composed`` in the logs, exit codes and CPU); it
     ends when the simulator does. The recorder stays its own process. A node of the composed
@@ -217,28 +338,21 @@ def run_graph(
         raise FileExistsError(f"{bag_dir} exists and is not empty: choose another --out")
     ns = topics.validate_namespace(namespace)
     ros_args = topics.ros_namespace_args(ns)
-    scenario, scenario_file = prepare_scenario(Path(scenario_path), out, seed, duration_s)
+    scenario, scenario_file, files = prepare_run(
+        scenario_path, out, mode, seed, duration_s, overrides, ns, compose
+    )
     total_s = scenario.duration_s
-    params = node_parameters(scenario, scenario_file.resolve(), mode, bag_dir.resolve(), overrides)
-    params["recorder"]["namespace"] = ns
-    if compose:
-        # Composed, the simulator starts with its process, before the launcher has seen the
-        # graph (per process it is started only after): it also waits for this launcher's
-        # monitor (one more /sim/status reader). Without it, a short run can end before the
-        # monitor has discovered the process at all (seen once: "graph not matched").
-        status_readers = wiring.endpoint_counts(scenario.wiring).get(topics.SIM_STATUS, (0, 0))[1]
-        params["simulator"]["startup_topics"] = [
-            *params["simulator"]["startup_topics"],
-            f"{topics.SIM_STATUS}:0:{status_readers + 1}",
-        ]
-    params_dir = out / "params"
-    files = {n: write_params_file(params_dir / f"{n}.yaml", p) for n, p in params.items()}
     # The process that carries the simulator (and with it the end of the run).
     sim_name = composition.PROCESS_NAME if compose else "simulator"
     cpu_file = out / "logs" / f"{composition.PROCESS_NAME}_cpu.json"
     extra = dict(extra_processes or {})
+    if live is not None:
+        extra[LIVE_VIEW_NODE] = (
+            LIVE_VIEW_MODULE,
+            live.parameters(mode, ns, (out / "live_view_port").resolve()),
+        )
     for name, (_module, p) in extra.items():
-        files[name] = write_params_file(params_dir / f"{name}.yaml", p)
+        files[name] = write_params_file(out / "params" / f"{name}.yaml", p)
     domain = pick_domain_id() if domain_id is None else int(domain_id)
     env = ros_env(domain)
     announce_domain(out, domain)
@@ -334,11 +448,13 @@ def run_graph(
             watched = set(NODE_OUTPUTS.values()) | {t for ts in inputs_of.values() for t in ts}
             monitor.watch(sorted(watched))
         composed = [n for n in wiring.GRAPH_NODES if compose and n in composition.COMPOSABLE]
-        for name in wiring.GRAPH_NODES:
-            if name != "simulator" and name not in composed:
-                group.start(name, wiring.NODE_MODULES[name], files[name], ros_args=ros_args)
+        for spec in node_specs(files, ns):
+            if spec.name != "simulator" and spec.name not in composed:
+                group.start(spec.name, spec.module, spec.params_file, ros_args=spec.ros_args)
         for name, (module, _p) in extra.items():
-            group.start(name, module, files[name], (extra_args or {}).get(name, ()))
+            # The live view runs in the graph's namespace like the nodes; benchmark relays not.
+            extra_ros = [*(ros_args if name == LIVE_VIEW_NODE else []), *log_file_args(name)]
+            group.start(name, module, files[name], (extra_args or {}).get(name, ()), extra_ros)
         if compose:
             # The simulator is built with the others and waits for the whole graph (the
             # recorder's subscriptions included) before sample 0, as it does on its own.
@@ -362,9 +478,8 @@ def run_graph(
             failures.append(f"graph not matched within {startup_timeout_s} s: {missing}")
             raise _Interrupted
         if not compose:
-            group.start(
-                "simulator", wiring.NODE_MODULES["simulator"], files["simulator"], ros_args=ros_args
-            )
+            sim = next(s for s in node_specs(files, ns) if s.name == "simulator")
+            group.start(sim.name, sim.module, sim.params_file, ros_args=sim.ros_args)
         sim_started = time.monotonic()
         first_clock: float | None = None
         tty = sys.stderr.isatty()
@@ -398,7 +513,7 @@ def run_graph(
             if progress and time.monotonic() - last_line > (0.25 if tty else 10.0):
                 last_line = time.monotonic()
                 line = format_progress(
-                    t_sim, total_s, time.monotonic() - (first_clock or sim_started)
+                    t_sim, total_s, time.monotonic() - (first_clock or sim_started), live=snap.live
                 )
                 print(
                     "\r" + line if tty else line,

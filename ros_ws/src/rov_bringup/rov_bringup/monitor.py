@@ -18,10 +18,13 @@ from rov_bringup.ros_environment import venv_prefix
 @dataclass
 class MonitorState:
     clock_ns: int = -1
+    # The simulator's final /sim/status (``final: true``, or no ``final`` key: bags and
+    # simulators from before the running status); ``live`` the latest running one.
     status: dict[str, Any] | None = None
     clock_count: int = 0
     last_clock_wall: float = 0.0
     extra: dict[str, Any] = field(default_factory=dict)
+    live: dict[str, Any] | None = None
 
 
 class GraphMonitor:
@@ -85,8 +88,13 @@ class GraphMonitor:
             status = json.loads(msg.data)
         except ValueError:
             return
+        if not isinstance(status, dict):
+            return
         with self._lock:
-            self.state.status = status
+            if status.get("final", True):
+                self.state.status = status
+            else:
+                self.state.live = status
 
     def watch(self, topic_names: Iterable[str]) -> None:
         """Count arrivals (and the wall time of the last) on each topic, raw (no decoding),
@@ -180,6 +188,7 @@ class GraphMonitor:
                 dict(self.state.status) if self.state.status else None,
                 self.state.clock_count,
                 self.state.last_clock_wall,
+                live=dict(self.state.live) if self.state.live else None,
             )
 
     def close(self) -> None:

@@ -80,7 +80,12 @@ def node_parameters(
     control = dict(raw.get("control") or {})
     rate = {"sample_rate_hz": scenario.timing.sample_rate_hz}
     per_node: dict[str, dict[str, Any]] = {
-        "simulator": {"scenario_file": str(scenario_file), "time_mode": mode},
+        "simulator": {
+            "scenario_file": str(scenario_file),
+            "time_mode": mode,
+            # The safe band of /sim/status and /sim/clearance: the filter's, from control.cbf.
+            "band_m": [scenario.control.cbf.delta_2_m, scenario.control.cbf.delta_1_m],
+        },
         "sensors": {"scenario_file": str(scenario_file), "time_mode": mode},
         "reference_source": _pick(raw, ("reference",)),
         "disturbance_observer": {

@@ -11,7 +11,8 @@ float64 b2f
 float64 b1b
 float64 b2b
 
-# Penalty term eq. (21) and its rate Gamma(x, gamma) [1/s^2], [1/s^3]
+# Penalty term eq. (21) and its rate Gamma(x, gamma) [m/s^2], [m/s^3]: gamma enters the
+# second-order barrier condition beside an acceleration (u_max = m (-B2f/T2 - gamma - ...))
 float64 gamma
 float64 gamma_rate
 

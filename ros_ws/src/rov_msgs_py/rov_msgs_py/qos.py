@@ -158,6 +158,9 @@ TOPIC_QOS: dict[str, QosSpec] = {
     **{name: SIM_OUTPUT for name in topics.SIM_DISTURBANCE.values()},
     topics.SIM_STATUS: DIAGNOSTIC,
     topics.SIM_WRENCH_ACHIEVED: SIM_OUTPUT,
+    # Reliable, volatile, depth 10: what RViz's and Foxglove's marker subscriptions match.
+    topics.SIM_SCENE: DIAGNOSTIC,
+    topics.SIM_CLEARANCE: SIM_OUTPUT,
     topics.ROV_ODOMETRY: SENSOR,
     topics.ROV_IMU: SENSOR,
     topics.ROV_REFERENCE: REFERENCE,

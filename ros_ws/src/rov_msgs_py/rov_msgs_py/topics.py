@@ -23,6 +23,10 @@ SIM_STATUS: str = "/sim/status"
 # The body wrench the thrusters actually produce (allocation, saturation, lag, command delay)
 # beside the commanded /rov/wrench; equal to it with ideal actuation.
 SIM_WRENCH_ACHIEVED: str = "/sim/wrench_achieved"
+# For displays and the record (issue 21): the scene as markers (monopile, hull, band, tether) at
+# the simulator's scene_rate_hz, and the true x1 / band / clearance with every sample.
+SIM_SCENE: str = "/sim/scene"
+SIM_CLEARANCE: str = "/sim/clearance"
 SIM_DISTURBANCE_PREFIX: str = "/sim/disturbance"
 DISTURBANCE_COMPONENTS: tuple[str, ...] = ("total", "waves", "tether", "current", "jet")
 SIM_DISTURBANCE: dict[str, str] = {
@@ -57,6 +61,8 @@ REFERENCE_TYPE: str = "trajectory_msgs/msg/MultiDOFJointTrajectory"
 CBF_STATE_TYPE: str = "rov_interfaces/msg/CbfState"
 ACCEL_TYPE: str = "geometry_msgs/msg/AccelStamped"
 STATUS_TYPE: str = "std_msgs/msg/String"
+MARKER_ARRAY_TYPE: str = "visualization_msgs/msg/MarkerArray"
+CLEARANCE_TYPE: str = "rov_interfaces/msg/Clearance"
 
 # Every topic of the graph (docs/decisions.md, topics plus the two additions above) with its ROS
 # type
@@ -68,6 +74,8 @@ TOPIC_TYPES: dict[str, str] = {
     **{name: WRENCH_TYPE for name in SIM_DISTURBANCE.values()},
     SIM_STATUS: STATUS_TYPE,
     SIM_WRENCH_ACHIEVED: WRENCH_TYPE,
+    SIM_SCENE: MARKER_ARRAY_TYPE,
+    SIM_CLEARANCE: CLEARANCE_TYPE,
     ROV_ODOMETRY: ODOMETRY_TYPE,
     ROV_IMU: IMU_TYPE,
     ROV_REFERENCE: REFERENCE_TYPE,

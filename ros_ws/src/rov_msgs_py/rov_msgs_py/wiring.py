@@ -74,6 +74,8 @@ def endpoints(options: WiringOptions) -> dict[str, tuple[tuple[str, ...], tuple[
         **{topic: (("simulator",), rec) for topic in t.SIM_DISTURBANCE.values()},
         t.SIM_STATUS: (("simulator",), rec),
         t.SIM_WRENCH_ACHIEVED: (("simulator",), rec),
+        t.SIM_SCENE: (("simulator",), rec),
+        t.SIM_CLEARANCE: (("simulator",), rec),
         t.ROV_ODOMETRY: (("sensors",), (*CONTROL_NODES, *rec)),
         t.ROV_IMU: (("sensors",), ("disturbance_observer", *rec)),
         t.ROV_REFERENCE: (("reference_source",), ("nominal_controller", *rec)),

@@ -5,8 +5,12 @@ Outputs at every sample t_k = round(k 1e9 / rate) ns (``rov_msgs_py.stamps.sampl
 ``/clock`` (lockstep only), ``/sim/ground_truth`` (Odometry: pose in map_ned, twist in
 base_link_fsd), ``/sim/ground_truth/accel`` (AccelStamped, body nu_dot under the thrust held over
 the interval ending at t_k; the sensor node needs it for the IMU), and
-``/sim/disturbance/{total,waves,tether,current,jet}`` (WrenchStamped, body). At the end
-``/sim/status`` (std_msgs/String, JSON: missed deadlines, realtime factor, ...) and a log line.
+``/sim/disturbance/{total,waves,tether,current,jet}`` (WrenchStamped, body), and
+``/sim/clearance`` (rov_interfaces/Clearance: true x1, band, clearance). ``/sim/scene``
+(visualization_msgs/MarkerArray) every 1 / ``scene_rate_hz`` of simulated time, ``/sim/status``
+(std_msgs/String, JSON: state, samples, missed deadlines, faults flagged, in band so far, min
+clearance, ...) every ``status_period_s`` of wall time and a last time at the end with
+``final: true`` and a log line (``rov_sim.sim_monitor``).
 
 Lockstep (default): publish sample k, wait for ``/rov/wrench`` stamped exactly t_k, hold it over
 [t_k, t_{k+1}) with ``Plant.step`` (interval (t_{k+1} - t_k) 1e-9 s), repeat, the same sequence
@@ -53,7 +57,6 @@ error (a MoorDyn failure, a non-finite or diverged state) ends the run: error lo
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import sys
 import time
@@ -78,6 +81,7 @@ from rov_msgs_py.node_parameters import (
     build,
     check_choice,
     check_int_at_least,
+    check_non_negative,
     check_positive,
     check_string,
     declare_value,
@@ -90,6 +94,8 @@ from std_msgs.msg import String
 
 from rov_sim.plant import DISTURBANCE_KEYS, Plant, PlantOutput
 from rov_sim.plant_config import PlantConfig, load_plant_config
+from rov_sim.sim_monitor import SimMonitor
+from rov_sim.wrench_source import foreign_writer_line
 
 NODE_NAME = "simulator"
 # docs/decisions.md D16 (scenario control.thrust_limits): N, N, N, N m, N m, N m.
@@ -233,6 +239,30 @@ class SimulatorNode(Node):
             check_positive,
         )
         self.scenario = build("scenario_file", load_scenario_with_seed, path, seed)
+        # The live monitor (rov_sim.sim_monitor): scene rate in simulated time, status period on
+        # the wall clock; the band comes from the scenario's control.cbf through the launcher
+        # (rov_sim never imports rov_control; the default is CbfParams' band, a test checks it).
+        scene_rate_hz = declare_value(
+            self,
+            "scene_rate_hz",
+            2.0,
+            "/sim/scene markers per second of simulated time [Hz] (0 = no scene)",
+            check_non_negative,
+        )
+        status_period_s = declare_value(
+            self,
+            "status_period_s",
+            1.0,
+            "wall-clock period of the running /sim/status [s]",
+            check_positive,
+        )
+        band_m = declare_value(
+            self,
+            "band_m",
+            list(DEFAULT_BAND_M),
+            "safe band [delta_2, delta_1] of x1 for /sim/status and /sim/clearance [m]",
+            _check_band,
+        )
         self.startup_topics = declare_value(
             self,
             "startup_topics",
@@ -311,6 +341,16 @@ class SimulatorNode(Node):
         self._status_pub = lean_publisher(
             self, String, topics.SIM_STATUS, qos.to_rclpy(qos.DIAGNOSTIC)
         )
+        self.monitor = SimMonitor(
+            self,
+            self.scenario,
+            (band_m[0], band_m[1]),
+            scene_rate_hz,
+            status_period_s,
+            self._status_pub,
+            self.status,
+            self.plant.tether_node_positions_ned,
+        )
         self._wrench_sub = lean_subscription(
             self,
             WrenchStamped,
@@ -376,6 +416,7 @@ class SimulatorNode(Node):
             pub.publish(conversions.wrench_to_cdr(t_ns, out.disturbance[key]))
         # The wrench that acted over the interval ending at t_k (achieved by the thrusters).
         self._achieved_pub.publish(conversions.wrench_to_cdr(t_ns, out.tau_thrust))
+        self.monitor.on_sample(t_ns, out.eta)
 
     def _step_plant(self, k: int) -> bool:
         """One ZOH interval; False (and the run ends with an error status) if the plant failed."""
@@ -433,8 +474,12 @@ class SimulatorNode(Node):
         if new:
             self._warned_foreign.update(new)
             self.get_logger().error(
-                f"/rov/wrench: publisher(s) {', '.join(new)} besides {self.wrench_source_node!r}:"
-                " every /rov/wrench is refused and the thrusters held at zero while they exist"
+                foreign_writer_line(
+                    graph_topic(self, topics.ROV_WRENCH),
+                    new,
+                    self.wrench_source_node,
+                    following_stream=self._stream_seq is not None,
+                )
             )
         self._sources_ok = not named and not unknown
         return self._sources_ok
@@ -560,6 +605,7 @@ class SimulatorNode(Node):
                 self.done = True
                 self.done_future.set_result(True)
             return
+        self.monitor.tick(time.monotonic())
         if not self._started:
             now = time.monotonic()
             # Both modes wait for the graph: in realtime the wall clock starts only once the
@@ -659,7 +705,22 @@ class SimulatorNode(Node):
     def status(self) -> dict[str, Any]:
         wall = time.monotonic() - (self._wall_t0 or time.monotonic())
         sim = self.plant.t_s
+        if self.error is not None:
+            state = "failed"
+        elif self._finish_at is not None or self.done:
+            state = "finished"
+        else:
+            state = "running" if self._started else "waiting_for_graph"
+        faults = {
+            "missed_deadlines": self.missed_deadlines,
+            "wrench_refused": self.wrench_refused,
+            "wrench_clipped": self.wrench_clipped,
+            "wrench_stale": self.wrench_stale,
+            "plant_failed": int(self.error is not None),
+        }
         return {
+            "state": state,
+            "faults_flagged": {k: v for k, v in faults.items() if v},
             "time_mode": self.time_mode,
             "scenario": self.scenario.name,
             "seed": self.scenario.seed,
@@ -686,8 +747,7 @@ class SimulatorNode(Node):
 
     def _finish(self) -> None:
         self._waiting = False
-        status = self.status()
-        self._status_pub.publish(String(data=json.dumps(status)))
+        status = self.monitor.publish_status(final=True)
         self.get_logger().info(
             f"simulation finished: {status['sim_time_s']:.3f} s simulated in "
             f"{status['wall_time_s']:.3f} s wall (realtime factor {status['realtime_factor']:.2f}),"
@@ -715,6 +775,21 @@ def _check_limits(value: Any) -> list[float]:
     if len(limits) != 6 or not all(math.isfinite(v) and v > 0 for v in limits):
         raise ValueError("must be 6 numbers > 0")
     return limits
+
+
+# The paper's band (Tab. V; rov_control.cbf_filter.CbfParams' defaults, which the launcher passes
+# from the scenario): [delta_2, delta_1] [m].
+DEFAULT_BAND_M = (-0.15, -0.08)
+
+
+def _check_band(value: Any) -> list[float]:
+    try:
+        band = [float(v) for v in value]
+    except (TypeError, ValueError):
+        raise ValueError("must be [delta_2, delta_1], two numbers") from None
+    if len(band) != 2 or not all(math.isfinite(v) for v in band) or not band[0] < band[1]:
+        raise ValueError("must be [delta_2, delta_1], finite, with delta_2 < delta_1")
+    return band
 
 
 def _raise(text: str) -> Any:
