@@ -6,7 +6,8 @@
 #   bash scripts/ros_env.sh RUN_DIR [-- CMD ...]
 #                                    runs CMD (default: an interactive $SHELL) in that environment
 #
-# DDS discovery never leaves loopback; the ament index resolves in the colcon install of the
+# Sets ROS_DISTRO=jazzy (the wheels' distribution). DDS discovery never leaves loopback; the ament
+# index resolves in the colcon install of the
 # workspace (ros_ws/install, built by scripts/setup_env.sh: every project package, so `ros2 run
 # <pkg> <exe>` and `ros2 interface show rov_interfaces/msg/CbfState` work) and in the venv (the ROS
 # wheels). ROS_ENV_VENV overrides the venv, ROV_WS_INSTALL the install prefix.
@@ -33,6 +34,11 @@ _rov_env_main() {
   fi
   export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
   unset ROS_STATIC_PEERS
+  # The distribution the wheels are (ros2 doctor's platform and package checks read it; a full
+  # ROS install's setup.bash sets it too).
+  export ROS_DISTRO=jazzy
+  export ROS_VERSION=2
+  export ROS_PYTHON_VERSION=3
   export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( (RANDOM % 100) + 101 ))}"
   pyver="$("$venv/bin/python" -c 'import sys; print(f"{sys.version_info[0]}.{sys.version_info[1]}")' 2>/dev/null || echo 3.11)"
   export AMENT_PREFIX_PATH="$install:$venv"

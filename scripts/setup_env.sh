@@ -39,11 +39,14 @@ if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
   echo "$want" > "$stamp"
 fi
 # The workspace: rebuilt when a manifest, build file, interface definition or the venv changed
-# (Python sources are symlinked, so editing them needs no rebuild).
+# (Python sources are symlinked, so editing them needs no rebuild; the share/ files of rov_bringup
+# are symlinked too, but a new file needs the rebuild that installs its link).
 ws_stamp=ros_ws/install/.build.sha
 ws_want="$(cat "$stamp" ros_ws/src/*/package.xml ros_ws/src/*/setup.py ros_ws/src/*/setup.cfg \
   ros_ws/src/rov_interfaces/CMakeLists.txt ros_ws/src/rov_interfaces/msg/*.msg \
-  ros_ws/src/*/resource/* 2>/dev/null | sha256sum | cut -d' ' -f1)"
+  ros_ws/src/*/resource/* ros_ws/src/rov_bringup/launch/* ros_ws/src/rov_bringup/foxglove/* \
+  ros_ws/src/rov_bringup/config/*/*.yaml ros_ws/src/rov_bringup/config/*/*/*.yaml \
+  2>/dev/null | sha256sum | cut -d' ' -f1)"
 if [ ! -f "$ws_stamp" ] || [ "$(cat "$ws_stamp")" != "$ws_want" ]; then
   echo "[setup] building the colcon workspace into ros_ws/install"
   rm -rf ros_ws/build ros_ws/install

@@ -230,6 +230,9 @@ def prepare_run(
             *params["simulator"]["startup_topics"],
             f"{topics.SIM_STATUS}:0:{status_readers + 1}",
         ]
+    # The live view's too, with its defaults: what ros2 launch ... live_view:=true reads from a
+    # prepared run directory (run_graph rewrites it with the run's options when it starts one).
+    params[LIVE_VIEW_NODE] = LiveView().parameters(mode, ns, (out / "live_view_port").resolve())
     params_dir = out / "params"
     files = {n: write_params_file(params_dir / f"{n}.yaml", p) for n, p in params.items()}
     return scenario, scenario_file, files

@@ -20,7 +20,7 @@ Parameters (validated at start; a bad value: one line naming it, exit status 2):
   port (int, 8765, 0..65535)  TCP port; 0 = any free port (logged, and written to port_file)
   topics (string[], all graph topics, /diagnostics and /rosout)  contract names or
                               'name:pkg/msg/Type'
-  namespace (string, '')      namespace of the contract topics (a namespaced graph)
+  namespace (string, '')      namespace of the contract topics ('' = the node's own)
   qos_depth (int, 10, >= 1)   subscription queue depth
   port_file (string, '')      file that receives the bound port (for scripts and tests)
 """
@@ -73,11 +73,16 @@ class LiveViewNode(Node):
             self, "qos_depth", 10, "subscription queue depth", check_int_at_least(1)
         )
         port_file = declare_value(self, "port_file", "", "file for the bound port", check_string)
+        if not namespace and self.get_namespace() != "/":
+            namespace = self.get_namespace()  # inside a namespace: serve that graph
         self.specs = live_view.channel_specs(entries, namespace)
         import foxglove  # the SDK's native module: imported once the parameters are valid
 
         self._foxglove = foxglove
-        self.server = foxglove.start_server(name="rov graph", host=host, port=port)
+        try:
+            self.server = foxglove.start_server(name="rov graph", host=host, port=port)
+        except (RuntimeError, OSError) as exc:  # a port in use: a user error, one line
+            raise ValueError(f"port = {port}: cannot serve on {host}:{port}: {exc}") from None
         self.port = int(self.server.port)
         self.channels = {
             s.topic: foxglove.Channel(

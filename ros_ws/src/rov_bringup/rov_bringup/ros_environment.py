@@ -21,6 +21,7 @@ RTPS_PORT_BASE = 7400
 RTPS_DOMAIN_GAIN = 250
 MAX_DOMAIN_ID = 232
 DEFAULT_DOMAIN_RANGE = (101, 232)
+ROS_DISTRO = "jazzy"  # the ROS 2 distribution of the PyPI wheels in requirements.txt
 
 
 def udp_ports_in_use() -> set[int]:
@@ -84,6 +85,8 @@ def ros_env(domain_id: int, base: Mapping[str, str] | None = None) -> dict[str, 
     # The colcon install of the workspace (rov_interfaces and the project's packages) in front.
     workspace.prepend_paths(env)
     env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+    # The distribution of the wheels, as scripts/ros_env.sh and a ROS install's setup.bash set it.
+    env.setdefault("ROS_DISTRO", ROS_DISTRO)
     # Fast DDS writes in the publishing thread instead of handing each sample to its async
     # writer thread: one thread hand-off less per hop (4.9x vs 4.7x lockstep here, 60 s case).
     env.setdefault("RMW_FASTRTPS_PUBLICATION_MODE", "SYNCHRONOUS")

@@ -15,7 +15,7 @@ Parameters (validated at start; a bad value is a ValueError naming it):
   bag_name (string, '' = rov_<UTC time>)  name of the bag directory
   topics (string[], default all docs/decisions.md, topics topics)  contract names, or
   'name:pkg/msg/Type'
-  namespace (string, '')  namespace the contract topics live under
+  namespace (string, '')  namespace the contract topics live under ('' = the node's own)
   qos_depth (int, 100, >= 1)  subscription queue depth
   compression (string, 'none' | 'zstd' | 'lz4')  MCAP chunk compression
   flush_period_s (double, 1.0, > 0)  longest time data stays in the writer's buffer
@@ -193,6 +193,10 @@ class RecorderNode(Node):
             ]
         )
         v = [x.value for x in p]
+        if not v[3] and self.get_namespace() != "/":
+            # Started inside a namespace (ros2 launch's push-ros-namespace, `-r __ns:=`) without
+            # the parameter: record that namespace's contract topics.
+            v[3] = self.get_namespace()
         self.params = RecorderParams.from_values(
             v[0], v[1], list(v[2]), v[3], int(v[4]), v[5], float(v[6]), int(v[7])
         )

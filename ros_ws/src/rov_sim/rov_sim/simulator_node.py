@@ -703,7 +703,7 @@ class SimulatorNode(Node):
         }
 
     def status(self) -> dict[str, Any]:
-        wall = time.monotonic() - (self._wall_t0 or time.monotonic())
+        wall = 0.0 if self._wall_t0 is None else time.monotonic() - self._wall_t0
         sim = self.plant.t_s
         if self.error is not None:
             state = "failed"
@@ -729,7 +729,8 @@ class SimulatorNode(Node):
             "wall_time_s": wall,
             "missed_deadlines": self.missed_deadlines,
             "deadlines": self.deadlines(),
-            "realtime_factor": sim / wall if wall > 0 else math.inf,
+            # None while waiting for the graph (no wall time yet): JSON has no Infinity.
+            "realtime_factor": sim / wall if wall > 0 else (math.inf if self._started else None),
             "ok": self.error is None,
             "error": self.error,
             "wrench_refused": self.wrench_refused,
@@ -747,13 +748,13 @@ class SimulatorNode(Node):
 
     def _finish(self) -> None:
         self._waiting = False
+        self._finish_at = time.monotonic() + 0.5  # let the last messages and the status go out
         status = self.monitor.publish_status(final=True)
         self.get_logger().info(
             f"simulation finished: {status['sim_time_s']:.3f} s simulated in "
             f"{status['wall_time_s']:.3f} s wall (realtime factor {status['realtime_factor']:.2f}),"
             f" {status['missed_deadlines']} missed deadlines"
         )
-        self._finish_at = time.monotonic() + 0.5  # let the last messages and the status go out
 
     def close(self) -> None:
         self.plant.close()

@@ -1,0 +1,2 @@
+/**:
+  ros__parameters: {time_mode: lockstep, use_sim_time: true}
