@@ -87,6 +87,7 @@ GRAPH_MODULES = {
     "test_graph_namespaces",
     "test_graph_introspection",
     "test_graph_vehicle_driver",
+    "test_graph_live_view",
 }
 SLOW_MODULES = {"test_closed_loop_paper", "test_compare_filters", "test_sweep"}
 
