@@ -321,3 +321,6 @@ def test_second_wrench_publisher_is_refused(tmp_path: Path) -> None:
     assert status["wrench_refused"] >= attack.sent - 5
     log = (result.out_dir / "logs" / "simulator.log").read_text()
     assert "graph_launcher" in log and "refused" in log
+    # ... and says what happens: the filter's stream goes on (not "thrusters held at zero").
+    assert "foreign publisher(s) /graph_launcher" in log
+    assert "keeps applying 'cbf_safety_filter'" in log and "held at zero" not in log

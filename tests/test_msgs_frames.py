@@ -152,9 +152,11 @@ def test_stamps_exact() -> None:
 
 
 def test_topics_contract_and_namespace() -> None:
-    # The 14 topics of the contract plus /sim/ground_truth/accel, /sim/status and
-    # /sim/wrench_achieved.
-    assert len(topics.ALL_TOPICS) == 17
+    # The 14 topics of the contract plus /sim/ground_truth/accel, /sim/status,
+    # /sim/wrench_achieved, and for displays /sim/clearance and /sim/scene.
+    assert len(topics.ALL_TOPICS) == 19
+    assert topics.TOPIC_TYPES["/sim/clearance"] == "rov_interfaces/msg/Clearance"
+    assert topics.TOPIC_TYPES["/sim/scene"] == "visualization_msgs/msg/MarkerArray"
     assert topics.TOPIC_TYPES["/sim/ground_truth/accel"] == "geometry_msgs/msg/AccelStamped"
     assert topics.TOPIC_TYPES["/sim/status"] == "std_msgs/msg/String"
     assert topics.TOPIC_TYPES["/rov/cbf/state"] == "rov_interfaces/msg/CbfState"
@@ -163,6 +165,8 @@ def test_topics_contract_and_namespace() -> None:
         "/sim/ground_truth/accel",
         "/sim/status",
         "/sim/wrench_achieved",
+        "/sim/clearance",
+        "/sim/scene",
     } | {f"/sim/disturbance/{c}" for c in ("total", "waves", "tether", "current", "jet")}
     assert topics.namespaced("/rov/wrench", "rov1") == "/rov1/rov/wrench"
     assert topics.namespaced("/rov/wrench", "/a/b/") == "/a/b/rov/wrench"
