@@ -33,6 +33,7 @@ SUITES: dict[str, tuple[str, ...]] = {
         "test_nodes_graph_*.py",
         "test_workspace_*.py",
         "test_scripts_*.py",
+        "test_ros_*.py",
     ),
 }
 

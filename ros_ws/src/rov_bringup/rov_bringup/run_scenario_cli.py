@@ -167,9 +167,14 @@ def main(argv: list[str] | None = None) -> int:
         live = graph_run.LiveView(
             args.live_view, args.live_view_host, tuple(args.live_view_topics or ())
         )
+        where = (
+            f"ws://{args.live_view_host}:{args.live_view}"
+            if args.live_view
+            else f"ws://{args.live_view_host}:<any free port, written to {out / 'live_view_port'}>"
+        )
         print(
-            f"live view: ws://{args.live_view_host}:{args.live_view} (Foxglove: Open connection,"
-            " Foxglove WebSocket)",
+            f"live view: {where} (Foxglove: Open connection > Foxglove WebSocket; layout"
+            " share/rov_bringup/foxglove/rov_layout.json)",
             file=sys.stderr,
         )
     try:

@@ -1,6 +1,6 @@
 """The scene around the vehicle for 3D displays (Foxglove's 3D panel, RViz): the monopile, the
 hull, the safe band and the tether, as marker specifications. numpy in, message fields out; no
-ROS imports (the simulator's thin publisher, ``rov_sim.sim_monitor``, turns them into a
+ROS imports (the simulator's thin publisher, ``rov_sim.sim_monitor_node``, turns them into a
 ``visualization_msgs/MarkerArray``).
 
 Frame: every marker is in ``map`` (REP-103: East, North, Up), not ``map_ned``. Both are frames of

@@ -10,7 +10,7 @@ the interval ending at t_k; the sensor node needs it for the IMU), and
 (visualization_msgs/MarkerArray) every 1 / ``scene_rate_hz`` of simulated time, ``/sim/status``
 (std_msgs/String, JSON: state, samples, missed deadlines, faults flagged, in band so far, min
 clearance, ...) every ``status_period_s`` of wall time and a last time at the end with
-``final: true`` and a log line (``rov_sim.sim_monitor``).
+``final: true`` and a log line (``rov_sim.sim_monitor_node``).
 
 Lockstep (default): publish sample k, wait for ``/rov/wrench`` stamped exactly t_k, hold it over
 [t_k, t_{k+1}) with ``Plant.step`` (interval (t_{k+1} - t_k) 1e-9 s), repeat, the same sequence
@@ -94,7 +94,7 @@ from std_msgs.msg import String
 
 from rov_sim.plant import DISTURBANCE_KEYS, Plant, PlantOutput
 from rov_sim.plant_config import PlantConfig, load_plant_config
-from rov_sim.sim_monitor import SimMonitor
+from rov_sim.sim_monitor_node import SimMonitor
 from rov_sim.wrench_source import foreign_writer_line
 
 NODE_NAME = "simulator"
@@ -239,9 +239,10 @@ class SimulatorNode(Node):
             check_positive,
         )
         self.scenario = build("scenario_file", load_scenario_with_seed, path, seed)
-        # The live monitor (rov_sim.sim_monitor): scene rate in simulated time, status period on
-        # the wall clock; the band comes from the scenario's control.cbf through the launcher
-        # (rov_sim never imports rov_control; the default is CbfParams' band, a test checks it).
+        # The live monitor (rov_sim.sim_monitor_node): scene rate in simulated time, status
+        # period on the wall clock; the band comes from the scenario's control.cbf through the
+        # launcher (rov_sim never imports rov_control; the default is CbfParams' band, a test
+        # checks it).
         scene_rate_hz = declare_value(
             self,
             "scene_rate_hz",

@@ -2,7 +2,9 @@
 ``/sim/scene`` at ``scene_rate_hz`` of simulated time, and ``/sim/status`` once per
 ``status_period_s`` of wall time (docs/nodes.md, simulator; docs/ros_tools.md).
 
-A thin layer between the simulator node and the pure parts: the statistics come from
+Part of the simulator node (no executable of its own; ``*_node.py`` like every module of the
+plant package that touches ROS, tests/test_architecture_layers.py). A thin layer between the
+simulator node and the pure parts: the statistics come from
 ``rov_sim.run_health.RunHealth``, the markers from ``rov_msgs_py.scene``; here they only become
 messages. The simulator calls :meth:`SimMonitor.on_sample` after it published a sample and
 :meth:`SimMonitor.tick` from its steady timer.
