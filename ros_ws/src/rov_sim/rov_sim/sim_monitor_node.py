@@ -76,9 +76,7 @@ class SimMonitor:
         tether_nodes: Callable[[], np.ndarray | None],
     ) -> None:
         self.scenario = scenario
-        self.health = RunHealth(
-            band_m, scenario.structure, scenario.vehicle.dimensions_m
-        )  # fmt: skip
+        self.health = RunHealth(band_m, scenario.structure, scenario.vehicle.dimensions_m)
         self._band = (self.health.delta_2_m, self.health.delta_1_m)
         self._scene_period_ns = 0 if scene_rate_hz <= 0 else round(1e9 / scene_rate_hz)
         self._status_period_s = float(status_period_s)
