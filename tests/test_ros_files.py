@@ -320,3 +320,14 @@ def test_ros_env_sets_the_distribution() -> None:
         check=True,
     )
     assert out.stdout.split() == ["jazzy", "LOCALHOST"]
+
+
+def test_run_scenario_takes_an_installed_scenario_by_name(tmp_path: Path) -> None:
+    """ros2 run rov_bringup run_scenario paper: the name of an installed scenario is its file in
+    share/rov_bringup/config/; a path stays a path."""
+    from rov_bringup.run_scenario_cli import resolve_scenario
+
+    assert resolve_scenario(Path("paper")) == INSTALLED_SHARE / "config" / "paper" / "scenario.yaml"
+    given = REPO / "scenarios" / "paper.yaml"
+    assert resolve_scenario(given) == given
+    assert resolve_scenario(Path("no_such_scenario")) == Path("no_such_scenario")

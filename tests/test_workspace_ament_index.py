@@ -32,7 +32,7 @@ EXECUTABLES = {
         "nominal_controller",
         "reference_source",
     },
-    "rov_bringup": set(),
+    "rov_bringup": {"run_scenario", "live_view"},
 }
 PROBE = r"""
 import json, os
@@ -68,7 +68,12 @@ def _probe(cmd_prefix: list[str], env: dict[str, str]) -> dict:
 def _check(found: dict) -> None:
     assert found["prefixes"] == {p: str(INSTALL) for p in sorted(PACKAGES)}
     assert found["executables"] == {p: sorted(e) for p, e in EXECUTABLES.items()}
-    assert found["interfaces"] == ["msg/CbfState.idl", "msg/CbfState.msg"]
+    assert found["interfaces"] == [
+        "msg/CbfState.idl",
+        "msg/CbfState.msg",
+        "msg/Clearance.idl",
+        "msg/Clearance.msg",
+    ]
 
 
 @pytest.fixture

@@ -88,6 +88,9 @@ def test_colcon_build_installs_executables_and_ament_index(tmp_path: Path) -> No
         "CbfState.idl",
         "CbfState.json",
         "CbfState.msg",
+        "Clearance.idl",
+        "Clearance.json",
+        "Clearance.msg",
     ]
     assert (share / "CbfState.msg").read_text() == (
         SRC / "rov_interfaces" / "msg" / "CbfState.msg"
@@ -118,6 +121,7 @@ ROSDEP_KEYS = {
     "numba": "python3-numba",
     "dask": "python3-dask",
     "distributed": "python3-distributed",
+    "foxglove": "python3-foxglove-sdk-pip",
 }
 ROS_PACKAGES = {
     "rclpy",
@@ -130,6 +134,7 @@ ROS_PACKAGES = {
     "rosgraph_msgs",
     "diagnostic_msgs",
     "trajectory_msgs",
+    "visualization_msgs",
     "ament_index_python",
     "rov_interfaces",
     "rov_msgs_py",

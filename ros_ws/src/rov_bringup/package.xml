@@ -11,6 +11,7 @@
   <exec_depend>rov_msgs_py</exec_depend>
   <exec_depend>rov_sim</exec_depend>
   <exec_depend>rov_control</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
