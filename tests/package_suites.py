@@ -29,6 +29,8 @@ SUITES: dict[str, tuple[str, ...]] = {
         "test_closed_loop_*.py",
         "test_compare_*.py",
         "test_sweep.py",
+        "test_oracle.py",
+        "test_stress_*.py",
         "test_graph_*.py",
         "test_nodes_graph_*.py",
         "test_workspace_*.py",
