@@ -55,7 +55,9 @@ def test_zoh_update_matches_closed_form() -> None:
 def _simulate_step(source: str, step_n: float = 150.0, t_step: float = 1.0, rate: float = 15.0):
     """Design model with a controller-free constant command and a disturbance step at t_step."""
     model = SurgeModelParams()
-    obs = DisturbanceObserver(ObserverParams(acceleration_source=source, model=model), 1 / rate)
+    # The synthetic IMU below reads the acceleration at the sample instant.
+    params = ObserverParams(acceleration_source=source, model=model, accelerometer="instantaneous")
+    obs = DisturbanceObserver(params, 1 / rate)
     x = np.array([0.0, 0.0])
     u_cmd, sub = 20.0, 40
     dt = 1.0 / rate
@@ -170,8 +172,9 @@ def test_modelled_thrust_input_removes_the_lag_error() -> None:
     errors = {}
     for inp in ("modelled_thrust", "applied"):
         obs = DisturbanceObserver(
-            ObserverParams(input=inp, actuator_time_constant_s=ta, actuation_delay_s=delay), DT
-        )
+            ObserverParams(input=inp, actuator_time_constant_s=ta, actuation_delay_s=delay,
+                           accelerometer="instantaneous"), DT,
+        )  # fmt: skip
         err = []
         for k in range(150):
             u = 0.05  # velocity held: the acceleration is what the force balance says
@@ -199,3 +202,34 @@ def test_modelled_thrust_input_removes_the_lag_error() -> None:
 def test_validation(d: dict, key: str) -> None:
     with pytest.raises(ValueError, match=key):
         ObserverParams.from_dict(d)
+
+
+def test_interval_mean_accelerometer_is_balanced_by_the_mean_thrust() -> None:
+    """An IMU that reports the mean over its sample interval: eq. (7) balances it with the mean
+    modelled thrust over the interval (exact integral of the lag) and the trapezoid of the drag,
+    so a constant disturbance is again estimated exactly; taking the thrust at the instant
+    instead leaves an error of the lag's change over half a sample."""
+    ta, delay = 0.15, DT
+    rng = np.random.default_rng(4)
+    commands = rng.uniform(-300, 300, 150)
+    sub = 240
+    t_fine = np.arange(150 * sub + 1) * (DT / sub)
+    thrust_fine = _lagged_delayed_thrust(commands, ta, delay, t_fine)
+    model = SurgeModelParams()
+    u = 0.05
+    errors = {}
+    for mode in ("interval_mean", "instantaneous"):
+        obs = DisturbanceObserver(
+            ObserverParams(input="modelled_thrust", actuator_time_constant_s=ta,
+                           actuation_delay_s=delay, accelerometer=mode), DT,
+        )  # fmt: skip
+        err = []
+        for k in range(1, 150):
+            seg = thrust_fine[(k - 1) * sub : k * sub + 1]
+            f_mean = float(np.trapezoid(seg, dx=DT / sub) / DT)
+            u_dot = (f_mean + 80.0 - float(drag_force(model, u))) / model.mass_kg
+            tau = obs.update(k * DT, u, u_dot, commands[k - 1])
+            err.append(tau - 80.0)
+        errors[mode] = np.abs(np.array(err[60:])).max()
+    assert errors["interval_mean"] < 1e-3  # the trapezoid of the fine-grid reference
+    assert errors["instantaneous"] > 5.0

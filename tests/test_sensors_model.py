@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -30,7 +31,8 @@ def _noise(model: SensorModel, eta: np.ndarray, nu: np.ndarray, nu_dot: np.ndarr
 
 @pytest.fixture(scope="module")
 def noise_matrix() -> tuple[np.ndarray, np.ndarray]:
-    params = SensorParams()
+    # The accelerometer at the sample instant: the noise is then measured against nu_dot.
+    params = SensorParams(accelerometer="instantaneous")
     model = SensorModel(params, G, seed=7)
     eta = np.array([-0.1, 0.2, 12.0, 0.01, -0.02, 0.3])
     nu = np.array([0.05, -0.01, -0.06, 0.001, 0.002, -0.003])
@@ -202,3 +204,25 @@ def test_scenario_loader_builds_sensor_params() -> None:
     model = SensorModel(sc.sensors, sc.environment.gravity_m_s2, seed=sc.seed)
     m = model.sample(0.0, np.zeros(6), np.zeros(6), np.zeros(6))
     assert m.specific_force_body[2] == pytest.approx(-9.82, abs=0.1)
+
+
+def test_interval_mean_accelerometer_reads_the_velocity_change_not_the_peak() -> None:
+    """A tether snap: nu_dot of 50 m/s^2 at the sample instant while the velocity changed by
+    0.02 m/s over the sample. The interval-mean IMU reads 0.02 / T = 0.3 m/s^2 (+ gravity), the
+    instantaneous one the peak."""
+    dt = 1.0 / 15.0
+    eta = np.zeros(6)
+    nu0 = np.zeros(6)
+    nu1 = np.array([0.02, 0, 0, 0, 0, 0])
+    spike = np.array([50.0, 0, 0, 0, 0, 0])
+    zero = SensorParams(
+        position_sigma_m=0, depth_sigma_m=0, roll_pitch_sigma_rad=0, yaw_sigma_rad=0,
+        linear_velocity_sigma_m_s=0, angular_rate_sigma_rad_s=0,
+        linear_acceleration_sigma_m_s2=0,
+    )  # fmt: skip
+    for mode, expect in (("interval_mean", 0.02 / dt), ("instantaneous", 50.0)):
+        model = SensorModel(dataclasses.replace(zero, accelerometer=mode), G, seed=1)
+        model.sample(0.0, eta, nu0, np.zeros(6))
+        m = model.sample(dt, eta, nu1, spike)
+        assert m.specific_force_body[0] == pytest.approx(expect, rel=1e-12)
+        assert m.specific_force_body[2] == pytest.approx(-G, rel=1e-12)

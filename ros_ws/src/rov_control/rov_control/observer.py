@@ -92,6 +92,11 @@ class ObserverParams(Section):
         "imu", "surge acceleration from the IMU or from differentiated velocity",
         choices=ACCELERATION_SOURCES,
     )  # fmt: skip
+    accelerometer: str = param(
+        "interval_mean", "what the IMU reports: the mean over its sample interval (eq. 7 then "
+        "balances it with the interval's mean thrust and drag) or the instantaneous value",
+        choices=("interval_mean", "instantaneous"),
+    )  # fmt: skip
     initial_estimate_n: float = param(0.0, "initial estimate (the paper: 0, Fig. 2b)", "N")
     gravity_m_s2: float = param(9.82, "from environment.gravity_m_s2", "m/s^2", gt=0,
                                 derived=True)  # fmt: skip
@@ -146,8 +151,18 @@ class ThrustModel:
 
     def reset(self) -> None:
         self.thrust_n: float = 0.0
+        self.mean_thrust_n: float = 0.0  # the mean of F over the last interval
         # The last n + 2 commands, oldest first (index -1: stamped t_{k-1}).
         self._hist: list[float] = [0.0] * (self._n + 2)
+
+    def _integral(self, f: float, u: float, h: float) -> float:
+        """int_0^h F dt of the lag from F = f toward u (exact)."""
+        if h <= 0.0:
+            return 0.0
+        if self.time_constant_s <= 0.0:
+            return u * h
+        ta = self.time_constant_s
+        return u * h + (f - u) * ta * (1.0 - math.exp(-h / ta))
 
     def _lag(self, f: float, u: float, h: float) -> float:
         if h <= 0.0:
@@ -166,8 +181,11 @@ class ThrustModel:
         # t_{k-1-n} for T - rho.
         u_new = self._hist[-1 - n]
         u_old = self._hist[-2 - n]
+        area = self._integral(self.thrust_n, u_old, rho)
         f = self._lag(self.thrust_n, u_old, rho)
+        area += self._integral(f, u_new, t - rho)
         self.thrust_n = self._lag(f, u_new, t - rho)
+        self.mean_thrust_n = area / t
         return self.thrust_n
 
 
@@ -219,6 +237,8 @@ class DisturbanceObserver:
         elif p.input == "modelled_thrust":
             # Advanced once per sample whatever else happens: the command was issued.
             u_in = self.thrust_model.advance(tau_applied_prev_n)
+            if p.accelerometer == "interval_mean":
+                u_in = self.thrust_model.mean_thrust_n  # the force behind the mean acceleration
         else:
             u_in = tau_applied_prev_n
         uses_imu = p.acceleration_source == "imu"
@@ -243,7 +263,12 @@ class DisturbanceObserver:
         else:
             u_dot = (u_m_s - self._u_prev) / dt
         m = p.model.mass_kg
-        y = m * u_dot + float(drag_force(p.model, u_m_s)) - u_in
+        drag = float(drag_force(p.model, u_m_s))
+        if uses_imu and p.accelerometer == "interval_mean" and self._u_prev is not None:
+            # The mean acceleration over the interval balances the mean forces over it: the
+            # drag at its two ends, averaged (trapezoid).
+            drag = 0.5 * (drag + float(drag_force(p.model, self._u_prev)))
+        y = m * u_dot + drag - u_in
         decay = math.exp(-p.a_per_s * dt)
         self.tau_hat_n = decay * self.tau_hat_n + (p.b_per_s / p.a_per_s) * (1.0 - decay) * y
         self._t_prev, self._u_prev = t_s, u_m_s

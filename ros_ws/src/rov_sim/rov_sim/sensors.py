@@ -61,6 +61,11 @@ class SensorParams(Section):
     linear_acceleration_sigma_m_s2: float = param(
         0.01, "accelerometer noise per axis", "m/s^2", ge=0
     )
+    accelerometer: str = param(
+        "interval_mean", "interval_mean: the mean specific force over the sample interval (an "
+        "anti-aliased IMU); instantaneous: its value at the sample instant",
+        choices=("interval_mean", "instantaneous"),
+    )  # fmt: skip
 
     @property
     def eta_sigma(self) -> np.ndarray:
@@ -135,6 +140,7 @@ class SensorModel:
         self.params = params
         self.g = float(g)
         self._rng = np.random.default_rng(seed)
+        self._prev: tuple[float, np.ndarray] | None = None  # (t, true nu) of the last sample
         self._eta_sigma = params.eta_sigma
         self._nu_sigma = params.nu_sigma
         self._acc_sigma = np.full(3, params.linear_acceleration_sigma_m_s2)
@@ -176,6 +182,14 @@ class SensorModel:
         eta_m = eta + self._eta_sigma * z[0:6]
         eta_m[5] = wrap_angle(eta_m[5])
         nu_m = nu + self._nu_sigma * z[6:12]
+        prev, self._prev = self._prev, (float(t_s), nu.copy())
+        dt = float(t_s) - prev[0] if prev is not None else 0.0
+        if self.params.accelerometer == "interval_mean" and 0.0 < dt <= 1.5 * self.sample_period_s:
+            # A MEMS IMU samples at kHz and reports the mean over its output interval: a tether
+            # snap of a few milliseconds is its impulse / T, not its peak (which eq. 7 would read
+            # as a sustained force for a whole sample). The mean of v_dot is the velocity change.
+            nu_dot = nu_dot.copy()
+            nu_dot[:3] = (nu[:3] - prev[1][:3]) / dt
         f_true = specific_force_body(eta, nu, nu_dot, self.g)
         f_m = f_true + self._acc_sigma * z[12:15]
         return Measurement(
