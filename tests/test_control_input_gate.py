@@ -1,0 +1,115 @@
+"""Odometry plausibility gate (rov_control.input_gate): what passes, what is rejected and why."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from rov_control.input_gate import InputGateParams, OdometryGate
+
+pytestmark = pytest.mark.unit
+
+T = 1.0 / 15.0
+
+
+def _stream(
+    n: int, accel: float = 0.0, seed: int = 0
+) -> list[tuple[float, np.ndarray, np.ndarray]]:
+    """A vehicle surging at 0.1 m/s with a sinusoidal heave acceleration of amplitude ``accel``
+    (m/s^2, 0.9 rad/s), noisy as the sensors (3 mm, 3 mm/s, 2 mrad)."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for k in range(n):
+        t = k * T
+        w = accel / 0.9 * math.sin(0.9 * t)
+        depth = 5.0 - accel / 0.81 * math.cos(0.9 * t)
+        eta = np.array([-0.1 + 0.1 * t, 0.0, depth, 0.0, 0.05 * math.sin(t), 0.0])
+        nu = np.array([0.1, 0.0, w, 0.0, 0.05 * math.cos(t), 0.0])
+        eta = eta + rng.normal(0, [0.003, 0.003, 0.005, 0.002, 0.002, 0.005])
+        nu = nu + rng.normal(0, [0.003] * 3 + [0.001] * 3)
+        out.append((t, eta, nu))
+    return out
+
+
+def test_a_noisy_vehicle_in_heavy_seas_passes() -> None:
+    """11 m/s^2 of heave acceleration (5 kN on 446 kg, the heaviest wave loads met): no false
+    rejection in 3000 samples."""
+    gate = OdometryGate(InputGateParams(), T)
+    results = [gate.check(*s) for s in _stream(3000, accel=11.0)]
+    assert all(r.accepted and r.reason == "ok" for r in results)
+    assert gate.rejected_total == 0
+
+
+def test_one_outlier_is_rejected_and_the_next_sample_accepted() -> None:
+    gate = OdometryGate(InputGateParams(), T)
+    stream = _stream(40)
+    for s in stream[:20]:
+        assert gate.check(*s).accepted
+    t, eta, nu = stream[20]
+    bad = eta.copy()
+    bad[0] = 5.0  # a second publisher's sample 5 m through the structure
+    r = gate.check(t, bad, nu)
+    assert not r.accepted and r.reason == "position_jump"
+    assert r.size == pytest.approx(5.0 - eta[0], abs=0.02)
+    # The next sample is judged against the last accepted one, two intervals later.
+    assert gate.check(*stream[21]).accepted
+    assert gate.rejected_total == 1
+
+
+@pytest.mark.parametrize(
+    ("index", "value", "reason"),
+    [(6, 2.0, "velocity_jump"), (4, 0.8, "attitude_jump")],
+)
+def test_velocity_and_attitude_jumps(index: int, value: float, reason: str) -> None:
+    gate = OdometryGate(InputGateParams(), T)
+    stream = _stream(12)
+    for s in stream[:10]:
+        gate.check(*s)
+    t, eta, nu = stream[10]
+    eta, nu = eta.copy(), nu.copy()
+    if index >= 6:
+        nu[index - 6] += value
+    else:
+        eta[index] += value
+    r = gate.check(t, eta, nu)
+    assert not r.accepted and r.reason == reason
+
+
+def test_stamps_that_do_not_advance() -> None:
+    gate = OdometryGate(InputGateParams(), T)
+    stream = _stream(5)
+    for s in stream[:3]:
+        gate.check(*s)
+    assert gate.check(*stream[2]).reason == "duplicate"
+    t, eta, nu = stream[1]
+    r = gate.check(t, eta, nu)
+    assert not r.accepted and r.reason == "not_increasing" and r.size == pytest.approx(T)
+
+
+def test_a_real_jump_is_reacquired_after_the_limit() -> None:
+    """A position fix that moves the vehicle by 5 m for good: rejected 15 times, then taken (the
+    gate widens with the gap: 1.7 m after 16 samples, still short of 5 m)."""
+    p = InputGateParams(max_consecutive_rejections=15)
+    gate = OdometryGate(p, T)
+    stream = _stream(60)
+    for s in stream[:10]:
+        gate.check(*s)
+    verdicts = []
+    for t, eta, nu in stream[10:40]:
+        moved = eta.copy()
+        moved[0] += 5.0
+        verdicts.append(gate.check(t, moved, nu))
+    assert [v.accepted for v in verdicts[:15]] == [False] * 15
+    assert verdicts[15].accepted and verdicts[15].reason == "reacquired"
+    assert all(v.accepted and v.reason == "ok" for v in verdicts[16:])
+
+
+def test_disabled_gate_accepts_everything() -> None:
+    gate = OdometryGate(InputGateParams(enabled=False), T)
+    stream = _stream(3)
+    gate.check(*stream[0])
+    t, eta, nu = stream[1]
+    bad = eta.copy()
+    bad[0] = 50.0
+    assert gate.check(t, bad, nu).accepted
