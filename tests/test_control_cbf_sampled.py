@@ -223,7 +223,7 @@ def test_invalid_state_retreats_and_holds_gamma() -> None:
     flt = SampledCbfSafetyFilter(_params(), T)
     flt.gamma = 0.3
     u, d = _step(flt, math.nan, 0.0, 100.0)
-    assert u == -250.0 and d.invalid_input and d.gamma == 0.3
+    assert u == -200.0 and d.invalid_input and d.gamma == 0.3
 
 
 # ------------------------------------------------------------------ adaptation

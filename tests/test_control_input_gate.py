@@ -113,3 +113,46 @@ def test_disabled_gate_accepts_everything() -> None:
     bad = eta.copy()
     bad[0] = 50.0
     assert gate.check(t, bad, nu).accepted
+
+
+def test_the_stages_do_not_believe_an_outlier() -> None:
+    """One odometry sample 5 m through the structure, as a second publisher sent it: the
+    observer holds its estimate, the nominal controller gives the last accepted sample's command,
+    the filter retreats 200 N along body -x for that sample, gamma and the filter's error level
+    do not move; the next sample is filtered as before."""
+    from rov_control.control_chain import FilterStage, NominalStage, ObserverStage
+    from rov_control.controller_params import ControlParams
+
+    params = ControlParams.from_dict(
+        {"cbf": {"formulation": "sampled"}, "sampled_cbf": {"actuator_time_constant_s": 0.15}}
+    )
+    obs, nom, flt = ObserverStage(params, T), NominalStage(params, T), FilterStage(params, T)
+    ref = (np.array([-0.1, 0, 5, 0, 0, 0]), np.zeros(6), np.zeros(6))
+    f_imu, w_imu = np.array([0.0, 0.0, -9.82]), np.zeros(3)
+    u_prev = 0.0
+    outs = []
+    for k, (t, eta, nu) in enumerate(_stream(40, seed=3)):
+        eta = eta.copy()
+        eta[:3] = [-0.11, 0.0, 5.0]  # holding station
+        nu = np.zeros(6)
+        if k == 30:
+            eta[0] = 5.0
+        if k == 30:
+            gamma_before = flt.filter.gamma
+            level_before = flt.filter._err_ms.copy()
+        tau_hat = obs.update(t, eta, nu, f_imu, w_imu, u_prev, u_prev)
+        tau_nom = nom.compute(eta, nu, *ref, tau_hat, t)
+        out = flt.step(t, eta, nu, tau_nom, tau_hat)
+        if k == 30:
+            gamma_after = flt.filter.gamma
+            level_after = flt.filter._err_ms.copy()
+        u_prev = float(out.tau_applied[0])
+        outs.append((tau_hat, tau_nom.copy(), out))
+    bad = outs[30]
+    assert not bad[2].gate.accepted and bad[2].gate.reason == "position_jump"
+    assert bad[2].fallback == "retreat" and bad[2].tau_applied[0] == -200.0
+    assert bad[0] == pytest.approx(outs[29][0], abs=1e-9 + 0.2 * abs(outs[29][0]))
+    np.testing.assert_array_equal(bad[1], outs[29][1])  # the last accepted sample's command
+    assert gamma_after == gamma_before
+    np.testing.assert_array_equal(level_after, level_before)
+    assert outs[31][2].gate.accepted and outs[31][2].fallback is None

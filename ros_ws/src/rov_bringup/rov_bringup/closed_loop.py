@@ -93,7 +93,7 @@ def run_closed_loop(
         scenario.sensors, g, sensor_seed(scenario.seed), scenario.actuation.measurement_delay_s
     )
     observer = ObserverStage(params, period)
-    nominal = NominalStage(params)
+    nominal = NominalStage(params, period)
     safety = FilterStage(params, period)
 
     n = sample_count(scenario.duration_s, rate)
@@ -156,7 +156,7 @@ def run_closed_loop(
             eta_ref, eta_ref_dot, eta_ref_ddot = reference_at(scenario.reference, t_ref)
             eta_ref = as_published(eta_ref)
             tau_nom = nominal.compute(
-                meas_eta, meas.nu, eta_ref, eta_ref_dot, eta_ref_ddot, tau_hat
+                meas_eta, meas.nu, eta_ref, eta_ref_dot, eta_ref_ddot, tau_hat, t
             )
             out = safety.step(t, meas_eta, meas.nu, tau_nom, tau_hat)
 

@@ -165,8 +165,8 @@ class SampledCbfParams(Section):
         2.0, "bound on |d gamma / dt| (one bad sample cannot throw gamma)", "m/s^3", gt=0
     )
     fallback_retreat_n: float = param(
-        250.0, "surge retreat on a sample without a trusted state (beats the pre-jet push)", "N",
-        ge=0,
+        200.0, "surge retreat on a sample without a trusted state (control.fallback's value)",
+        "N", ge=0,
     )  # fmt: skip
     operability_alarm_margin_m: float = param(
         0.01, "operability alarm below this room for the vehicle at rest", "m", ge=0
@@ -540,6 +540,12 @@ class SampledCbfSafetyFilter:
 
     def _record(self, u: float) -> None:
         self._u_hist.appendleft(float(u))
+
+    def record_command(self, u_n: float) -> None:
+        """A command issued without a filter step (the stage's fallback on an untrusted sample):
+        the predictor's history must hold every command that acts."""
+        self._record(u_n)
+        self._step += 1
 
     def _integrate_gamma(self, t_s: float) -> None:
         """eq. (21), the rate of the previous sample held over the interval, bounded."""

@@ -9,6 +9,7 @@ lockstep graph reproduce the in-process run sample for sample (docs/decisions.md
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,9 +18,12 @@ from numpy.typing import ArrayLike, NDArray
 from rov_control.cbf_filter import CbfDiagnostics, CbfSafetyFilter
 from rov_control.cbf_sampled import SampledCbfSafetyFilter
 from rov_control.controller_params import ControlParams
+from rov_control.input_gate import ACCEPTED, GateResult, OdometryGate
 from rov_control.nominal_controller import nominal_surge_force
 from rov_control.observer import DisturbanceObserver, surge_acceleration_from_imu
 from rov_control.sliding_mode import SlidingModeController, surge_sliding_mode_force
+
+PLAUSIBLE = GateResult(True, ACCEPTED, 0.0)
 
 
 class ObserverStage:
@@ -28,12 +32,15 @@ class ObserverStage:
     def __init__(self, params: ControlParams, sample_period_s: float) -> None:
         self.params = params
         self.observer = DisturbanceObserver(params.observer, sample_period_s)
+        self.gate = OdometryGate(params.input_gate, sample_period_s)
+        self.last_gate = PLAUSIBLE
 
     def update_params(self, params: ControlParams) -> None:
         """Parameters changed at run time (only ``runtime`` fields differ: the gains); the
         estimate and the thrust-model state carry on."""
         self.params = params
         self.observer.params = params.observer
+        self.gate.params = params.input_gate
 
     def update(
         self,
@@ -49,6 +56,13 @@ class ObserverStage:
         sample k-1 (the force that acted over the interval ending at t_k)."""
         eta = np.asarray(eta, dtype=float)
         nu = np.asarray(nu, dtype=float)
+        self.last_gate = self.gate.check(t_s, eta, nu)
+        if not self.last_gate.accepted:
+            # An implausible sample reaches no state: eq. (7) holds its estimate (a NaN input);
+            # the thrust model still advances, the command was issued.
+            return self.observer.update(
+                t_s, math.nan, math.nan, tau_applied_prev_surge_n, tau_nominal_prev_surge_n
+            )
         u_dot = None
         if self.params.observer.acceleration_source == "imu":
             # The IMU's angular rate is the better omega for the omega x v term (docs/decisions.md
@@ -71,14 +85,20 @@ class NominalStage:
     sliding-mode
     control of the other five DOFs (paper Section IV, refs [26], [28])."""
 
-    def __init__(self, params: ControlParams) -> None:
+    def __init__(self, params: ControlParams, sample_period_s: float | None = None) -> None:
         self.params = params
         self.sliding_mode = SlidingModeController(params.sliding_mode)
+        self.gate = (
+            None if sample_period_s is None else OdometryGate(params.input_gate, sample_period_s)
+        )
+        self.last_gate = PLAUSIBLE
 
     def update_params(self, params: ControlParams) -> None:
         """Parameters changed at run time (gains, limits); both laws are stateless."""
         self.params = params
         self.sliding_mode = SlidingModeController(params.sliding_mode)
+        if self.gate is not None:
+            self.gate.params = params.input_gate
 
     def compute(
         self,
@@ -88,9 +108,18 @@ class NominalStage:
         eta_ref_dot: ArrayLike,
         eta_ref_ddot: ArrayLike,
         tau_hat_surge_n: float,
+        t_s: float | None = None,
     ) -> NDArray[np.float64]:
+        """The nominal wrench; with a gate (a sample period at construction) and ``t_s`` an
+        implausible sample is replaced by the last accepted one (the laws are stateless: the
+        command it gave is given again)."""
         eta = np.asarray(eta, dtype=float)
         nu = np.asarray(nu, dtype=float)
+        if self.gate is not None and t_s is not None:
+            self.last_gate = self.gate.check(t_s, eta, nu)
+            last = self.gate.last_accepted
+            if not self.last_gate.accepted and last is not None:
+                eta, nu = last[1], last[2]
         tau = self.sliding_mode.compute(eta, nu, eta_ref, eta_ref_dot, eta_ref_ddot).tau_body.copy()
         # Control design model (5): x1 = eta_1 (structure-relative surge position), x2 = nu_1.
         if self.params.mode == "sliding_mode":
@@ -123,6 +152,8 @@ class NominalStage:
 class FilterOutput:
     tau_applied: NDArray[np.float64]
     diagnostics: CbfDiagnostics | None
+    gate: GateResult = PLAUSIBLE
+    fallback: str | None = None  # "retreat" / "hold" while the inputs are not trusted
 
 
 class FilterStage:
@@ -139,6 +170,9 @@ class FilterStage:
         else:
             self.filter = CbfSafetyFilter(params.cbf, sample_period_s)
         self._limits = np.asarray(params.thrust_limits, dtype=float)
+        self.sample_period_s = float(sample_period_s)
+        self.gate = OdometryGate(params.input_gate, sample_period_s)
+        self._untrusted_since_s: float | None = None
 
     def update_params(self, params: ControlParams) -> None:
         """Parameters changed at run time (only ``runtime`` fields differ: band edges, gains,
@@ -149,6 +183,16 @@ class FilterStage:
         else:
             self.filter.params = params.cbf
         self._limits = np.asarray(params.thrust_limits, dtype=float)
+        self.gate.params = params.input_gate
+
+    def fallback_surge_n(self, untrusted_for_s: float) -> tuple[float, str]:
+        """(surge force, mode) after ``untrusted_for_s`` without a trusted sample: the retreat
+        along body -x (away from the structure) for retreat_duration_s, then the hold (the same
+        policy and values as the last hop's watchdog: docs/nodes.md, fallback)."""
+        fb = self.params.fallback
+        if untrusted_for_s <= fb.retreat_duration_s:
+            return -fb.retreat_force_n, "retreat"
+        return -fb.hold_force_n, "hold"
 
     def step(
         self, t_s: float, eta: ArrayLike, nu: ArrayLike, tau_nominal: ArrayLike, tau_hat_n: float
@@ -156,6 +200,17 @@ class FilterStage:
         tau = np.array(tau_nominal, dtype=float)
         # A non-finite nominal entry must never reach the thrusters: zero it (safe fallback).
         tau[~np.isfinite(tau)] = 0.0
+        gate = self.gate.check(t_s, eta, nu)
+        if not gate.accepted:
+            # Not believed: no filter step (gamma and the error level untouched); the retreat.
+            if self._untrusted_since_s is None:
+                self._untrusted_since_s = t_s
+            force, mode = self.fallback_surge_n(max(t_s - self._untrusted_since_s, 0.0))
+            tau[0] = force
+            if isinstance(self.filter, SampledCbfSafetyFilter):
+                self.filter.record_command(force)  # its predictor must know what was issued
+            return FilterOutput(np.clip(tau, -self._limits, self._limits), None, gate, mode)
+        self._untrusted_since_s = None
         if self.params.filter_enabled:
             u_nom = float(np.asarray(tau_nominal, dtype=float)[0])
             if isinstance(self.filter, SampledCbfSafetyFilter):
@@ -168,4 +223,4 @@ class FilterStage:
             tau[0] = u_safe
         else:
             diag = None
-        return FilterOutput(np.clip(tau, -self._limits, self._limits), diag)
+        return FilterOutput(np.clip(tau, -self._limits, self._limits), diag, gate)

@@ -11,6 +11,7 @@ from rov_msgs_py.wiring import WiringOptions
 
 from rov_control.cbf_filter import CbfParams
 from rov_control.cbf_sampled import SampledCbfParams
+from rov_control.input_gate import InputGateParams
 from rov_control.nominal_controller import NominalParams
 from rov_control.observer import ObserverParams
 from rov_control.sliding_mode import SlidingModeParams
@@ -21,7 +22,33 @@ MODES = ("cbf", "nominal", "observer_open_loop", "sliding_mode")
 # Not published in the paper (docs/decisions.md, thrust limits): four vectored horizontal
 # thrusters of about 180 N give 500 N in surge and sway.
 DEFAULT_THRUST_LIMITS = (500.0, 500.0, 500.0, 100.0, 100.0, 100.0)
-_SUBSECTIONS = ("surge_model", "observer", "nominal", "sliding_mode", "cbf", "sampled_cbf")
+_SUBSECTIONS = (
+    "surge_model", "observer", "nominal", "sliding_mode", "cbf", "sampled_cbf", "input_gate",
+    "fallback",
+)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class FallbackParams(Section):
+    """What the safety filter commands on samples it cannot trust (docs/nodes.md, fallback): the
+    last hop's policy and values, measured on the paper's case (docs/interface.md, vehicle driver
+    contract): a 200 N retreat beats the largest push toward the structure (+75 N at 5 m) twice
+    over and opens 2-3 m in 3 s; zero afterwards never brought the vehicle back within 2 m."""
+
+    SECTION: ClassVar[str] = "control.fallback"
+    retreat_force_n: float = param(
+        200.0, "surge force along body -x (away from the structure) on untrusted samples", "N",
+        ge=0,
+    )  # fmt: skip
+    retreat_duration_s: float = param(3.0, "how long the retreat lasts", "s", ge=0)
+    hold_force_n: float = param(0.0, "after the retreat, along body -x", "N", ge=0)
+
+    def check(self) -> None:
+        if self.hold_force_n > self.retreat_force_n:
+            raise ValueError(
+                f"{self.SECTION}.hold_force_n = {self.hold_force_n!r}: must be <= "
+                f"{self.SECTION}.retreat_force_n = {self.retreat_force_n!r}"
+            )
 
 
 @dataclass(frozen=True)
@@ -40,6 +67,8 @@ class ControlParams(Section):
     sliding_mode: SlidingModeParams = subsection(SlidingModeParams)
     cbf: CbfParams = subsection(CbfParams)
     sampled_cbf: SampledCbfParams = subsection(SampledCbfParams)
+    input_gate: InputGateParams = subsection(InputGateParams)
+    fallback: FallbackParams = subsection(FallbackParams)
     thrust_limits: tuple[float, ...] = param(
         DEFAULT_THRUST_LIMITS, "|tau_i| limits per DOF, applied by the filter", "N, N m",
         gt=0, length=6, runtime=True,
@@ -93,6 +122,8 @@ class ControlParams(Section):
                 delta_1_m=cbf.delta_1_m,
                 delta_2_m=cbf.delta_2_m,
             ),
+            input_gate=InputGateParams.from_dict(d.get("input_gate")),
+            fallback=FallbackParams.from_dict(d.get("fallback")),
             thrust_limits=limits,
         )
 

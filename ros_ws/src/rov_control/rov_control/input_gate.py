@@ -12,7 +12,8 @@ sample (constant body velocity over the interval, paper eq. 1):
 * ``velocity_jump``: any body velocity component changed by more than velocity_jump_m_s +
   a_max dt (a DVL outlier; the heaviest seas give about 0.7 m/s per sample, the gate 1.3);
 * ``attitude_jump``: an Euler angle off its prediction by more than attitude_jump_rad;
-* ``not_increasing`` / ``duplicate``: a stamp at or before the last accepted one.
+* ``not_increasing`` / ``duplicate``: a stamp at or before the last accepted one;
+* ``non_finite``: a NaN or Inf anywhere (the stages' own checks would catch it later).
 
 A rejected sample reaches none of the stages' states; each stage then does its documented
 fallback (the filter retreats). After ``max_consecutive_rejections`` rejections in a row the
@@ -38,6 +39,7 @@ from rov_msgs_py.param_schema import Section, param
 SECTION = "control.input_gate"
 ACCEPTED = "ok"
 REASONS = (
+    "non_finite",
     "position_jump",
     "velocity_jump",
     "attitude_jump",
@@ -104,9 +106,17 @@ class OdometryGate:
         eta = np.asarray(eta, dtype=float)
         nu = np.asarray(nu, dtype=float)
         p = self.params
-        if not p.enabled or self._last is None:
+        if not p.enabled:
+            return GateResult(True, ACCEPTED, 0.0)
+        if self._last is None:
+            if not (math.isfinite(t_s) and np.isfinite(eta).all() and np.isfinite(nu).all()):
+                return GateResult(False, "non_finite", math.nan)
             self._last = (float(t_s), eta.copy(), nu.copy())
             return GateResult(True, ACCEPTED, 0.0)
+        if not (math.isfinite(t_s) and np.isfinite(eta).all() and np.isfinite(nu).all()):
+            self.rejected_total += 1
+            self.rejections_in_a_row += 1
+            return GateResult(False, "non_finite", math.nan)
         t0, eta0, nu0 = self._last
         dt = float(t_s) - t0
         verdict = self._verdict(dt, eta, nu, eta0, nu0)
