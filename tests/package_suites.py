@@ -30,10 +30,12 @@ SUITES: dict[str, tuple[str, ...]] = {
         "test_compare_*.py",
         "test_sweep.py",
         "test_oracle.py",
+        "test_stress_*.py",
         "test_graph_*.py",
         "test_nodes_graph_*.py",
         "test_workspace_*.py",
         "test_scripts_*.py",
+        "test_ros_*.py",
     ),
 }
 
