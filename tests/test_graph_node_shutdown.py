@@ -214,3 +214,54 @@ def test_the_stop_repeats_sigint_and_reports_a_node_that_needed_it(tmp_path: Pat
     assert group.repeated_sigint() == {"deaf": 2}
     assert group.escalated() == {}
     assert SIGINT_REPEAT_S <= wall < SIGINT_REPEAT_S + 2.0, wall
+
+
+HEAVY_CHILD = """
+import sys
+from rclpy.node import Node
+from rov_msgs_py import node_runtime
+
+# A heap the size of a long run's (and more): the interpreter's finalization would spend its
+# last full garbage collection on it, seconds on a loaded machine.
+HEAP = [(i, str(i), [i]) for i in range(1_500_000)]
+
+class Idle(Node):
+    def __init__(self):
+        super().__init__("idle_node", **node_runtime.node_options())
+        print("READY", flush=True)
+
+    def close(self):
+        print("CLOSED", flush=True)
+
+node_runtime.node_main(Idle, None, "idle_node")
+"""
+
+
+def test_repeated_stop_signals_during_the_exit_change_nothing(ros_domain_id) -> None:
+    """issue 18, the stop: a node process (node_runtime.node_main) keeps its stop handler to the
+    end and exits without the interpreter's finalization, so SIGINTs that keep coming after the
+    first (the launcher repeats it every 2 s; here every 20 ms, to hit the exit) never end it by
+    SIGINT's default action (exit -2); it ends with status 0 and a clean teardown."""
+    proc = subprocess.Popen(
+        [sys.executable, "-c", HEAVY_CHILD],
+        env=ros_domain_id.env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert proc.stdout is not None
+        assert proc.stdout.readline().strip() == "READY"
+        time.sleep(0.5)
+        sent = 0
+        while proc.poll() is None and sent < 1500:
+            proc.send_signal(signal.SIGINT)
+            sent += 1
+            time.sleep(0.02)
+        out, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0, (proc.returncode, err[-2000:])
+    assert sent > 1 and "CLOSED" in out and "Traceback" not in err
