@@ -119,8 +119,9 @@ class SampledCbfParams(Section):
         gt=0, le=1,
     )  # fmt: skip
     disturbance_error_bound_n: float = param(
-        30.0, "floor of the tube's force level (estimate error in calm water)", "N", ge=0
-    )
+        50.0, "floor of the tube's force level (the estimate's error in calm water, and room "
+        "for an unannounced step such as the jet's 150 N)", "N", ge=0,
+    )  # fmt: skip
     disturbance_error_max_n: float = param(
         400.0, "ceiling of the adapted tube force level", "N", gt=0
     )
