@@ -22,6 +22,8 @@ from rov_bringup.closed_loop import (
     write_run,
 )
 from rov_bringup.scenario import load_scenario
+from rov_control.cbf_filter import CbfDiagnostics
+from rov_control.cbf_sampled import SampledDiagnostics
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 
@@ -47,8 +49,12 @@ def test_paper_case_completes_and_reports_metrics_from_the_data(paper_run) -> No
     s, m = result.series, result.summary
     assert s["t_s"].shape == (3750,)
     assert s["t_s"][-1] == pytest.approx(250.0 - 1 / 15, abs=1e-9)
+    # The sampled-data filter's own diagnostics are NaN from the paper's filter (by design).
+    own = set(SampledDiagnostics.labels()) - set(CbfDiagnostics.labels())
     for key, value in s.items():
-        assert np.all(np.isfinite(value)), f"{key} has non-finite samples"
+        if key not in own:
+            assert np.all(np.isfinite(value)), f"{key} has non-finite samples"
+    assert all(np.all(np.isnan(s[key])) for key in own)
 
     # The heave climb happened: 20 m -> 5 m at 0.06 m/s (250 s covers exactly 15 m).
     assert s["eta_true"][0, 2] == pytest.approx(20.0)

@@ -106,6 +106,10 @@ class SampledCbfParams(Section):
     latency_uncertainty_samples: int = param(
         1, "error of the assumed delay, in samples, the filter is robust to", ge=0, le=3
     )
+    task_side_variants: str = param(
+        "all", "the backward (task) condition for every actuation variant or the assumed one",
+        choices=("all", "assumed"),
+    )  # fmt: skip
     horizon_s: float = param(2.0, "backup horizon (the retreat must stop the vehicle within it)",
                              "s", gt=0, le=10)  # fmt: skip
     backup_force_fraction: float = param(
@@ -468,9 +472,10 @@ class SampledCbfSafetyFilter:
         slack_f = edge - tube_f - free + kappa * b * back  # >= beta b u_k (+ decay)
         h_f = float(np.min(slack_f + beta * b * back))  # h at z_k: retreat from now on
         # Backward (eq. 22-24 counterpart): x1 - tube >= delta_2 under u_k then the full push.
-        # The safety side holds for every actuation variant; the task side for the assumed one
-        # only (the slower variants would only add conservatism there).
-        nom = tb.row_variant == 0
+        # The safety side holds for every actuation variant; the task side too by default
+        # (task_side_variants: assumed keeps it to the assumed actuation: less activity, but the
+        # jet's unannounced step then passed delta_2 by up to 8 mm on 1 seed of 13).
+        nom = tb.row_variant == 0 if p.task_side_variants == "assumed" else tb.row_variant >= 0
         slack_b = (free + kappa * b * back - tube_b - p.delta_2_m)[nom]  # >= -beta b u_k
         h_b = float(np.min(slack_b + beta[nom] * b * back))
         # h(z_{k+1}) >= (1 - lambda) h(z_k) (Agrawal & Sreenath) on the successor's horizon,
@@ -533,7 +538,10 @@ class SampledCbfSafetyFilter:
         feat[2] = w
         feat[N_STATE_PARAMS:] = b * hold
         rest = tb.p_map @ feat + tb.beta * b * hold
-        nom = tb.row_variant == 0
+        if self._params.task_side_variants == "assumed":
+            nom = tb.row_variant == 0
+        else:
+            nom = tb.row_variant >= 0
         back = self._params.backup_force_fraction * lim
         hi = float(np.min(edge - tube_f - rest + tb.kappa * b * back))
         lo = float(np.max((self._params.delta_2_m + tube_b - rest - tb.kappa * b * back)[nom]))
