@@ -27,7 +27,7 @@ def _values() -> dict[str, float]:
 
 def test_labels_and_message_fields() -> None:
     labels = cbf_state.CBF_STATE_LABELS
-    assert labels[0] == "stamp_s" and len(labels) == 29 and len(set(labels)) == 29
+    assert labels[0] == "stamp_s" and len(labels) == 34 and len(set(labels)) == 34
     cls = cbf_state.message_class()
     assert topics.TOPIC_TYPES[topics.ROV_CBF_STATE] == cbf_state.MSG_TYPE
     assert cls.__module__.startswith("rov_interfaces.msg")
@@ -62,7 +62,12 @@ def test_labels_and_message_fields() -> None:
         "forward_edge_m",
         "error_bound_n",
         "operability_margin_m",
+        "gate_jump",
+        "gate_rejections",
+        "gate_reason",
         "operability_alarm",
+        "gate_rejected",
+        "fallback_active",
     ]
     assert fields["header"] == "std_msgs/Header"
     assert all(fields[cbf_state.FIELD_OF_LABEL[k]] == "boolean" for k in cbf_state.FLAG_LABELS)
@@ -71,7 +76,9 @@ def test_labels_and_message_fields() -> None:
     assert all(
         fields[cbf_state.FIELD_OF_LABEL[k]] == "double" for k in cbf_state.SAFETY_FLOAT_LABELS
     )
-    assert fields["operability_alarm"] == "boolean"
+    assert all(
+        fields[cbf_state.FIELD_OF_LABEL[k]] == "boolean" for k in cbf_state.SAFETY_FLAG_LABELS
+    )
 
 
 def test_round_trip_bit_exact_through_cdr() -> None:
@@ -115,7 +122,7 @@ def test_missing_unknown_and_bad_values_are_named() -> None:
         cbf_state.to_msg({**_values(), "gama": 1.0})
     with pytest.raises(ValueError, match=r"qp_status = 1\.5"):
         cbf_state.to_msg({**_values(), "qp_status": 1.5})
-    with pytest.raises(ValueError, match="29"):
+    with pytest.raises(ValueError, match="34"):
         cbf_state.dict_from_values(np.zeros(17))
     assert cbf_state.dict_from_values(cbf_state.values_from_dict(_values())) == _values()
 

@@ -176,6 +176,6 @@ def test_finite_check_finds_a_non_finite_value_in_every_float_field() -> None:
                     getattr(owner, field)[index] = bad
                 assert not cv.is_finite_message(msg), (type(msg).__name__, field, index, n)
                 checked += 1
-    # Odometry 7 + 7 + 72, wrench 6, reference 7 + 6 + 6, cbf state 10 + 4 floats, each 3
+    # Odometry 7 + 7 + 72, wrench 6, reference 7 + 6 + 6, cbf state 10 + 7 floats, each 3
     # times.
-    assert checked == 3 * (86 + 6 + 19 + 14)
+    assert checked == 3 * (86 + 6 + 19 + 17)

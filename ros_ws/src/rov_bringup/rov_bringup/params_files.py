@@ -89,7 +89,7 @@ def node_parameters(
         "sensors": {"scenario_file": str(scenario_file), "time_mode": mode},
         "reference_source": _pick(raw, ("reference",)),
         "disturbance_observer": {
-            "control": _pick(control, ("observer", "surge_model")),
+            "control": _pick(control, ("observer", "surge_model", "input_gate")),
             "timing": rate,
             "environment": {"gravity_m_s2": scenario.environment.gravity_m_s2},
         },
@@ -103,8 +103,10 @@ def node_parameters(
                     "nominal",
                     "surge_model",
                     "sliding_mode",
+                    "input_gate",
                 ),
             ),
+            "timing": rate,
         },
         "cbf_safety_filter": {
             "control": _pick(
@@ -116,6 +118,8 @@ def node_parameters(
                     "cbf",
                     "sampled_cbf",
                     "surge_model",
+                    "input_gate",
+                    "fallback",
                 ),
             ),
             "timing": rate,

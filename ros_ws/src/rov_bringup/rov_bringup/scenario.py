@@ -72,12 +72,35 @@ def scenario_from_dict(d: Mapping[str, Any]) -> Scenario:
         if d.get(key) is not None and not isinstance(d[key], Mapping):
             raise ValueError(f"{key} = {d[key]!r}: must be a mapping")
     plant = PlantConfig.from_dict({k: v for k, v in d.items() if k not in CONTROL_SECTIONS})
+    d = _with_filter_geometry(d, plant)
     environment = plant.environment
     reference = ReferenceParams.from_dict(d.get("reference") or {})
     control = ControlParams.from_dict(d.get("control") or {}, environment.gravity_m_s2)
     values = {f.name: getattr(plant, f.name) for f in dataclasses.fields(plant)}
     values.update(reference=reference, control=control, raw=dict(d))
     return Scenario(**values)
+
+
+def _with_filter_geometry(d: Mapping[str, Any], plant: PlantConfig) -> dict[str, Any]:
+    """The scenario with the sampled-data filter told the structure's face, the hull and the
+    sensor noise of this plant, where the control section does not set them itself: one source
+    of truth for each (the filter node gets them through its parameters like any other key)."""
+    out = dict(d)
+    control = dict(out.get("control") or {})
+    sampled = dict(control.get("sampled_cbf") or {})
+    facts = {
+        "face_north_m": plant.structure.face_north_m,
+        "hull_dimensions_m": list(plant.vehicle.dimensions_m),
+        "position_noise_m": plant.sensors.position_sigma_m,
+        "velocity_noise_m_s": plant.sensors.linear_velocity_sigma_m_s,
+    }
+    changed = {k: v for k, v in facts.items() if k not in sampled}
+    if not changed:
+        return out
+    sampled.update(changed)
+    control["sampled_cbf"] = sampled
+    out["control"] = control
+    return out
 
 
 def load_scenario(path: str | Path) -> Scenario:

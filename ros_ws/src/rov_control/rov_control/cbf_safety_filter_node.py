@@ -15,16 +15,21 @@ Faults and degraded modes (docs/nodes.md, "The safety filter as the last line of
   0.02 s in realtime, 5 s on sim time so that lockstep stays deterministic): a late nominal is
   replaced by the last one (at most ``nominal_hold_s`` old) or zero, flag ``nominal_late``; a
   late estimate by the last one (``estimate_hold_s``) or the worst-case bound
-  ``estimate_bound_n`` toward the structure, flag ``estimate_stale``;
+  ``control.surge_disturbance_bound_n`` toward the structure, flag ``estimate_stale``;
 * non-finite inputs and stamps implausible against the node's clock (more than
   ``future_stamp_tolerance_s`` ahead, ``stamp_window_s`` behind) never reach the synchroniser
   and set ``input_rejected``; a sample whose nominal was rejected as non-finite and then missed
   the deadline is flagged ``input_fault = 1`` as well;
 * no odometry accepted for ``odometry_timeout_s`` (from its arrival: steady clock in realtime,
-  sim time in lockstep): every ``staleness_check_period_s`` the documented safe command, a zero
-  wrench (thrusters idle, which adds no energy; near the structure the jet reaction pushes the
-  vehicle away from it), is published stamped with the node clock, with ``odometry_stale = 1``,
-  ``input_stale = 1`` and NaN barrier values on ``/rov/cbf/state``.
+  sim time in lockstep): every ``staleness_check_period_s`` the documented safe command, the
+  retreat along body -x (away from the structure) and then the hold of ``control.fallback``
+  (zero thrust is not safe near the structure: before the jet the environment pushes toward
+  it), is published stamped with the node clock, with ``odometry_stale = 1``,
+  ``input_stale = 1``, ``fallback_active = 1`` and NaN barrier values on ``/rov/cbf/state``;
+* an odometry sample the plausibility gate does not believe (rov_control.input_gate: a jump
+  against the filter's prediction, a stamp that does not advance) is not filtered: the retreat
+  is commanded for it, gamma and the filter's state do not move, ``gate_rejected``,
+  ``gate_reason`` and ``gate_jump`` say why, with a log line (throttled) and /diagnostics.
 
 Each degraded mode logs one line per transition, not per sample.
 """
@@ -71,7 +76,8 @@ from rov_msgs_py.sample_sync import (
 from rov_control.cbf_filter import QP_NOT_SOLVED, QP_SOLVED, CbfDiagnostics, CbfParams
 from rov_control.cbf_sampled import SampledCbfParams
 from rov_control.control_chain import FilterStage
-from rov_control.controller_params import ControlParams
+from rov_control.controller_params import ControlParams, FallbackParams
+from rov_control.input_gate import ACCEPTED, REASONS, GateResult, InputGateParams
 from rov_control.surge_model import SurgeModelParams
 
 NODE_NAME = "cbf_safety_filter"
@@ -81,7 +87,7 @@ DEGRADED_MODES: dict[str, str] = {
     "nominal_late": "no nominal wrench within nominal_deadline_s; acting on the last nominal "
     "(at most nominal_hold_s old) or zero",
     "estimate_stale": "no disturbance estimate within nominal_deadline_s; using the last one "
-    "(at most estimate_hold_s old) or the worst-case bound estimate_bound_n",
+    "(at most estimate_hold_s old) or the worst-case bound control.surge_disturbance_bound_n",
     "odometry_stale": "no odometry accepted for odometry_timeout_s; publishing the safe command "
     "(zero wrench)",
     "input_rejected": "input messages rejected (non-finite, implausible stamp, out of order)",
@@ -95,6 +101,12 @@ HEALTH_CONDITIONS: dict[str, Condition] = {
     "qp_not_solved": Condition(WARN, "last QP not solved: closed-form clip used"),
     "cbf_infeasible": Condition(WARN, "CBF constraints infeasible within the thrust limits"),
     "input_fault": Condition(WARN, "last sample had a faulty (non-finite) input"),
+    "fallback": Condition(ERROR, "untrusted odometry: the retreat / hold is commanded"),
+    "operability_alarm": Condition(
+        WARN,
+        "operability alarm: the band cannot be held with the measured disturbance; the "
+        "vehicle holds off the structure",
+    ),
 }
 
 
@@ -109,32 +121,28 @@ def state_values(
     u_safe: float,
     input_stale: bool,
     input_fault: bool,
+    gate: GateResult | None = None,
+    fallback: str | None = None,
 ) -> dict[str, float]:
-    """The /rov/cbf/state mapping; without a filter step (pass-through, safe command) the barrier
-    entries are NaN, as in the in-process runner's series."""
+    """The /rov/cbf/state mapping; without a filter step (pass-through, safe command, an
+    untrusted sample) the barrier entries are NaN, as in the in-process runner's series. A
+    diagnostics field of the filter fills the label of the same name (the node's own u_safe, the
+    one published, wins)."""
     values = {k: math.nan for k in cbf_state.CBF_STATE_LABELS}
     values.update(stamp_s=t_s, u_nom=u_nom, u_safe=u_safe)
     if diag is not None:
-        d = {
-            "B1f": diag.B1f,
-            "B2f": diag.B2f,
-            "B1b": diag.B1b,
-            "B2b": diag.B2b,
-            "gamma": diag.gamma,
-            "gamma_rate": diag.gamma_rate,
-            "u_nom": diag.u_nom,
-            "u_min": diag.u_min,
-            "u_max": diag.u_max,
-            "active": float(diag.active),
-            "qp_status": float(diag.qp_status),
-            "solve_time_us": diag.solve_time_us,
-            "bounds_crossed": float(diag.bounds_crossed),
-            "saturated": float(diag.saturated),
-            "cbf_infeasible": float(diag.cbf_infeasible),
-            "invalid_input": float(diag.invalid_input),
-        }
-        values.update(d)
+        for label, value in zip(diag.labels(), diag.to_array(), strict=True):
+            if label in values and label not in ("stamp_s", "u_safe"):
+                values[label] = float(value)
         input_fault = input_fault or diag.invalid_input
+    if gate is not None:
+        values["gate_rejected"] = float(not gate.accepted)
+        values["gate_jump"] = gate.size if gate.reason != ACCEPTED else 0.0
+        values["gate_reason"] = (
+            0.0 if gate.reason == ACCEPTED else float(1 + REASONS.index(gate.reason))
+        )
+        input_fault = input_fault or not gate.accepted
+    values["fallback_active"] = float(fallback is not None)
     values["input_stale"] = float(input_stale)
     values["input_fault"] = float(input_fault)
     for name in DEGRADED_MODES:
@@ -152,6 +160,8 @@ class CbfSafetyFilterNode(Node):
                 "control.cbf": (CbfParams, ("model", "thrust_limit_n")),
                 "control.sampled_cbf": (SampledCbfParams, ()),
                 "control.surge_model": (SurgeModelParams, ()),
+                "control.input_gate": (InputGateParams, ()),
+                "control.fallback": (FallbackParams, ()),
             },
         )
         rate = declare_value(
@@ -191,14 +201,6 @@ class CbfSafetyFilterNode(Node):
             0.5,
             "a late disturbance estimate is replaced by the last one if at most this much older "
             "than the sample, else by the worst-case bound [s]",
-            check_non_negative,
-        )
-        self.estimate_bound_n = declare_value(
-            self,
-            "estimate_bound_n",
-            200.0,
-            "worst-case surge disturbance assumed (pushing toward the structure, +x) when the "
-            "estimate is stale and control.cbf.use_disturbance_estimate is on [N]",
             check_non_negative,
         )
         self.odometry_timeout_s = declare_value(
@@ -243,6 +245,8 @@ class CbfSafetyFilterNode(Node):
         # Degraded-mode flags as last published (a log line per transition, not per sample).
         self.modes: dict[str, bool] = {k: False for k in DEGRADED_MODES}
         self.stale = False
+        self._stale_since_ns: int | None = None
+        self._fallback_mode: str | None = None
         self._wrench_pub = lean_publisher(
             self, WrenchStamped, topics.ROV_WRENCH, qos.to_rclpy(qos.qos_for(topics.ROV_WRENCH))
         )
@@ -412,7 +416,7 @@ class CbfSafetyFilterNode(Node):
                 estimate_stale = True
                 held = self._held(estimate, sample.stamp_ns, self.estimate_hold_s)
                 # Stale: the documented worst case, a disturbance pushing toward the structure.
-                tau_hat = self.estimate_bound_n if held is None else float(held[0])
+                tau_hat = self.control.surge_disturbance_bound_n if held is None else float(held[0])
             else:
                 tau_hat = float(estimate[1][0])
         t_s = sample_time_s(sample.stamp_ns)
@@ -434,8 +438,33 @@ class CbfSafetyFilterNode(Node):
             float(tau[0]),
             nominal_late or estimate_stale,
             fault,
+            out.gate,
+            out.fallback,
         )
+        values["gate_rejections"] = float(self.stage.gate.rejected_total)
+        self._report_gate(out.gate, out.fallback, sample.stamp_ns)
         self._publish(sample.stamp_ns, tau, values, modes)
+
+    def _report_gate(self, gate: GateResult, fallback: str | None, t_ns: int) -> None:
+        """A line per rejected sample (throttled), one per fallback transition; /diagnostics."""
+        if not gate.accepted or gate.reason != ACCEPTED:
+            self.get_logger().warning(
+                f"odometry sample {t_ns} ns {'rejected' if not gate.accepted else 'taken'}: "
+                f"{gate.reason} ({gate.size:.3g}); "
+                + (f"fallback {fallback}" if fallback else "re-acquired"),
+                throttle_duration_sec=1.0,
+            )
+            self.health.reject("odometry", f"implausible {gate.reason}")
+        if fallback != self._fallback_mode:
+            if fallback is not None:
+                self.get_logger().warning(
+                    f"fallback {fallback}: surge {self.stage.fallback_surge_n(0.0)[0]:.0f} N "
+                    "along body x (away from the structure) until a sample is trusted again"
+                )
+            else:
+                self.get_logger().info("fallback ended: a trusted sample, filtering resumed")
+            self._fallback_mode = fallback
+        self.health.set("fallback", fallback is not None)
 
     def _publish(
         self, t_ns: int, tau: np.ndarray, values: dict[str, float], modes: dict[str, bool]
@@ -459,6 +488,7 @@ class CbfSafetyFilterNode(Node):
         h.set("qp_not_solved", filtered and math.isfinite(status) and status != QP_SOLVED)
         h.set("cbf_infeasible", values["cbf_infeasible"] == 1.0)
         h.set("input_fault", values["input_fault"] == 1.0)
+        h.set("operability_alarm", values["operability_alarm"] == 1.0)
         v = h.values
         v["samples"] = v.get("samples", 0) + 1
         v["filter active samples"] = v.get("filter active samples", 0) + int(
@@ -503,13 +533,23 @@ class CbfSafetyFilterNode(Node):
             # One call site per severity: rclpy fixes a call site's severity at its first call
             # ("Logger severity cannot be changed between calls").
             if stale:
-                self.get_logger().error("odometry stale: publishing the safe command (zero wrench)")
+                self.get_logger().error(
+                    "odometry stale: publishing the safe command (the retreat along body -x, "
+                    "then the hold: control.fallback)"
+                )
+                self._stale_since_ns = now_ns
             else:
                 self.get_logger().info("odometry back: filtering resumed")
         self.stale = stale
         if stale:
             stamp_ns = self.clock.stamp_ns()
-            values = state_values(sample_time_s(stamp_ns), None, 0.0, 0.0, True, False)
+            since = 0 if self._stale_since_ns is None else now_ns - self._stale_since_ns
+            force, mode = self.stage.fallback_surge_n(since * 1e-9 + self.odometry_timeout_s)
+            tau = np.zeros(6)
+            tau[0] = force
+            values = state_values(
+                sample_time_s(stamp_ns), None, 0.0, force, True, False, fallback=mode
+            )
             values["qp_status"] = float(QP_NOT_SOLVED)
             modes = {
                 "nominal_late": False,
@@ -517,7 +557,8 @@ class CbfSafetyFilterNode(Node):
                 "odometry_stale": True,
                 "input_rejected": bool(self._rejected_since_publish),
             }
-            self._publish(stamp_ns, np.zeros(6), values, modes)
+            self.stage.record_issued(force, stamp_ns * 1e-9)
+            self._publish(stamp_ns, tau, values, modes)
 
 
 def main(args: Sequence[str] | None = None) -> None:

@@ -173,6 +173,7 @@ class FilterStage:
         self.sample_period_s = float(sample_period_s)
         self.gate = OdometryGate(params.input_gate, sample_period_s)
         self._untrusted_since_s: float | None = None
+        self._last_issued_s: float | None = None
 
     def update_params(self, params: ControlParams) -> None:
         """Parameters changed at run time (only ``runtime`` fields differ: band edges, gains,
@@ -184,6 +185,18 @@ class FilterStage:
             self.filter.params = params.cbf
         self._limits = np.asarray(params.thrust_limits, dtype=float)
         self.gate.params = params.input_gate
+
+    def record_issued(self, surge_n: float, t_s: float) -> None:
+        """A command the node issued without a step (the stale-odometry safe command): the
+        sampled filter's predictor history gets one entry per sample period it covers."""
+        if not isinstance(self.filter, SampledCbfSafetyFilter):
+            return
+        last = self._last_issued_s
+        n = 1 if last is None else int(max(t_s - last, 0.0) / self.sample_period_s)
+        for _ in range(min(n, 30)):
+            self.filter.record_command(surge_n)
+        if n >= 1 or last is None:
+            self._last_issued_s = t_s
 
     def fallback_surge_n(self, untrusted_for_s: float) -> tuple[float, str]:
         """(surge force, mode) after ``untrusted_for_s`` without a trusted sample: the retreat

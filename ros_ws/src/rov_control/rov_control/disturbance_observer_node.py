@@ -58,6 +58,7 @@ from sensor_msgs.msg import Imu
 
 from rov_control.control_chain import ObserverStage
 from rov_control.controller_params import ControlParams
+from rov_control.input_gate import InputGateParams
 from rov_control.observer import ObserverParams
 from rov_control.surge_model import SurgeModelParams
 
@@ -89,6 +90,7 @@ class DisturbanceObserverNode(Node):
             {
                 "control.observer": (ObserverParams, ("gravity_m_s2", "model")),
                 "control.surge_model": (SurgeModelParams, ()),
+                "control.input_gate": (InputGateParams, ()),
             },
         )
         g = declare_value(
@@ -249,6 +251,14 @@ class DisturbanceObserverNode(Node):
             tau_prev_surge,
             tau_prev_surge,
         )
+        gate = self.stage.last_gate
+        if not gate.accepted:
+            self.get_logger().warning(
+                f"odometry sample {sample.stamp_ns} ns rejected: {gate.reason} ({gate.size:.3g});"
+                " the estimate is held",
+                throttle_duration_sec=1.0,
+            )
+            self.health.reject("odometry", f"implausible {gate.reason}")
         status = self.stage.observer.status
         self.diagnostics.set("observer_degraded", status not in ("ok", "warming_up"))
         self.health.values["observer status"] = status

@@ -33,17 +33,20 @@ from rov_msgs_py.node_io import ReceiverClock, lean_publisher, synced_subscripti
 from rov_msgs_py.node_parameters import (
     build,
     check_period_s,
+    check_positive,
     declare_stamp_checks,
     declare_sync_timeout,
     declare_tree,
+    declare_value,
 )
 from rov_msgs_py.node_runtime import node_main, node_options
 from rov_msgs_py.runtime_params import RuntimeParameters
-from rov_msgs_py.sample_sync import StampSynchronizer, SyncedSample
+from rov_msgs_py.sample_sync import StampSynchronizer, SyncedSample, sample_time_s
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from rov_control.control_chain import NominalStage
 from rov_control.controller_params import ControlParams
+from rov_control.input_gate import InputGateParams
 from rov_control.nominal_controller import NominalParams
 from rov_control.sliding_mode import SlidingModeParams
 from rov_control.surge_model import SurgeModelParams
@@ -65,7 +68,11 @@ class NominalControllerNode(Node):
                 "control.nominal": (NominalParams, ("model",)),
                 "control.surge_model": (SurgeModelParams, ()),
                 "control.sliding_mode": (SlidingModeParams, ("thrust_limits",)),
+                "control.input_gate": (InputGateParams, ()),
             },
+        )
+        rate = declare_value(
+            self, "timing.sample_rate_hz", 15.0, "sensor sample rate [Hz]", check_positive
         )
         timeout = declare_sync_timeout(
             self,
@@ -77,7 +84,7 @@ class NominalControllerNode(Node):
         self.control: ControlParams = build(
             "control", ControlParams.from_dict, tree.get("control", {})
         )
-        self.stage = NominalStage(self.control)
+        self.stage = NominalStage(self.control, 1.0 / rate)
         self.feedforward = self.control.nominal.disturbance_feedforward
         matched = ("reference", "estimate") if self.feedforward else ("reference",)
         self.sync = StampSynchronizer(
@@ -175,8 +182,17 @@ class NominalControllerNode(Node):
         estimate = sample.values.get("estimate")
         tau_hat = 0.0 if estimate is None else float(estimate[0])
         tau_nom = self.stage.compute(
-            odom.eta, odom.nu, ref.eta_ref, ref.eta_ref_dot, ref.eta_ref_ddot, tau_hat
-        )
+            odom.eta, odom.nu, ref.eta_ref, ref.eta_ref_dot, ref.eta_ref_ddot, tau_hat,
+            sample_time_s(sample.stamp_ns),
+        )  # fmt: skip
+        gate = self.stage.last_gate
+        if not gate.accepted:
+            self.get_logger().warning(
+                f"odometry sample {sample.stamp_ns} ns rejected: {gate.reason} ({gate.size:.3g});"
+                " the last accepted sample's command is given again",
+                throttle_duration_sec=1.0,
+            )
+            self.health.reject("odometry", f"implausible {gate.reason}")
         self._pub.publish(conversions.wrench_to_cdr(sample.stamp_ns, tau_nom))
         self.health.values["samples"] = self.health.values.get("samples", 0) + 1
 

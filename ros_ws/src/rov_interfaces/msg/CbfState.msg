@@ -52,4 +52,12 @@ float64 clearance_m            # hull-to-face clearance at the measured attitude
 float64 forward_edge_m         # the forward edge x1 is held below (delta_1 or the hull's) [m]
 float64 error_bound_n          # the tube's force level, m gamma toward the structure included [N]
 float64 operability_margin_m   # room for the vehicle at rest between both conditions [m]
-bool operability_alarm         # that room is below control.sampled_cbf.operability_alarm_margin_m
+# The odometry plausibility gate (docs/nodes.md, input gate)
+float64 gate_jump              # the rejected sample's jump: m, m/s, rad or s by the reason
+float64 gate_rejections        # samples the gate rejected since the start
+float64 gate_reason            # 0 accepted, else 1 + index in rov_control.input_gate.REASONS:
+                               # 1 non_finite, 2 position_jump, 3 velocity_jump,
+                               # 4 attitude_jump, 5 not_increasing, 6 duplicate, 7 reacquired
+bool operability_alarm         # operability_margin_m below its alarm threshold
+bool gate_rejected             # this sample was not believed
+bool fallback_active           # the retreat or the hold is commanded (untrusted or stale input)

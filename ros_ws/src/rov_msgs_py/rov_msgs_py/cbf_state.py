@@ -33,6 +33,9 @@ Field meaning (paper eq. (18)-(25), docs/decisions.md D9, D10, D16):
   clearance_m, forward_edge_m, error_bound_n, operability_margin_m, operability_alarm
                  the sampled-data filter's margins (docs/model_cbf_sampled.md, sections 4,
                  5, 8); NaN / false from the paper's filter
+  gate_rejected, gate_reason, gate_jump, gate_rejections
+                 the odometry plausibility gate's verdict on the sample (docs/nodes.md)
+  fallback_active the retreat / hold is commanded (untrusted or stale odometry)
 
 A mapping handed to :func:`to_msg` must hold every label of :data:`REQUIRED_LABELS`; the others
 default (:data:`OPTIONAL_DEFAULTS`). A NaN flag (a step without a filter computation) is sent as
@@ -86,8 +89,11 @@ SAFETY_FLOAT_LABELS: tuple[str, ...] = (
     "forward_edge_m",
     "error_bound_n",
     "operability_margin_m",
+    "gate_jump",
+    "gate_rejections",
+    "gate_reason",
 )
-SAFETY_FLAG_LABELS: tuple[str, ...] = ("operability_alarm",)
+SAFETY_FLAG_LABELS: tuple[str, ...] = ("operability_alarm", "gate_rejected", "fallback_active")
 CBF_STATE_LABELS: tuple[str, ...] = (
     "stamp_s", *FLOAT_LABELS, *FLAG_LABELS, "qp_status", *SAFETY_FLOAT_LABELS,
     *SAFETY_FLAG_LABELS,
@@ -102,7 +108,7 @@ OPTIONAL_DEFAULTS: dict[str, float] = {
     "odometry_stale": 0.0,
     "input_rejected": 0.0,
     **dict.fromkeys(SAFETY_FLOAT_LABELS, math.nan),
-    "operability_alarm": 0.0,
+    **dict.fromkeys(SAFETY_FLAG_LABELS, 0.0),
 }
 REQUIRED_LABELS: tuple[str, ...] = tuple(k for k in CBF_STATE_LABELS if k not in OPTIONAL_DEFAULTS)
 # Flat label -> message field (ROS field names are lower case).

@@ -188,8 +188,9 @@ def cbf_state(
     safety_flags: tuple[bool, ...],
 ) -> bytes:
     """rov_interfaces/CbfState: header, 10 float64 (b1f b2f b1b b2b gamma gamma_rate u_min u_max
-    u_nom u_safe), 11 bools, int32 qp_status, float64 solve_time_us, string formulation, 4
-    float64 (clearance_m forward_edge_m error_bound_n operability_margin_m), 1 bool."""
+    u_nom u_safe), 11 bools, int32 qp_status, float64 solve_time_us, string formulation, 7
+    float64 (clearance_m forward_edge_m error_bound_n operability_margin_m gate_jump
+    gate_rejections gate_reason), 3 bools (operability_alarm gate_rejected fallback_active)."""
     head = _strings(8, (frame_id,), 8)
     if len(flags) != 11:
         raise ValueError(f"cbf state: {len(flags)} flags, the message has 11")
@@ -200,10 +201,10 @@ def cbf_state(
     w.raw(struct.pack("<d", solve_time_us))
     w.string(formulation)
     w.align(8)
-    w.raw(_f64(safety_floats, (4,)))
-    if len(safety_flags) != 1:
-        raise ValueError(f"cbf state: {len(safety_flags)} safety flags, the message has 1")
-    w.raw(bytes([1 if safety_flags[0] else 0]))
+    w.raw(_f64(safety_floats, (7,)))
+    if len(safety_flags) != 3:
+        raise ValueError(f"cbf state: {len(safety_flags)} safety flags, the message has 3")
+    w.raw(bytes(1 if f else 0 for f in safety_flags))
     return b"".join(
         (
             ENCAPSULATION,
