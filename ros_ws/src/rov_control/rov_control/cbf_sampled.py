@@ -53,7 +53,15 @@ from typing import ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from rov_msgs_py.param_schema import Section, param, subsection
+from rov_msgs_py.param_schema import (
+    ENVELOPE_FROZEN,
+    TIGHTEN_LOWER,
+    TIGHTEN_RAISE,
+    Section,
+    declare_envelope,
+    param,
+    subsection,
+)
 from rov_msgs_py.structure import HULL_DIMENSIONS_M, forward_reach_m
 
 from rov_control.cbf_filter import (
@@ -203,6 +211,64 @@ class SampledCbfParams(Section):
         object.__setattr__(self, "thrust_limit_n", float(lim))
         object.__setattr__(self, "delta_1_m", float(self.delta_1_m))
         object.__setattr__(self, "delta_2_m", float(self.delta_2_m))
+
+
+_MODEL = "the actuation and sensors the predictor assumes: a change would loosen it unseen"
+_ROBUST = "a wider set or a larger margin is more robust"
+_LAW = "the barrier's and gamma's dynamics (eq. 21): no direction is always safer"
+declare_envelope(
+    SampledCbfParams,
+    {
+        **dict.fromkeys(
+            (
+                "actuator_time_constant_s",
+                "measurement_delay_s",
+                "command_delay_s",
+                "position_noise_m",
+                "velocity_noise_m_s",
+                "hull_dimensions_m",
+                "coupling_filter_time_s",
+                "coupling_acceleration_max_m_s2",
+            ),
+            (ENVELOPE_FROZEN, _MODEL),
+        ),
+        **dict.fromkeys(
+            (
+                "lag_uncertainty",
+                "latency_uncertainty_samples",
+                "disturbance_error_bound_n",
+                "disturbance_error_max_n",
+                "error_quantile_factor",
+                "position_margin_m",
+                "velocity_margin_m_s",
+                "min_clearance_m",
+                "attitude_window_s",
+                "operability_alarm_margin_m",
+            ),
+            (TIGHTEN_RAISE, _ROBUST),
+        ),
+        "backup_force_fraction": (TIGHTEN_LOWER, "a weaker assumed retreat brakes earlier"),
+        "decay_rate": (TIGHTEN_LOWER, "a slower decay keeps the barrier farther from zero"),
+        "face_north_m": (TIGHTEN_LOWER, "a face assumed nearer keeps the hull farther off"),
+        **dict.fromkeys(
+            (
+                "task_side_variants",
+                "horizon_s",
+                "recovery_rate",
+                "error_adaptation_time_s",
+                "t1_s",
+                "k1",
+                "k2",
+                "k3",
+                "gamma0",
+                "gamma_max_m_s2",
+                "gamma_rate_max_m_s3",
+                "fallback_retreat_n",
+            ),
+            (ENVELOPE_FROZEN, _LAW),
+        ),
+    },
+)
 
 
 @dataclass(frozen=True)

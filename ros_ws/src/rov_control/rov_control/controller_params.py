@@ -6,6 +6,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
+from rov_msgs_py.command_watchdog import CommandWatchdogParams
 from rov_msgs_py.param_schema import ENVELOPE_FROZEN, TIGHTEN_LOWER, Section, param, subsection
 from rov_msgs_py.wiring import WiringOptions
 
@@ -33,6 +34,12 @@ _SUBSECTIONS = (
 )  # fmt: skip
 
 
+# The last hop's watchdog measured these values (rov_msgs_py.command_watchdog): the filter's
+# fallback is the same policy, so its defaults are those, written once.
+_WATCHDOG = CommandWatchdogParams()
+_FALLBACK_WHY = "measured as the safe retreat (scripts/retreat_check.py)"
+
+
 @dataclass(frozen=True)
 class FallbackParams(Section):
     """What the safety filter commands on samples it cannot trust (docs/nodes.md, fallback): the
@@ -42,11 +49,18 @@ class FallbackParams(Section):
 
     SECTION: ClassVar[str] = "control.fallback"
     retreat_force_n: float = param(
-        200.0, "surge force along body -x (away from the structure) on untrusted samples", "N",
-        ge=0,
+        _WATCHDOG.retreat_force_n,
+        "surge force along body -x (away from the structure) on untrusted samples", "N", ge=0,
+        envelope=ENVELOPE_FROZEN, envelope_why=_FALLBACK_WHY,
     )  # fmt: skip
-    retreat_duration_s: float = param(3.0, "how long the retreat lasts", "s", ge=0)
-    hold_force_n: float = param(0.0, "after the retreat, along body -x", "N", ge=0)
+    retreat_duration_s: float = param(
+        _WATCHDOG.retreat_duration_s, "how long the retreat lasts", "s", ge=0,
+        envelope=ENVELOPE_FROZEN, envelope_why=_FALLBACK_WHY,
+    )  # fmt: skip
+    hold_force_n: float = param(
+        _WATCHDOG.hold_force_n, "after the retreat, along body -x", "N", ge=0,
+        envelope=ENVELOPE_FROZEN, envelope_why=_FALLBACK_WHY,
+    )  # fmt: skip
 
     def check(self) -> None:
         if self.hold_force_n > self.retreat_force_n:

@@ -34,7 +34,13 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import ArrayLike
 from rov_msgs_py.kinematics import attitude_rate_matrix, rotation_body_to_ned, wrap_angle
-from rov_msgs_py.param_schema import Section, param
+from rov_msgs_py.param_schema import (
+    ENVELOPE_FROZEN,
+    TIGHTEN_LOWER,
+    Section,
+    declare_envelope,
+    param,
+)
 
 SECTION = "control.input_gate"
 ACCEPTED = "ok"
@@ -71,6 +77,19 @@ class InputGateParams(Section):
         15, "rejections in a row after which the next sample is accepted (re-acquisition)",
         ge=1,
     )  # fmt: skip
+
+
+declare_envelope(
+    InputGateParams,
+    {
+        "enabled": (ENVELOPE_FROZEN, "a disabled gate believes every sample"),
+        **dict.fromkeys(
+            ("position_jump_m", "velocity_jump_m_s", "attitude_jump_rad", "max_acceleration_m_s2"),
+            (TIGHTEN_LOWER, "a narrower gate believes less"),
+        ),
+        "max_consecutive_rejections": (ENVELOPE_FROZEN, "how soon a real jump is believed"),
+    },
+)
 
 
 @dataclass(frozen=True)

@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import types
 import typing
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
@@ -53,6 +54,7 @@ __all__ = [
     "Section",
     "check_field",
     "check_tightening",
+    "declare_envelope",
     "fail",
     "field_kind",
     "param",
@@ -174,6 +176,25 @@ def param(
         envelope_why=envelope_why,
     )
     return dataclasses.field(default=default, metadata={"spec": spec})
+
+
+def declare_envelope(cls: type, table: Mapping[str, tuple[str, str]]) -> type:
+    """Mark fields of a section as part of the safety envelope, from one table beside the class:
+    ``{field: (TIGHTEN_LOWER | TIGHTEN_RAISE | ENVELOPE_FROZEN, why)}``; the same ParamSpec as
+    ``param(..., envelope=..., envelope_why=...)`` gives, for a section with many such fields
+    (a class decorator's job, run once at import). Returns ``cls``."""
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    for name, (envelope, why) in table.items():
+        if name not in fields:
+            raise ValueError(f"{cls.__name__}: no field {name!r} to put in the envelope")
+        if envelope not in ENVELOPES:
+            raise ValueError(f"envelope = {envelope!r}: must be one of {', '.join(ENVELOPES)}")
+        f = fields[name]
+        spec = spec_of(f)
+        runtime = envelope in (TIGHTEN_LOWER, TIGHTEN_RAISE)
+        new = dataclasses.replace(spec, envelope=envelope, envelope_why=why, runtime=runtime)
+        f.metadata = types.MappingProxyType({**f.metadata, "spec": new})
+    return cls
 
 
 def subsection(cls: type, doc: str = "", derived: bool = False) -> Any:
