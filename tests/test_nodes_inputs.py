@@ -131,10 +131,14 @@ def test_filter_survives_stale_odometry_and_resumes_exact_filtering(context: Any
     for stamp, u_safe in expected.items():
         assert got[stamp][0] == pytest.approx(u_safe, abs=1e-12), stamp
         np.testing.assert_array_equal(got[stamp][1:], 0.0)
+    # The safe command: the retreat along body -x (control.fallback: 200 N for 3 s; the
+    # staleness here lasts 1 s), nothing on the other axes.
     safe = [conversions.wrench_from_msg(m) for m in wrench.msgs[10 : 10 + n_stale]]
-    assert all(s not in expected and np.all(tau == 0.0) for s, tau in safe)
+    assert all(s not in expected for s, _ in safe)
+    assert all(tau[0] == -200.0 and np.all(tau[1:] == 0.0) for _, tau in safe)
     flags = [cbf_state.from_msg(m) for m in state.msgs]
     assert [f["input_stale"] for f in flags] == [0.0] * 10 + [1.0] * n_stale + [0.0] * 15
+    assert [f["fallback_active"] for f in flags] == [0.0] * 10 + [1.0] * n_stale + [0.0] * 15
     node.destroy_node()
 
 
