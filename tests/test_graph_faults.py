@@ -226,13 +226,16 @@ def test_stale_odometry_gives_safe_command_and_flag(tmp_path: Path) -> None:
     stale = state["stamp_s"] > last_odom_s + 0.5 + 0.2
     assert stale.sum() >= 5
     assert np.all(state["input_stale"][stale] == 1.0)
-    assert np.all(state["u_safe"][stale] == 0.0)
+    # The safe command is the retreat along body -x (control.fallback: 200 N for 3 s).
+    assert np.all(state["u_safe"][stale] == -200.0)
+    assert np.all(state["fallback_active"][stale] == 1.0)
     wrench = per[topics.ROV_WRENCH]
     # A sample in flight when the sensors process is SIGKILLed can reach the filter but not the
     # recorder, so the filter may answer one odometry stamp later than the bag's last one.
     after = wrench["t_ns"] * 1e-9 > last_odom_s + 1.5 / 15.0
     assert after.sum() >= 5
-    np.testing.assert_array_equal(wrench["tau"][after], 0.0)
+    np.testing.assert_array_equal(wrench["tau"][after][:, 0], -200.0)
+    np.testing.assert_array_equal(wrench["tau"][after][:, 1:], 0.0)
     log = (result.out_dir / "logs" / "cbf_safety_filter.log").read_text()
     assert "odometry stale" in log
 
