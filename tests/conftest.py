@@ -89,7 +89,12 @@ GRAPH_MODULES = {
     "test_graph_vehicle_driver",
     "test_graph_live_view",
 }
-SLOW_MODULES = {"test_closed_loop_paper", "test_compare_filters", "test_sweep"}
+SLOW_MODULES = {
+    "test_closed_loop_paper",
+    "test_closed_loop_identity",
+    "test_compare_filters",
+    "test_sweep",
+}
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
