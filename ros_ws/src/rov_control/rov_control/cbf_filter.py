@@ -49,8 +49,10 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import astuple, dataclass, fields
-from typing import ClassVar
+from collections.abc import Sequence
+from dataclasses import dataclass, fields
+from functools import cache
+from typing import ClassVar, Self
 
 import numpy as np
 import osqp
@@ -125,6 +127,12 @@ class CbfParams(Section):
             object.__setattr__(self, "thrust_limit_n", float(lim))
 
 
+@cache
+def _field_names(cls: type) -> tuple[str, ...]:
+    """A dataclass's field names, once per class (``fields`` costs microseconds per call)."""
+    return tuple(f.name for f in fields(cls))
+
+
 @dataclass(frozen=True)
 class CbfDiagnostics:
     """One filter step. The filter node maps it onto the /rov/cbf/state labels
@@ -151,11 +159,27 @@ class CbfDiagnostics:
 
     @classmethod
     def labels(cls) -> tuple[str, ...]:
-        return tuple(f.name for f in fields(cls))
+        return _field_names(cls)
+
+    def values(self) -> tuple[float | bool | int, ...]:
+        """The field values in :meth:`labels` order, as they are (no copy: all are scalars)."""
+        return tuple(self.__dict__[name] for name in self.labels())
 
     def to_array(self) -> np.ndarray:
         """float64 vector in :meth:`labels` order (booleans as 0/1)."""
-        return np.array([float(v) for v in astuple(self)])
+        return np.array([float(v) for v in self.values()])
+
+    @classmethod
+    def of_values(cls, values: Sequence[float | bool | int]) -> Self:
+        """The instance with these field values in :meth:`labels` order, built without the
+        frozen dataclass's __init__ (one object.__setattr__ per field: about 6 us of the filter
+        step's budget for 23 fields); the result equals ``cls(*values)``."""
+        names = cls.labels()
+        if len(values) != len(names):
+            raise TypeError(f"{cls.__name__}: {len(values)} values for {len(names)} fields")
+        obj = object.__new__(cls)
+        obj.__dict__.update(zip(names, values, strict=True))
+        return obj
 
 
 def barrier_values(
@@ -238,21 +262,43 @@ class SurgeQp:
             max_iter=4000,
         )
 
+        # The solver object of the OSQP wrapper (osqp 1.x, pinned): its update_data_vec and
+        # solve are what OSQP.update and OSQP.solve call, without the wrapper's per-call
+        # bookkeeping (the derivative cache, the info namespace: 45 of the 55 us of a step).
+        # The same C calls on the same numbers, so the same solution bit for bit
+        # (tests/test_control_cbf_sampled_speed.py); the public API when it is absent.
+        solver = getattr(self._qp, "_solver", None)
+        self._solver = solver if hasattr(solver, "update_data_vec") else None
+        self._q, self._l, self._u = np.zeros(1), np.zeros(1), np.zeros(1)
+
     def solve(self, u_nom: float, lo: float, hi: float) -> tuple[float, int, float]:
         """(u_safe [N], OSQP status value, solve time [us]); the closed form (clip) when OSQP
         reports no solution, and OSQP's answer clipped to [lo, hi] (its eps may sit 1e-10
         outside)."""
         t0 = time.perf_counter()
-        self._qp.update(
-            q=np.array([-2.0 * u_nom]),
-            l=np.array([max(lo, -OSQP_INFINITY)]),
-            u=np.array([min(hi, OSQP_INFINITY)]),
-        )
-        result = self._qp.solve(raise_error=False)
+        solver = self._solver
+        if solver is not None:
+            # The bounds already lie in [-OSQP_INFINITY, OSQP_INFINITY]: OSQP.update's clamp to
+            # its OSQP_INFTY (the same 1e30) would leave them as they are. update_data_vec copies.
+            self._q[0] = -2.0 * u_nom
+            self._l[0] = max(lo, -OSQP_INFINITY)
+            self._u[0] = min(hi, OSQP_INFINITY)
+            solver.update_data_vec(q=self._q, l=self._l, u=self._u)
+            solver.solve()
+            status = int(solver.info.status_val)
+            x = solver.solution.x
+        else:
+            self._qp.update(
+                q=np.array([-2.0 * u_nom]),
+                l=np.array([max(lo, -OSQP_INFINITY)]),
+                u=np.array([min(hi, OSQP_INFINITY)]),
+            )
+            result = self._qp.solve(raise_error=False)
+            status = int(result.info.status_val)
+            x = result.x
         solve_time_us = (time.perf_counter() - t0) * 1e6
-        status = int(result.info.status_val)
-        if status == QP_SOLVED and result.x is not None and math.isfinite(result.x[0]):
-            return float(min(max(result.x[0], lo), hi)), status, solve_time_us
+        if status == QP_SOLVED and x is not None and math.isfinite(x[0]):
+            return float(min(max(x[0], lo), hi)), status, solve_time_us
         return min(max(u_nom, lo), hi), status, solve_time_us
 
 
@@ -271,10 +317,32 @@ def step_diagnostics(
 ) -> CbfDiagnostics:
     """The diagnostics of one solved step; ``active`` and ``saturated`` by one definition
     (``interval_flags`` = (bounds_crossed, cbf_infeasible), ``qp`` = (status, solve time))."""
+    return CbfDiagnostics.of_values(
+        step_diagnostic_values(
+            t_s, barriers, gamma, gamma_rate_value, u_nom, u_safe, bounds, interval_flags,
+            invalid, qp, thrust_limit_n,
+        )
+    )  # fmt: skip
+
+
+def step_diagnostic_values(
+    t_s: float,
+    barriers: tuple[float, float, float, float],
+    gamma: float,
+    gamma_rate_value: float,
+    u_nom: float,
+    u_safe: float,
+    bounds: tuple[float, float],
+    interval_flags: tuple[bool, bool],
+    invalid: bool,
+    qp: tuple[int, float],
+    thrust_limit_n: float | None,
+) -> tuple[float | bool | int, ...]:
+    """:func:`step_diagnostics` as the tuple of its field values (a subclass appends its own)."""
     lim = thrust_limit_n
     saturated = lim is not None and abs(u_safe) >= lim - SATURATION_TOLERANCE_N
     crossed, infeasible = interval_flags
-    return CbfDiagnostics(
+    return (
         t_s, *barriers, gamma, gamma_rate_value, u_nom, u_safe, *bounds,
         abs(u_safe - u_nom) > ACTIVE_TOLERANCE_N, crossed, saturated, infeasible, invalid, *qp,
     )  # fmt: skip

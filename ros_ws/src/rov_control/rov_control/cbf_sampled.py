@@ -46,6 +46,7 @@ measured disturbance and the alarm is raised before the band is lost.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections import deque
 from dataclasses import dataclass
@@ -54,15 +55,16 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from rov_msgs_py.param_schema import Section, param, subsection
-from rov_msgs_py.structure import HULL_DIMENSIONS_M, forward_reach_m
+from rov_msgs_py.structure import HULL_DIMENSIONS_M
 
+from rov_control.backup_kernel import backup_bounds, update_error_level
 from rov_control.cbf_filter import (
     QP_NOT_SOLVED,
     CbfDiagnostics,
     SurgeQp,
     finite_inputs,
     invalid_state_diagnostics,
-    step_diagnostics,
+    step_diagnostic_values,
 )
 from rov_control.surge_model import SurgeModelParams
 from rov_control.surge_prediction import (
@@ -214,15 +216,20 @@ class SampledDiagnostics(CbfDiagnostics):
 def north_state(eta: NDArray[np.float64], nu: NDArray[np.float64]) -> tuple[float, float, float]:
     """(x1, x2, b): North position, North velocity (J(Theta) nu)_1 (paper eq. 1; Fossen 2021
     eq. 2.18, first row of R_b^n) and b = R_11 = cos(theta) cos(psi)."""
-    phi, theta, psi = float(eta[3]), float(eta[4]), float(eta[5])
+    return _north_state([float(x) for x in eta[:6]], [float(x) for x in nu[:3]])
+
+
+def _north_state(eta: list[float], nu: list[float]) -> tuple[float, float, float]:
+    """:func:`north_state` on lists of floats (the step's form)."""
+    phi, theta, psi = eta[3], eta[4], eta[5]
     cphi, sphi = math.cos(phi), math.sin(phi)
     cth, sth = math.cos(theta), math.sin(theta)
     cpsi, spsi = math.cos(psi), math.sin(psi)
     r11 = cpsi * cth
     r12 = -spsi * cphi + cpsi * sth * sphi
     r13 = spsi * sphi + cpsi * cphi * sth
-    x2 = r11 * float(nu[0]) + r12 * float(nu[1]) + r13 * float(nu[2])
-    return float(eta[0]), x2, r11
+    x2 = r11 * nu[0] + r12 * nu[1] + r13 * nu[2]
+    return eta[0], x2, r11
 
 
 @dataclass(frozen=True)
@@ -243,6 +250,13 @@ class _Tables:
     check_map: NDArray[np.float64]  # (V, n_p + check_steps)
     check_tube: float  # H0 at the check horizon [m/N]
     check_noise_var: float  # variance of that error from the sensor noise alone [m^2]
+    # Derived once from the above and the parameters, for the step (no per-sample masks):
+    n_nominal: int  # the assumed variant's rows are the first n_nominal (build_tables stacks them)
+    margin: NDArray[np.float64]  # (V J,) position_margin + velocity_margin * vel_shape [m]
+    successor_rows: NDArray[np.intp]  # indices of ``successor``
+    successor_rows_nominal: NDArray[np.intp]  # indices of ``successor`` among the nominal rows
+    check_old: NDArray[np.float64]  # check_map's columns of the stored parameter vector (a view)
+    check_new: NDArray[np.float64]  # its columns of the commands issued since (a view)
 
 
 def _variants(p: SampledCbfParams, t: float) -> tuple[ActuationVariant, ...]:
@@ -290,16 +304,21 @@ def build_tables(p: SampledCbfParams, sample_period_s: float) -> _Tables:
     cmap = np.vstack(
         [position_map(model, v, t, hist, future, [-v.delay_s + check * t], n_c) for v in variants]
     )
+    successor = np.tile(np.array(s_eval) >= t - 1e-9, len(variants)) & (
+        np.abs(full[:, i_uk]) > 1e-12
+    )
+    row_variant = np.repeat(np.arange(len(variants)), n_eval)
+    vel_shape = np.concatenate(vels)
+    n_old = N_STATE_PARAMS + hist
     return _Tables(
         variants=variants,
         p_map=np.ascontiguousarray(full[:, : N_STATE_PARAMS + hist]),
         beta=full[:, i_uk].copy(),
         kappa=full[:, i_back].copy(),
         tube=np.concatenate(tubes),
-        successor=np.tile(np.array(s_eval) >= t - 1e-9, len(variants))
-        & (np.abs(full[:, i_uk]) > 1e-12),
-        row_variant=np.repeat(np.arange(len(variants)), n_eval),
-        vel_shape=np.concatenate(vels),
+        successor=successor,
+        row_variant=row_variant,
+        vel_shape=vel_shape,
         check_steps=check,
         check_map=cmap,
         check_tube=float(tube_shape(model, np.array([check * t]))[0]),
@@ -307,11 +326,48 @@ def build_tables(p: SampledCbfParams, sample_period_s: float) -> _Tables:
         check_noise_var=2.0 * p.position_noise_m**2
         + (p.velocity_noise_m_s * float(velocity_error_shape(model, np.array([check * t]))[0]))
         ** 2,
+        n_nominal=n_eval,
+        # The same operations the step did per sample (so the same numbers): a constant.
+        margin=p.position_margin_m + p.velocity_margin_m_s * vel_shape,
+        successor_rows=np.flatnonzero(successor),
+        successor_rows_nominal=np.flatnonzero(successor[:n_eval]),
+        check_old=cmap[:, :n_old],
+        check_new=cmap[:, n_old:],
     )
 
 
+def _forward_reach(theta: float, psi: float, phi: float, half: tuple[float, ...]) -> float:
+    """``rov_msgs_py.structure.forward_reach_m`` on floats, the same operations in the same order
+    (numpy's float64 cos and sin are the C library's, as math's: the same bits; the tests hold
+    both equal), without its nine 0-d array operations (about 15 us)."""
+    cphi, sphi = math.cos(phi), math.sin(phi)
+    cth, sth = math.cos(theta), math.sin(theta)
+    cpsi, spsi = math.cos(psi), math.sin(psi)
+    r11 = cpsi * cth
+    r12 = -spsi * cphi + cpsi * sth * sphi
+    r13 = spsi * sphi + cpsi * cphi * sth
+    return abs(r11) * half[0] + abs(r12) * half[1] + abs(r13) * half[2]
+
+
+class _Work:
+    """The step's scratch arrays (the products' results, the kernel's inputs and outputs)."""
+
+    def __init__(self, tb: _Tables) -> None:
+        n = tb.p_map.shape[0]
+        self.free, self.rest = np.empty(n), np.empty(n)
+        self.rest_feat = np.zeros(tb.p_map.shape[1])
+        self.scalars, self.bounds = np.empty(9), np.empty(6)
+
+
 class SampledCbfSafetyFilter:
-    """Stateful filter: the command history, the error level, gamma, the attitude window, OSQP."""
+    """Stateful filter: the command history, the error level, gamma, the attitude window, OSQP.
+
+    The step is written for speed (issue 20: p99 <= 150 us) with the arithmetic of the plain
+    form (tests/reference_cbf_sampled.py, the step as first written) operation for operation:
+    constant parts in the tables, the assumed variant's rows as a slice instead of a boolean
+    mask, each shared product formed once, scalars as floats. Its results equal the plain
+    form's bit for bit (tests/test_control_cbf_sampled_speed.py).
+    """
 
     def __init__(self, params: SampledCbfParams, sample_period_s: float) -> None:
         if not (math.isfinite(sample_period_s) and sample_period_s > 0):
@@ -320,7 +376,16 @@ class SampledCbfSafetyFilter:
         self._qp = SurgeQp()
         self._params = params
         self._tables = build_tables(params, self.sample_period_s)
+        self._work = _Work(self._tables)
+        self._half_hull = tuple(0.5 * float(v) for v in params.hull_dimensions_m)
         self.reset()
+        # Compile the kernel (or load numba's on-disk cache) here, not inside the first step.
+        tb, wk = self._tables, self._work
+        backup_bounds(
+            wk.free, wk.rest, tb.tube, tb.margin, tb.beta, tb.kappa, tb.successor_rows,
+            tb.successor_rows_nominal, tb.n_nominal, np.ones(9), wk.bounds,
+        )  # fmt: skip
+        update_error_level(np.zeros(1), 0.0, np.zeros(1), 1.0, 0.5)
 
     @property
     def params(self) -> SampledCbfParams:
@@ -331,6 +396,8 @@ class SampledCbfSafetyFilter:
         """A run-time change rebuilds the tables; the history and the adapted levels carry on."""
         self._params = value
         self._tables = build_tables(value, self.sample_period_s)
+        self._work = _Work(self._tables)
+        self._half_hull = tuple(0.5 * float(v) for v in value.hull_dimensions_m)
         if self._err_ms.size != len(self._tables.variants):
             self._err_ms = np.zeros(len(self._tables.variants))
 
@@ -372,10 +439,10 @@ class SampledCbfSafetyFilter:
         self._a_c += k * (raw - self._a_c)
         return self._a_c
 
-    def _forward_edge(self, t_s: float, eta: NDArray[np.float64]) -> float:
+    def _forward_edge(self, t_s: float, phi: float, theta: float, psi: float) -> float:
         """min(delta_1, face - max reach over the window - min clearance) (module docstring 5)."""
         p = self._params
-        reach = float(forward_reach_m(eta[4], eta[5], eta[3], p.hull_dimensions_m))
+        reach = _forward_reach(theta, psi, phi, self._half_hull)
         window = self._reach
         while window and window[-1][1] <= reach:
             window.pop()  # a monotone deque keeps the window's maximum at its left end
@@ -391,7 +458,7 @@ class SampledCbfSafetyFilter:
         t = self.sample_period_s
         # The variant that predicts best carries the least model error: its error is the
         # disturbance's (the others' model error is covered by the robust set, not the tube).
-        best = float(np.min(self._err_ms))
+        best = float(self._err_ms.min())
         rms = math.sqrt(best)
         # The measured error holds the sensor noise of both measurements; what is left is the
         # disturbance's share (independent noise: the variances add).
@@ -400,18 +467,20 @@ class SampledCbfSafetyFilter:
             p.disturbance_error_bound_n, p.error_quantile_factor * dist_rms / tb.check_tube
         )
         # The prediction made check_steps samples ago, with the commands issued since.
-        while self._pending and self._pending[0][0] < self._step - tb.check_steps:
-            self._pending.popleft()
-        if self._pending and self._pending[0][0] == self._step - tb.check_steps:
-            _, old = self._pending.popleft()
+        pending = self._pending
+        while pending and pending[0][0] < self._step - tb.check_steps:
+            pending.popleft()
+        if pending and pending[0][0] == self._step - tb.check_steps:
+            _, old = pending.popleft()
             # b u_{k-n} .. b u_{k-1}: the commands issued since that measurement.
-            issued = b * np.array(list(self._u_hist)[: tb.check_steps][::-1])
-            predicted = tb.check_map[:, : old.size] @ old + tb.check_map[:, old.size :] @ issued
+            issued = b * np.array(list(itertools.islice(self._u_hist, tb.check_steps))[::-1])
+            predicted = tb.check_old @ old + tb.check_new @ issued
             clip = max(4.0 * rms, 0.02)  # one outlier moves the level by a bounded amount
-            err = np.clip(x1 - predicted, -clip, clip)
-            a = t / (p.error_adaptation_time_s + t)
-            self._err_ms += a * (err * err - self._err_ms)
-        self._pending.append((self._step, features))
+            # err_ms += a (e^2 - err_ms), e = clip(x1 - predicted, -clip, clip) (compiled)
+            update_error_level(
+                self._err_ms, x1, predicted, clip, t / (p.error_adaptation_time_s + t)
+            )
+        pending.append((self._step, features))
         return min(level_now, p.disturbance_error_max_n)
 
     # -- the step ----------------------------------------------------------------------------
@@ -426,21 +495,21 @@ class SampledCbfSafetyFilter:
         """Filter u_nom with the (delayed) measurement (eta, nu); returns (u_safe [N], diag)."""
         p = self._params
         tb = self._tables
-        eta = np.asarray(eta, dtype=float)
-        nu = np.asarray(nu, dtype=float)
+        e = np.asarray(eta, dtype=float).tolist()
+        v = np.asarray(nu, dtype=float).tolist()
         lim = p.thrust_limit_n
-        if not (math.isfinite(t_s) and np.isfinite(eta).all() and np.isfinite(nu).all()):
+        if not (math.isfinite(t_s) and all(map(math.isfinite, e)) and all(map(math.isfinite, v))):
             # No trusted state: retreat for this sample (away from the structure, docs/nodes.md).
             u = -min(p.fallback_retreat_n, lim)
             self._record(u)
             base = invalid_state_diagnostics(t_s, self.gamma, u_nom_n)
             return u, SampledDiagnostics(**{**base.__dict__, "u_safe": u})
         u_nom, tau_hat, invalid = finite_inputs(u_nom_n, tau_hat_n)
-        x1, x2, b = north_state(eta, nu)
+        x1, x2, b = _north_state(e, v)
         b = max(b, 0.1)  # facing away from the pile is outside the model (|psi| < 84 deg)
         m = p.model.mass_kg
-        a_c = self._coupling_acceleration(t_s, x2, b, float(nu[0]))
-        w_now = b * tau_hat + p.model.drag_linear_n_s_m * (x2 - b * float(nu[0])) + m * a_c
+        a_c = self._coupling_acceleration(t_s, x2, b, v[0])
+        w_now = b * tau_hat + p.model.drag_linear_n_s_m * (x2 - b * v[0]) + m * a_c
         # Median of the last three: an impulsive force (a tether snap) sampled by the IMU reads
         # as a sustained one for a whole sample in eq. (7); a step (the jet) passes one sample
         # late.
@@ -455,31 +524,35 @@ class SampledCbfSafetyFilter:
         level = self._error_bound_n(x1, feat, b)
         self._step += 1
 
-        edge = self._forward_edge(t_s, eta)
-        free = tb.p_map @ feat  # x1 on the horizon with u_k = U = 0, every variant
-        margin = p.position_margin_m + p.velocity_margin_m_s * tb.vel_shape
-        tube_f = (level + m * self.gamma) * tb.tube + margin
-        tube_b = level * tb.tube + margin
-        beta, kappa = tb.beta, tb.kappa
-        lam = p.decay_rate
-        # Forward (eq. 18-20 counterpart): x1 + tube <= edge under u_k then the full retreat.
+        edge = self._forward_edge(t_s, e[3], e[4], e[5])
+        # Backup conditions (module docstring 3): the forward one (eq. 18-20 counterpart, x1 +
+        # tube <= edge under u_k then the full retreat) for every actuation variant, the
+        # backward one (eq. 22-24, x1 - tube >= delta_2 under u_k then the full push) for the
+        # assumed variant only (the slower ones would only add conservatism on the task's
+        # side); h(z_{k+1}) >= (1 - lambda) h(z_k) (Agrawal & Sreenath) on the successor's
+        # horizon s >= T (the points inside the first sample are fixed by the commands already
+        # issued); outside (h < 0) the condition asks for recovery at its rate, not at once.
+        # The element-wise part runs compiled (rov_control.backup_kernel: the same operations
+        # as the plain numpy form, tests/reference_cbf_sampled.py); the products stay here.
+        wk = self._work
         back = p.backup_force_fraction * lim  # the backup's force, a margin below the limit
-        slack_f = edge - tube_f - free + kappa * b * back  # >= beta b u_k (+ decay)
-        h_f = float(np.min(slack_f + beta * b * back))  # h at z_k: retreat from now on
-        # Backward (eq. 22-24 counterpart): x1 - tube >= delta_2 under u_k then the full push.
-        # The safety side holds for every actuation variant; the task side for the assumed one
-        # only (the slower variants would only add conservatism there).
-        nom = tb.row_variant == 0
-        slack_b = (free + kappa * b * back - tube_b - p.delta_2_m)[nom]  # >= -beta b u_k
-        h_b = float(np.min(slack_b + beta[nom] * b * back))
-        # h(z_{k+1}) >= (1 - lambda) h(z_k) (Agrawal & Sreenath) on the successor's horizon,
-        # s >= T: the points inside the first sample are fixed by the commands already issued.
-        # Outside (h < 0) the condition asks for recovery at the rate lambda, not at once.
-        ok = tb.successor
-        u_max = float(np.min((slack_f[ok] - (1.0 - lam) * h_f) / (beta[ok] * b)))
-        ok_b = tb.successor[nom]
-        lam_b = lam if h_b >= 0.0 else p.recovery_rate
-        u_min = float(np.max(-(slack_b[ok_b] - (1.0 - lam_b) * h_b) / (beta[nom][ok_b] * b)))
+        free = np.matmul(tb.p_map, feat, out=wk.free)  # x1 on the horizon, u_k = U = 0
+        # The operability margin's vehicle at rest holding the estimated force w.
+        hold = min(max(-w / b, -lim), lim)
+        rest_feat = wk.rest_feat  # zeros but for w and the held command
+        rest_feat[2] = w
+        rest_feat[N_STATE_PARAMS:] = b * hold
+        rest_free = np.matmul(tb.p_map, rest_feat, out=wk.rest)
+        sc = wk.scalars
+        sc[0], sc[1], sc[2], sc[3], sc[4] = level + m * self.gamma, level, edge, b, back
+        sc[5], sc[6], sc[7], sc[8] = p.decay_rate, p.recovery_rate, p.delta_2_m, hold
+        bounds = wk.bounds
+        backup_bounds(
+            free, rest_free, tb.tube, tb.margin, tb.beta, tb.kappa, tb.successor_rows,
+            tb.successor_rows_nominal, tb.n_nominal, sc, bounds,
+        )  # fmt: skip
+        # (h_f and h_b, the barrier values at z_k, enter through the bounds.)
+        _, _, u_max, u_min, room_hi, room_lo = bounds.tolist()
         crossed = u_min > u_max
         if crossed:
             # Forward wins: the command nearest U_b that still satisfies U_f.
@@ -500,43 +573,24 @@ class SampledCbfSafetyFilter:
         if self._saturated_retreat:
             rate = min(rate, 0.0)  # anti-windup: nothing more can be done toward safety
         self._gamma_rate_prev = rate
-        room = self._operability_margin(tube_f, tube_b, edge, b, lim, w)
-        base = step_diagnostics(
+        # Room [m] for a vehicle at rest holding the estimated force: the width of the x1
+        # interval in which both backup conditions hold (x1 enters every trajectory with gain 1).
+        room = room_hi - room_lo
+        reach = self._reach[-1][1] if self._reach else 0.5 * p.hull_dimensions_m[0]
+        values = step_diagnostic_values(
             t_s, (b1f, b2f, b1b, b2b), self.gamma, rate, u_nom, u_safe, (u_min, u_max),
             (crossed, infeasible), invalid, (status, solve_time_us), lim,
         )  # fmt: skip
-        reach = self._reach[-1][1] if self._reach else 0.5 * p.hull_dimensions_m[0]
-        return u_safe, SampledDiagnostics(
-            **base.__dict__,
-            clearance_m=p.face_north_m - x1 - reach,
-            forward_edge_m=edge,
-            error_bound_n=level + m * self.gamma,
-            operability_margin_m=room,
-            operability_alarm=room < p.operability_alarm_margin_m,
+        return u_safe, SampledDiagnostics.of_values(
+            (
+                *values,
+                p.face_north_m - x1 - reach,  # clearance_m
+                edge,  # forward_edge_m
+                level + m * self.gamma,  # error_bound_n
+                room,  # operability_margin_m
+                room < p.operability_alarm_margin_m,  # operability_alarm
+            )
         )
-
-    def _operability_margin(
-        self,
-        tube_f: NDArray[np.float64],
-        tube_b: NDArray[np.float64],
-        edge: float,
-        b: float,
-        lim: float,
-        w: float,
-    ) -> float:
-        """Room [m] for a vehicle at rest holding the estimated force: the width of the x1
-        interval in which both backup conditions hold (x1 enters every trajectory with gain 1)."""
-        tb = self._tables
-        hold = min(max(-w / b, -lim), lim)
-        feat = np.zeros(N_STATE_PARAMS + HISTORY_SAMPLES)
-        feat[2] = w
-        feat[N_STATE_PARAMS:] = b * hold
-        rest = tb.p_map @ feat + tb.beta * b * hold
-        nom = tb.row_variant == 0
-        back = self._params.backup_force_fraction * lim
-        hi = float(np.min(edge - tube_f - rest + tb.kappa * b * back))
-        lo = float(np.max((self._params.delta_2_m + tube_b - rest - tb.kappa * b * back)[nom]))
-        return hi - lo
 
     def _record(self, u: float) -> None:
         self._u_hist.appendleft(float(u))
