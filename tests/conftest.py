@@ -92,6 +92,7 @@ GRAPH_MODULES = {
 SLOW_MODULES = {
     "test_closed_loop_paper",
     "test_closed_loop_identity",
+    "test_closed_loop_sampled_step",
     "test_compare_filters",
     "test_sweep",
 }

@@ -1,5 +1,5 @@
 """The sampled-data filter's step as it was before the speed work of issue 20 (a8de074), kept
-unchanged as the reference of tests/test_control_cbf_sampled_speed.py: the optimised
+unchanged as the reference of tests/test_closed_loop_sampled_step.py: the optimised
 ``rov_control.cbf_sampled.SampledCbfSafetyFilter.step`` must give the same results.
 
 A verbatim copy (only renamed) of the tables and the filter class of rov_control/cbf_sampled.py

@@ -9,7 +9,7 @@ operations in the same order as the numpy form (numba without fast-math neither 
 nor fuses a multiply and an add), so every element is the same number. The reductions take the
 minimum or maximum of the same values, NaN propagating as in numpy; only the sign of an exact
 zero result could depend on the order of a reduction. The matrix products stay in numpy (BLAS)
-in the caller. tests/test_control_cbf_sampled_speed.py holds the step equal to the plain numpy
+in the caller. tests/test_closed_loop_sampled_step.py holds the step equal to the plain numpy
 form bit for bit. Without numba (a pinned requirement) the loops run as Python: correct, slow.
 
 numpy and numba only; no ROS imports.

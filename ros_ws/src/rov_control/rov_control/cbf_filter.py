@@ -266,7 +266,7 @@ class SurgeQp:
         # solve are what OSQP.update and OSQP.solve call, without the wrapper's per-call
         # bookkeeping (the derivative cache, the info namespace: 45 of the 55 us of a step).
         # The same C calls on the same numbers, so the same solution bit for bit
-        # (tests/test_control_cbf_sampled_speed.py); the public API when it is absent.
+        # (tests/test_closed_loop_sampled_step.py); the public API when it is absent.
         solver = getattr(self._qp, "_solver", None)
         self._solver = solver if hasattr(solver, "update_data_vec") else None
         self._q, self._l, self._u = np.zeros(1), np.zeros(1), np.zeros(1)

@@ -366,7 +366,7 @@ class SampledCbfSafetyFilter:
     form (tests/reference_cbf_sampled.py, the step as first written) operation for operation:
     constant parts in the tables, the assumed variant's rows as a slice instead of a boolean
     mask, each shared product formed once, scalars as floats. Its results equal the plain
-    form's bit for bit (tests/test_control_cbf_sampled_speed.py).
+    form's bit for bit (tests/test_closed_loop_sampled_step.py).
     """
 
     def __init__(self, params: SampledCbfParams, sample_period_s: float) -> None:
