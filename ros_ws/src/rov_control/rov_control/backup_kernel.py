@@ -52,12 +52,8 @@ def _upper(m: float, x: float) -> float:  # pragma: no cover - compiled
 
 @njit(cache=True)
 def backup_bounds(
-    free: np.ndarray,
-    rest_free: np.ndarray,
-    tube: np.ndarray,
-    margin: np.ndarray,
-    beta: np.ndarray,
-    kappa: np.ndarray,
+    products: np.ndarray,
+    rows: np.ndarray,
     successor_rows: np.ndarray,
     successor_rows_nominal: np.ndarray,
     n_nominal: int,
@@ -65,14 +61,16 @@ def backup_bounds(
     out: np.ndarray,
 ) -> None:  # pragma: no cover - compiled
     """The backup barrier's bounds of one step into out (6,): h_f, h_b, u_max, u_min and the
-    operability interval's upper and lower end (rov_control.cbf_sampled, step and
-    _operability_margin).
+    operability interval's upper and lower end (rov_control.cbf_sampled, step).
 
-    free = P p (x1 on the horizon, u_k = U = 0), rest_free = P p_rest (the vehicle at rest holding
-    the estimated force), per row of the stacked horizon; the assumed variant's rows are the first
-    n_nominal. scalars (9,): level + m gamma, level, edge, b, L_b, lambda, the recovery rate,
-    delta_2 and the command that holds the vehicle at rest.
+    products (2, n): P p (x1 on the horizon with u_k = U = 0) and P p_rest (the vehicle at rest
+    holding the estimated force) per row of the stacked horizon; rows (4, n): the tables' tube
+    shape H0, margins, beta and kappa (few arguments: numba's dispatch costs per argument). The
+    assumed variant's rows are the first n_nominal. scalars (9,): level + m gamma, level, edge,
+    b, L_b, lambda, the recovery rate, delta_2 and the command that holds the vehicle at rest.
     """
+    free, rest_free = products[0], products[1]
+    tube, margin, beta, kappa = rows[0], rows[1], rows[2], rows[3]
     c_f, level, edge, b = scalars[0], scalars[1], scalars[2], scalars[3]
     back, lam, recovery, delta_2, hold = scalars[4], scalars[5], scalars[6], scalars[7], scalars[8]
     n = free.shape[0]

@@ -353,10 +353,12 @@ class _Work:
     """The step's scratch arrays (the products' results, the kernel's inputs and outputs)."""
 
     def __init__(self, tb: _Tables) -> None:
-        n = tb.p_map.shape[0]
-        self.free, self.rest = np.empty(n), np.empty(n)
+        self.products = np.empty((2, tb.p_map.shape[0]))  # rows: P p, P p_rest
+        self.free, self.rest = self.products[0], self.products[1]
         self.rest_feat = np.zeros(tb.p_map.shape[1])
         self.scalars, self.bounds = np.empty(9), np.empty(6)
+        # The tables' rows the kernel reads, in one array (the same numbers).
+        self.rows = np.vstack((tb.tube, tb.margin, tb.beta, tb.kappa))
 
 
 class SampledCbfSafetyFilter:
@@ -382,8 +384,8 @@ class SampledCbfSafetyFilter:
         # Compile the kernel (or load numba's on-disk cache) here, not inside the first step.
         tb, wk = self._tables, self._work
         backup_bounds(
-            wk.free, wk.rest, tb.tube, tb.margin, tb.beta, tb.kappa, tb.successor_rows,
-            tb.successor_rows_nominal, tb.n_nominal, np.ones(9), wk.bounds,
+            wk.products, wk.rows, tb.successor_rows, tb.successor_rows_nominal, tb.n_nominal,
+            np.ones(9), wk.bounds,
         )  # fmt: skip
         update_error_level(np.zeros(1), 0.0, np.zeros(1), 1.0, 0.5)
 
@@ -536,20 +538,20 @@ class SampledCbfSafetyFilter:
         # as the plain numpy form, tests/reference_cbf_sampled.py); the products stay here.
         wk = self._work
         back = p.backup_force_fraction * lim  # the backup's force, a margin below the limit
-        free = np.matmul(tb.p_map, feat, out=wk.free)  # x1 on the horizon, u_k = U = 0
+        np.matmul(tb.p_map, feat, out=wk.free)  # x1 on the horizon, u_k = U = 0
         # The operability margin's vehicle at rest holding the estimated force w.
         hold = min(max(-w / b, -lim), lim)
         rest_feat = wk.rest_feat  # zeros but for w and the held command
         rest_feat[2] = w
         rest_feat[N_STATE_PARAMS:] = b * hold
-        rest_free = np.matmul(tb.p_map, rest_feat, out=wk.rest)
+        np.matmul(tb.p_map, rest_feat, out=wk.rest)
         sc = wk.scalars
         sc[0], sc[1], sc[2], sc[3], sc[4] = level + m * self.gamma, level, edge, b, back
         sc[5], sc[6], sc[7], sc[8] = p.decay_rate, p.recovery_rate, p.delta_2_m, hold
         bounds = wk.bounds
         backup_bounds(
-            free, rest_free, tb.tube, tb.margin, tb.beta, tb.kappa, tb.successor_rows,
-            tb.successor_rows_nominal, tb.n_nominal, sc, bounds,
+            wk.products, wk.rows, tb.successor_rows, tb.successor_rows_nominal, tb.n_nominal, sc,
+            bounds,
         )  # fmt: skip
         # (h_f and h_b, the barrier values at z_k, enter through the bounds.)
         _, _, u_max, u_min, room_hi, room_lo = bounds.tolist()
