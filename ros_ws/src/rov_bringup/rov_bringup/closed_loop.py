@@ -24,11 +24,12 @@ from typing import Any
 
 import numpy as np
 import yaml
+from rov_control.cbf_filter import CbfDiagnostics
 from rov_control.cbf_sampled import SampledDiagnostics
 from rov_control.control_chain import FilterStage, NominalStage, ObserverStage
 from rov_control.controller_params import ControlParams
 from rov_control.reference import ReferenceClock, reference_at
-from rov_msgs_py.enu_ned import euler_to_quaternion, quaternion_to_euler
+from rov_msgs_py.enu_ned import euler_round_trip
 from rov_msgs_py.stamps import sample_count, sample_time_ns
 from rov_msgs_py.topics import DISTURBANCE_COMPONENTS as DISTURBANCE_KEYS
 from rov_sim.plant import Plant
@@ -40,6 +41,9 @@ from rov_bringup.scenario import Scenario, load_scenario
 # The sampled filter's diagnostics extend the paper filter's; a key a filter does not report
 # stays NaN.
 DIAGNOSTIC_KEYS = SampledDiagnostics.labels()
+# The paper filter's keys are the sampled filter's first ones (run_closed_loop writes a
+# filter's values as a prefix of a row).
+assert CbfDiagnostics.labels() == DIAGNOSTIC_KEYS[: len(CbfDiagnostics.labels())]
 
 
 def as_published(eta: np.ndarray) -> np.ndarray:
@@ -51,7 +55,7 @@ def as_published(eta: np.ndarray) -> np.ndarray:
     runners drift apart from round-off through the chaotic tether snap dynamics.
     """
     out = np.array(eta, dtype=float)
-    out[3:6] = quaternion_to_euler(euler_to_quaternion(out[3], out[4], out[5]))
+    out[3:6] = euler_round_trip(*out[3:6].tolist())
     return out
 
 
@@ -111,32 +115,53 @@ def run_closed_loop(
     }
     for key in DISTURBANCE_KEYS:
         series[f"dist_{key}"] = np.zeros((n, 6))
-    for key in DIAGNOSTIC_KEYS:
-        series[key] = np.full(n, np.nan)
+    # The filter's diagnostics, one row a sample (one write instead of one per key); split into
+    # the series below. A filter reports a prefix of DIAGNOSTIC_KEYS (the paper's CbfDiagnostics
+    # fields, or the sampled filter's, which extend them); the rest stay NaN.
+    diagnostics = np.full((n, len(DIAGNOSTIC_KEYS)), np.nan)
+    no_filter_columns = [DIAGNOSTIC_KEYS.index(key) for key in ("u_nom", "u_safe", "stamp_s")]
+    # Per-sample row views, looked up once (the loop writes rows, not keys).
+    t_col, hat_col = series["t_s"], series["tau_hat_surge_n"]
+    eta_true, nu_true, tau_thrust = series["eta_true"], series["nu_true"], series["tau_thrust"]
+    eta_meas_rows, nu_meas_rows, eta_ref_rows = (
+        series["eta_meas"],
+        series["nu_meas"],
+        series["eta_ref"],
+    )
+    tau_nominal_rows, tau_applied_rows = series["tau_nominal"], series["tau_applied"]
+    dist_rows = [(key, series[f"dist_{key}"]) for key in DISTURBANCE_KEYS]
 
-    prev_applied = np.zeros(6)
-    prev_nominal = np.zeros(6)
+    prev_applied_surge = 0.0
+    prev_nominal_surge = 0.0
+    zero_wrench = np.zeros(6)
     reference_clock = ReferenceClock()
     wall0 = time.perf_counter()
     try:
+        # The plant's state at t_0; afterwards the output Plant.step returns (the state at the
+        # end of the interval it integrated, the same as calling Plant.output() again).
+        truth = plant.output()
+        t_ns = sample_time_ns(0, rate)
         for k in range(n):
-            t_ns = sample_time_ns(k, rate)
+            t_next_ns = sample_time_ns(k + 1, rate)
+            dt = (t_next_ns - t_ns) * 1e-9
             t = t_ns * 1e-9
-            truth = plant.output()
             # Each input below is what the corresponding node reads from its message.
             meas = sensors.sample(t, as_published(truth.eta), truth.nu, truth.nu_dot)
-            series["t_s"][k] = t
-            series["eta_true"][k] = truth.eta
-            series["nu_true"][k] = truth.nu
-            series["tau_thrust"][k] = truth.tau_thrust
-            for key in DISTURBANCE_KEYS:
-                series[f"dist_{key}"][k] = truth.disturbance[key]
+            t_col[k] = t
+            eta_true[k] = truth.eta
+            nu_true[k] = truth.nu
+            tau_thrust[k] = truth.tau_thrust
+            disturbance = truth.disturbance
+            for key, rows in dist_rows:
+                rows[k] = disturbance[key]
             if meas is None:
                 # Measurement latency: nothing has reached the controller yet; zero thrust, as
                 # the simulator node holds it.
-                for key in ("eta_meas", "nu_meas", "eta_ref"):
-                    series[key][k] = np.nan
-                plant.step(np.zeros(6), (sample_time_ns(k + 1, rate) - t_ns) * 1e-9)
+                eta_meas_rows[k] = np.nan
+                nu_meas_rows[k] = np.nan
+                eta_ref_rows[k] = np.nan
+                truth = plant.step(zero_wrench, dt)
+                t_ns = t_next_ns
                 continue
             # The controller runs on the measurement's own time (its stamp), t_{k-n}.
             t = meas.t_s
@@ -147,8 +172,8 @@ def run_closed_loop(
                 meas.nu,
                 meas.specific_force_body,
                 meas.angular_rate_body,
-                float(prev_applied[0]),
-                float(prev_nominal[0]),
+                prev_applied_surge,
+                prev_nominal_surge,
             )
             # The stamp the sensors node publishes (round(t_s * 1e9)), on the reference node's
             # clock: seconds since the first sensor stamp.
@@ -160,29 +185,29 @@ def run_closed_loop(
             )
             out = safety.step(t, meas_eta, meas.nu, tau_nom, tau_hat)
 
-            series["eta_meas"][k] = meas_eta
-            series["nu_meas"][k] = meas.nu
-            series["eta_ref"][k] = eta_ref
-            series["tau_nominal"][k] = tau_nom
-            series["tau_applied"][k] = out.tau_applied
-            series["tau_hat_surge_n"][k] = tau_hat
+            eta_meas_rows[k] = meas_eta
+            nu_meas_rows[k] = meas.nu
+            eta_ref_rows[k] = eta_ref
+            tau_nominal_rows[k] = tau_nom
+            tau_applied_rows[k] = out.tau_applied
+            hat_col[k] = tau_hat
             if out.diagnostics is not None:
-                diag = out.diagnostics
-                for key, value in zip(diag.labels(), diag.to_array(), strict=True):
-                    series[key][k] = value
+                values = out.diagnostics.values()
+                diagnostics[k, : len(values)] = values
             else:
-                series["u_nom"][k] = tau_nom[0]
-                series["u_safe"][k] = out.tau_applied[0]
-                series["stamp_s"][k] = t
+                diagnostics[k, no_filter_columns] = (tau_nom[0], out.tau_applied[0], t)
 
-            prev_applied, prev_nominal = out.tau_applied, tau_nom
-            t_next_ns = sample_time_ns(k + 1, rate)
-            plant.step(out.tau_applied, (t_next_ns - t_ns) * 1e-9)
+            prev_applied_surge = float(out.tau_applied[0])
+            prev_nominal_surge = float(tau_nom[0])
+            truth = plant.step(out.tau_applied, dt)
+            t_ns = t_next_ns
             if progress is not None and (k % 15 == 0 or k == n - 1):
                 progress(t, scenario.duration_s)
     finally:
         plant.close()
     wall = time.perf_counter() - wall0
+    for j, key in enumerate(DIAGNOSTIC_KEYS):
+        series[key] = np.ascontiguousarray(diagnostics[:, j])
 
     cbf = params.cbf
     step_t, step_n, window = observer_step_for(scenario)

@@ -172,6 +172,16 @@ def euler_to_quaternion(phi: np.ndarray, theta: np.ndarray, psi: np.ndarray) -> 
     return np.array(rows, dtype=np.float64).reshape((*f.shape, 4))
 
 
+def euler_round_trip(phi: float, theta: float, psi: float) -> tuple[float, float, float]:
+    """zyx Euler angles -> quaternion -> Euler angles on floats: ``quaternion_to_euler(
+    euler_to_quaternion(phi, theta, psi))`` without its arrays (the same two scalar functions,
+    so the same bits), what a node reads back from a message it was sent."""
+    q = _euler_to_quaternion_1(phi, theta, psi)
+    if not (all(math.isfinite(c) for c in q) and any(q)):
+        quaternion_to_euler(np.array(q))  # raises its ValueError
+    return _quaternion_to_euler_1(*q)
+
+
 def quaternion_to_euler(q_xyzw: np.ndarray) -> np.ndarray:
     """(..., 3) array [phi, theta, psi] of a quaternion (x, y, z, w); normalises the input."""
     q = np.asarray(q_xyzw, dtype=np.float64)

@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 from rov_msgs_py.topics import DISTURBANCE_COMPONENTS
 
-from rov_sim import vehicle_jit
+from rov_sim import plant_jit, vehicle_jit
 from rov_sim.current import current_velocity_ned
 from rov_sim.jet import jet_force_n, jet_wrench_body
 from rov_sim.plant_config import PlantConfig
@@ -125,9 +125,12 @@ class Plant:
         actuation: ActuationParams | None = None,
         *,
         use_jit: bool = True,
+        use_fused: bool = True,
     ) -> None:
         """``actuation`` overrides the scenario's `actuation` section (ideal when absent);
-        ``use_jit=False`` integrates with the Python state derivative (the same numbers)."""
+        ``use_jit=False`` integrates with the Python state derivative (the same numbers);
+        ``use_fused=False`` takes every physics step through :meth:`_physics_step` instead of
+        the compiled loop of ``rov_sim.plant_jit`` (the same numbers)."""
         self.scenario = scenario
         env = scenario.environment
         self.model = VehicleModel(scenario.vehicle, env)
@@ -199,6 +202,32 @@ class Plant:
             pos, _ = self._attachment_state()
             self._tether = Tether(scenario.tether, env, pos, self.water_kinematics, t0_s=0.0)
             self._tether_force_ned = np.asarray(self._tether.force_on_vehicle_ned, dtype=float)
+
+        # The compiled path (rov_sim.plant_jit): the physics steps between two tether water
+        # updates in one call, the same numbers as _physics_step. It needs the compiled RK4 in
+        # the sea and, with a tether, MoorDyn's step function in this process.
+        self._fused: dict[str, Any] | None = None
+        if (
+            use_fused
+            and plant_jit.AVAILABLE
+            and self._jit_params is not None
+            and self._waves is not None
+            and self._waves.jit_sea is not None
+        ):
+            md = np.zeros(2, dtype=np.int64)
+            if self._tether is not None:
+                md = self._tether.moordyn_addresses()
+            if md is not None:
+                jet = self._jet
+                self._fused = {
+                    "moordyn": md,
+                    "md_buffers": np.zeros(11),
+                    "jet": np.array(
+                        [1.0 if jet.enabled else 0.0, jet.force_n, jet.on_time_s, jet.ramp_s]
+                    ),
+                    "failed": np.zeros(1, dtype=np.int64),
+                    "no_force": np.zeros(3),
+                }
 
     # ----------------------------------------------------------------------- state access
     @property
@@ -288,9 +317,75 @@ class Plant:
         self._tau_cmd = tau.tolist()
         if self._actuator is None:
             self._tau = self._tau_cmd
-        for _ in range(n):
-            self._physics_step()
+        if self._fused is not None:
+            self._fused_steps(n)
+        else:
+            for _ in range(n):
+                self._physics_step()
         return self.output()
+
+    def _fused_steps(self, n: int) -> None:
+        """n physics steps through ``plant_jit.advance``: per call the steps up to the next
+        tether water update, which stays here (numpy, as in _physics_step); the same
+        operations in the same order as n calls of _physics_step."""
+        f = self._fused
+        assert f is not None
+        h = self._h
+        tether = self._tether
+        done = 0
+        while done < n:
+            n0 = self._n
+            t0 = n0 * h
+            if tether is not None:
+                tether.refresh_kinematics(t0)
+            m = 1
+            while done + m < n and (tether is None or not tether.kinematics_due((n0 + m) * h)):
+                m += 1
+            stages = np.empty((m, 3, 6))
+            act = self._actuator
+            if act is None:
+                stages[:] = self._tau
+            else:
+                for i in range(m):
+                    stages[i, 0], stages[i, 1], stages[i, 2] = act.advance(np.array(self._tau_cmd))
+                self._tau = stages[m - 1, 2].tolist()
+            # The water at the first step's start when output() computed it there (as in
+            # _physics_step); the later steps evaluate it.
+            cache = self._origin_cache
+            x = self._x
+            start = self._no_water
+            if cache is not None and cache[0] == (t0, *x[:3]):
+                start = cache[1]
+            state = np.array(x)
+            force = self._tether_force_ned.copy() if tether is not None else f["no_force"]
+            status = plant_jit.advance(
+                state, m, n0, h, stages, tether is not None, self._r_att, force, f["moordyn"],
+                f["md_buffers"], f["jet"], start, self._current_6, self._waves.jit_sea,
+                self._jit_params, f["failed"],
+            )  # fmt: skip
+            if status != plant_jit.OK:
+                self._fused_failure(status, n0 + int(f["failed"][0]), state)
+            self._x = state.tolist()
+            self._n = n0 + m
+            if tether is not None:
+                self._tether_force_ned = force
+                tether.stepped_outside(force)
+            done += m
+
+    def _fused_failure(self, status: int, step: int, state: np.ndarray) -> None:
+        """Raise what _physics_step (or Tether.step) raises for the failed physics step."""
+        if status == plant_jit.ERR_STATE:
+            self._x = state.tolist()
+            self._n = step + 1
+            raise FloatingPointError(f"plant state became non-finite at t = {self.t_s} s")
+        if status == plant_jit.ERR_TETHER_FORCE:
+            self._x = state.tolist()
+            self._n = step
+            raise FloatingPointError(
+                f"MoorDyn returned a non-finite tether force at t = {step * self._h} s: reduce "
+                "tether.moordyn_step_s or tether.cfl"
+            )
+        raise RuntimeError("MoorDyn reported an error integrating")
 
     def _physics_step(self) -> None:
         h = self._h

@@ -38,6 +38,8 @@ import moordyn
 import numpy as np
 from rov_msgs_py.param_schema import Section, param
 
+from rov_sim import plant_jit
+
 __all__ = [
     "TIME_SCHEMES",
     "EnvironmentLike",
@@ -358,10 +360,7 @@ class Tether:
         # x = N, y = -E, z = -D on plain floats (the same products as ned_to_moordyn).
         pn, pe, pd = np.asarray(attachment_pos_ned, dtype=float).reshape(3).tolist()
         vn, ve, vd = np.asarray(attachment_vel_ned, dtype=float).reshape(3).tolist()
-        period = self.params.water_kinematics_period_s
-        if self._kin_t_s is None or t_s - self._kin_t_s >= period - 1e-9:
-            self._set_kinematics(float(t_s), self._kin)
-            self._kin_t_s = float(t_s)
+        self.refresh_kinematics(t_s)
         fx, fy, fz = cmoordyn.step(
             self._system, [pn, -pe, -pd], [vn, -ve, -vd], float(t_s), float(dt_s)
         )
@@ -373,6 +372,35 @@ class Tether:
             )
         self._force_ned = force
         return force.copy()
+
+    def kinematics_due(self, t_s: float) -> bool:
+        """Whether a step starting at t_s re-evaluates the node water kinematics first (once
+        ``water_kinematics_period_s`` has passed since the last evaluation)."""
+        period = self.params.water_kinematics_period_s
+        return self._kin_t_s is None or t_s - self._kin_t_s >= period - 1e-9
+
+    def refresh_kinematics(self, t_s: float) -> None:
+        """What :meth:`step` does first: the node water kinematics at t_s, if due."""
+        if self.kinematics_due(t_s):
+            self._set_kinematics(float(t_s), self._kin)
+            self._kin_t_s = float(t_s)
+
+    # -- stepping outside step() (rov_sim.plant_jit) -------------------------------------------
+    def moordyn_addresses(self) -> np.ndarray | None:
+        """[address of MoorDyn_Step, the system's handle] (int64) for a compiled caller that
+        steps this tether itself (rov_sim.plant_jit.advance), or None where that is not
+        possible; the caller then reports the new force through :meth:`stepped_outside`."""
+        if self._system is None:
+            return None
+        fn = plant_jit.moordyn_step_address()
+        if fn is None:
+            return None
+        return np.array([fn, plant_jit.moordyn_system_address(self._system)], dtype=np.int64)
+
+    def stepped_outside(self, force_ned: np.ndarray) -> None:
+        """MoorDyn was advanced by a compiled caller (after :meth:`refresh_kinematics`, as
+        :meth:`step` does it); ``force_ned`` is its last force on the vehicle."""
+        self._force_ned = np.array(force_ned, dtype=float)
 
     # -- outputs -------------------------------------------------------------------------------
     @property
