@@ -9,6 +9,7 @@ lockstep graph reproduce the in-process run sample for sample (docs/decisions.md
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -139,6 +140,7 @@ class FilterStage:
         else:
             self.filter = CbfSafetyFilter(params.cbf, sample_period_s)
         self._limits = np.asarray(params.thrust_limits, dtype=float)
+        self._neg_limits = -self._limits
 
     def update_params(self, params: ControlParams) -> None:
         """Parameters changed at run time (only ``runtime`` fields differ: band edges, gains,
@@ -149,15 +151,17 @@ class FilterStage:
         else:
             self.filter.params = params.cbf
         self._limits = np.asarray(params.thrust_limits, dtype=float)
+        self._neg_limits = -self._limits
 
     def step(
         self, t_s: float, eta: ArrayLike, nu: ArrayLike, tau_nominal: ArrayLike, tau_hat_n: float
     ) -> FilterOutput:
         tau = np.array(tau_nominal, dtype=float)
+        u_nom = tau.item(0)
         # A non-finite nominal entry must never reach the thrusters: zero it (safe fallback).
-        tau[~np.isfinite(tau)] = 0.0
+        if not all(map(math.isfinite, tau.tolist())):
+            tau[~np.isfinite(tau)] = 0.0
         if self.params.filter_enabled:
-            u_nom = float(np.asarray(tau_nominal, dtype=float)[0])
             if isinstance(self.filter, SampledCbfSafetyFilter):
                 # The sampled filter's barrier is on North with the full kinematics (eta, nu).
                 u_safe, diag = self.filter.step(t_s, eta, nu, u_nom, tau_hat_n)
@@ -168,4 +172,5 @@ class FilterStage:
             tau[0] = u_safe
         else:
             diag = None
-        return FilterOutput(np.clip(tau, -self._limits, self._limits), diag)
+        # numpy.clip's result, without its Python-level dispatch
+        return FilterOutput(np.minimum(np.maximum(tau, self._neg_limits), self._limits), diag)

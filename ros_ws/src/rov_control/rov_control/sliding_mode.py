@@ -55,6 +55,7 @@ from rov_control.surge_model import SurgeModelParams, drag_force
 SECTION = "control.sliding_mode"
 DOFS = ("sway", "heave", "roll", "pitch", "yaw")
 _IDX = np.arange(1, 6)  # indices of the five DOFs in eta / nu / tau
+_TWO_PI = 2.0 * np.pi  # kinematics.wrap_angle's period, the same float
 
 
 @dataclass(frozen=True)
@@ -187,6 +188,12 @@ class SlidingModeController:
         self._lam = np.array(params.lambda_per_s)
         self._gain = np.array(params.gain)
         self._phi = np.array(params.boundary_layer)
+        # Per DOF sway..yaw as floats, for compute().
+        rows = (params.lambda_per_s, params.inertia, params.gain, params.boundary_layer)
+        self._rows = tuple(zip(*rows, strict=True))
+        self._damping = tuple(
+            zip(params.damping_linear, params.damping_quadratic, params.damping_cubic, strict=True)
+        )
 
     def compute(
         self,
@@ -196,6 +203,63 @@ class SlidingModeController:
         eta_ref_dot: ArrayLike,
         eta_ref_ddot: ArrayLike,
     ) -> SlidingModeOutput:
+        # On floats per DOF (a numpy operation on five elements costs more than its
+        # arithmetic): the operations of the array form (:meth:`compute_reference`), element
+        # by element in the same order, and the same matrix products, so the same numbers
+        # (tests/test_control_sliding_mode.py).
+        p = self.params
+        eta = np.asarray(eta, dtype=float)
+        nu = np.asarray(nu, dtype=float)
+        e_l, n_l = eta.tolist(), nu.tolist()
+        r_l = np.asarray(eta_ref, dtype=float).tolist()
+        rd_l = np.asarray(eta_ref_dot, dtype=float).tolist()
+        rdd_l = np.asarray(eta_ref_ddot, dtype=float).tolist()
+        j = J(eta)
+        jn = (j @ nu).tolist()
+        e = [r - x for r, x in zip(r_l, e_l, strict=True)]
+        e[3:] = [(a + math.pi) % _TWO_PI - math.pi for a in e[3:]]  # kinematics.wrap_angle
+        e_dot = [rd - q for rd, q in zip(rd_l, jn, strict=True)]
+        s = [0.0] * 6
+        tau_eta = [0.0] * 6  # surge row left at 0: not this controller's axis
+        for k, (lam, inertia, gain, phi) in enumerate(self._rows, start=1):
+            s[k] = e_dot[k] + lam * e[k]
+            sat = min(max(s[k] / phi, -1.0), 1.0)
+            tau_eta[k] = inertia * (rdd_l[k] + lam * e_dot[k]) + gain * sat
+        if p.damping_compensation == "reference":
+            # Slotine & Li's reference velocity (see compute_reference): kept in array form.
+            eta_r_dot = np.asarray(eta_ref_dot, dtype=float).copy()
+            eta_r_dot[_IDX] += self._lam * np.array(e)[_IDX]
+            nu_r = nu.copy()
+            nu_r[:3] = rotation_body_to_ned(eta[3], eta[4], eta[5]).T @ eta_r_dot[:3]
+            damping = damping_matrix_force(p, nu, nu_r).tolist()
+        else:
+            damping = [0.0] * 6
+            for k, (lin, quad, cub) in enumerate(self._damping, start=1):
+                v = n_l[k]
+                damping[k] = (lin + quad * abs(v) + cub * v * v) * v
+        tau = [a + d for a, d in zip((j.T @ np.array(tau_eta)).tolist(), damping, strict=True)]
+        if p.restoring_compensation:
+            g = restoring_force(p, eta).tolist()
+            tau = [tau[0] + g[0] * 0.0, *(a + b for a, b in zip(tau[1:], g[1:], strict=True))]
+        discarded = tau[0]
+        tau[0] = 0.0
+        saturated = [False] * 6
+        if p.thrust_limits is not None:
+            for k, lim in enumerate(p.thrust_limits, start=1):
+                saturated[k] = abs(tau[k]) >= lim
+                tau[k] = min(max(tau[k], -lim), lim)
+        return SlidingModeOutput(np.array(tau), np.array(s), np.array(saturated), discarded)
+
+    def compute_reference(
+        self,
+        eta: ArrayLike,
+        nu: ArrayLike,
+        eta_ref: ArrayLike,
+        eta_ref_dot: ArrayLike,
+        eta_ref_ddot: ArrayLike,
+    ) -> SlidingModeOutput:
+        """:meth:`compute` in the array form of the module docstring (the reference of the
+        tests)."""
         eta = np.asarray(eta, dtype=float)
         nu = np.asarray(nu, dtype=float)
         eta_ref = np.asarray(eta_ref, dtype=float)

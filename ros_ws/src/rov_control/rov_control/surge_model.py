@@ -45,6 +45,9 @@ def drag_coefficient(params: SurgeModelParams, x2: ArrayLike) -> NDArray[np.floa
 
 def drag_force(params: SurgeModelParams, x2: ArrayLike) -> NDArray[np.float64] | float:
     """d(x2) x2 [N]: the drag force opposing the motion (Tab. IV surge row, sign restored)."""
+    if type(x2) is float:
+        # The same operations on a float (a few per sample in every controller): no arrays.
+        return (params.drag_linear_n_s_m + params.drag_quadratic_n_s2_m2 * abs(x2)) * x2
     return drag_coefficient(params, x2) * np.asarray(x2, dtype=float)
 
 

@@ -489,19 +489,29 @@ class Plant:
         nu = np.array(x[6:])
         tau = np.array(self._tau)
         water = self._water_at(eta[:3], t) if self._waves is not None else self._current_6
-        # F_hydro(v_w, a_w) = M (nu_dot with tau = 0) for the full water, the current alone and
-        # calm water: the scalar path, ~10x cheaper than the matrix form (the tests hold both,
-        # and the literal calm-water residual, equal).
-        m_diag = self._m_diag
-        f_full, f_cur, f_calm = vehicle_jit.hydrodynamic_forces(
-            np.array(x), water, self._current_ned, m_diag, self._model_params
-        )
-        tether = self._coupling()[:6] if self._tether is not None else np.zeros(6)
-        jet = jet_wrench_body(self._jet, t)
-        nu_dot = (tau + f_full + tether + jet) / m_diag
-        # The residual of the calm-water model M nu_dot + C_RB(nu) nu + C_A(nu) nu + D(nu) nu
-        # + g(eta) - tau_thrust, with the four model terms summed in f_calm = -(C + D + g).
-        total = m_diag * nu_dot - f_calm - tau
+        if self._fused is not None:
+            # The arithmetic below in one compiled call (rov_sim.plant_jit.output_wrenches).
+            rows = plant_jit.output_wrenches(
+                np.array(x), water, self._current_ned, self._m_diag, self._model_params, tau,
+                self._tether is not None, self._r_att, self._tether_force_ned, self._fused["jet"],
+                t,
+            )  # fmt: skip
+            nu_dot, total, waves, tether, current, jet = rows
+        else:
+            # F_hydro(v_w, a_w) = M (nu_dot with tau = 0) for the full water, the current alone
+            # and calm water: the scalar path, ~10x cheaper than the matrix form (the tests hold
+            # both, and the literal calm-water residual, equal).
+            m_diag = self._m_diag
+            f_full, f_cur, f_calm = vehicle_jit.hydrodynamic_forces(
+                np.array(x), water, self._current_ned, m_diag, self._model_params
+            )
+            tether = self._coupling()[:6] if self._tether is not None else np.zeros(6)
+            jet = jet_wrench_body(self._jet, t)
+            nu_dot = (tau + f_full + tether + jet) / m_diag
+            # The residual of the calm-water model M nu_dot + C_RB(nu) nu + C_A(nu) nu + D(nu) nu
+            # + g(eta) - tau_thrust, with the four model terms summed in f_calm = -(C + D + g).
+            total = m_diag * nu_dot - f_calm - tau
+            waves, current = f_full - f_cur, f_cur - f_calm
         return PlantOutput(
             t_s=t,
             eta=eta,
@@ -509,9 +519,9 @@ class Plant:
             nu_dot=nu_dot,
             disturbance={
                 "total": total,
-                "waves": f_full - f_cur,
+                "waves": waves,
                 "tether": tether,
-                "current": f_cur - f_calm,
+                "current": current,
                 "jet": jet,
             },
             tau_thrust=tau,

@@ -43,6 +43,7 @@ __all__ = [
     "advance",
     "moordyn_step_address",
     "moordyn_system_address",
+    "output_wrenches",
 ]
 
 OK, ERR_STATE, ERR_MOORDYN, ERR_TETHER_FORCE = 0, 1, 2, 3
@@ -200,3 +201,36 @@ def advance(
             failed_step[0] = i
             return ERR_STATE
     return OK
+
+
+@njit(cache=True)
+def output_wrenches(
+    x: np.ndarray,
+    water: np.ndarray,
+    current_ned: np.ndarray,
+    m_diag: np.ndarray,
+    prm: np.ndarray,
+    tau: np.ndarray,
+    tether_on: bool,
+    r_att: np.ndarray,
+    force_ned: np.ndarray,
+    jet: np.ndarray,
+    t: float,
+) -> np.ndarray:  # pragma: no cover - compiled
+    """``Plant.output``'s arithmetic in one call: rows nu_dot, and the disturbances total, waves,
+    tether, current, jet (6, 6), the same operations in the same order as there."""
+    forces = vehicle_jit.hydrodynamic_forces(x, water, current_ned, m_diag, prm)
+    out = np.zeros((6, 6))
+    if tether_on:
+        coupling = vehicle_jit.attachment_coupling(x, r_att, force_ned)
+        for i in range(6):
+            out[3, i] = coupling[i]
+    out[5, 0] = -_jet_force(jet, t)  # rov_sim.jet.jet_wrench_body
+    for i in range(6):
+        f_full, f_cur, f_calm = forces[0, i], forces[1, i], forces[2, i]
+        nu_dot = (tau[i] + f_full + out[3, i] + out[5, i]) / m_diag[i]
+        out[0, i] = nu_dot
+        out[1, i] = m_diag[i] * nu_dot - f_calm - tau[i]
+        out[2, i] = f_full - f_cur
+        out[4, i] = f_cur - f_calm
+    return out
