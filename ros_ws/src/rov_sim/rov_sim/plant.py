@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 from rov_msgs_py.topics import DISTURBANCE_COMPONENTS
 
-from rov_sim import plant_jit, vehicle_jit
+from rov_sim import plant_jit, vehicle_jit, wave_kernel
 from rov_sim.current import current_velocity_ned
 from rov_sim.jet import jet_force_n, jet_wrench_body
 from rov_sim.plant_config import PlantConfig
@@ -77,6 +77,14 @@ class PlantOutput:
     tether_force_ned: np.ndarray
     tau_commanded: np.ndarray | None = None
     thruster_forces_n: np.ndarray | None = None
+
+    @classmethod
+    def of_fields(cls, **values: Any) -> PlantOutput:
+        """The instance with exactly these fields, built without the frozen dataclass's
+        __init__ (an object.__setattr__ per field, once per sample); equal to cls(**values)."""
+        obj = object.__new__(cls)
+        obj.__dict__.update(values)
+        return obj
 
 
 Vec = tuple[float, ...]
@@ -285,8 +293,16 @@ class Plant:
         key = (t_s, *point.tolist())
         if self._origin_cache is not None and self._origin_cache[0] == key:
             return self._origin_cache[1]
-        vel, acc = self._waves.point_kinematics(point, (t_s,))
-        value = np.concatenate((vel[0], acc[0])) + self._current_6
+        jit_sea = self._waves.jit_sea
+        if jit_sea is not None:
+            # WaveField.point_kinematics' compiled path without its array handling: its (1, 6)
+            # row [v, a] is the concatenation below.
+            row = np.empty((1, 6))
+            wave_kernel.airy_point(np.array(key[1:]), np.array([t_s]), *jit_sea, row)
+            value = row[0] + self._current_6
+        else:
+            vel, acc = self._waves.point_kinematics(point, (t_s,))
+            value = np.concatenate((vel[0], acc[0])) + self._current_6
         self._origin_cache = (key, value)
         return value
 
@@ -305,8 +321,8 @@ class Plant:
     # ----------------------------------------------------------------------- integration
     def step(self, tau_thrust_body: np.ndarray, duration_s: float) -> PlantOutput:
         """Hold tau_thrust_body (6,) over duration_s (a multiple of the physics step)."""
-        tau = np.asarray(tau_thrust_body, dtype=float).reshape(-1)
-        if tau.shape != (6,) or not np.all(np.isfinite(tau)):
+        values = np.asarray(tau_thrust_body, dtype=float).reshape(-1).tolist()
+        if len(values) != 6 or not all(map(math.isfinite, values)):
             raise ValueError(f"tau_thrust_body = {tau_thrust_body!r}: must be 6 finite numbers")
         n = round(duration_s / self._h)
         if n < 0 or abs(n * self._h - duration_s) > _TILING_TOLERANCE_S:
@@ -314,7 +330,7 @@ class Plant:
                 f"duration_s = {duration_s}: must be a non-negative multiple of "
                 f"timing.physics_step_s = {self._h}"
             )
-        self._tau_cmd = tau.tolist()
+        self._tau_cmd = values
         if self._actuator is None:
             self._tau = self._tau_cmd
         if self._fused is not None:
@@ -512,7 +528,7 @@ class Plant:
             # + g(eta) - tau_thrust, with the four model terms summed in f_calm = -(C + D + g).
             total = m_diag * nu_dot - f_calm - tau
             waves, current = f_full - f_cur, f_cur - f_calm
-        return PlantOutput(
+        return PlantOutput.of_fields(
             t_s=t,
             eta=eta,
             nu=nu,

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 from rov_msgs_py.kinematics import cross, rotation_body_to_ned
@@ -101,6 +101,21 @@ class Measurement:
     specific_force_sigma: np.ndarray  # (3,)
     angular_rate_sigma: np.ndarray  # (3,)
 
+    @classmethod
+    def of_fields(cls, **values: Any) -> Measurement:
+        """The instance with exactly these fields, built without the frozen dataclass's
+        __init__ (an object.__setattr__ per field, once per sample); equal to cls(**values)."""
+        obj = object.__new__(cls)
+        obj.__dict__.update(values)
+        return obj
+
+
+def _wrap_scalar(angle_rad: float) -> float:
+    """:func:`wrap_angle` of one float: numpy's float64 sin and cos are the C library's, as
+    math's (the same bits); atan2 stays numpy's (its float64 loop is its own)."""
+    wrapped = float(np.arctan2(math.sin(angle_rad), math.cos(angle_rad)))
+    return math.pi if wrapped <= -math.pi else wrapped
+
 
 def wrap_angle(angle_rad: float | np.ndarray) -> float | np.ndarray:
     """Wrap to (-pi, pi]; atan2 alone would give [-pi, pi], so -pi is mapped to +pi."""
@@ -144,6 +159,10 @@ class SensorModel:
         self._eta_sigma = params.eta_sigma
         self._nu_sigma = params.nu_sigma
         self._acc_sigma = np.full(3, params.linear_acceleration_sigma_m_s2)
+        # All sigmas in the draw's order: one product per sample (element by element the same
+        # products as per channel group).
+        self._sigma = np.concatenate((self._eta_sigma, self._nu_sigma, self._acc_sigma))
+        self._interval_mean = params.accelerometer == "interval_mean"
         self._delay = DelayLine(
             delay_steps(
                 "actuation.measurement_delay_s", delay_s, self.sample_period_s, "1/sensors.rate_hz"
@@ -179,20 +198,21 @@ class SensorModel:
         # One draw of 15 numbers per sample in a fixed order keeps the stream reproducible and
         # the channels independent; zero sigma scales the draw to exactly zero.
         z = self._rng.standard_normal(15)
-        eta_m = eta + self._eta_sigma * z[0:6]
-        eta_m[5] = wrap_angle(eta_m[5])
-        nu_m = nu + self._nu_sigma * z[6:12]
+        noise = self._sigma * z  # [eta (6), nu (6), specific force (3)] sigmas times the draw
+        eta_m = eta + noise[0:6]
+        eta_m[5] = _wrap_scalar(eta_m.item(5))
+        nu_m = nu + noise[6:12]
         prev, self._prev = self._prev, (float(t_s), nu.copy())
         dt = float(t_s) - prev[0] if prev is not None else 0.0
-        if self.params.accelerometer == "interval_mean" and 0.0 < dt <= 1.5 * self.sample_period_s:
+        if self._interval_mean and 0.0 < dt <= 1.5 * self.sample_period_s:
             # A MEMS IMU samples at kHz and reports the mean over its output interval: a tether
             # snap of a few milliseconds is its impulse / T, not its peak (which eq. 7 would read
             # as a sustained force for a whole sample). The mean of v_dot is the velocity change.
             nu_dot = nu_dot.copy()
             nu_dot[:3] = (nu[:3] - prev[1][:3]) / dt
         f_true = specific_force_body(eta, nu, nu_dot, self.g)
-        f_m = f_true + self._acc_sigma * z[12:15]
-        return Measurement(
+        f_m = f_true + noise[12:15]
+        return Measurement.of_fields(
             t_s=float(t_s),
             eta=eta_m,
             nu=nu_m,
