@@ -7,9 +7,11 @@ import math
 import numpy as np
 import pytest
 from rov_control.cbf_filter import (
+    QP_SOLVED,
     CbfDiagnostics,
     CbfParams,
     CbfSafetyFilter,
+    SurgeQp,
     barrier_values,
     closed_form_safe_input,
     feasible_interval,
@@ -17,7 +19,7 @@ from rov_control.cbf_filter import (
     input_bounds,
 )
 from rov_control.nominal_controller import NominalParams, nominal_surge_force
-from rov_control.surge_model import SurgeModelParams, dynamics
+from rov_control.surge_model import SurgeModelParams, drag_force, dynamics
 
 DT = 1.0 / 15.0
 
@@ -241,3 +243,38 @@ def test_validation_unknown_key_and_limit() -> None:
         CbfParams.from_dict({"t5_s": 1.0})
     with pytest.raises(ValueError, match="thrust_limits"):
         CbfParams(thrust_limit_n=-1.0)
+
+
+def test_qp_through_the_solver_object_equals_the_public_osqp_api() -> None:
+    """SurgeQp calls the persistent OSQP solver's update_data_vec and solve itself; the same
+    warm-started sequence of QPs through OSQP.update / OSQP.solve gives the same answers."""
+    direct, public = SurgeQp(), SurgeQp()
+    assert direct._solver is not None
+    public._solver = None  # the public-API path
+    rng = np.random.default_rng(2)
+    for _ in range(3000):
+        u_nom = float(rng.normal(0.0, 300.0))
+        lo, hi = sorted(rng.normal(0.0, 250.0, 2).tolist())
+        if rng.uniform() < 0.1:
+            lo, hi = -math.inf, math.inf
+        a, b = direct.solve(u_nom, lo, hi), public.solve(u_nom, lo, hi)
+        assert a[:2] == b[:2]  # (u_safe, status); the third is the measured solve time
+
+
+def test_drag_force_on_a_float_equals_the_array_form() -> None:
+    p = SurgeModelParams()
+    x = np.random.default_rng(3).normal(0.0, 1.0, 5000)
+    arrays = drag_force(p, x)
+    floats = np.array([drag_force(p, v) for v in x.tolist()])
+    np.testing.assert_array_equal(floats, arrays)
+    assert type(drag_force(p, 0.3)) is float
+
+
+def test_diagnostics_built_from_values_equal_the_constructor() -> None:
+    values = (0.5, 1.0, -2.0, 3.0, -4.0, 0.25, 0.1, 10.0, 9.0, -5.0, 5.0, True, False, True,
+              False, False, QP_SOLVED, 3.5)  # fmt: skip
+    a, b = CbfDiagnostics.of_values(values), CbfDiagnostics(*values)
+    assert a == b and a.values() == values
+    np.testing.assert_array_equal(a.to_array(), np.array([float(v) for v in values]))
+    with pytest.raises(TypeError):
+        CbfDiagnostics.of_values(values[:-1])

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -142,3 +143,32 @@ def test_control_validation(d: dict, key: str) -> None:
 def test_reference_validation(d: dict, key: str) -> None:
     with pytest.raises(ValueError, match=f"reference.{key}"):
         ReferenceParams.from_dict(d)
+
+
+@pytest.mark.parametrize("damping", ["measured", "reference"])
+@pytest.mark.parametrize("restoring", [True, False])
+@pytest.mark.parametrize("limits", [True, False])
+def test_float_form_equals_the_array_form_bit_for_bit(
+    damping: str, restoring: bool, limits: bool
+) -> None:
+    """compute() runs per DOF on floats; compute_reference() is the array form it replaced."""
+    p = dataclasses.replace(
+        SlidingModeParams(),
+        damping_compensation=damping,
+        restoring_compensation=restoring,
+        thrust_limits=(500.0, 500.0, 100.0, 100.0, 100.0) if limits else None,
+        damping_cubic=(0.5, 0.0, 1.0, 0.0, 2.0),
+    )
+    smc = SlidingModeController(p)
+    rng = np.random.default_rng(8)
+    for _ in range(3000):
+        eta = np.concatenate([rng.normal(0.0, 5.0, 3), rng.normal(0.0, 0.6, 3)])
+        eta[5] = rng.uniform(-4.0, 4.0)  # headings beyond +-pi: the wrapped error
+        nu = rng.normal(0.0, 0.8, 6)
+        ref = (eta + rng.normal(0.0, 0.5, 6), rng.normal(0.0, 0.3, 6), rng.normal(0.0, 0.2, 6))
+        a = smc.compute(eta, nu, *ref)
+        b = smc.compute_reference(eta, nu, *ref)
+        np.testing.assert_array_equal(a.tau_body, b.tau_body)
+        np.testing.assert_array_equal(a.sliding_variable, b.sliding_variable)
+        np.testing.assert_array_equal(a.saturated, b.saturated)
+        assert a.discarded_body_x_n == b.discarded_body_x_n

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 import yaml
@@ -241,3 +243,13 @@ def test_playback_qos_fills_what_discovery_did_not_carry() -> None:
         [qos.QosSpec(reliability="unknown", history="unknown", depth=0)], "/x"
     ) == (qos.QosSpec())
     assert qos.playback_qos([qos.SENSOR.with_depth(3)], topics.ROV_ODOMETRY).depth == 3
+
+
+def test_euler_round_trip_on_floats_equals_the_array_functions() -> None:
+    """rov_bringup.closed_loop.as_published's conversion (what a node reads back) on floats."""
+    for phi, theta, psi in RNG.uniform(-3.5, 3.5, (5000, 3)):
+        want = enu_ned.quaternion_to_euler(enu_ned.euler_to_quaternion(phi, theta, psi))
+        got = enu_ned.euler_round_trip(float(phi), float(theta), float(psi))
+        assert np.array_equal(np.array(got), want)
+    with pytest.raises(ValueError, match="finite"):
+        enu_ned.euler_round_trip(math.nan, 0.0, 0.0)

@@ -217,3 +217,65 @@ def test_compiled_rk4_is_bit_identical_to_the_python_rk4() -> None:
                 rows.append(np.concatenate((o.eta, o.nu, o.nu_dot, o.tether_force_ned)))
             out.append(np.array(rows))
     np.testing.assert_array_equal(out[0], out[1])
+
+
+def _plant_rows(plant: Plant, steps: int, dt: float, seed: int) -> np.ndarray:
+    """Every PlantOutput field of ``steps`` samples under seeded commands, one row a sample."""
+    rng = np.random.default_rng(seed)
+    rows = []
+    for _ in range(steps):
+        cmd = rng.normal(size=6) * np.array([150.0, 80.0, 150.0, 10.0, 10.0, 10.0])
+        o = plant.step(cmd, dt)
+        parts = [o.eta, o.nu, o.nu_dot, o.tau_thrust, o.tether_force_ned, o.tau_commanded]
+        parts += [o.disturbance[key] for key in DISTURBANCE_KEYS]
+        if o.thruster_forces_n is not None:
+            parts.append(o.thruster_forces_n)
+        rows.append(np.concatenate([[o.t_s], *parts]))
+    return np.array(rows)
+
+
+@pytest.mark.parametrize(
+    "sections",
+    [
+        {},  # the paper's plant: waves, current, tether, jet (on at 20 s: a jet ramp below)
+        {"actuation": {"model": "thrusters", "time_constant_s": 0.15, "command_delay_s": 1 / 60}},
+        {"jet": {"on_time_s": 0.5, "ramp_s": 0.7}, "tether": {"water_kinematics_period_s": 0.04}},
+        {"tether": {"enabled": False}},
+    ],
+    ids=["paper", "thrusters", "jet_ramp_odd_water_period", "no_tether"],
+)
+def test_compiled_physics_steps_are_bit_identical_to_the_per_step_path(
+    sections: dict[str, Any],
+) -> None:
+    """rov_sim.plant_jit.advance (the steps between two tether water updates in one compiled
+    call, MoorDyn_Step called through its address) against _physics_step, step by step."""
+    from rov_sim import plant_jit
+
+    sc = scenario(**sections)
+    out = []
+    for fused in (True, False):
+        with Plant(sc, use_fused=fused) as plant:
+            assert (plant._fused is not None) == (fused and plant_jit.AVAILABLE)
+            # one sample, a few single physics steps (the chunking around the water updates)
+            rows = [_plant_rows(plant, 15, sc.timing.sample_period_s, seed=4)]
+            rows.append(_plant_rows(plant, 7, sc.timing.physics_step_s, seed=5))
+            rows.append(_plant_rows(plant, 10, 3 * sc.timing.sample_period_s, seed=6))
+            out.append(np.concatenate([r for block in rows for r in block]))
+    np.testing.assert_array_equal(out[0], out[1])
+
+
+@pytest.mark.parametrize("tether", [False, True])
+def test_compiled_physics_steps_fail_like_the_per_step_path(tether: bool) -> None:
+    """A state that overflows: without the tether the RK4 step's non-finite state, with it
+    MoorDyn's own error (the attachment moving at 1e308 m/s) come out as on the per-step path."""
+    raised = []
+    for fused in (True, False):
+        with Plant(scenario(tether={"enabled": tether}), use_fused=fused) as plant:
+            plant.step(np.zeros(6), 1.0 / 15.0)
+            plant._x[6] = 1e308
+            with pytest.raises((FloatingPointError, RuntimeError)) as err:
+                plant.step(np.zeros(6), 1.0 / 15.0)
+            raised.append((type(err.value), str(err.value), plant.t_s))
+    assert raised[0] == raised[1]
+    if not tether:
+        assert raised[0][0] is FloatingPointError and "became non-finite" in raised[0][1]

@@ -226,3 +226,13 @@ def test_interval_mean_accelerometer_reads_the_velocity_change_not_the_peak() ->
         m = model.sample(dt, eta, nu1, spike)
         assert m.specific_force_body[0] == pytest.approx(expect, rel=1e-12)
         assert m.specific_force_body[2] == pytest.approx(-G, rel=1e-12)
+
+
+def test_heading_wrap_on_a_float_equals_the_array_form() -> None:
+    from rov_sim.sensors import _wrap_scalar
+
+    rng = np.random.default_rng(9)
+    angles = [*rng.uniform(-12.0, 12.0, 5000).tolist(), math.pi, -math.pi, 0.0, 3 * math.pi]
+    for a in angles:
+        assert _wrap_scalar(a) == wrap_angle(np.float64(a))
+    assert _wrap_scalar(-math.pi) == math.pi

@@ -236,6 +236,17 @@ class Plant:
                     "failed": np.zeros(1, dtype=np.int64),
                     "no_force": np.zeros(3),
                 }
+                # Compile (or load numba's on-disk cache) here, not inside the first step.
+                f = self._fused
+                plant_jit.advance(
+                    np.zeros(12), 0, 0, self._h, np.zeros((0, 3, 6)), self._tether is not None,
+                    self._r_att, np.zeros(3), md, f["md_buffers"], f["jet"], self._no_water,
+                    self._current_6, self._waves.jit_sea, self._jit_params, f["failed"],
+                )  # fmt: skip
+                plant_jit.output_wrenches(
+                    np.zeros(12), np.zeros(6), self._current_ned, self._m_diag,
+                    self._model_params, np.zeros(6), False, self._r_att, np.zeros(3), f["jet"], 0.0,
+                )  # fmt: skip
 
     # ----------------------------------------------------------------------- state access
     @property
