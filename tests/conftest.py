@@ -95,6 +95,7 @@ SLOW_MODULES = {
     "test_closed_loop_sampled_step",
     "test_compare_filters",
     "test_sweep",
+    "test_studies_cluster",
 }
 
 

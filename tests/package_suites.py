@@ -29,6 +29,7 @@ SUITES: dict[str, tuple[str, ...]] = {
         "test_closed_loop_*.py",
         "test_compare_*.py",
         "test_sweep.py",
+        "test_studies_*.py",
         "test_oracle.py",
         "test_stress_*.py",
         "test_graph_*.py",
