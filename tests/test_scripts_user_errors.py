@@ -43,6 +43,7 @@ def _bad_inputs(tmp: Path, write: bool = True) -> dict[str, list[str]]:
         "bench_graph.py zero": ["--realtime-s", "0"],
         "repro_events_executor.py": ["--seconds", "0"],
         "bench_plant.py": ["--scenario", missing],
+        "bench_studies.py": ["--workers", "0"],
         "bench_memory.py": ["--duration-s", "5"],
         "fault_campaign.py": ["--only", "no_such_fault", "--report", str(tmp / "r.md")],
         # A node (ROS parameters): refused while it declares them, before it publishes anything.
