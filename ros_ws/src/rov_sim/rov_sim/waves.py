@@ -468,7 +468,7 @@ class WaveField:
         trig = np.empty((n, 1, 2, m), dtype=dtype)
         np.cos(chi, out=trig[:, 0, 0])
         np.sin(chi, out=trig[:, 0, 1])
-        depth = np.clip(pts[:, 2], 0.0, self.depth_m)
+        depth = np.minimum(np.maximum(pts[:, 2], 0.0), self.depth_m)  # np.clip, less dispatch
         arg = np.empty((n, 2, 1), dtype=dtype)
         arg[:, 0, 0] = depth
         arg[:, 1, 0] = self._two_d - depth
