@@ -87,6 +87,8 @@ GRAPH_MODULES = {
     "test_graph_namespaces",
     "test_graph_introspection",
     "test_graph_vehicle_driver",
+    "test_graph_last_hop",
+    "test_graph_time_faults",
     "test_graph_live_view",
 }
 SLOW_MODULES = {

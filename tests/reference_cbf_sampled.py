@@ -1,4 +1,4 @@
-"""The sampled-data filter's step as it was before the speed work of issue 20 (a8de074), kept
+"""The sampled-data filter's step as it was before the speed work of issue 20 (main c602900), kept
 unchanged as the reference of tests/test_closed_loop_sampled_step.py: the optimised
 ``rov_control.cbf_sampled.SampledCbfSafetyFilter.step`` must give the same results.
 
@@ -327,9 +327,10 @@ class ReferenceSampledCbfSafetyFilter:
         slack_f = edge - tube_f - free + kappa * b * back  # >= beta b u_k (+ decay)
         h_f = float(np.min(slack_f + beta * b * back))  # h at z_k: retreat from now on
         # Backward (eq. 22-24 counterpart): x1 - tube >= delta_2 under u_k then the full push.
-        # The safety side holds for every actuation variant; the task side for the assumed one
-        # only (the slower variants would only add conservatism there).
-        nom = tb.row_variant == 0
+        # The safety side holds for every actuation variant; the task side too by default
+        # (task_side_variants: assumed keeps it to the assumed actuation: less activity, but the
+        # jet's unannounced step then passed delta_2 by up to 8 mm on 1 seed of 13).
+        nom = tb.row_variant == 0 if p.task_side_variants == "assumed" else tb.row_variant >= 0
         slack_b = (free + kappa * b * back - tube_b - p.delta_2_m)[nom]  # >= -beta b u_k
         h_b = float(np.min(slack_b + beta[nom] * b * back))
         # h(z_{k+1}) >= (1 - lambda) h(z_k) (Agrawal & Sreenath) on the successor's horizon,
@@ -392,7 +393,10 @@ class ReferenceSampledCbfSafetyFilter:
         feat[2] = w
         feat[N_STATE_PARAMS:] = b * hold
         rest = tb.p_map @ feat + tb.beta * b * hold
-        nom = tb.row_variant == 0
+        if self._params.task_side_variants == "assumed":
+            nom = tb.row_variant == 0
+        else:
+            nom = tb.row_variant >= 0
         back = self._params.backup_force_fraction * lim
         hi = float(np.min(edge - tube_f - rest + tb.kappa * b * back))
         lo = float(np.max((self._params.delta_2_m + tube_b - rest - tb.kappa * b * back)[nom]))
@@ -400,6 +404,12 @@ class ReferenceSampledCbfSafetyFilter:
 
     def _record(self, u: float) -> None:
         self._u_hist.appendleft(float(u))
+
+    def record_command(self, u_n: float) -> None:
+        """A command issued without a filter step (the stage's fallback on an untrusted sample):
+        the predictor's history must hold every command that acts."""
+        self._record(u_n)
+        self._step += 1
 
     def _integrate_gamma(self, t_s: float) -> None:
         """eq. (21), the rate of the previous sample held over the interval, bounded."""

@@ -39,6 +39,7 @@ PARAMS = {
     "paper_actuated": _params(0.15, 1),
     "slow_two_samples": _params(0.3, 2, latency_uncertainty_samples=2, gamma0=0.4),
     "no_robust_set": _params(0.15, 1, lag_uncertainty=0.0, latency_uncertainty_samples=0),
+    "task_side_assumed": _params(0.15, 1, task_side_variants="assumed"),
 }
 
 

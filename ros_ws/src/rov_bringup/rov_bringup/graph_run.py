@@ -24,6 +24,7 @@ from rov_bringup import composition, live_view
 from rov_bringup.monitor import GraphMonitor
 from rov_bringup.params_files import (
     TIME_MODES,
+    lock_envelope,
     node_parameters,
     prepare_scenario,
     write_params_file,
@@ -98,6 +99,11 @@ NODE_OUTPUTS: dict[str, str] = {
     "nominal_controller": topics.ROV_WRENCH_NOMINAL,
     "cbf_safety_filter": topics.ROV_WRENCH,
 }
+# The topics that originate the chain's time (the sensor driver's outputs) and who publishes
+# them: their stamps are checked against each message's DDS source timestamp in realtime
+# (rov_bringup.stamp_faults), and a stamp fault is blamed on the publisher, not on the nodes
+# downstream that reject the stamps and fall silent.
+STAMP_SOURCES: dict[str, str] = {topics.ROV_ODOMETRY: "sensors", topics.ROV_IMU: "sensors"}
 STOP_SIGNAL_TEXT = {signal.SIGINT: "interrupted (Ctrl-C)", signal.SIGTERM: "interrupted (SIGTERM)"}
 
 
@@ -207,6 +213,7 @@ def prepare_run(
     overrides: Mapping[str, Mapping[str, Any]] | None = None,
     namespace: str = "",
     compose: bool = False,
+    vehicle_mode: bool = False,
 ) -> tuple[Any, Path, dict[str, Path]]:
     """Write what a run starts from: ``out_dir/scenario.yaml`` (validated, overrides applied)
     and one params file per node in ``out_dir/params/`` (the bag goes to ``out_dir/bag``).
@@ -220,6 +227,8 @@ def prepare_run(
     bag_dir = out / "bag"
     params = node_parameters(scenario, scenario_file.resolve(), mode, bag_dir.resolve(), overrides)
     params["recorder"]["namespace"] = ns
+    if vehicle_mode:  # lock_envelope on every node (docs/nodes.md, parameters at run time)
+        lock_envelope(params)
     if compose:
         # Composed, the simulator starts with its process, before the launcher has seen the
         # graph (per process it is started only after): it also waits for this launcher's
@@ -304,6 +313,7 @@ def run_graph(
     namespace: str = "",
     compose: bool = False,
     live: LiveView | None = None,
+    vehicle_mode: bool = False,
 ) -> GraphRunResult:
     """Run the whole graph once: params, processes, matching, simulation, clean stop.
 
@@ -321,12 +331,18 @@ def run_graph(
     Supervision (docs/running.md): a node that exits before the stop, or has to be ended with
     SIGTERM / SIGKILL at the stop, is a failure; in realtime a node whose output topic
     (:data:`NODE_OUTPUTS`) is silent for ``watchdog_samples`` sample periods while all its inputs
-    deliver is one too (recorded once per silence, the run goes on; None disables it). SIGINT
+    deliver is one too (recorded once per silence, the run goes on; None disables it), and so is
+    the publisher of a sensor topic whose stamps jump back, repeat or stray from its own clock
+    (:data:`STAMP_SOURCES`, ``what`` = clock); the nodes that reject those stamps and fall
+    silent are not blamed. SIGINT
     and SIGTERM to the launcher both stop the graph cleanly.
 
     ``live``: also start the Foxglove live view (:class:`LiveView`, node ``live_view``, its
     params in ``params/live_view.yaml``, the port it bound in ``out_dir/live_view_port``); it is
     stopped with the others and, like every node, a failure if it dies.
+
+    ``vehicle_mode``: every node starts with ``lock_envelope`` true, so no safety-envelope
+    parameter is settable at run time (docs/nodes.md, parameters at run time).
 
     ``compose``: the six nodes other than the recorder run in ONE process on one EventsExecutor
     (:mod:`rov_bringup.composition`, named ``composed`` in the logs, exit codes and CPU); it
@@ -342,7 +358,7 @@ def run_graph(
     ns = topics.validate_namespace(namespace)
     ros_args = topics.ros_namespace_args(ns)
     scenario, scenario_file, files = prepare_run(
-        scenario_path, out, mode, seed, duration_s, overrides, ns, compose
+        scenario_path, out, mode, seed, duration_s, overrides, ns, compose, vehicle_mode
     )
     total_s = scenario.duration_s
     # The process that carries the simulator (and with it the end of the run).
@@ -409,6 +425,7 @@ def run_graph(
                 node_failed(n, "died", f"exited early with code {group.nodes[n].returncode}")
         return dead
 
+    stamp_warnings: list[str] = []
     inputs_of = node_inputs(scenario.wiring)
     period_s = 1.0 / scenario.timing.sample_rate_hz
     silent_now: set[str] = set()
@@ -419,8 +436,19 @@ def run_graph(
         now = time.monotonic()
         limit = watchdog_samples * period_s
         t0 = monitor.first_arrival(topics.SIM_GROUND_TRUTH) if monitor is not None else None
-        if t0 is None or now - t0 < limit or (monitor is not None and monitor.snapshot().status):
+        if t0 is None or now - t0 < limit or (monitor is not None and monitor.finished()):
             return  # before sample 0 (start-up wait), or the simulator has finished
+        assert monitor is not None
+        for fault in monitor.take_stamp_faults():
+            if fault.writers > 1:  # not attributable (rov_bringup.stamp_faults): a warning
+                stamp_warnings.append(
+                    f"{fault.text()} while {fault.writers} writers publish it (not attributed)"
+                )
+                print(f"WARNING: {stamp_warnings[-1]}", file=sys.stderr, flush=True)
+                continue
+            node_failed(STAMP_SOURCES.get(fault.topic, fault.topic), "clock", fault.text())
+        # Inputs with implausible stamps are no inputs: their consumers reject them.
+        unusable = monitor.faulty_stamp_topics()
         for node, out_topic in NODE_OUTPUTS.items():
             proc = group.nodes.get(sim_name if compose else node)
             if node in allowed or not proc or not proc.alive:
@@ -430,16 +458,24 @@ def run_graph(
                 continue  # its first output is still on the way
             last = max(last, t0)
             feeding = all(
-                now - arrivals.get(t, (0, 0.0))[1] < limit for t in inputs_of[node] if t in arrivals
+                now - arrivals.get(t, (0, 0.0))[1] < limit and t not in unusable
+                for t in inputs_of[node]
+                if t in arrivals
             )
             if now - last > limit and feeding:
                 if node not in silent_now:
                     silent_now.add(node)
+                    # The evidence with the verdict: how fresh each input was.
+                    ages = ", ".join(
+                        f"{t} {now - arrivals[t][1]:.2f} s ago"
+                        for t in inputs_of[node]
+                        if t in arrivals
+                    )
                     node_failed(
                         node,
                         "silent",
                         f"no {out_topic} for {now - last:.2f} s (> {watchdog_samples} samples)"
-                        " while its inputs arrived",
+                        f" while its inputs arrived ({ages})",
                     )
             elif now - last <= limit:
                 silent_now.discard(node)
@@ -449,7 +485,7 @@ def run_graph(
         supervise = mode == "realtime" and watchdog_samples is not None
         if supervise:
             watched = set(NODE_OUTPUTS.values()) | {t for ts in inputs_of.values() for t in ts}
-            monitor.watch(sorted(watched))
+            monitor.watch(sorted(watched), stamp_topics=STAMP_SOURCES)
         composed = [n for n in wiring.GRAPH_NODES if compose and n in composition.COMPOSABLE]
         for spec in node_specs(files, ns):
             if spec.name != "simulator" and spec.name not in composed:
@@ -581,8 +617,10 @@ def run_graph(
         f"{name}: ended cleanly only after {count} SIGINTs (the first was not acted on)"
         for name, count in sorted(group.repeated_sigint().items())
     ]
+    warnings += stamp_warnings  # already printed when seen
     for line in warnings:
-        print(f"WARNING: {line}", file=sys.stderr, flush=True)
+        if line not in stamp_warnings:
+            print(f"WARNING: {line}", file=sys.stderr, flush=True)
     # A node that ended its stop with a non-zero status (a traceback at the shutdown, say) is a
     # failure too, named with its log: the recorder's data may be incomplete, and a control
     # node's crash is a defect even after its work is done. Watchdog exits are warnings above.

@@ -89,18 +89,38 @@ def node_parameters(
         "sensors": {"scenario_file": str(scenario_file), "time_mode": mode},
         "reference_source": _pick(raw, ("reference",)),
         "disturbance_observer": {
-            "control": _pick(control, ("observer", "surge_model")),
+            "control": _pick(control, ("observer", "surge_model", "input_gate")),
             "timing": rate,
             "environment": {"gravity_m_s2": scenario.environment.gravity_m_s2},
         },
         "nominal_controller": {
             "control": _pick(
-                control, ("mode", "thrust_limits", "nominal", "surge_model", "sliding_mode")
+                control,
+                (
+                    "mode",
+                    "thrust_limits",
+                    "surge_disturbance_bound_n",
+                    "nominal",
+                    "surge_model",
+                    "sliding_mode",
+                    "input_gate",
+                ),
             ),
+            "timing": rate,
         },
         "cbf_safety_filter": {
             "control": _pick(
-                control, ("mode", "thrust_limits", "cbf", "sampled_cbf", "surge_model")
+                control,
+                (
+                    "mode",
+                    "thrust_limits",
+                    "surge_disturbance_bound_n",
+                    "cbf",
+                    "sampled_cbf",
+                    "surge_model",
+                    "input_gate",
+                    "fallback",
+                ),
             ),
             "timing": rate,
         },
@@ -123,6 +143,14 @@ def node_parameters(
             raise ValueError(f"overrides: unknown node {node!r}; nodes: {sorted(per_node)}")
         _deep_merge(per_node[node], extra)
     return per_node
+
+
+def lock_envelope(per_node: dict[str, dict[str, Any]]) -> None:
+    """The vehicle mode: ``lock_envelope`` true for every node (each declares it,
+    rov_msgs_py.node_parameters.envelope_locked), so no safety-envelope parameter is settable
+    at run time."""
+    for params in per_node.values():
+        params["lock_envelope"] = True
 
 
 def _deep_merge(dst: dict[str, Any], src: Mapping[str, Any]) -> None:

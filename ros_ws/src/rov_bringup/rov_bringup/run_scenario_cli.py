@@ -1,7 +1,7 @@
 """Run a scenario through the ROS 2 node graph, one OS process per node, recorded to MCAP.
 
     run_scenario SCENARIO [--mode lockstep|realtime] [--out DIR] [--seed N] [--duration-s T]
-                 [--domain-id D] [--namespace NS] [--compose] [--live-view [PORT]]
+                 [--domain-id D] [--namespace NS] [--compose] [--vehicle-mode] [--live-view [PORT]]
                  [--live-view-host HOST] [--live-view-topics T ...] [--prepare-only]
                  [--no-figures] [--quiet]
 
@@ -71,6 +71,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         action="store_true",
         help="run the six nodes besides the recorder in ONE process on one EventsExecutor"
         " (default: one process per node, for realtime and fault isolation)",
+    )
+    p.add_argument(
+        "--vehicle-mode",
+        action="store_true",
+        help="lock_envelope on every node: no run-time set of a safety-envelope parameter (band"
+        " edges, thrust limits, decay rates, gains, error bounds), tightenings included; without"
+        " DDS security any process on the domain can call the parameter services",
     )
     p.add_argument(
         "--live-view",
@@ -148,7 +155,14 @@ def main(argv: list[str] | None = None) -> int:
     if args.prepare_only:
         try:
             _scenario, scenario_file, files = graph_run.prepare_run(
-                args.scenario, out, args.mode, args.seed, args.duration_s, None, args.namespace
+                args.scenario,
+                out,
+                args.mode,
+                args.seed,
+                args.duration_s,
+                None,
+                args.namespace,
+                vehicle_mode=args.vehicle_mode,
             )
         except (ValueError, FileNotFoundError) as exc:
             print(f"run_scenario: {cli.one_line(exc)}", file=sys.stderr)
@@ -189,6 +203,7 @@ def main(argv: list[str] | None = None) -> int:
             namespace=args.namespace,
             compose=args.compose,
             live=live,
+            vehicle_mode=args.vehicle_mode,
         )
     except (ValueError, FileExistsError, FileNotFoundError) as exc:  # a user error: one line
         print(f"run_scenario: {cli.one_line(exc)}", file=sys.stderr)

@@ -66,7 +66,8 @@ def backup_bounds(
     products (2, n): P p (x1 on the horizon with u_k = U = 0) and P p_rest (the vehicle at rest
     holding the estimated force) per row of the stacked horizon; rows (4, n): the tables' tube
     shape H0, margins, beta and kappa (few arguments: numba's dispatch costs per argument). The
-    assumed variant's rows are the first n_nominal. scalars (9,): level + m gamma, level, edge,
+    backward (task-side) condition holds on the first n_nominal rows (all of them, or the
+    assumed variant's). scalars (9,): level + m gamma, level, edge,
     b, L_b, lambda, the recovery rate, delta_2 and the command that holds the vehicle at rest.
     """
     free, rest_free = products[0], products[1]

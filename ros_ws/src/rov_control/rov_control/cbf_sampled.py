@@ -54,7 +54,15 @@ from typing import ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from rov_msgs_py.param_schema import Section, param, subsection
+from rov_msgs_py.param_schema import (
+    ENVELOPE_FROZEN,
+    TIGHTEN_LOWER,
+    TIGHTEN_RAISE,
+    Section,
+    declare_envelope,
+    param,
+    subsection,
+)
 from rov_msgs_py.structure import HULL_DIMENSIONS_M
 
 from rov_control.backup_kernel import backup_bounds, update_error_level
@@ -108,6 +116,10 @@ class SampledCbfParams(Section):
     latency_uncertainty_samples: int = param(
         1, "error of the assumed delay, in samples, the filter is robust to", ge=0, le=3
     )
+    task_side_variants: str = param(
+        "all", "the backward (task) condition for every actuation variant or the assumed one",
+        choices=("all", "assumed"),
+    )  # fmt: skip
     horizon_s: float = param(2.0, "backup horizon (the retreat must stop the vehicle within it)",
                              "s", gt=0, le=10)  # fmt: skip
     backup_force_fraction: float = param(
@@ -121,8 +133,9 @@ class SampledCbfParams(Section):
         gt=0, le=1,
     )  # fmt: skip
     disturbance_error_bound_n: float = param(
-        30.0, "floor of the tube's force level (estimate error in calm water)", "N", ge=0
-    )
+        50.0, "floor of the tube's force level (the estimate's error in calm water, and room "
+        "for an unannounced step such as the jet's 150 N)", "N", ge=0,
+    )  # fmt: skip
     disturbance_error_max_n: float = param(
         400.0, "ceiling of the adapted tube force level", "N", gt=0
     )
@@ -167,8 +180,8 @@ class SampledCbfParams(Section):
         2.0, "bound on |d gamma / dt| (one bad sample cannot throw gamma)", "m/s^3", gt=0
     )
     fallback_retreat_n: float = param(
-        250.0, "surge retreat on a sample without a trusted state (beats the pre-jet push)", "N",
-        ge=0,
+        200.0, "surge retreat on a sample without a trusted state (control.fallback's value)",
+        "N", ge=0,
     )  # fmt: skip
     operability_alarm_margin_m: float = param(
         0.01, "operability alarm below this room for the vehicle at rest", "m", ge=0
@@ -200,6 +213,64 @@ class SampledCbfParams(Section):
         object.__setattr__(self, "thrust_limit_n", float(lim))
         object.__setattr__(self, "delta_1_m", float(self.delta_1_m))
         object.__setattr__(self, "delta_2_m", float(self.delta_2_m))
+
+
+_MODEL = "the actuation and sensors the predictor assumes: a change would loosen it unseen"
+_ROBUST = "a wider set or a larger margin is more robust"
+_LAW = "the barrier's and gamma's dynamics (eq. 21): no direction is always safer"
+declare_envelope(
+    SampledCbfParams,
+    {
+        **dict.fromkeys(
+            (
+                "actuator_time_constant_s",
+                "measurement_delay_s",
+                "command_delay_s",
+                "position_noise_m",
+                "velocity_noise_m_s",
+                "hull_dimensions_m",
+                "coupling_filter_time_s",
+                "coupling_acceleration_max_m_s2",
+            ),
+            (ENVELOPE_FROZEN, _MODEL),
+        ),
+        **dict.fromkeys(
+            (
+                "lag_uncertainty",
+                "latency_uncertainty_samples",
+                "disturbance_error_bound_n",
+                "disturbance_error_max_n",
+                "error_quantile_factor",
+                "position_margin_m",
+                "velocity_margin_m_s",
+                "min_clearance_m",
+                "attitude_window_s",
+                "operability_alarm_margin_m",
+            ),
+            (TIGHTEN_RAISE, _ROBUST),
+        ),
+        "backup_force_fraction": (TIGHTEN_LOWER, "a weaker assumed retreat brakes earlier"),
+        "decay_rate": (TIGHTEN_LOWER, "a slower decay keeps the barrier farther from zero"),
+        "face_north_m": (TIGHTEN_LOWER, "a face assumed nearer keeps the hull farther off"),
+        **dict.fromkeys(
+            (
+                "task_side_variants",
+                "horizon_s",
+                "recovery_rate",
+                "error_adaptation_time_s",
+                "t1_s",
+                "k1",
+                "k2",
+                "k3",
+                "gamma0",
+                "gamma_max_m_s2",
+                "gamma_rate_max_m_s3",
+                "fallback_retreat_n",
+            ),
+            (ENVELOPE_FROZEN, _LAW),
+        ),
+    },
+)
 
 
 @dataclass(frozen=True)
@@ -251,7 +322,9 @@ class _Tables:
     check_tube: float  # H0 at the check horizon [m/N]
     check_noise_var: float  # variance of that error from the sensor noise alone [m^2]
     # Derived once from the above and the parameters, for the step (no per-sample masks):
-    n_nominal: int  # the assumed variant's rows are the first n_nominal (build_tables stacks them)
+    # The backward condition's rows are the first n_nominal: all (task_side_variants: all) or
+    # the assumed variant's (assumed; build_tables stacks it first).
+    n_nominal: int
     margin: NDArray[np.float64]  # (V J,) position_margin + velocity_margin * vel_shape [m]
     successor_rows: NDArray[np.intp]  # indices of ``successor``
     successor_rows_nominal: NDArray[np.intp]  # indices of ``successor`` among the nominal rows
@@ -308,6 +381,9 @@ def build_tables(p: SampledCbfParams, sample_period_s: float) -> _Tables:
         np.abs(full[:, i_uk]) > 1e-12
     )
     row_variant = np.repeat(np.arange(len(variants)), n_eval)
+    # The rows the backward (task-side) condition holds on: every variant's, or the assumed
+    # variant's only (the first n_eval: variants are stacked with the assumed one first).
+    n_task = n_eval if p.task_side_variants == "assumed" else full.shape[0]
     vel_shape = np.concatenate(vels)
     n_old = N_STATE_PARAMS + hist
     return _Tables(
@@ -326,11 +402,11 @@ def build_tables(p: SampledCbfParams, sample_period_s: float) -> _Tables:
         check_noise_var=2.0 * p.position_noise_m**2
         + (p.velocity_noise_m_s * float(velocity_error_shape(model, np.array([check * t]))[0]))
         ** 2,
-        n_nominal=n_eval,
+        n_nominal=n_task,
         # The same operations the step did per sample (so the same numbers): a constant.
         margin=p.position_margin_m + p.velocity_margin_m_s * vel_shape,
         successor_rows=np.flatnonzero(successor),
-        successor_rows_nominal=np.flatnonzero(successor[:n_eval]),
+        successor_rows_nominal=np.flatnonzero(successor[:n_task]),
         check_old=cmap[:, :n_old],
         check_new=cmap[:, n_old:],
     )
@@ -366,8 +442,8 @@ class SampledCbfSafetyFilter:
 
     The step is written for speed (issue 20: p99 <= 150 us) with the arithmetic of the plain
     form (tests/reference_cbf_sampled.py, the step as first written) operation for operation:
-    constant parts in the tables, the assumed variant's rows as a slice instead of a boolean
-    mask, each shared product formed once, scalars as floats. Its results equal the plain
+    constant parts in the tables, the backward condition's rows as a slice instead of a
+    boolean mask, each shared product formed once, scalars as floats. Its results equal the plain
     form's bit for bit (tests/test_closed_loop_sampled_step.py).
     """
 
@@ -529,9 +605,10 @@ class SampledCbfSafetyFilter:
         edge = self._forward_edge(t_s, e[3], e[4], e[5])
         # Backup conditions (module docstring 3): the forward one (eq. 18-20 counterpart, x1 +
         # tube <= edge under u_k then the full retreat) for every actuation variant, the
-        # backward one (eq. 22-24, x1 - tube >= delta_2 under u_k then the full push) for the
-        # assumed variant only (the slower ones would only add conservatism on the task's
-        # side); h(z_{k+1}) >= (1 - lambda) h(z_k) (Agrawal & Sreenath) on the successor's
+        # backward one (eq. 22-24, x1 - tube >= delta_2 under u_k then the full push) for every
+        # variant too by default (task_side_variants: assumed keeps it to the assumed actuation:
+        # less activity, but the jet's unannounced step then passed delta_2 by up to 8 mm on 1
+        # seed of 13); h(z_{k+1}) >= (1 - lambda) h(z_k) (Agrawal & Sreenath) on the successor's
         # horizon s >= T (the points inside the first sample are fixed by the commands already
         # issued); outside (h < 0) the condition asks for recovery at its rate, not at once.
         # The element-wise part runs compiled (rov_control.backup_kernel: the same operations
@@ -596,6 +673,12 @@ class SampledCbfSafetyFilter:
 
     def _record(self, u: float) -> None:
         self._u_hist.appendleft(float(u))
+
+    def record_command(self, u_n: float) -> None:
+        """A command issued without a filter step (the stage's fallback on an untrusted sample):
+        the predictor's history must hold every command that acts."""
+        self._record(u_n)
+        self._step += 1
 
     def _integrate_gamma(self, t_s: float) -> None:
         """eq. (21), the rate of the previous sample held over the interval, bounded."""

@@ -6,11 +6,13 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-from rov_msgs_py.param_schema import Section, param, subsection
+from rov_msgs_py.command_watchdog import CommandWatchdogParams
+from rov_msgs_py.param_schema import ENVELOPE_FROZEN, TIGHTEN_LOWER, Section, param, subsection
 from rov_msgs_py.wiring import WiringOptions
 
 from rov_control.cbf_filter import CbfParams
 from rov_control.cbf_sampled import SampledCbfParams
+from rov_control.input_gate import InputGateParams
 from rov_control.nominal_controller import NominalParams
 from rov_control.observer import ObserverParams
 from rov_control.sliding_mode import SlidingModeParams
@@ -21,7 +23,51 @@ MODES = ("cbf", "nominal", "observer_open_loop", "sliding_mode")
 # Not published in the paper (docs/decisions.md, thrust limits): four vectored horizontal
 # thrusters of about 180 N give 500 N in surge and sway.
 DEFAULT_THRUST_LIMITS = (500.0, 500.0, 500.0, 100.0, 100.0, 100.0)
-_SUBSECTIONS = ("surge_model", "observer", "nominal", "sliding_mode", "cbf", "sampled_cbf")
+# The largest sustained surge disturbance the controller must overcome (either direction): the
+# paper's 150 N jet plus the environment's mean push (about 20 N before the jet, -17 N over the
+# mission, scripts/retreat_check.py) and a margin. Transient peaks (tether snaps up to about
+# 330 N) are not sustained: the thrust limit must only leave the filter authority beyond this.
+DEFAULT_SURGE_DISTURBANCE_BOUND_N = 200.0
+_SUBSECTIONS = (
+    "surge_model", "observer", "nominal", "sliding_mode", "cbf", "sampled_cbf", "input_gate",
+    "fallback",
+)  # fmt: skip
+
+
+# The last hop's watchdog measured these values (rov_msgs_py.command_watchdog): the filter's
+# fallback is the same policy, so its defaults are those, written once.
+_WATCHDOG = CommandWatchdogParams()
+_FALLBACK_WHY = "measured as the safe retreat (scripts/retreat_check.py)"
+
+
+@dataclass(frozen=True)
+class FallbackParams(Section):
+    """What the safety filter commands on samples it cannot trust (docs/nodes.md, fallback): the
+    last hop's policy and values, measured on the paper's case (docs/interface.md, vehicle driver
+    contract): a 200 N retreat beats the largest push toward the structure (+75 N at 5 m) twice
+    over and opens 2-3 m in 3 s; zero afterwards never brought the vehicle back within 2 m."""
+
+    SECTION: ClassVar[str] = "control.fallback"
+    retreat_force_n: float = param(
+        _WATCHDOG.retreat_force_n,
+        "surge force along body -x (away from the structure) on untrusted samples", "N", ge=0,
+        envelope=ENVELOPE_FROZEN, envelope_why=_FALLBACK_WHY,
+    )  # fmt: skip
+    retreat_duration_s: float = param(
+        _WATCHDOG.retreat_duration_s, "how long the retreat lasts", "s", ge=0,
+        envelope=ENVELOPE_FROZEN, envelope_why=_FALLBACK_WHY,
+    )  # fmt: skip
+    hold_force_n: float = param(
+        _WATCHDOG.hold_force_n, "after the retreat, along body -x", "N", ge=0,
+        envelope=ENVELOPE_FROZEN, envelope_why=_FALLBACK_WHY,
+    )  # fmt: skip
+
+    def check(self) -> None:
+        if self.hold_force_n > self.retreat_force_n:
+            raise ValueError(
+                f"{self.SECTION}.hold_force_n = {self.hold_force_n!r}: must be <= "
+                f"{self.SECTION}.retreat_force_n = {self.retreat_force_n!r}"
+            )
 
 
 @dataclass(frozen=True)
@@ -40,10 +86,30 @@ class ControlParams(Section):
     sliding_mode: SlidingModeParams = subsection(SlidingModeParams)
     cbf: CbfParams = subsection(CbfParams)
     sampled_cbf: SampledCbfParams = subsection(SampledCbfParams)
+    input_gate: InputGateParams = subsection(InputGateParams)
+    fallback: FallbackParams = subsection(FallbackParams)
     thrust_limits: tuple[float, ...] = param(
         DEFAULT_THRUST_LIMITS, "|tau_i| limits per DOF, applied by the filter", "N, N m",
-        gt=0, length=6, runtime=True,
+        gt=0, length=6, envelope=TIGHTEN_LOWER,
+        envelope_why="the filter must not command more than the thrusters give; the surge "
+        "limit must stay above control.surge_disturbance_bound_n",
     )  # fmt: skip
+    surge_disturbance_bound_n: float = param(
+        DEFAULT_SURGE_DISTURBANCE_BOUND_N, "largest sustained surge disturbance, either "
+        "direction, the controller must overcome (jet included); the surge thrust limit must "
+        "exceed it", "N", gt=0, envelope=ENVELOPE_FROZEN,
+        envelope_why="the thrust limits' floor",
+    )  # fmt: skip
+
+    def check(self) -> None:
+        bound = self.surge_disturbance_bound_n
+        if self.thrust_limits[0] <= bound:
+            raise ValueError(
+                f"control.thrust_limits = {list(self.thrust_limits)}: the surge limit (first "
+                f"element) must be > control.surge_disturbance_bound_n = {bound:g} N (below it "
+                "the vehicle cannot hold station against the jet and the filter has no authority "
+                "left to keep the band)"
+            )
 
     @property
     def filter_enabled(self) -> bool:
@@ -77,6 +143,7 @@ class ControlParams(Section):
         cbf = CbfParams.from_dict(d.get("cbf"), model=model, thrust_limit_n=limits[0])
         return cls(
             mode=base.mode,
+            surge_disturbance_bound_n=base.surge_disturbance_bound_n,
             surge_model=model,
             observer=ObserverParams.from_dict(
                 d.get("observer"), model=model, gravity_m_s2=gravity_m_s2
@@ -93,6 +160,8 @@ class ControlParams(Section):
                 delta_1_m=cbf.delta_1_m,
                 delta_2_m=cbf.delta_2_m,
             ),
+            input_gate=InputGateParams.from_dict(d.get("input_gate")),
+            fallback=FallbackParams.from_dict(d.get("fallback")),
             thrust_limits=limits,
         )
 

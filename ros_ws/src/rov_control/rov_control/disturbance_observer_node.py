@@ -23,7 +23,6 @@ Parameters: ``control.observer.*``, ``control.surge_model.*``, ``environment.gra
 
 from __future__ import annotations
 
-import sys
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -36,7 +35,12 @@ from rclpy.node import Node
 from rov_msgs_py import conversions, qos, stamps, topics
 from rov_msgs_py.diagnostics import WARN, Condition, NodeHealth
 from rov_msgs_py.node_health import NodeDiagnostics
-from rov_msgs_py.node_io import ReceiverClock, lean_publisher, lean_subscription
+from rov_msgs_py.node_io import (
+    ReceiverClock,
+    lean_publisher,
+    lean_subscription,
+    stamp_rejection_detail,
+)
 from rov_msgs_py.node_parameters import (
     build,
     check_non_negative,
@@ -47,13 +51,14 @@ from rov_msgs_py.node_parameters import (
     declare_tree,
     declare_value,
 )
-from rov_msgs_py.node_runtime import node_options, run_node
+from rov_msgs_py.node_runtime import node_main, node_options
 from rov_msgs_py.runtime_params import RuntimeParameters
 from rov_msgs_py.sample_sync import StampSynchronizer, SyncedSample, sample_time_s
 from sensor_msgs.msg import Imu
 
 from rov_control.control_chain import ObserverStage
 from rov_control.controller_params import ControlParams
+from rov_control.input_gate import InputGateParams
 from rov_control.observer import ObserverParams
 from rov_control.surge_model import SurgeModelParams
 
@@ -85,6 +90,7 @@ class DisturbanceObserverNode(Node):
             {
                 "control.observer": (ObserverParams, ("gravity_m_s2", "model")),
                 "control.surge_model": (SurgeModelParams, ()),
+                "control.input_gate": (InputGateParams, ()),
             },
         )
         g = declare_value(
@@ -177,14 +183,17 @@ class DisturbanceObserverNode(Node):
             self.get_logger().warning(f"{channel}: {exc}", throttle_duration_sec=1.0)
             self.health.reject(channel, "unconvertible")
             return
-        result = self.sync.add(channel, t_ns, value, time.monotonic_ns(), self.clock.stamp_ns())
+        clock_ns = self.clock.stamp_ns()
+        result = self.sync.add(channel, t_ns, value, time.monotonic_ns(), clock_ns)
         if not result.accepted and channel == "imu" and result.reason == "late":
             # An independent IMU stream: a message measured before a sample that was already
             # processed (transport jitter) is normal, not a fault; counted in sync.rejected.
             return
         if not result.accepted:
+            detail = stamp_rejection_detail(self.sync, result.reason, t_ns, clock_ns)
             self.get_logger().warning(
-                f"{channel}: stamp {t_ns} ns rejected ({result.reason})", throttle_duration_sec=1.0
+                f"{channel}: stamp {t_ns} ns rejected ({result.reason}{detail})",
+                throttle_duration_sec=1.0,
             )
             self.health.reject(channel, result.reason)
             return
@@ -242,6 +251,14 @@ class DisturbanceObserverNode(Node):
             tau_prev_surge,
             tau_prev_surge,
         )
+        gate = self.stage.last_gate
+        if not gate.accepted:
+            self.get_logger().warning(
+                f"odometry sample {sample.stamp_ns} ns rejected: {gate.reason} ({gate.size:.3g});"
+                " the estimate is held",
+                throttle_duration_sec=1.0,
+            )
+            self.health.reject("odometry", f"implausible {gate.reason}")
         status = self.stage.observer.status
         self.diagnostics.set("observer_degraded", status not in ("ok", "warming_up"))
         self.health.values["observer status"] = status
@@ -257,7 +274,7 @@ class DisturbanceObserverNode(Node):
 
 
 def main(args: Sequence[str] | None = None) -> None:
-    sys.exit(run_node(DisturbanceObserverNode, args, NODE_NAME))
+    node_main(DisturbanceObserverNode, args, NODE_NAME)
 
 
 if __name__ == "__main__":

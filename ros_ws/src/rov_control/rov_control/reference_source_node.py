@@ -15,7 +15,6 @@ Parameters: ``reference.*`` exactly as the scenario's ``reference`` section.
 
 from __future__ import annotations
 
-import sys
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -25,7 +24,12 @@ from rclpy.node import Node
 from rov_msgs_py import conversions, qos, stamps, topics
 from rov_msgs_py.diagnostics import NodeHealth
 from rov_msgs_py.node_health import NodeDiagnostics
-from rov_msgs_py.node_io import ReceiverClock, lean_publisher, lean_subscription
+from rov_msgs_py.node_io import (
+    ReceiverClock,
+    lean_publisher,
+    lean_subscription,
+    stamp_rejection_detail,
+)
 from rov_msgs_py.node_parameters import (
     build,
     check_unknown_overrides,
@@ -33,7 +37,7 @@ from rov_msgs_py.node_parameters import (
     declare_stamp_checks,
     declare_sync_timeout,
 )
-from rov_msgs_py.node_runtime import node_options, run_node
+from rov_msgs_py.node_runtime import node_main, node_options
 from rov_msgs_py.runtime_params import RuntimeParameters
 from rov_msgs_py.sample_sync import StampSynchronizer
 
@@ -93,10 +97,12 @@ class ReferenceSourceNode(Node):
             )
             self.health.reject("odometry", "non-finite")
             return
-        result = self.sync.add("odometry", t_ns, None, time.monotonic_ns(), self.clock.stamp_ns())
+        clock_ns = self.clock.stamp_ns()
+        result = self.sync.add("odometry", t_ns, None, time.monotonic_ns(), clock_ns)
         if not result.accepted:
+            detail = stamp_rejection_detail(self.sync, result.reason, t_ns, clock_ns)
             self.get_logger().warning(
-                f"odometry stamp {t_ns} ns rejected ({result.reason})",
+                f"odometry stamp {t_ns} ns rejected ({result.reason}{detail})",
                 throttle_duration_sec=1.0,
             )
             self.health.reject("odometry", result.reason)
@@ -111,7 +117,7 @@ class ReferenceSourceNode(Node):
 
 
 def main(args: Sequence[str] | None = None) -> None:
-    sys.exit(run_node(ReferenceSourceNode, args, NODE_NAME))
+    node_main(ReferenceSourceNode, args, NODE_NAME)
 
 
 if __name__ == "__main__":

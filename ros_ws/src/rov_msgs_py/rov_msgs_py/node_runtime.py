@@ -6,9 +6,9 @@ import signal
 import sys
 import threading
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import Any, NoReturn
 
-from .node_parameters import EXIT_CONFIG_ERROR
+from .node_parameters import EXIT_CONFIG_ERROR, check_no_unknown_parameters
 from .shutdown_watchdog import Heartbeat, ShutdownWatchdog
 
 # Environment switch for rclpy's parameter services: on by default (``ros2 param list/get/
@@ -251,25 +251,43 @@ def _spin_step(executor: Any, timeout_s: float, errors: ExecutorErrorBudget) -> 
 
 
 def run_node(
-    node_factory: Callable[[], Any], args: Sequence[str] | None = None, name: str = "node"
+    node_factory: Callable[[], Any],
+    args: Sequence[str] | None = None,
+    name: str = "node",
+    *,
+    restore_signals: bool = True,
 ) -> int:
     """Init rclpy, build the node, spin until it is done or interrupted; return the exit code.
 
     The executor is :func:`make_executor`'s (``$ROV_EXECUTOR``). A :class:`ConfigError` (or
-    ValueError) raised while the node is built is logged as an error
-    naming the parameter and gives exit code 2. A node ends the spin by completing its
+    ValueError) raised while the node is built, a params file or ``-p`` value that is not YAML
+    (:func:`params_file_problem`) and a parameter override nothing declared give one line on
+    stderr naming the parameter and exit code 2. A node ends the spin by completing its
     ``done_future`` (an ``rclpy.task.Future``) and chooses its code with ``exit_code`` (default
     0); without one it spins until shutdown (SIGINT / SIGTERM).
+
+    ``restore_signals``: put the previous SIGINT / SIGTERM handlers back at the end (a caller
+    whose process goes on, a test). A node process passes False through :func:`node_main`: its
+    stop handler stays until the process is gone, so a repeated stop signal during the teardown
+    changes nothing (see :func:`exit_process`).
     """
     import rclpy
     from rclpy.executors import ExternalShutdownException
     from rclpy.signals import SignalHandlerOptions
 
-    # Stop signals are the runtime's own (StopSignals), not rclpy's.
-    rclpy.init(
-        args=list(args) if args is not None else sys.argv,
-        signal_handler_options=SignalHandlerOptions.NO,
-    )
+    argv = list(args) if args is not None else list(sys.argv)
+    problem = params_file_problem(argv)
+    if problem is None:
+        try:
+            # Stop signals are the runtime's own (StopSignals), not rclpy's.
+            rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+        except Exception as exc:  # rclpy's RCLError: a -p value or params file rcl refuses
+            if type(exc).__name__ != "RCLError":
+                raise
+            problem = "command-line arguments refused by rcl: " + _one_line(str(exc))
+    if problem is not None:
+        print(f"[{name}] ERROR: invalid parameter: {problem}", file=sys.stderr, flush=True)
+        return EXIT_CONFIG_ERROR
     stop = StopSignals().install()
     context = rclpy.get_default_context()
     # Bounds the exit once the shutdown began (a stop signal, or the spin ended by itself).
@@ -279,11 +297,12 @@ def run_node(
     try:
         try:
             node = node_factory()
+            # A params-file key or -p name nothing declared: a typo, refused (one line, 2).
+            check_no_unknown_parameters(node)
             executor = make_executor("single" if needs_message_info(node) else None)
         except ValueError as exc:
-            msg = f"invalid parameter: {exc}"
-            rclpy.logging.get_logger(name).error(msg)
-            print(f"[{name}] ERROR: {msg}", file=sys.stderr, flush=True)
+            # One line on stderr (the ROS logger would print a second one there).
+            print(f"[{name}] ERROR: invalid parameter: {exc}", file=sys.stderr, flush=True)
             return EXIT_CONFIG_ERROR
         executor.add_node(node)
         profiler = _start_profiler()
@@ -302,8 +321,91 @@ def run_node(
         watchdog.begin()
         close_nodes([node] if node is not None else [])
         watchdog.finished()
-        stop.restore()
+        if restore_signals:
+            stop.restore()
     return code
+
+
+def exit_process(code: int) -> NoReturn:
+    """End this process now with ``code``: run the atexit handlers (rclpy's logging shutdown
+    among them), flush stdout and stderr, then ``os._exit``, without the interpreter's
+    finalization.
+
+    Why (issue 18, the stop): the finalization's last full garbage collection over every
+    module's objects (numpy, scipy, numba, rclpy: 60 000 - 100 000 objects per node) took about
+    0.3 s per node on an idle core, and more than 2 s with six node processes finalizing at once
+    on two loaded cores (a backtrace taken 1 s after the teardown showed the main thread in
+    ``gc_collect_main`` under ``finalize_modules``). The launcher re-sends SIGINT every 2 s to a
+    process still alive (rov_bringup.processes.SIGINT_REPEAT_S), and with the stop handler
+    already restored to Python's default the repeat raised KeyboardInterrupt inside the
+    finalization: the node "exited with code -2" after a clean teardown. The teardown itself
+    (nodes destroyed, rclpy shut down) is complete before this is called; nothing of a node
+    needs the finalization (the recorder, which writes the bag, ends on its own path)."""
+    import atexit
+    import os
+
+    try:
+        atexit._run_exitfuncs()
+    finally:
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):
+                pass
+        os._exit(code)
+
+
+def node_main(node_factory: Callable[[], Any], args: Sequence[str] | None, name: str) -> NoReturn:
+    """The entry point of a node process: :func:`run_node` with the stop handler kept to the
+    end, then :func:`exit_process` with its code."""
+    exit_process(run_node(node_factory, args, name, restore_signals=False))
+
+
+def _one_line(text: str) -> str:
+    return " ".join(text.split())
+
+
+def params_file_problem(argv: Sequence[str]) -> str | None:
+    """One line naming the first ``-p name:=value`` whose value is not YAML, or ``--params-file``
+    of ``argv`` that cannot be read or is not a params file (YAML syntax, not a mapping of node
+    names to ``ros__parameters`` mappings), or None. rcl would refuse them with a multi-line
+    RCLError and a traceback; PyYAML reads them first so the error names the file, line and
+    column."""
+    import yaml
+
+    ros_args = argv[argv.index("--ros-args") + 1 :] if "--ros-args" in argv else []
+    for i, a in enumerate(ros_args[:-1]):
+        if a not in ("-p", "--param"):
+            continue
+        rule = ros_args[i + 1]
+        name, sep, text = rule.partition(":=")
+        if not sep:
+            return f"-p {rule}: must be name:=value"
+        try:
+            yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            what = getattr(exc, "problem", None) or str(exc)
+            return f"-p {name}:={text}: {_one_line(str(what))} (the value is read as YAML)"
+    files = [argv[i + 1] for i, a in enumerate(argv[:-1]) if a == "--params-file"]
+    for path in files:
+        try:
+            with open(path, encoding="utf-8") as fh:
+                doc = yaml.safe_load(fh)
+        except OSError as exc:
+            return f"params file {path}: {exc.strerror or exc}"
+        except yaml.YAMLError as exc:
+            mark = getattr(exc, "problem_mark", None)
+            where = f" line {mark.line + 1} column {mark.column + 1}:" if mark else ""
+            what = getattr(exc, "problem", None) or str(exc)
+            return f"params file {path}:{where} {_one_line(str(what))} (YAML syntax)"
+        if not isinstance(doc, dict) or not doc:
+            return f"params file {path}: must be a mapping of node names to ros__parameters"
+        for node_name, body in doc.items():
+            if not isinstance(body, dict) or not isinstance(body.get("ros__parameters"), dict):
+                return (
+                    f"params file {path}: entry {node_name!r} must hold a mapping 'ros__parameters'"
+                )
+    return None
 
 
 def close_nodes(nodes: Sequence[Any]) -> None:
