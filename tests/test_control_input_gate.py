@@ -156,3 +156,45 @@ def test_the_stages_do_not_believe_an_outlier() -> None:
     assert gamma_after == gamma_before
     np.testing.assert_array_equal(level_after, level_before)
     assert outs[31][2].gate.accepted and outs[31][2].fallback is None
+
+
+def test_float_form_equals_the_array_form() -> None:
+    """check() on floats against check_reference(), the array form, over a long noisy sequence
+    with outliers of every kind: the same verdict, size and accepted reference at every step."""
+    rng = np.random.default_rng(12)
+    fast = OdometryGate(InputGateParams(), T)
+    ref = OdometryGate(InputGateParams(), T)
+    eta, nu = np.array([-0.1, 0.0, 10.0, 0.0, 0.0, 0.0]), np.zeros(6)
+    t = 0.0
+    reasons = set()
+    for k in range(6000):
+        t += T if rng.uniform() > 0.02 else (0.0 if rng.uniform() < 0.5 else -T)
+        nu = nu + rng.normal(0.0, 0.05, 6)
+        eta = eta + np.concatenate([nu[:3] * T, nu[3:] * T]) + rng.normal(0.0, 0.003, 6)
+        eta[3:] = (eta[3:] + np.pi) % (2 * np.pi) - np.pi
+        e, v = eta.copy(), nu.copy()
+        kind = k % 97
+        if kind == 10:
+            e[rng.integers(3)] += rng.choice([-5.0, 5.0])
+        elif kind == 20:
+            v[rng.integers(3)] += 3.0
+        elif kind == 30:
+            e[3 + rng.integers(3)] += 1.5
+        elif kind == 40:
+            e[rng.integers(6)] = np.nan
+        elif kind == 50:
+            e[4] = np.pi / 2  # the attitude gate's singular pitch
+        a, b = fast.check(t, e, v), ref.check_reference(t, e, v)
+        assert a == b, (k, a, b)
+        reasons.add(a.reason)
+        la, lb = fast.last_accepted, ref.last_accepted
+        assert (la is None) == (lb is None)
+        if la is not None:
+            assert la[0] == lb[0]
+            np.testing.assert_array_equal(la[1], lb[1])
+            np.testing.assert_array_equal(la[2], lb[2])
+        assert (fast.rejections_in_a_row, fast.rejected_total) == (
+            ref.rejections_in_a_row,
+            ref.rejected_total,
+        )
+    assert {"ok", "position_jump", "velocity_jump", "attitude_jump", "non_finite"} <= reasons

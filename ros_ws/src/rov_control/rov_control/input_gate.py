@@ -126,6 +126,32 @@ class OdometryGate:
         nu = np.asarray(nu, dtype=float)
         p = self.params
         if not p.enabled:
+            return _PLAIN
+        # Three stages check every sample (docs/nodes.md): on floats, with the matrix products
+        # of the array form (check_reference) and every other operation element by element,
+        # so the same verdicts and sizes (tests/test_control_input_gate.py).
+        e, v = eta.tolist(), nu.tolist()
+        finite = math.isfinite(t_s) and all(map(math.isfinite, e)) and all(map(math.isfinite, v))
+        if self._last is None:
+            if not finite:
+                return GateResult(False, "non_finite", math.nan)
+            self._last = (float(t_s), eta.copy(), nu.copy())
+            return _PLAIN
+        if not finite:
+            self.rejected_total += 1
+            self.rejections_in_a_row += 1
+            return GateResult(False, "non_finite", math.nan)
+        t0, eta0, nu0 = self._last
+        dt = float(t_s) - t0
+        verdict = self._verdict_floats(dt, e, v, eta0, nu0)
+        return self._conclude(t_s, eta, nu, dt, verdict)
+
+    def check_reference(self, t_s: float, eta: ArrayLike, nu: ArrayLike) -> GateResult:
+        """:meth:`check` in its array form (the reference of the tests)."""
+        eta = np.asarray(eta, dtype=float)
+        nu = np.asarray(nu, dtype=float)
+        p = self.params
+        if not p.enabled:
             return GateResult(True, ACCEPTED, 0.0)
         if self._last is None:
             if not (math.isfinite(t_s) and np.isfinite(eta).all() and np.isfinite(nu).all()):
@@ -138,11 +164,21 @@ class OdometryGate:
             return GateResult(False, "non_finite", math.nan)
         t0, eta0, nu0 = self._last
         dt = float(t_s) - t0
-        verdict = self._verdict(dt, eta, nu, eta0, nu0)
+        return self._conclude(t_s, eta, nu, dt, self._verdict(dt, eta, nu, eta0, nu0))
+
+    def _conclude(
+        self,
+        t_s: float,
+        eta: np.ndarray,
+        nu: np.ndarray,
+        dt: float,
+        verdict: tuple[str, float] | None,
+    ) -> GateResult:
+        p = self.params
         if verdict is None:
             self._last = (float(t_s), eta.copy(), nu.copy())
             self.rejections_in_a_row = 0
-            return GateResult(True, ACCEPTED, 0.0)
+            return _PLAIN
         self.rejected_total += 1
         self.rejections_in_a_row += 1
         if self.rejections_in_a_row > p.max_consecutive_rejections and dt > 0.0:
@@ -150,6 +186,37 @@ class OdometryGate:
             self.rejections_in_a_row = 0
             return GateResult(True, "reacquired", verdict[1])
         return GateResult(False, *verdict)
+
+    def _verdict_floats(
+        self, dt: float, e: list[float], v: list[float], eta0: np.ndarray, nu0: np.ndarray
+    ) -> tuple[str, float] | None:
+        """:meth:`_verdict` with the sample as floats (e, v); the last one's products in numpy."""
+        p = self.params
+        if dt == 0.0:
+            return "duplicate", 0.0
+        if dt < 0.0:
+            return "not_increasing", -dt
+        dv_max = p.velocity_jump_m_s + p.max_acceleration_m_s2 * self.sample_period_s
+        e0 = eta0.tolist()
+        rot = rotation_body_to_ned(e0[3], e0[4], e0[5])
+        moved = (rot @ nu0[:3]).tolist()
+        jump = max(abs(e[i] - (e0[i] + moved[i] * dt)) for i in range(3))
+        if jump > p.position_jump_m + dv_max * dt:
+            return "position_jump", jump
+        v0 = nu0.tolist()
+        dv = max(abs(v[i] - v0[i]) for i in range(3))
+        if dv > p.velocity_jump_m_s + p.max_acceleration_m_s2 * dt:
+            return "velocity_jump", dv
+        if abs(math.cos(e0[4])) > 1e-6:
+            turned = (attitude_rate_matrix(e0[3], e0[4]) @ nu0[3:]).tolist()
+            # kinematics.wrap_angle on floats: (x + pi) % 2 pi - pi (Python's float % is numpy's)
+            dth = max(
+                abs((e[3 + i] - (e0[3 + i] + turned[i] * dt) + math.pi) % _TWO_PI - math.pi)
+                for i in range(3)
+            )
+            if dth > p.attitude_jump_rad:
+                return "attitude_jump", dth
+        return None
 
     def _verdict(
         self, dt: float, eta: np.ndarray, nu: np.ndarray, eta0: np.ndarray, nu0: np.ndarray
@@ -177,6 +244,10 @@ class OdometryGate:
             if dth > p.attitude_jump_rad:
                 return "attitude_jump", dth
         return None
+
+
+_PLAIN = GateResult(True, ACCEPTED, 0.0)  # frozen: one instance serves every plain verdict
+_TWO_PI = 2.0 * np.pi  # kinematics.wrap_angle's period, the same float
 
 
 __all__ = ["ACCEPTED", "REASONS", "GateResult", "InputGateParams", "OdometryGate"]
