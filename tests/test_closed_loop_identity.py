@@ -157,3 +157,45 @@ if __name__ == "__main__":
         sys.exit("usage: python tests/test_closed_loop_identity.py --record")
     RECORDING.write_text(json.dumps(record(), indent=1) + "\n", encoding="utf-8")
     print(f"wrote {RECORDING}")
+
+
+def test_shared_gate_verdicts_equal_three_gates_of_their_own(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """run_closed_loop lets the observer's odometry gate judge for the nominal and filter stages
+    (rov_bringup.closed_loop._FollowingGate). With outliers in the measurements (a 5 m position
+    jump, a velocity spike, a NaN, a repeated stamp) every series equals the run in which each
+    stage judges with a gate of its own."""
+    from rov_bringup import closed_loop
+    from rov_control.input_gate import OdometryGate
+    from rov_sim.sensors import SensorModel
+
+    original = SensorModel.sample
+
+    def faulty(self, t_s, eta, nu, nu_dot):  # type: ignore[no-untyped-def]
+        meas = original(self, t_s, eta, nu, nu_dot)
+        k = round(t_s * 15.0)
+        if meas is not None and k in (40, 41, 90, 130, 170):
+            bad_eta, bad_nu = meas.eta.copy(), meas.nu.copy()
+            if k in (40, 41):
+                bad_eta[0] += 5.0
+            elif k == 90:
+                bad_nu[2] += 3.0
+            else:
+                bad_eta[1] = math.nan if k == 130 else bad_eta[1] + 0.5
+            meas = type(meas).of_fields(**{**meas.__dict__, "eta": bad_eta, "nu": bad_nu})
+        return meas
+
+    monkeypatch.setattr(SensorModel, "sample", faulty)
+    sc = case_scenario("paper_actuated_sampled", duration_s=15.0)
+    shared = run_closed_loop(sc).series
+    monkeypatch.setattr(closed_loop, "_RecordingGate", OdometryGate)
+    monkeypatch.setattr(
+        closed_loop, "_FollowingGate", lambda lead: OdometryGate(lead.params, lead.sample_period_s)
+    )
+    own = run_closed_loop(sc).series
+    for key in shared:
+        if key not in NOT_COMPARED:
+            np.testing.assert_array_equal(shared[key], own[key], err_msg=key)
+    # the outliers were rejected: the filter stage retreated instead of stepping on them
+    assert np.isnan(shared["u_min"][[40, 41, 90, 130]]).all()

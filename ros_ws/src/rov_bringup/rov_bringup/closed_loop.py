@@ -28,6 +28,7 @@ from rov_control.cbf_filter import CbfDiagnostics
 from rov_control.cbf_sampled import SampledDiagnostics
 from rov_control.control_chain import FilterStage, NominalStage, ObserverStage
 from rov_control.controller_params import ControlParams
+from rov_control.input_gate import GateResult, OdometryGate
 from rov_control.reference import ReferenceClock, reference_at
 from rov_msgs_py.enu_ned import euler_round_trip
 from rov_msgs_py.stamps import sample_count, sample_time_ns
@@ -57,6 +58,38 @@ def as_published(eta: np.ndarray) -> np.ndarray:
     out = np.array(eta, dtype=float)
     out[3:6] = euler_round_trip(*out[3:6].tolist())
     return out
+
+
+class _RecordingGate(OdometryGate):
+    """An odometry gate that keeps its last call (inputs and verdict) for _FollowingGate."""
+
+    last_call: tuple[float, Any, Any, GateResult] | None = None
+
+    def check(self, t_s: float, eta: Any, nu: Any) -> GateResult:
+        result = super().check(t_s, eta, nu)
+        self.last_call = (t_s, eta, nu, result)
+        return result
+
+
+class _FollowingGate(OdometryGate):
+    """A gate that, for the very inputs its leader just judged (the same objects), takes the
+    leader's verdict and state instead of judging again; for any other input it judges itself,
+    from that state. Identical inputs and identical states give identical verdicts, so this is
+    what a gate of its own would do."""
+
+    def __init__(self, leader: _RecordingGate) -> None:
+        super().__init__(leader.params, leader.sample_period_s)
+        self._leader = leader
+
+    def check(self, t_s: float, eta: Any, nu: Any) -> GateResult:
+        call = self._leader.last_call
+        if call is not None and call[0] == t_s and call[1] is eta and call[2] is nu:
+            lead = self._leader
+            self._last = lead._last
+            self.rejections_in_a_row = lead.rejections_in_a_row
+            self.rejected_total = lead.rejected_total
+            return call[3]
+        return super().check(t_s, eta, nu)
 
 
 def control_params(scenario: Scenario) -> ControlParams:
@@ -99,6 +132,12 @@ def run_closed_loop(
     observer = ObserverStage(params, period)
     nominal = NominalStage(params, period)
     safety = FilterStage(params, period)
+    # The three stages check the same samples against the same thresholds (their gates decide
+    # alike, rov_control.input_gate): here the observer's gate judges and the others take its
+    # verdict and state (what their own checks would give, without computing it twice more).
+    observer.gate = _RecordingGate(params.input_gate, period)
+    nominal.gate = _FollowingGate(observer.gate)
+    safety.gate = _FollowingGate(observer.gate)
 
     n = sample_count(scenario.duration_s, rate)
     series: dict[str, np.ndarray] = {
