@@ -91,7 +91,14 @@ GRAPH_MODULES = {
     "test_graph_time_faults",
     "test_graph_live_view",
 }
-SLOW_MODULES = {"test_closed_loop_paper", "test_compare_filters", "test_sweep"}
+SLOW_MODULES = {
+    "test_closed_loop_paper",
+    "test_closed_loop_identity",
+    "test_closed_loop_sampled_step",
+    "test_compare_filters",
+    "test_sweep",
+    "test_studies_cluster",
+}
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:

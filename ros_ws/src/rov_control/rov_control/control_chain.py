@@ -170,6 +170,7 @@ class FilterStage:
         else:
             self.filter = CbfSafetyFilter(params.cbf, sample_period_s)
         self._limits = np.asarray(params.thrust_limits, dtype=float)
+        self._neg_limits = -self._limits
         self.sample_period_s = float(sample_period_s)
         self.gate = OdometryGate(params.input_gate, sample_period_s)
         self._untrusted_since_s: float | None = None
@@ -184,6 +185,7 @@ class FilterStage:
         else:
             self.filter.params = params.cbf
         self._limits = np.asarray(params.thrust_limits, dtype=float)
+        self._neg_limits = -self._limits
         self.gate.params = params.input_gate
 
     def record_issued(self, surge_n: float, t_s: float) -> None:
@@ -211,8 +213,10 @@ class FilterStage:
         self, t_s: float, eta: ArrayLike, nu: ArrayLike, tau_nominal: ArrayLike, tau_hat_n: float
     ) -> FilterOutput:
         tau = np.array(tau_nominal, dtype=float)
+        u_nom = tau.item(0)
         # A non-finite nominal entry must never reach the thrusters: zero it (safe fallback).
-        tau[~np.isfinite(tau)] = 0.0
+        if not all(map(math.isfinite, tau.tolist())):
+            tau[~np.isfinite(tau)] = 0.0
         gate = self.gate.check(t_s, eta, nu)
         if not gate.accepted:
             # Not believed: no filter step (gamma and the error level untouched); the retreat.
@@ -222,10 +226,9 @@ class FilterStage:
             tau[0] = force
             if isinstance(self.filter, SampledCbfSafetyFilter):
                 self.filter.record_command(force)  # its predictor must know what was issued
-            return FilterOutput(np.clip(tau, -self._limits, self._limits), None, gate, mode)
+            return FilterOutput(self._clip(tau), None, gate, mode)
         self._untrusted_since_s = None
         if self.params.filter_enabled:
-            u_nom = float(np.asarray(tau_nominal, dtype=float)[0])
             if isinstance(self.filter, SampledCbfSafetyFilter):
                 # The sampled filter's barrier is on North with the full kinematics (eta, nu).
                 u_safe, diag = self.filter.step(t_s, eta, nu, u_nom, tau_hat_n)
@@ -236,4 +239,8 @@ class FilterStage:
             tau[0] = u_safe
         else:
             diag = None
-        return FilterOutput(np.clip(tau, -self._limits, self._limits), diag, gate)
+        return FilterOutput(self._clip(tau), diag, gate)
+
+    def _clip(self, tau: NDArray[np.float64]) -> NDArray[np.float64]:
+        """numpy.clip(tau, -limits, limits)'s result, without its Python-level dispatch."""
+        return np.minimum(np.maximum(tau, self._neg_limits), self._limits)

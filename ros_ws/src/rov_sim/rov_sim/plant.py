@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 from rov_msgs_py.topics import DISTURBANCE_COMPONENTS
 
-from rov_sim import vehicle_jit
+from rov_sim import plant_jit, vehicle_jit, wave_kernel
 from rov_sim.current import current_velocity_ned
 from rov_sim.jet import jet_force_n, jet_wrench_body
 from rov_sim.plant_config import PlantConfig
@@ -77,6 +77,14 @@ class PlantOutput:
     tether_force_ned: np.ndarray
     tau_commanded: np.ndarray | None = None
     thruster_forces_n: np.ndarray | None = None
+
+    @classmethod
+    def of_fields(cls, **values: Any) -> PlantOutput:
+        """The instance with exactly these fields, built without the frozen dataclass's
+        __init__ (an object.__setattr__ per field, once per sample); equal to cls(**values)."""
+        obj = object.__new__(cls)
+        obj.__dict__.update(values)
+        return obj
 
 
 Vec = tuple[float, ...]
@@ -125,9 +133,12 @@ class Plant:
         actuation: ActuationParams | None = None,
         *,
         use_jit: bool = True,
+        use_fused: bool = True,
     ) -> None:
         """``actuation`` overrides the scenario's `actuation` section (ideal when absent);
-        ``use_jit=False`` integrates with the Python state derivative (the same numbers)."""
+        ``use_jit=False`` integrates with the Python state derivative (the same numbers);
+        ``use_fused=False`` takes every physics step through :meth:`_physics_step` instead of
+        the compiled loop of ``rov_sim.plant_jit`` (the same numbers)."""
         self.scenario = scenario
         env = scenario.environment
         self.model = VehicleModel(scenario.vehicle, env)
@@ -200,6 +211,43 @@ class Plant:
             self._tether = Tether(scenario.tether, env, pos, self.water_kinematics, t0_s=0.0)
             self._tether_force_ned = np.asarray(self._tether.force_on_vehicle_ned, dtype=float)
 
+        # The compiled path (rov_sim.plant_jit): the physics steps between two tether water
+        # updates in one call, the same numbers as _physics_step. It needs the compiled RK4 in
+        # the sea and, with a tether, MoorDyn's step function in this process.
+        self._fused: dict[str, Any] | None = None
+        if (
+            use_fused
+            and plant_jit.AVAILABLE
+            and self._jit_params is not None
+            and self._waves is not None
+            and self._waves.jit_sea is not None
+        ):
+            md = np.zeros(2, dtype=np.int64)
+            if self._tether is not None:
+                md = self._tether.moordyn_addresses()
+            if md is not None:
+                jet = self._jet
+                self._fused = {
+                    "moordyn": md,
+                    "md_buffers": np.zeros(11),
+                    "jet": np.array(
+                        [1.0 if jet.enabled else 0.0, jet.force_n, jet.on_time_s, jet.ramp_s]
+                    ),
+                    "failed": np.zeros(1, dtype=np.int64),
+                    "no_force": np.zeros(3),
+                }
+                # Compile (or load numba's on-disk cache) here, not inside the first step.
+                f = self._fused
+                plant_jit.advance(
+                    np.zeros(12), 0, 0, self._h, np.zeros((0, 3, 6)), self._tether is not None,
+                    self._r_att, np.zeros(3), md, f["md_buffers"], f["jet"], self._no_water,
+                    self._current_6, self._waves.jit_sea, self._jit_params, f["failed"],
+                )  # fmt: skip
+                plant_jit.output_wrenches(
+                    np.zeros(12), np.zeros(6), self._current_ned, self._m_diag,
+                    self._model_params, np.zeros(6), False, self._r_att, np.zeros(3), f["jet"], 0.0,
+                )  # fmt: skip
+
     # ----------------------------------------------------------------------- state access
     @property
     def t_s(self) -> float:
@@ -256,8 +304,16 @@ class Plant:
         key = (t_s, *point.tolist())
         if self._origin_cache is not None and self._origin_cache[0] == key:
             return self._origin_cache[1]
-        vel, acc = self._waves.point_kinematics(point, (t_s,))
-        value = np.concatenate((vel[0], acc[0])) + self._current_6
+        jit_sea = self._waves.jit_sea
+        if jit_sea is not None:
+            # WaveField.point_kinematics' compiled path without its array handling: its (1, 6)
+            # row [v, a] is the concatenation below.
+            row = np.empty((1, 6))
+            wave_kernel.airy_point(np.array(key[1:]), np.array([t_s]), *jit_sea, row)
+            value = row[0] + self._current_6
+        else:
+            vel, acc = self._waves.point_kinematics(point, (t_s,))
+            value = np.concatenate((vel[0], acc[0])) + self._current_6
         self._origin_cache = (key, value)
         return value
 
@@ -276,8 +332,8 @@ class Plant:
     # ----------------------------------------------------------------------- integration
     def step(self, tau_thrust_body: np.ndarray, duration_s: float) -> PlantOutput:
         """Hold tau_thrust_body (6,) over duration_s (a multiple of the physics step)."""
-        tau = np.asarray(tau_thrust_body, dtype=float).reshape(-1)
-        if tau.shape != (6,) or not np.all(np.isfinite(tau)):
+        values = np.asarray(tau_thrust_body, dtype=float).reshape(-1).tolist()
+        if len(values) != 6 or not all(map(math.isfinite, values)):
             raise ValueError(f"tau_thrust_body = {tau_thrust_body!r}: must be 6 finite numbers")
         n = round(duration_s / self._h)
         if n < 0 or abs(n * self._h - duration_s) > _TILING_TOLERANCE_S:
@@ -285,12 +341,78 @@ class Plant:
                 f"duration_s = {duration_s}: must be a non-negative multiple of "
                 f"timing.physics_step_s = {self._h}"
             )
-        self._tau_cmd = tau.tolist()
+        self._tau_cmd = values
         if self._actuator is None:
             self._tau = self._tau_cmd
-        for _ in range(n):
-            self._physics_step()
+        if self._fused is not None:
+            self._fused_steps(n)
+        else:
+            for _ in range(n):
+                self._physics_step()
         return self.output()
+
+    def _fused_steps(self, n: int) -> None:
+        """n physics steps through ``plant_jit.advance``: per call the steps up to the next
+        tether water update, which stays here (numpy, as in _physics_step); the same
+        operations in the same order as n calls of _physics_step."""
+        f = self._fused
+        assert f is not None
+        h = self._h
+        tether = self._tether
+        done = 0
+        while done < n:
+            n0 = self._n
+            t0 = n0 * h
+            if tether is not None:
+                tether.refresh_kinematics(t0)
+            m = 1
+            while done + m < n and (tether is None or not tether.kinematics_due((n0 + m) * h)):
+                m += 1
+            stages = np.empty((m, 3, 6))
+            act = self._actuator
+            if act is None:
+                stages[:] = self._tau
+            else:
+                for i in range(m):
+                    stages[i, 0], stages[i, 1], stages[i, 2] = act.advance(np.array(self._tau_cmd))
+                self._tau = stages[m - 1, 2].tolist()
+            # The water at the first step's start when output() computed it there (as in
+            # _physics_step); the later steps evaluate it.
+            cache = self._origin_cache
+            x = self._x
+            start = self._no_water
+            if cache is not None and cache[0] == (t0, *x[:3]):
+                start = cache[1]
+            state = np.array(x)
+            force = self._tether_force_ned.copy() if tether is not None else f["no_force"]
+            status = plant_jit.advance(
+                state, m, n0, h, stages, tether is not None, self._r_att, force, f["moordyn"],
+                f["md_buffers"], f["jet"], start, self._current_6, self._waves.jit_sea,
+                self._jit_params, f["failed"],
+            )  # fmt: skip
+            if status != plant_jit.OK:
+                self._fused_failure(status, n0 + int(f["failed"][0]), state)
+            self._x = state.tolist()
+            self._n = n0 + m
+            if tether is not None:
+                self._tether_force_ned = force
+                tether.stepped_outside(force)
+            done += m
+
+    def _fused_failure(self, status: int, step: int, state: np.ndarray) -> None:
+        """Raise what _physics_step (or Tether.step) raises for the failed physics step."""
+        if status == plant_jit.ERR_STATE:
+            self._x = state.tolist()
+            self._n = step + 1
+            raise FloatingPointError(f"plant state became non-finite at t = {self.t_s} s")
+        if status == plant_jit.ERR_TETHER_FORCE:
+            self._x = state.tolist()
+            self._n = step
+            raise FloatingPointError(
+                f"MoorDyn returned a non-finite tether force at t = {step * self._h} s: reduce "
+                "tether.moordyn_step_s or tether.cfl"
+            )
+        raise RuntimeError("MoorDyn reported an error integrating")
 
     def _physics_step(self) -> None:
         h = self._h
@@ -394,29 +516,39 @@ class Plant:
         nu = np.array(x[6:])
         tau = np.array(self._tau)
         water = self._water_at(eta[:3], t) if self._waves is not None else self._current_6
-        # F_hydro(v_w, a_w) = M (nu_dot with tau = 0) for the full water, the current alone and
-        # calm water: the scalar path, ~10x cheaper than the matrix form (the tests hold both,
-        # and the literal calm-water residual, equal).
-        m_diag = self._m_diag
-        f_full, f_cur, f_calm = vehicle_jit.hydrodynamic_forces(
-            np.array(x), water, self._current_ned, m_diag, self._model_params
-        )
-        tether = self._coupling()[:6] if self._tether is not None else np.zeros(6)
-        jet = jet_wrench_body(self._jet, t)
-        nu_dot = (tau + f_full + tether + jet) / m_diag
-        # The residual of the calm-water model M nu_dot + C_RB(nu) nu + C_A(nu) nu + D(nu) nu
-        # + g(eta) - tau_thrust, with the four model terms summed in f_calm = -(C + D + g).
-        total = m_diag * nu_dot - f_calm - tau
-        return PlantOutput(
+        if self._fused is not None:
+            # The arithmetic below in one compiled call (rov_sim.plant_jit.output_wrenches).
+            rows = plant_jit.output_wrenches(
+                np.array(x), water, self._current_ned, self._m_diag, self._model_params, tau,
+                self._tether is not None, self._r_att, self._tether_force_ned, self._fused["jet"],
+                t,
+            )  # fmt: skip
+            nu_dot, total, waves, tether, current, jet = rows
+        else:
+            # F_hydro(v_w, a_w) = M (nu_dot with tau = 0) for the full water, the current alone
+            # and calm water: the scalar path, ~10x cheaper than the matrix form (the tests hold
+            # both, and the literal calm-water residual, equal).
+            m_diag = self._m_diag
+            f_full, f_cur, f_calm = vehicle_jit.hydrodynamic_forces(
+                np.array(x), water, self._current_ned, m_diag, self._model_params
+            )
+            tether = self._coupling()[:6] if self._tether is not None else np.zeros(6)
+            jet = jet_wrench_body(self._jet, t)
+            nu_dot = (tau + f_full + tether + jet) / m_diag
+            # The residual of the calm-water model M nu_dot + C_RB(nu) nu + C_A(nu) nu + D(nu) nu
+            # + g(eta) - tau_thrust, with the four model terms summed in f_calm = -(C + D + g).
+            total = m_diag * nu_dot - f_calm - tau
+            waves, current = f_full - f_cur, f_cur - f_calm
+        return PlantOutput.of_fields(
             t_s=t,
             eta=eta,
             nu=nu,
             nu_dot=nu_dot,
             disturbance={
                 "total": total,
-                "waves": f_full - f_cur,
+                "waves": waves,
                 "tether": tether,
-                "current": f_cur - f_calm,
+                "current": current,
                 "jet": jet,
             },
             tau_thrust=tau,
