@@ -20,7 +20,8 @@ band (>= 0.999 of the samples after entry, <= 5 mm outside); oracle_feasible: ru
 disturbance the oracle could hold in the band; kept_where_feasible: of those, the ones the filter
 held.
 
-Usage: stress_suite.py [--quick] [--out DIR] [--seeds N] [--controllers a,b] [--cases a,b]
+Usage: stress_suite.py [--quick] [--out DIR] [--seeds N] [--comparison-seeds N]
+                       [--controllers a,b] [--cases a,b]
                        [--scheduler tcp://host:port | --workers N | --serial] [--no-docs]
 """
 
@@ -44,6 +45,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="one seed, short runs (< 10 min here)")
     ap.add_argument("--out", type=Path, default=REPO / "runs" / "stress")
     ap.add_argument("--seeds", type=int, default=None, help=f"seeds per case ({FULL_SEEDS})")
+    ap.add_argument("--comparison-seeds", type=int, default=None,
+                    help="seeds per case for the controllers other than sampled_cbf (default: "
+                         "--seeds); the headline is always the sampled filter's --seeds")  # fmt: skip
     ap.add_argument("--controllers", default=None, help="comma list (default: every one)")
     ap.add_argument("--cases", default=None, help="comma list (default: every case)")
     ap.add_argument("--scheduler", default=None, help="tcp://host:port of a dask scheduler")
@@ -58,8 +62,10 @@ def main(argv: list[str] | None = None) -> int:
     from rov_msgs_py.scenario_file import read_scenario_dict
 
     seeds = args.seeds or (QUICK_SEEDS if args.quick else FULL_SEEDS)
-    if seeds < 1:
-        print(f"error: --seeds = {seeds}: must be >= 1", file=sys.stderr)
+    comparison_seeds = args.comparison_seeds or seeds
+    if seeds < 1 or comparison_seeds < 1:
+        print(f"error: --seeds = {seeds}, --comparison-seeds = {comparison_seeds}: must be >= 1",
+              file=sys.stderr)  # fmt: skip
         return 2
     controllers = args.controllers.split(",") if args.controllers else list(CONTROLLERS)
     names = {c.name for c in CASES}
@@ -75,12 +81,17 @@ def main(argv: list[str] | None = None) -> int:
     specs: list[RunSpec] = []
     for case in cases:
         raw = read_scenario_dict(REPO / "scenarios" / case.base)
-        for controller, seed, cfg in case_configs(case, raw, controllers, range(1, seeds + 1),
-                                                  args.quick):  # fmt: skip
-            specs.append(RunSpec(controller, {"case": case.name}, seed, cfg, config_key(cfg)))
+        for group, n in (([c for c in controllers if c == "sampled_cbf"], seeds),
+                         ([c for c in controllers if c != "sampled_cbf"], comparison_seeds)):  # fmt: skip
+            for controller, seed, cfg in case_configs(case, raw, group, range(1, n + 1),
+                                                      args.quick):  # fmt: skip
+                specs.append(RunSpec(controller, {"case": case.name}, seed, cfg, config_key(cfg)))
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
-    print(f"stress suite: {len(cases)} cases x {len(controllers)} controllers x {seeds} seeds = "
+    seed_text = f"{seeds} seed{'s' * (seeds > 1)}" + (
+        "" if comparison_seeds == seeds else f" (sampled_cbf), {comparison_seeds} (the others)"
+    )
+    print(f"stress suite: {len(cases)} cases x {len(controllers)} controllers x {seed_text} = "
           f"{len(specs)} runs -> {out}", flush=True)  # fmt: skip
     if args.serial:
         stats = run_serial(specs, out, task=execute_stress_run)
@@ -100,7 +111,7 @@ def main(argv: list[str] | None = None) -> int:
     from rov_bringup.stress_report import write_figures, write_report
 
     write_figures(records, cases, out)
-    text = write_report(summary, cases, seeds, controllers, args.quick, stats)
+    text = write_report(summary, cases, seed_text, controllers, args.quick, stats)
     (out / "stress.md").write_text(text)
     if not args.quick and not args.no_docs:
         (REPO / "docs" / "stress.md").write_text(text)
