@@ -114,7 +114,7 @@ def _variants(p: SampledCbfParams, t: float) -> tuple[ActuationVariant, ...]:
             p.actuator_time_constant_s / (1.0 + p.lag_uncertainty),
             p.actuator_time_constant_s / (1.0 - p.lag_uncertainty),
         }
-    n = p.latency_uncertainty_samples
+    n = p.latency_uncertainty_samples if p.actuator_time_constant_s > 0.0 else 0
     delays = {max(d + i * t, 0.0) for i in range(-n, n + 1)}
     nominal = ActuationVariant(p.actuator_time_constant_s, d)
     rest = sorted(

@@ -169,6 +169,12 @@ def test_lag_and_latency_variants_cover_the_stated_model_error() -> None:
     assert tb.variants[0] == ActuationVariant(0.15, T)  # the assumed one first
 
 
+def test_without_a_lag_the_delay_variants_are_not_used() -> None:
+    """No lag: one variant, the assumed actuation (a late variant would make the filter ring)."""
+    tb = build_tables(_params(0.0, 1, 0, lag_uncertainty=0.5, latency_uncertainty_samples=1), T)
+    assert tb.variants == (ActuationVariant(0.0, T),)
+
+
 # ------------------------------------------------------------------ conflict policy
 def _step(
     flt: SampledCbfSafetyFilter,

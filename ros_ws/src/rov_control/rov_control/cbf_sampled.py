@@ -341,7 +341,10 @@ def _variants(p: SampledCbfParams, t: float) -> tuple[ActuationVariant, ...]:
             p.actuator_time_constant_s / (1.0 + p.lag_uncertainty),
             p.actuator_time_constant_s / (1.0 - p.lag_uncertainty),
         }
-    n = p.latency_uncertainty_samples
+    # Without a lag the command acts on x2 at once, and a variant one sample late makes the
+    # bound on u_k a function of u_(k-1) with gain <= -1: the filter rings at the Nyquist
+    # frequency (docs/model_cbf_sampled.md, section 4). The delay variants need the lag.
+    n = p.latency_uncertainty_samples if p.actuator_time_constant_s > 0.0 else 0
     delays = {max(d + i * t, 0.0) for i in range(-n, n + 1)}
     nominal = ActuationVariant(p.actuator_time_constant_s, d)
     rest = sorted(
