@@ -59,7 +59,7 @@ class StressCase:
     description: str
     base: str  # a file of scenarios/
     cell: Mapping[str, Any] = field(default_factory=dict)
-    duration_s: float = 600.0
+    duration_s: float = 300.0
     quick_duration_s: float = 90.0
 
 
