@@ -111,3 +111,17 @@ def test_stream_seeds_are_deterministic_and_distinct() -> None:
     assert stream_seed(2024, "waves") != stream_seed(2025, "waves")
     with pytest.raises(ValueError, match="stream"):
         stream_seed(1, "nope")
+
+
+def test_the_simulator_clips_to_the_scenario_thrust_limits(tmp_path: Path) -> None:
+    """The graph's last hop takes its clip from control.thrust_limits (700 N is not cut to 500)."""
+    from rov_bringup.params_files import node_parameters
+    from rov_bringup.scenario import scenario_from_dict
+    from rov_msgs_py.scenario_file import read_scenario_dict
+
+    raw = read_scenario_dict(Path(__file__).resolve().parents[1] / "scenarios" / "paper.yaml")
+    raw = copy.deepcopy(raw)
+    raw["control"]["thrust_limits"] = [700.0, 600.0, 500.0, 100.0, 90.0, 80.0]
+    sc = scenario_from_dict(raw)
+    per = node_parameters(sc, tmp_path / "s.yaml", "lockstep", tmp_path / "bag")
+    assert per["simulator"]["wrench_limits"] == [700.0, 600.0, 500.0, 100.0, 90.0, 80.0]

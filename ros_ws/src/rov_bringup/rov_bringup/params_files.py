@@ -85,6 +85,9 @@ def node_parameters(
             "time_mode": mode,
             # The safe band of /sim/status and /sim/clearance: the filter's, from control.cbf.
             "band_m": [scenario.control.cbf.delta_2_m, scenario.control.cbf.delta_1_m],
+            # The last hop clips to the scenario's limits, as the in-process runner's controllers
+            # do: a scenario above 500 N is not silently clipped in the graph alone.
+            "wrench_limits": [float(v) for v in scenario.control.thrust_limits],
         },
         "sensors": {"scenario_file": str(scenario_file), "time_mode": mode},
         "reference_source": _pick(raw, ("reference",)),
