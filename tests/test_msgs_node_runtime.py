@@ -168,3 +168,30 @@ def test_an_executor_that_keeps_failing_ends_the_node(capsys: pytest.CaptureFixt
     # Five survived, the sixth within 10 s ends the spin.
     assert executor.steps == 6
     assert capsys.readouterr().err.count("WARNING: the executor raised") == 5
+
+
+def test_events_executor_steps_deliver_everything_and_stop_on_the_stop_check() -> None:
+    """On the EventsExecutor a step runs the queue until the future or the 0.5 s bound: every
+    timer callback still runs, no done callback accumulates, and without a future of its own
+    the spin ends once ``stop()`` is true (checked after each step)."""
+    from rclpy.experimental import EventsExecutor
+
+    # The default context: spin_until_done runs an EventsExecutor on it (as run_node does).
+    rclpy.init()
+    try:
+        probe = _TickNode()
+        executor = EventsExecutor()
+        executor.add_node(probe.node)
+        node_runtime.spin_until_done(executor, probe.done_future)
+        assert probe.done_future.done()
+        assert probe.ticks == WAKE_UPS
+        assert max(probe.pending) <= 1, max(probe.pending)
+        # No future: a stop request seen after a step ends the spin; the ticks go on until then.
+        ticks = probe.ticks
+        stop_at = ticks + 200
+        node_runtime.spin_until_done(executor, None, stop=lambda: probe.ticks >= stop_at)
+        assert probe.ticks >= stop_at
+        executor.shutdown()
+        probe.destroy_node()
+    finally:
+        rclpy.shutdown()

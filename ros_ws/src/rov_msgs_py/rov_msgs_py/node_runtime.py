@@ -39,14 +39,20 @@ def node_options(**kwargs: Any) -> dict[str, Any]:
 
 
 def _start_profiler() -> Any:
-    """cProfile of the spin loop when ``$ROV_PROFILE_DIR`` names a directory (benchmarks)."""
+    """cProfile of the spin loop when ``$ROV_PROFILE_DIR`` names a directory (benchmarks).
+
+    Timed on the spinning thread's CPU clock, not the wall clock: on a loaded machine a wall
+    clock profile charges every preemption to whichever function happened to run (a 1 us
+    message constructor showed 0.5 ms a call), while the CPU clock gives this process's own cost.
+    """
     import os
 
     if not os.environ.get(PROFILE_ENV):
         return None
     import cProfile
+    import time
 
-    profiler = cProfile.Profile()
+    profiler = cProfile.Profile(time.thread_time)
     profiler.enable()
     return profiler
 
@@ -156,6 +162,8 @@ def spin_until_done(
     completes. A node that wakes ~100 times a second (the realtime simulator: a 60 Hz timer plus
     the wrench subscription) grows by ~20 KB/s for its whole life (issue 8, item 7). Here the
     wake-up callback is registered once, and the loop checks the future after each callback.
+    On the EventsExecutor each step is its C++ ``spin_until_future_complete``, which registers
+    one done callback per call and removes it on return (nothing accumulates either).
 
     Every executor step waits at most 0.5 s and is followed by ``heartbeat()`` (a
     :class:`rov_msgs_py.shutdown_watchdog.Heartbeat`): a loop that stops making progress, even
@@ -175,6 +183,23 @@ def spin_until_done(
     beat = heartbeat if heartbeat is not None else (lambda: None)
     errors = ExecutorErrorBudget(name)
     stopped = stop if stop is not None else (lambda: False)
+    if events:
+        # The EventsExecutor runs its queue in C++ for a whole step: ``spin_until_future_complete
+        # (future, 0.5 s)`` returns when the future completes (its own done callback stops the
+        # queue, and removes itself on return) or after 0.5 s, blocking without CPU while idle.
+        # ``spin_once`` instead returned to Python after every callback: one C++ spin set-up,
+        # GIL hand-over and this loop's checks per message, about 14 a sample composed
+        # (docs/executors.md, "Where the time goes"). The same queue in the same order, so the
+        # same callbacks in the same order; a stop signal or shutdown is seen after the step, as
+        # when idle before (at most 0.5 s). Without a future of its own, the node spins on one
+        # that never completes.
+        from rclpy.task import Future
+
+        until = Future() if future is None else future
+        while context.ok() and not stopped() and not until.done() and not until.cancelled():
+            _spin_step(executor, timeout, errors, until)
+            beat()
+        return
     if future is None:  # spin until a stop signal (or the context's shutdown)
         while context.ok() and not stopped():
             _spin_step(executor, timeout, errors)
@@ -242,9 +267,16 @@ def raised_by_project_code(exc: BaseException) -> bool:
     return False
 
 
-def _spin_step(executor: Any, timeout_s: float, errors: ExecutorErrorBudget) -> None:
+def _spin_step(
+    executor: Any, timeout_s: float, errors: ExecutorErrorBudget, until: Any = None
+) -> None:
+    """One executor step: ``spin_once``, or on an EventsExecutor (``until`` given) everything
+    that arrives until ``until`` completes or ``timeout_s`` passes."""
     try:
-        executor.spin_once(timeout_sec=timeout_s)
+        if until is not None:
+            executor.spin_until_future_complete(until, timeout_sec=timeout_s)
+        else:
+            executor.spin_once(timeout_sec=timeout_s)
     except RuntimeError as exc:
         if not errors.tolerate(exc):
             raise
