@@ -151,3 +151,84 @@ def test_malformed_content_is_refused_before_it_is_sent() -> None:
     for write in (cbf_state.to_msg, cbf_state.to_cdr):
         with pytest.raises(ValueError, match=r"qp_status = 2147483648\.0: must be an int32"):
             write(values, stamp_ns=0)
+
+
+def _clearance_msg(t_ns: int, frame: str, floats: list[float], samples: int, flags: Any) -> Any:
+    from rov_interfaces.msg import Clearance
+
+    m = Clearance()
+    m.header.stamp.sec, m.header.stamp.nanosec = divmod(t_ns, 1_000_000_000)
+    m.header.frame_id = frame
+    (
+        m.x1_m,
+        m.delta_1_m,
+        m.delta_2_m,
+        m.clearance_m,
+        m.face_x1_m,
+        m.min_clearance_m,
+        m.in_band_fraction,
+    ) = floats
+    m.samples, m.in_band, m.contact = samples, *flags
+    return m
+
+
+@pytest.mark.parametrize("n", range(8))
+def test_clearance(n: int) -> None:
+    pytest.importorskip("rov_interfaces")
+    rng = np.random.default_rng(n)
+    frame = "m" * n
+    for flags in ((False, False), (True, False), (False, True), (True, True)):
+        t, floats = _stamp(rng), [float(v) for v in rng.normal(size=7)]
+        samples = int(rng.integers(0, 2**32))
+        ours = cdr_writers.clearance(t, frame, np.array(floats), samples, *flags)
+        _same_as_rclpy(ours, _clearance_msg(t, frame, floats, samples, flags))
+    # NaN fields (min clearance before the first sample, the in-band fraction before the
+    # entry): the same bytes (a NaN never equals itself, so no message comparison).
+    floats = [1.0, 2.0, -1.0, 0.5, 1.5, float("nan"), float("nan")]
+    ours = cdr_writers.clearance(7, frame, np.array(floats), 0, False, False)
+    theirs = serialize_message(_clearance_msg(7, frame, floats, 0, (False, False)))
+    assert len(ours) == len(theirs)
+    assert all(a == b or a == 0 for a, b in zip(ours, theirs, strict=True))
+    with pytest.raises(ValueError, match="uint32"):
+        cdr_writers.clearance(0, frame, np.zeros(7), 2**32, False, False)
+
+
+def _same_as_rclpy_float32(ours: bytes, reference: Any) -> None:
+    """:func:`_same_as_rclpy` for a message with float32 fields: the rclpy message holds the
+    Python float it was given, the wire its float32, so the comparison is on the read-back
+    messages."""
+    theirs = serialize_message(reference)
+    assert len(ours) == len(theirs)
+    assert deserialize_message(ours, type(reference)) == deserialize_message(
+        theirs, type(reference)
+    )
+    differing = [i for i in range(len(ours)) if ours[i] != theirs[i]]
+    assert all(ours[i] == 0 for i in differing), differing
+
+
+@pytest.mark.parametrize("n", range(8))
+def test_marker_array(n: int) -> None:
+    """The scene's MarkerArray (rov_sim.sim_monitor_node): every marker kind the scene draws,
+    with a frame id and texts of every length mod 8, against the rclpy message."""
+    from rov_msgs_py import scene
+    from rov_msgs_py.structure import StructureParams
+    from rov_sim.sim_monitor_node import marker_array
+
+    rng = np.random.default_rng(n)
+    eta = rng.normal(size=6)
+    tether = rng.normal(size=(3 + n, 3))
+    specs = scene.scene_markers(
+        eta, band_m=(-1.0, 1.0), structure=StructureParams(), tether_ned=tether, clearance_m=0.5
+    )
+    t = _stamp(rng)
+    _same_as_rclpy_float32(
+        cdr_writers.marker_array(t, scene.SCENE_FRAME, specs), marker_array(specs, t)
+    )
+    # Another frame id and label length move every later field's alignment.
+    specs[-1] = scene.MarkerSpec(**{**specs[-1].__dict__, "text": "x" * n})
+    ours = cdr_writers.marker_array(t, "f" * n, specs)
+    reference = marker_array(specs, t)
+    for m in reference.markers:
+        m.header.frame_id = "f" * n
+    _same_as_rclpy_float32(ours, reference)
+    _same_as_rclpy_float32(cdr_writers.marker_array(t, "map", []), marker_array([], t))

@@ -195,3 +195,41 @@ def test_events_executor_steps_deliver_everything_and_stop_on_the_stop_check() -
         probe.destroy_node()
     finally:
         rclpy.shutdown()
+
+
+def test_events_executor_step_ends_while_messages_keep_flowing() -> None:
+    """Two nodes of one process passing a message back and forth never let the queue run dry
+    (as the composed lockstep graph): the C++ step alone would not return at its timeout, so
+    neither a stop nor the heartbeat would be seen. The pacer ends every step within 0.5 s."""
+    from rclpy.experimental import EventsExecutor
+    from std_msgs.msg import Int64
+
+    rclpy.init()
+    try:
+        ping, pong = rclpy.create_node("runtime_ping"), rclpy.create_node("runtime_pong")
+        to_pong = ping.create_publisher(Int64, "runtime_ping", 10)
+        to_ping = pong.create_publisher(Int64, "runtime_pong", 10)
+        count = [0]
+
+        def on_ping(msg: Any) -> None:
+            count[0] += 1
+            to_ping.publish(Int64(data=msg.data + 1))
+
+        pong.create_subscription(Int64, "runtime_ping", on_ping, 10)
+        ping.create_subscription(Int64, "runtime_pong", lambda m: to_pong.publish(m), 10)
+        executor = EventsExecutor()
+        executor.add_node(ping)
+        executor.add_node(pong)
+        beats: list[int] = []
+        to_pong.publish(Int64(data=0))
+        node_runtime.spin_until_done(
+            executor, None, lambda: beats.append(count[0]), stop=lambda: count[0] >= 500
+        )
+        assert count[0] >= 500
+        # Stopped while the exchange still ran: the spin did not wait for the queue to drain.
+        assert beats and beats[-1] >= 500
+        executor.shutdown()
+        ping.destroy_node()
+        pong.destroy_node()
+    finally:
+        rclpy.shutdown()

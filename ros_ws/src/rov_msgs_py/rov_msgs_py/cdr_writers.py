@@ -26,7 +26,9 @@ non-finite value, docs/reliability.md).
 from __future__ import annotations
 
 import struct
+from collections.abc import Sequence
 from functools import lru_cache
+from typing import Protocol
 
 import numpy as np
 
@@ -35,7 +37,9 @@ from . import stamps
 __all__ = [
     "ENCAPSULATION",
     "cbf_state",
+    "clearance",
     "clock",
+    "marker_array",
     "odometry",
     "one_point_trajectory",
     "stamped_doubles",
@@ -215,3 +219,86 @@ def cbf_state(
             bytes(w.buf),
         )
     )
+
+
+_CLEARANCE_TAIL = struct.Struct("<I2B")  # uint32 samples, bool in_band, bool contact
+
+
+def clearance(
+    t_ns: int, frame_id: str, floats: np.ndarray, samples: int, in_band: bool, contact: bool
+) -> bytes:
+    """rov_interfaces/Clearance: header, 7 float64 (x1_m delta_1_m delta_2_m clearance_m
+    face_x1_m min_clearance_m in_band_fraction), uint32 samples, bools in_band and contact.
+    The simulator publishes one a sample; as an rclpy message it cost about 25 us (docs/
+    executors.md)."""
+    if not 0 <= samples < 2**32:
+        raise ValueError(f"clearance: samples = {samples}: must be a uint32")
+    return b"".join(
+        (
+            ENCAPSULATION,
+            _stamp(t_ns),
+            _strings(8, (frame_id,), 8)[0],
+            _f64(floats, (7,)),
+            # After 7 doubles the offset is a multiple of 8: the uint32 needs no padding.
+            _CLEARANCE_TAIL.pack(samples, 1 if in_band else 0, 1 if contact else 0),
+        )
+    )
+
+
+class MarkerFields(Protocol):
+    """What :func:`marker_array` reads of a marker (``rov_msgs_py.scene.MarkerSpec``)."""
+
+    ns: str
+    id: int
+    type: int
+    position: tuple[float, float, float]
+    orientation: tuple[float, float, float, float]
+    scale: tuple[float, float, float]
+    color: tuple[float, float, float, float]
+    points: tuple[tuple[float, float, float], ...]
+    text: str
+
+
+MARKER_ADD = 0  # visualization_msgs/Marker ADD
+_MARKER_INTS = struct.Struct("<3i")  # id, type, action
+_MARKER_POSE_SCALE = struct.Struct("<10d")  # position 3, orientation x y z w, scale 3
+_MARKER_COLOR_LIFETIME = struct.Struct("<4fiIB")  # color r g b a (float32), lifetime, frame_locked
+
+
+def marker_array(t_ns: int, frame_id: str, markers: Sequence[MarkerFields]) -> bytes:
+    """visualization_msgs/MarkerArray of ``markers``, each stamped ``t_ns`` in ``frame_id``,
+    action ADD, lifetime 0, frame_locked false, no per-point colours, texture, UV coordinates
+    or mesh (what ``rov_sim.sim_monitor_node`` draws). The scene (7 markers, some 40 points)
+    as rclpy messages took about 0.5 ms to build and convert, twice a simulated second."""
+    sec, nanosec = stamps.ns_to_sec_nanosec(t_ns)
+    w = _Writer(0)
+    w.u32(len(markers))
+    for m in markers:
+        w.align(4)
+        w.raw(_STAMP.pack(sec, nanosec))
+        w.string(frame_id)
+        w.string(m.ns)
+        w.align(4)
+        w.raw(_MARKER_INTS.pack(m.id, m.type, MARKER_ADD))
+        w.align(8)
+        w.raw(_MARKER_POSE_SCALE.pack(*m.position, *m.orientation, *m.scale))
+        w.raw(_MARKER_COLOR_LIFETIME.pack(*m.color, 0, 0, 0))
+        w.u32(len(m.points))  # points: geometry_msgs/Point, 3 float64 each
+        if m.points:
+            w.align(8)
+            w.raw(np.asarray(m.points, dtype="<f8").reshape(-1, 3).tobytes())
+        w.u32(0)  # colors: none
+        w.string("")  # texture_resource
+        # texture: sensor_msgs/CompressedImage, all default (stamp 0, frame "", format "", data [])
+        w.align(4)
+        w.raw(_STAMP.pack(0, 0))
+        w.string("")
+        w.string("")
+        w.u32(0)
+        w.u32(0)  # uv_coordinates: none
+        w.string(m.text)
+        w.string("")  # mesh_resource
+        w.string("")  # mesh_file: filename "", data []
+        w.u32(0)
+        w.raw(b"\x00")  # mesh_use_embedded_materials false
+    return ENCAPSULATION + bytes(w.buf)

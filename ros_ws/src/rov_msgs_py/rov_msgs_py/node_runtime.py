@@ -184,21 +184,7 @@ def spin_until_done(
     errors = ExecutorErrorBudget(name)
     stopped = stop if stop is not None else (lambda: False)
     if events:
-        # The EventsExecutor runs its queue in C++ for a whole step: ``spin_until_future_complete
-        # (future, 0.5 s)`` returns when the future completes (its own done callback stops the
-        # queue, and removes itself on return) or after 0.5 s, blocking without CPU while idle.
-        # ``spin_once`` instead returned to Python after every callback: one C++ spin set-up,
-        # GIL hand-over and this loop's checks per message, about 14 a sample composed
-        # (docs/executors.md, "Where the time goes"). The same queue in the same order, so the
-        # same callbacks in the same order; a stop signal or shutdown is seen after the step, as
-        # when idle before (at most 0.5 s). Without a future of its own, the node spins on one
-        # that never completes.
-        from rclpy.task import Future
-
-        until = Future() if future is None else future
-        while context.ok() and not stopped() and not until.done() and not until.cancelled():
-            _spin_step(executor, timeout, errors, until)
-            beat()
+        _spin_events(executor, future, context, timeout, beat, errors, stopped)
         return
     if future is None:  # spin until a stop signal (or the context's shutdown)
         while context.ok() and not stopped():
@@ -209,6 +195,65 @@ def spin_until_done(
     while context.ok() and not stopped() and not future.done() and not future.cancelled():
         _spin_step(executor, timeout, errors)
         beat()
+
+
+def _spin_events(
+    executor: Any,
+    future: Any,
+    context: Any,
+    timeout_s: float,
+    beat: Callable[[], None],
+    errors: ExecutorErrorBudget,
+    stopped: Callable[[], bool],
+) -> None:
+    """:func:`spin_until_done` on an EventsExecutor: each step runs its queue in C++ until a
+    step future completes, instead of returning to Python after every callback.
+
+    Why: ``spin_once`` returned after every callback, so each message cost one C++ spin set-up,
+    a GIL hand-over and this loop's checks, about 14 times a sample in the composed process
+    (docs/executors.md, "Where the time goes"). ``spin_until_future_complete(step, timeout)``
+    keeps running the same queue in the same order (the same callbacks in the same order); it
+    returns when ``step`` completes (its done callback stops the queue and is removed on
+    return), but NOT at its timeout while events keep arriving (a lockstep graph in one
+    process never runs dry), so a pacer thread completes each step ``timeout_s`` after it
+    began, and the node's own ``future`` completes it at once. The loop's checks (stop signal,
+    shutdown, heartbeat) then run at least every ``timeout_s``, busy or idle, the bound the
+    ``spin_once`` loop had when idle; idle, the step blocks without CPU.
+    """
+    from rclpy.task import Future
+
+    lock = threading.Lock()
+    current: list[Any] = [Future()]
+    ended = threading.Event()
+
+    def end_step(_future: Any = None) -> None:
+        with lock:
+            step = current[0]
+        if not step.done():
+            step.set_result(None)
+
+    def pacer() -> None:
+        # Ends the step in progress every timeout_s (a step that already ended is left alone).
+        while not ended.wait(timeout_s):
+            end_step()
+
+    if future is not None:
+        future.add_done_callback(end_step)
+    thread = threading.Thread(target=pacer, name="spin_pacer", daemon=True)
+    thread.start()
+    try:
+        while context.ok() and not stopped():
+            if future is not None and (future.done() or future.cancelled()):
+                break
+            with lock:
+                step = current[0] = Future()
+            if future is not None and future.done():
+                break
+            _spin_step(executor, timeout_s, errors, step)
+            beat()
+    finally:
+        ended.set()
+        thread.join(timeout_s + 1.0)
 
 
 class ExecutorErrorBudget:

@@ -160,7 +160,9 @@ def scene_markers(
         )
     if tether_ned is not None:
         nodes = np.asarray(tether_ned, dtype=float).reshape(-1, 3)
-        pts = tuple(_t3(enu_ned.ned_to_enu(p)) for p in nodes)
+        # All nodes in one conversion (indexing only, so the same floats as node by node; one
+        # call per node was half of this function's time).
+        pts = tuple(tuple(p) for p in enu_ned.ned_to_enu(nodes).tolist())
         out.append(
             MarkerSpec(
                 "tether",

@@ -26,7 +26,7 @@ import numpy as np
 from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import Point
 from rov_interfaces.msg import Clearance
-from rov_msgs_py import frames, qos, scene, topics
+from rov_msgs_py import cdr_writers, frames, qos, scene, topics
 from rov_msgs_py.node_io import lean_publisher
 from rov_msgs_py.stamps import ns_to_sec_nanosec
 from std_msgs.msg import ColorRGBA, String
@@ -40,7 +40,9 @@ __all__ = ["SimMonitor", "marker_array"]
 
 def marker_array(specs: list[scene.MarkerSpec], t_ns: int) -> MarkerArray:
     """The MarkerArray of ``rov_msgs_py.scene`` specifications, stamped t_ns, action ADD, no
-    lifetime (each publication replaces the previous markers of the same ns and id)."""
+    lifetime (each publication replaces the previous markers of the same ns and id). The
+    simulator publishes the same message as bytes (``cdr_writers.marker_array``); this is the
+    rclpy form they are tested against."""
     sec, nanosec = ns_to_sec_nanosec(t_ns)
     out = MarkerArray()
     for s in specs:
@@ -108,7 +110,8 @@ class SimMonitor:
         if self._t0_ns is None:
             self._t0_ns = t_ns
         clearance = self.health.add(t_ns * 1e-9, eta)
-        self._clearance_pub.publish(self._clearance_msg(t_ns, clearance))
+        # Serialised bytes, published as they are (rov_msgs_py.cdr_writers).
+        self._clearance_pub.publish(self._clearance_cdr(t_ns, clearance))
         if self._scene_pub is not None and t_ns - self._t0_ns >= self._next_scene_ns:
             # On the grid of the scene period from the first sample (sim time), so a lockstep
             # run publishes it at the same stamps every time.
@@ -123,26 +126,30 @@ class SimMonitor:
                 tether_ned=self._tether_nodes(),
                 clearance_m=clearance,
             )
-            self._scene_pub.publish(marker_array(specs, t_ns))
+            # Serialised bytes (rov_msgs_py.cdr_writers; the same message as marker_array's).
+            self._scene_pub.publish(cdr_writers.marker_array(t_ns, scene.SCENE_FRAME, specs))
 
-    def _clearance_msg(self, t_ns: int, clearance: float) -> Clearance:
+    def _clearance_values(self, clearance: float) -> tuple[list[float], int, bool, bool]:
+        """The fields of /sim/clearance after the header: the 7 floats in message order,
+        samples, in_band, contact."""
         h = self.health
-        m = Clearance()
-        m.header.stamp.sec, m.header.stamp.nanosec = ns_to_sec_nanosec(t_ns)
-        m.header.frame_id = frames.MAP_NED
-        m.x1_m = float(h.last_x1_m)
-        m.delta_1_m, m.delta_2_m = h.delta_1_m, h.delta_2_m
-        m.clearance_m = float(clearance)
-        m.face_x1_m = float(h.last_x1_m + clearance)
-        m.min_clearance_m = (
-            float(h.min_clearance_m) if math.isfinite(h.min_clearance_m) else math.nan
-        )
         frac = h.in_band_fraction
-        m.in_band_fraction = math.nan if frac is None else float(frac)
-        m.samples = min(h.samples, 2**32 - 1)
-        m.in_band = bool(h.in_band)
-        m.contact = bool(clearance <= 0.0)
-        return m
+        floats = [
+            float(h.last_x1_m),
+            float(h.delta_1_m),
+            float(h.delta_2_m),
+            float(clearance),
+            float(h.last_x1_m + clearance),
+            float(h.min_clearance_m) if math.isfinite(h.min_clearance_m) else math.nan,
+            math.nan if frac is None else float(frac),
+        ]
+        return floats, min(h.samples, 2**32 - 1), bool(h.in_band), bool(clearance <= 0.0)
+
+    def _clearance_cdr(self, t_ns: int, clearance: float) -> bytes:
+        floats, samples, in_band, contact = self._clearance_values(clearance)
+        return cdr_writers.clearance(
+            t_ns, frames.MAP_NED, np.array(floats), samples, in_band, contact
+        )
 
     def tick(self, now_s: float) -> None:
         """From the simulator's steady timer: the periodic /sim/status when one is due."""
