@@ -162,8 +162,6 @@ def spin_until_done(
     completes. A node that wakes ~100 times a second (the realtime simulator: a 60 Hz timer plus
     the wrench subscription) grows by ~20 KB/s for its whole life (issue 8, item 7). Here the
     wake-up callback is registered once, and the loop checks the future after each callback.
-    On the EventsExecutor each step is its C++ ``spin_until_future_complete``, which registers
-    one done callback per call and removes it on return (nothing accumulates either).
 
     Every executor step waits at most 0.5 s and is followed by ``heartbeat()`` (a
     :class:`rov_msgs_py.shutdown_watchdog.Heartbeat`): a loop that stops making progress, even
@@ -183,9 +181,6 @@ def spin_until_done(
     beat = heartbeat if heartbeat is not None else (lambda: None)
     errors = ExecutorErrorBudget(name)
     stopped = stop if stop is not None else (lambda: False)
-    if events:
-        _spin_events(executor, future, context, timeout, beat, errors, stopped)
-        return
     if future is None:  # spin until a stop signal (or the context's shutdown)
         while context.ok() and not stopped():
             _spin_step(executor, timeout, errors)
@@ -195,65 +190,6 @@ def spin_until_done(
     while context.ok() and not stopped() and not future.done() and not future.cancelled():
         _spin_step(executor, timeout, errors)
         beat()
-
-
-def _spin_events(
-    executor: Any,
-    future: Any,
-    context: Any,
-    timeout_s: float,
-    beat: Callable[[], None],
-    errors: ExecutorErrorBudget,
-    stopped: Callable[[], bool],
-) -> None:
-    """:func:`spin_until_done` on an EventsExecutor: each step runs its queue in C++ until a
-    step future completes, instead of returning to Python after every callback.
-
-    Why: ``spin_once`` returned after every callback, so each message cost one C++ spin set-up,
-    a GIL hand-over and this loop's checks, about 14 times a sample in the composed process
-    (docs/executors.md, "Where the time goes"). ``spin_until_future_complete(step, timeout)``
-    keeps running the same queue in the same order (the same callbacks in the same order); it
-    returns when ``step`` completes (its done callback stops the queue and is removed on
-    return), but NOT at its timeout while events keep arriving (a lockstep graph in one
-    process never runs dry), so a pacer thread completes each step ``timeout_s`` after it
-    began, and the node's own ``future`` completes it at once. The loop's checks (stop signal,
-    shutdown, heartbeat) then run at least every ``timeout_s``, busy or idle, the bound the
-    ``spin_once`` loop had when idle; idle, the step blocks without CPU.
-    """
-    from rclpy.task import Future
-
-    lock = threading.Lock()
-    current: list[Any] = [Future()]
-    ended = threading.Event()
-
-    def end_step(_future: Any = None) -> None:
-        with lock:
-            step = current[0]
-        if not step.done():
-            step.set_result(None)
-
-    def pacer() -> None:
-        # Ends the step in progress every timeout_s (a step that already ended is left alone).
-        while not ended.wait(timeout_s):
-            end_step()
-
-    if future is not None:
-        future.add_done_callback(end_step)
-    thread = threading.Thread(target=pacer, name="spin_pacer", daemon=True)
-    thread.start()
-    try:
-        while context.ok() and not stopped():
-            if future is not None and (future.done() or future.cancelled()):
-                break
-            with lock:
-                step = current[0] = Future()
-            if future is not None and future.done():
-                break
-            _spin_step(executor, timeout_s, errors, step)
-            beat()
-    finally:
-        ended.set()
-        thread.join(timeout_s + 1.0)
 
 
 class ExecutorErrorBudget:
@@ -312,16 +248,9 @@ def raised_by_project_code(exc: BaseException) -> bool:
     return False
 
 
-def _spin_step(
-    executor: Any, timeout_s: float, errors: ExecutorErrorBudget, until: Any = None
-) -> None:
-    """One executor step: ``spin_once``, or on an EventsExecutor (``until`` given) everything
-    that arrives until ``until`` completes or ``timeout_s`` passes."""
+def _spin_step(executor: Any, timeout_s: float, errors: ExecutorErrorBudget) -> None:
     try:
-        if until is not None:
-            executor.spin_until_future_complete(until, timeout_sec=timeout_s)
-        else:
-            executor.spin_once(timeout_sec=timeout_s)
+        executor.spin_once(timeout_sec=timeout_s)
     except RuntimeError as exc:
         if not errors.tolerate(exc):
             raise
