@@ -232,3 +232,26 @@ def test_marker_array(n: int) -> None:
         m.header.frame_id = "f" * n
     _same_as_rclpy_float32(ours, reference)
     _same_as_rclpy_float32(cdr_writers.marker_array(t, "map", []), marker_array([], t))
+
+
+def test_accel_view_reads_what_the_message_reads() -> None:
+    """The sensors node's /sim/ground_truth/accel arrives as a CDR view (cdr_views.DECODERS):
+    the simulator's reader gives the same stamp and the same doubles bit for bit as from the
+    rclpy message, and refuses the same wrong frame."""
+    from rov_msgs_py.cdr_views import DECODERS
+    from rov_sim.simulator_node import accel_from_msg, accel_to_cdr, accel_to_msg
+
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        t, nu_dot = _stamp(rng), rng.normal(size=6) * 10.0 ** rng.integers(-8, 8)
+        view = DECODERS["geometry_msgs/msg/AccelStamped"](accel_to_cdr(t, nu_dot))
+        assert view is not None
+        (t_view, a_view), (t_msg, a_msg) = (
+            accel_from_msg(view),
+            accel_from_msg(accel_to_msg(t, nu_dot)),
+        )
+        assert t_view == t_msg == t
+        assert a_view.tobytes() == a_msg.tobytes() == nu_dot.tobytes()
+    wrong = cdr_writers.stamped_doubles(0, "map_ned", np.zeros(6))
+    with pytest.raises(ValueError, match="base_link_fsd"):
+        accel_from_msg(DECODERS["geometry_msgs/msg/AccelStamped"](wrong))

@@ -264,6 +264,9 @@ def decode_one_point_trajectory(data: bytes) -> TrajectoryPointCdr | None:
 DECODERS = {
     "nav_msgs/msg/Odometry": decode_odometry,
     "geometry_msgs/msg/WrenchStamped": decode_wrench,
+    # The same layout (a header, then 6 float64: linear, angular): the sensors node's truth
+    # acceleration, one a sample (rclpy's deserialisation built 5 message objects for it).
+    "geometry_msgs/msg/AccelStamped": decode_wrench,
     "sensor_msgs/msg/Imu": decode_imu,
     "trajectory_msgs/msg/MultiDOFJointTrajectory": decode_one_point_trajectory,
 }

@@ -81,7 +81,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
-from rov_msgs_py import cdr_writers, conversions, frames, qos, topics
+from rov_msgs_py import cdr_views, cdr_writers, conversions, frames, qos, topics
 from rov_msgs_py.command_watchdog import CommandWatchdogParams
 from rov_msgs_py.diagnostics import ERROR, OK, WARN, Condition, NodeHealth
 from rov_msgs_py.node_health import NodeDiagnostics
@@ -167,10 +167,14 @@ def accel_to_cdr(t_ns: int, nu_dot: np.ndarray) -> bytes:
     return cdr_writers.stamped_doubles(conversions.check_ns(t_ns), frames.BASE_LINK_FSD, a)
 
 
-def accel_from_msg(msg: AccelStamped) -> tuple[int, np.ndarray]:
-    """(t_ns, nu_dot (6,)) of :func:`accel_to_msg` output; only base_link_fsd is accepted."""
+def accel_from_msg(msg: AccelStamped | cdr_views.WrenchCdr) -> tuple[int, np.ndarray]:
+    """(t_ns, nu_dot (6,)) of :func:`accel_to_msg` output; only base_link_fsd is accepted.
+    ``msg`` is the message or its CDR view (``cdr_views.DECODERS``: the wrench layout, values
+    = [linear, angular] in wire order)."""
     if msg.header.frame_id != frames.BASE_LINK_FSD:
         raise ValueError(f"accel header.frame_id = {msg.header.frame_id!r}: must be base_link_fsd")
+    if isinstance(msg, cdr_views.WrenchCdr):
+        return conversions.stamp_ns(msg), np.array(msg.values, dtype=float)
     lin, ang = msg.accel.linear, msg.accel.angular
     return conversions.stamp_ns(msg), np.array([lin.x, lin.y, lin.z, ang.x, ang.y, ang.z])
 
