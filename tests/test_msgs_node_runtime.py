@@ -168,3 +168,20 @@ def test_an_executor_that_keeps_failing_ends_the_node(capsys: pytest.CaptureFixt
     # Five survived, the sixth within 10 s ends the spin.
     assert executor.steps == 6
     assert capsys.readouterr().err.count("WARNING: the executor raised") == 5
+
+
+def test_freeze_startup_heap_takes_the_live_objects_out_of_full_collections() -> None:
+    import gc
+
+    before = gc.get_freeze_count()
+    kept = [[i] for i in range(1000)]  # live container objects the collector tracks
+    try:
+        node_runtime.freeze_startup_heap()
+        assert gc.get_freeze_count() >= before + len(kept)
+        # Objects made afterwards are collected as before.
+        cycle: list[Any] = []
+        cycle.append(cycle)
+        del cycle
+        assert gc.collect() >= 1
+    finally:
+        gc.unfreeze()

@@ -220,6 +220,7 @@ def run_composed(
             executor.add_node(node)
         simulator = dict(built).get("simulator")
         done = getattr(simulator, "done_future", None)
+        node_runtime.freeze_startup_heap()
         profiler = node_runtime._start_profiler()
         node_runtime.spin_until_done(executor, done, Heartbeat().beat, "composition", stop.is_set)
         code = int(getattr(simulator, "exit_code", 0)) if simulator is not None else 0

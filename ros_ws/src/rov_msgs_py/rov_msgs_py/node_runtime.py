@@ -68,6 +68,23 @@ def _stop_profiler(profiler: Any, name: str) -> None:
     profiler.dump_stats(out)
 
 
+def freeze_startup_heap() -> None:
+    """Move every object alive now (the imported modules, the built node) out of the cyclic
+    garbage collector's reach (``gc.freeze``), once, after a node process is set up.
+
+    Why: a node process holds 100 000 - 160 000 objects after its imports (numpy, scipy, numba,
+    rclpy), and the collector's full collection walks all of them: about 90 ms on this machine
+    under load. The per-sample work leaves few survivors, so a full collection came about once
+    in a 30 s lockstep run, inside whichever callback allocated at that moment (in the composed
+    process 0.13 s of CPU, about 0.3 ms a sample of a 450-sample run, and in realtime a 0.1 s
+    stall of the control chain). Frozen objects are never examined again; objects created
+    later are collected as before. Nothing numerical depends on when the collector runs.
+    """
+    import gc
+
+    gc.freeze()
+
+
 def make_executor(kind: str | None = None) -> Any:
     """The executor of a node process: ``kind`` or ``$ROV_EXECUTOR`` (default "events").
 
@@ -311,6 +328,7 @@ def run_node(
             print(f"[{name}] ERROR: invalid parameter: {exc}", file=sys.stderr, flush=True)
             return EXIT_CONFIG_ERROR
         executor.add_node(node)
+        freeze_startup_heap()
         profiler = _start_profiler()
         try:
             # Block until work arrives (no periodic wake-ups of our own but the events

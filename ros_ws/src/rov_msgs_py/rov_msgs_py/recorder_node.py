@@ -55,7 +55,7 @@ from . import mcap_io, msgdef, qos, topics
 from .diagnostics import NodeHealth
 from .node_health import NodeDiagnostics
 from .node_parameters import FIXED_REASON
-from .node_runtime import exit_process, node_options
+from .node_runtime import exit_process, freeze_startup_heap, node_options
 from .runtime_params import RuntimeParameters
 from .subscription_pump import SubscriptionPump
 
@@ -339,6 +339,8 @@ def record(args: list[str] | None = None) -> int:
         # CPU); the executor runs the timers and parameter services in between, at least every
         # HOUSEKEEPING_S, and every time the pump waited in vain.
         pump = SubscriptionPump(node)
+        # The start-up heap out of the collector's full collections (node_runtime).
+        freeze_startup_heap()
         housekeeping_at = time.monotonic()
         while not stop.is_set() and rclpy.ok():
             n = pump.pump(timeout_s=0.05)
