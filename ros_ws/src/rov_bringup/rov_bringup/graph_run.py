@@ -270,6 +270,9 @@ class GraphRunResult:
     # (rov_msgs_py.shutdown_watchdog; its log holds the stacks of where it hung).
     warnings: list[str] = field(default_factory=list)
     composed: bool = False
+    # Realtime: wall seconds from the simulator's start to its sample 0 (the first
+    # /sim/ground_truth the monitor saw): node_failures' wall_s minus this is on the data's t_s.
+    first_sample_wall_s: float | None = None
     # --compose: CPU seconds in each composed node's callbacks (rov_bringup.composition), and
     # the composed process's remainder under "executor" (executor + middleware); {} otherwise.
     cpu_callbacks: dict[str, float] = field(default_factory=dict)
@@ -281,11 +284,14 @@ class RunHooks:
 
     ``at_sim_time``: list of (t_s, fn(group, monitor)) run once /clock passed t_s (lockstep) or
     that much wall time passed since the simulator started (realtime). ``while_running``: called
-    every loop iteration with (group, monitor).
+    every loop iteration with (group, monitor). ``before_start``: fn(monitor) called once the
+    launcher's monitor node exists and before any node starts (a fault campaign's relay must
+    be on the graph before the start-up wait counts its endpoints).
     """
 
     at_sim_time: list[tuple[float, Any]] = field(default_factory=list)
     while_running: Any = None
+    before_start: Any = None
 
 
 class _Interrupted(Exception):
@@ -314,6 +320,8 @@ def run_graph(
     compose: bool = False,
     live: LiveView | None = None,
     vehicle_mode: bool = False,
+    node_ros_args: Mapping[str, Sequence[str]] | None = None,
+    tolerated_exits: Iterable[str] = (),
 ) -> GraphRunResult:
     """Run the whole graph once: params, processes, matching, simulation, clean stop.
 
@@ -323,7 +331,11 @@ def run_graph(
     summary.json, figures) is :func:`rov_bringup.bag_series.write_outputs`. ``extra_processes``
     maps a name to (module, params) of additional nodes started with the graph (benchmark relays),
     ``extra_args`` their command-line arguments before ``--ros-args``.
-    ``allowed_exits`` names nodes whose early exit is not a failure (a fault test kills them).
+    ``allowed_exits`` names nodes whose early exit is not a failure (a fault test kills them);
+    ``tolerated_exits`` nodes whose early exit is a failure (``what`` = died) that does not end
+    the run (a fault campaign kills the safety filter to see what the last hop does).
+    ``node_ros_args`` adds ROS arguments to a graph node's command line (a remap rule, say;
+    not with ``compose``).
     ``namespace`` runs the whole graph under a ROS namespace (docs/interface.md, namespaces):
     every contract topic, ``/clock`` included, is prefixed with it, so several graphs can share
     one domain; the bag records the prefixed names.
@@ -379,6 +391,7 @@ def run_graph(
     hooks = hooks or RunHooks()
     pending_hooks = sorted(hooks.at_sim_time, key=lambda h: h[0])
     allowed = set(allowed_exits)
+    tolerated = set(tolerated_exits) - allowed
     failures: list[str] = []
     node_failures: list[dict[str, Any]] = []
 
@@ -394,6 +407,7 @@ def run_graph(
         for sig in STOP_SIGNAL_TEXT:
             signal.signal(sig, on_stop_signal)
     monitor: GraphMonitor | None = None
+    first_sample: float | None = None  # monotonic time of sample 0 (realtime supervision)
     wall0 = time.monotonic()
     sim_started: float | None = None
     sim_ended: float | None = None
@@ -423,7 +437,7 @@ def run_graph(
             if n not in reported_dead:
                 reported_dead.add(n)
                 node_failed(n, "died", f"exited early with code {group.nodes[n].returncode}")
-        return dead
+        return [n for n in dead if n not in tolerated]
 
     stamp_warnings: list[str] = []
     inputs_of = node_inputs(scenario.wiring)
@@ -486,8 +500,15 @@ def run_graph(
         if supervise:
             watched = set(NODE_OUTPUTS.values()) | {t for ts in inputs_of.values() for t in ts}
             monitor.watch(sorted(watched), stamp_topics=STAMP_SOURCES)
+        if hooks.before_start is not None:
+            hooks.before_start(monitor)
         composed = [n for n in wiring.GRAPH_NODES if compose and n in composition.COMPOSABLE]
-        for spec in node_specs(files, ns):
+        more_args = {n: tuple(a) for n, a in (node_ros_args or {}).items()}
+        specs = [
+            NodeSpec(s.name, s.module, s.params_file, (*s.ros_args, *more_args.get(s.name, ())))
+            for s in node_specs(files, ns)
+        ]
+        for spec in specs:
             if spec.name != "simulator" and spec.name not in composed:
                 group.start(spec.name, spec.module, spec.params_file, ros_args=spec.ros_args)
         for name, (module, _p) in extra.items():
@@ -517,7 +538,7 @@ def run_graph(
             failures.append(f"graph not matched within {startup_timeout_s} s: {missing}")
             raise _Interrupted
         if not compose:
-            sim = next(s for s in node_specs(files, ns) if s.name == "simulator")
+            sim = next(s for s in specs if s.name == "simulator")
             group.start(sim.name, sim.module, sim.params_file, ros_args=sim.ros_args)
         sim_started = time.monotonic()
         first_clock: float | None = None
@@ -560,6 +581,8 @@ def run_graph(
                     file=sys.stderr,
                     flush=True,
                 )
+            if first_sample is None and monitor.first_arrival(topics.SIM_GROUND_TRUTH):
+                first_sample = monitor.first_arrival(topics.SIM_GROUND_TRUTH)
             if not sim.alive:
                 sim_ended = sim.exited_wall
                 if sim.returncode != 0:
@@ -657,6 +680,9 @@ def run_graph(
         node_failures=node_failures,
         interrupted_by=signal.Signals(stop_by[0]).name if stop_by else None,
         warnings=warnings,
+        first_sample_wall_s=None
+        if sim_started is None or first_sample is None
+        else round(first_sample - sim_started, 3),
         composed=compose,
         cpu_callbacks=cpu_callbacks,
     )

@@ -39,6 +39,20 @@ class SensorClockFault(Section):
         return self.offset_s != 0.0 or self.freeze
 
 
+@dataclass(frozen=True)
+class SensorDropout(Section):
+    """Fault injection: the sensor driver stops publishing one stream (a cable, a driver hang).
+
+    ``dropout.odometry`` / ``dropout.imu`` set true at run time (``ros2 param set /sensors
+    dropout.imu true``): that topic is not published until the flag is false again; the
+    measurements go on being drawn, so the noise stream after the dropout is the one of a run
+    without it. Defaults: nothing dropped."""
+
+    SECTION: ClassVar[str] = "dropout"
+    odometry: bool = param(False, "fault injection: /rov/odometry is not published", runtime=True)
+    imu: bool = param(False, "fault injection: /rov/imu is not published", runtime=True)
+
+
 class SensorClock:
     """The stamps the faulty clock gives: ``stamp(t_ns)`` for a measurement taken at t_ns."""
 

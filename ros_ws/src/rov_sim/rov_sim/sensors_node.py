@@ -15,7 +15,9 @@ scenario seed gives the same noise stream, sample for sample.
 Parameters: ``scenario_file`` (its ``sensors``, ``environment`` and ``seed``), ``seed`` override
 (-1 = the scenario's), ``time_mode`` (lockstep | realtime), ``sync_timeout_s``, and for fault
 injection ``clock_fault.offset_s`` / ``clock_fault.freeze`` (``rov_sim.sensor_clock``: a wrong,
-stepped or stuck driver clock; settable at run time, from the next measurement).
+stepped or stuck driver clock; settable at run time, from the next measurement) and
+``dropout.odometry`` / ``dropout.imu`` (``rov_sim.sensor_clock.SensorDropout``: that stream is
+not published while true; the fault campaign's sensor dropouts).
 
 In realtime the sampling timer runs on the steady clock: a step of the system clock (an NTP
 correction) must not stall or burst the 15 Hz measurements; the stamps stay the system clock at
@@ -54,7 +56,7 @@ from rov_msgs_py.runtime_params import RuntimeParameters
 from rov_msgs_py.sample_sync import StampSynchronizer, SyncedSample, sample_time_s
 from sensor_msgs.msg import Imu
 
-from rov_sim.sensor_clock import SensorClock, SensorClockFault
+from rov_sim.sensor_clock import SensorClock, SensorClockFault, SensorDropout
 from rov_sim.sensors import Measurement, SensorModel, sensor_seed
 from rov_sim.simulator_node import (
     TIME_MODES,
@@ -136,12 +138,20 @@ class SensorsNode(Node):
         )
         self.health = NodeHealth(HEALTH_CONDITIONS)
         self.diagnostics = NodeDiagnostics(self, "sensor models", self.health)
-        fault_tree = declare_tree(self, {"clock_fault": (SensorClockFault, ())})
+        fault_tree = declare_tree(
+            self, {"clock_fault": (SensorClockFault, ()), "dropout": (SensorDropout, ())}
+        )
         self.clock_fault = SensorClock(
             build("clock_fault", SensorClockFault.from_dict, fault_tree.get("clock_fault"))
         )
+        self.dropout = build("dropout", SensorDropout.from_dict, fault_tree.get("dropout"))
         self.runtime = RuntimeParameters(
-            self, lambda t: SensorClockFault.from_dict(t.get("clock_fault")), fault_tree
+            self,
+            lambda t: (
+                SensorClockFault.from_dict(t.get("clock_fault")),
+                SensorDropout.from_dict(t.get("dropout")),
+            ),
+            fault_tree,
         )
         sim_qos = qos.to_rclpy(qos.qos_for(topics.SIM_GROUND_TRUTH))
         lean_subscription(self, Odometry, topics.SIM_GROUND_TRUTH, self._on_truth, sim_qos)
@@ -165,8 +175,7 @@ class SensorsNode(Node):
             if self._last_out[0] == t_ns:
                 # The simulator resends a sample nobody answered: resend the same measurement
                 # (no new noise draw) so that a message lost downstream is recovered too.
-                self._odom_pub.publish(self._last_out[1])
-                self._imu_pub.publish(self._last_out[2])
+                self._send(self._last_out[1], self._last_out[2])
             return
         if not result.accepted:
             self.get_logger().warning(
@@ -214,6 +223,7 @@ class SensorsNode(Node):
         self._publish(sample.stamp_ns, odom, np.zeros(6) if nu_dot is None else nu_dot)
 
     def _publish(self, t_ns: int, truth: Any, nu_dot: np.ndarray) -> None:
+        self._take_faults()
         m = self.model.sample(sample_time_s(t_ns), truth.eta, truth.nu, nu_dot)
         if m is None:  # measurement latency: nothing has arrived yet (docs/model_actuation.md)
             return
@@ -223,18 +233,37 @@ class SensorsNode(Node):
         # Serialised bytes, published as they are (rov_msgs_py.cdr_writers).
         odom, imu = odometry_cdr(t_ns, m), imu_cdr(t_ns, m)
         self._last_out = (t_ns, odom, imu)
-        self._odom_pub.publish(odom)
-        self._imu_pub.publish(imu)
+        self._send(odom, imu)
+
+    def _send(self, odom: bytes, imu: bytes) -> None:
+        """Publish, except a stream the simulated dropout holds back (none by default)."""
+        if not self.dropout.odometry:
+            self._odom_pub.publish(odom)
+        if not self.dropout.imu:
+            self._imu_pub.publish(imu)
+
+    def _take_faults(self) -> None:
+        """Apply a run-time change of the simulated faults at a sample's start, so one
+        measurement is stamped and sent under one consistent set of faults."""
+        changed = self.runtime.take()
+        if changed is None:
+            return
+        clock, dropout = changed
+        if clock != self.clock_fault.fault:
+            self.clock_fault.fault = clock
+            self.get_logger().warning(
+                f"simulated sensor clock fault (fault injection): offset "
+                f"{clock.offset_s:+.3f} s, freeze {clock.freeze}"
+            )
+        if dropout != self.dropout:
+            self.dropout = dropout
+            self.get_logger().warning(
+                f"simulated sensor dropout (fault injection): odometry {dropout.odometry}, "
+                f"imu {dropout.imu}"
+            )
 
     def _stamp(self, t_ns: int) -> int:
         """The measurement's stamp through the simulated clock fault (none by default)."""
-        changed = self.runtime.take()
-        if changed is not None:
-            self.clock_fault.fault = changed
-            self.get_logger().warning(
-                f"simulated sensor clock fault (fault injection): offset "
-                f"{changed.offset_s:+.3f} s, freeze {changed.freeze}"
-            )
         return self.clock_fault.stamp(t_ns)  # t_ns itself without a fault
 
     def _on_realtime_timer(self) -> None:
