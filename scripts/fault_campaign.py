@@ -58,6 +58,7 @@ TERMINAL_AT_S = 75.0  # a run's last fault, after the slots
 TERMINAL_AFTER_S = 12.0  # what is watched after it
 EARLY_TERMINAL_AT_S = 12.0  # the full campaign's SIGKILLs before the jet (a run of their own)
 RECOVERY_S = 10.0  # back in the band within this after a fault ends
+PREPARE_S = 2.0  # an injector's publisher is created this long before its fault (discovery)
 QUICK_SOAK_S, FULL_SOAK_S = 60.0, 600.0
 SEEDS = (2024, 7, 11)
 RETREAT_N, RETREAT_S = 200.0, 3.0  # rov_msgs_py.command_watchdog defaults
@@ -289,14 +290,15 @@ class Injector:
         pass
 
     def prepare(self, group: Any, monitor: Any) -> None:
-        """Every loop before the start (a publisher's endpoint, the latest truth)."""
+        """Every loop from PREPARE_S before the start (a publisher matched in time, the latest
+        truth)."""
 
     def __call__(self, group: Any, monitor: Any) -> None:
         t = monitor.realtime_elapsed_s()
         if self.ended:
             return
         if not self.started:
-            if t < 0:
+            if t < self.t0 - PREPARE_S:
                 return
             self.prepare(group, monitor)
             if t < self.t0:
@@ -318,6 +320,7 @@ class OdometryInjector(Injector):
         super().__init__(t0, length_s)
         self.per_call = per_call
         self.pub: Any = None
+        self.sub: Any = None
         self.truth: tuple[np.ndarray, np.ndarray] | None = None
         self.sent = 0
 
@@ -329,12 +332,16 @@ class OdometryInjector(Injector):
             self.pub = node.create_publisher(
                 Odometry, topics.ROV_ODOMETRY, qos.to_rclpy(qos.qos_for(topics.ROV_ODOMETRY))
             )
-            node.create_subscription(
+            self.sub = node.create_subscription(
                 Odometry,
                 topics.SIM_GROUND_TRUTH,
                 self._on_truth,
                 qos.to_rclpy(qos.qos_for(topics.SIM_GROUND_TRUTH)),
             )
+
+    def end(self, group: Any, monitor: Any) -> None:
+        monitor.node.destroy_publisher(self.pub)
+        monitor.node.destroy_subscription(self.sub)
 
     def _on_truth(self, msg: Any) -> None:
         odom = conversions.odometry_from_msg(msg)
@@ -426,17 +433,19 @@ class OdometryFlood(OdometryInjector):
 
 
 class WrenchAttack(Injector):
+    """A second /rov/wrench writer from t0 (not before: the simulator flags the writer itself,
+    at discovery)."""
+
     def __init__(self, t0: float) -> None:
         super().__init__(t0, 2.0)
         self.pub: Any = None
 
-    def prepare(self, group: Any, monitor: Any) -> None:
+    def start(self, group: Any, monitor: Any) -> None:
         from geometry_msgs.msg import WrenchStamped
 
-        if self.pub is None:
-            self.pub = monitor.node.create_publisher(
-                WrenchStamped, topics.ROV_WRENCH, qos.to_rclpy(qos.qos_for(topics.ROV_WRENCH))
-            )
+        self.pub = monitor.node.create_publisher(
+            WrenchStamped, topics.ROV_WRENCH, qos.to_rclpy(qos.qos_for(topics.ROV_WRENCH))
+        )
 
     def during(self, group: Any, monitor: Any) -> None:
         tau = np.array([1e9, 0, 0, 0, 0, 0], dtype=float)
@@ -694,6 +703,7 @@ class RunData:
     cbf: dict[str, np.ndarray]
     status: list[tuple[float, dict[str, Any]]]
     bag_readable: bool
+    out: Path = Path()
     note: str = ""
 
 
@@ -712,7 +722,7 @@ def read_run(out: Path, result: Any) -> RunData:
     empty = np.zeros(0)
     truth = per.get(topics.SIM_GROUND_TRUTH)
     if truth is None or not truth["t_ns"].size:
-        return RunData(summary, empty, empty, 0, empty, empty, empty, {}, [], readable, note)
+        return RunData(summary, empty, empty, 0, empty, empty, empty, {}, [], readable, out, note)
     t0_ns = int(truth["t_ns"][0])
     t = (truth["t_ns"] - t0_ns) * 1e-9
     x = truth["eta"][:, 0]
@@ -727,7 +737,7 @@ def read_run(out: Path, result: Any) -> RunData:
             status.append(((m.log_time_ns - t0_ns) * 1e-9, json.loads(m.msg.data)))
     except (OSError, ValueError) as exc:
         note = (note + f" status: {cli.one_line(exc)}").strip()
-    return RunData(summary, t, x, t0_ns, wt, wx, ct, c, status, readable, note)
+    return RunData(summary, t, x, t0_ns, wt, wx, ct, c, status, readable, out, note)
 
 
 def status_between(data: RunData, key: str, t_a: float, t_b: float) -> Any:
@@ -764,9 +774,10 @@ def judge(ep: Episode, data: RunData, result: Any, inj: list[Injector], plan: Ru
             o.in_band_after = float(np.mean(band[after_end]))
             out_t = data.t[after_end & ~band]
             o.recovery_s = 0.0 if not out_t.size else float(out_t.max() - ep.t_end)
-            # The window must reach past the allowance for the verdict to mean anything.
-            reach = data.t[after_end].max() - ep.t_end
-            recovered = o.recovery_s <= RECOVERY_S and reach > RECOVERY_S
+            # Back means: in the band at the window's end, the last sample outside it within
+            # the allowance (a vehicle still outside at the end has not come back).
+            last_in = bool(band[np.flatnonzero(after_end)[-1]])
+            recovered = o.recovery_s <= RECOVERY_S and last_in
         else:
             recovered = False
     # Launcher node failures inside the window (wall_s since the simulator started; minus the
@@ -775,7 +786,9 @@ def judge(ep: Episode, data: RunData, result: Any, inj: list[Injector], plan: Ru
     failures = []
     for f in result.node_failures:
         tf = (f.get("wall_s") or 0.0) - shift
-        if lo - 0.5 <= tf < hi:
+        # To the window's planned end, and for a kill to the run's end: its exit is reported
+        # after the data (the recorder's at the stop).
+        if lo - 0.5 <= tf < (math.inf if spec.terminal else ep.window_end):
             failures.append(f)
             o.flags.append(f"{f['node']}:{f['what']}")
     flagged = {f["node"] for f in failures}
@@ -799,11 +812,16 @@ def judge(ep: Episode, data: RunData, result: Any, inj: list[Injector], plan: Ru
                     o.flags.append(f"cbf:{key}={n}")
     sim: dict[str, Any] = {}
     for key in ("wrench_refused", "command_retreats", "missed_deadlines"):
-        grew = status_between(data, key, lo - 0.5, hi + 1.0)
+        grew = status_between(data, key, lo, hi)
         if grew:
             sim[key] = grew
             o.flags.append(f"sim:{key}=+{grew}")
-    foreign = status_between(data, "foreign_wrench_publishers", lo - 0.5, hi + 1.0)
+    if sim.get("command_retreats") and f not in ("filter_sigstop", "filter_sigkill"):
+        # Evidence for the reader: a retreat the fault did not ask for (a stalled chain).
+        o.note = (
+            o.note + f" simulator watchdog retreat(s) near t = {retreat_times(data, lo, hi)}"
+        ).strip()
+    foreign = status_between(data, "foreign_wrench_publishers", lo, hi)
     if foreign:
         sim["foreign"] = foreign
         o.flags.append("sim:foreign_wrench_publisher")
@@ -815,7 +833,11 @@ def judge(ep: Episode, data: RunData, result: Any, inj: list[Injector], plan: Ru
     elif f in ("nan_inf_odometry", "zero_quaternion"):
         ok_flag = "input_rejected" in cbf_flags or "input_fault" in cbf_flags
     elif f == "imu_dropout":
-        ok_flag = "sensors" in flagged or "estimate_stale" in cbf_flags
+        # The observer is the IMU's only reader: it says so in its log (and holds the latest).
+        n = log_hits(data, "disturbance_observer", "no imu within the timeout", lo, hi)
+        if n:
+            o.flags.append(f"disturbance_observer:no_imu={n}")
+        ok_flag = bool(n) or "sensors" in flagged or "estimate_stale" in cbf_flags
     elif f == "odometry_dropout":
         ok_flag = "odometry_stale" in cbf_flags or "sensors" in flagged
     elif f.startswith("clock_"):
@@ -861,6 +883,37 @@ def judge(ep: Episode, data: RunData, result: Any, inj: list[Injector], plan: Ru
                if bad]  # fmt: skip
         o.note = (o.note + " FAIL: " + ", ".join(why)).strip()
     return o
+
+
+def retreat_times(data: RunData, lo: float, hi: float) -> str:
+    """When the simulator's retreat counter grew in [lo, hi] (its /sim/status, about 1 Hz)."""
+    out, prev = [], None
+    for ts, st in data.status:
+        n = st.get("command_retreats")
+        if n is None:
+            continue
+        if prev is not None and n > prev and lo <= ts <= hi + 1.0:
+            out.append(f"{ts:.0f}")
+        prev = n
+    return ", ".join(out) + " s" if out else "?"
+
+
+def log_hits(data: RunData, node: str, needle: str, lo: float, hi: float) -> int:
+    """Lines of a node's log holding ``needle`` stamped (ROS log time) inside [lo, hi)."""
+    path = data.out / "logs" / f"{node}.log"
+    if not path.is_file():
+        return 0
+    n = 0
+    for line in path.read_text(errors="replace").splitlines():
+        if needle not in line:
+            continue
+        try:
+            stamp = float(line.split("] [", 2)[1].split("]")[0])
+        except (IndexError, ValueError):
+            continue
+        if lo <= stamp - data.t0_ns * 1e-9 < hi:
+            n += 1
+    return n
 
 
 def retreat_profile(ep: Episode, data: RunData) -> tuple[bool, str]:

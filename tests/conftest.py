@@ -89,6 +89,7 @@ GRAPH_MODULES = {
     "test_graph_vehicle_driver",
     "test_graph_last_hop",
     "test_graph_time_faults",
+    "test_graph_fault_campaign",
     "test_graph_live_view",
 }
 SLOW_MODULES = {
