@@ -154,6 +154,31 @@ def node_inputs(options: wiring.WiringOptions) -> dict[str, list[str]]:
 DOMAIN_FILE = "ros_domain_id"
 
 
+class InputContinuity:
+    """Since when each watched topic has delivered without a gap longer than ``gap_s`` (the
+    liveness watchdog's evidence). A node whose input came back a moment ago after a gap was
+    starved, not silent: it is blamed only if it stays silent for ``gap_s`` after its inputs
+    have been continuous again. Fed with :meth:`GraphMonitor.arrivals` every launcher loop."""
+
+    def __init__(self, gap_s: float) -> None:
+        self.gap_s = gap_s
+        self._last: dict[str, float] = {}
+        self._since: dict[str, float] = {}
+
+    def update(self, arrivals: Mapping[str, tuple[int, float]]) -> None:
+        for topic, (count, last) in arrivals.items():
+            if count == 0:
+                continue
+            prev = self._last.get(topic)
+            if prev is None or last - prev > self.gap_s:
+                self._since[topic] = last  # first message, or the first after a gap
+            self._last[topic] = last
+
+    def continuous_for(self, topic: str, now: float) -> float:
+        """Seconds the topic has delivered without a gap (0 before its first message)."""
+        return max(0.0, now - self._since.get(topic, now))
+
+
 def announce_domain(out_dir: Path, domain_id: int) -> Path:
     """Before any node starts: write the run's ROS_DOMAIN_ID to ``out_dir/ros_domain_id`` (what
     ``scripts/ros_env.sh RUN_DIR`` reads to attach a shell) and print it on stderr."""
@@ -443,12 +468,15 @@ def run_graph(
     inputs_of = node_inputs(scenario.wiring)
     period_s = 1.0 / scenario.timing.sample_rate_hz
     silent_now: set[str] = set()
+    continuity = InputContinuity((watchdog_samples or 0) * period_s)
 
     def watchdog(arrivals: Mapping[str, tuple[int, float]]) -> None:
-        """Realtime liveness: output silent for watchdog_samples periods, inputs delivering."""
+        """Realtime liveness: output silent for watchdog_samples periods, inputs delivering
+        (without a gap) for as long."""
         assert sim_started is not None and watchdog_samples is not None
         now = time.monotonic()
         limit = watchdog_samples * period_s
+        continuity.update(arrivals)
         t0 = monitor.first_arrival(topics.SIM_GROUND_TRUTH) if monitor is not None else None
         if t0 is None or now - t0 < limit or (monitor is not None and monitor.finished()):
             return  # before sample 0 (start-up wait), or the simulator has finished
@@ -472,7 +500,10 @@ def run_graph(
                 continue  # its first output is still on the way
             last = max(last, t0)
             feeding = all(
-                now - arrivals.get(t, (0, 0.0))[1] < limit and t not in unusable
+                now - arrivals.get(t, (0, 0.0))[1] < limit
+                and t not in unusable
+                # Back after a gap only a moment ago: the node was starved until then.
+                and continuity.continuous_for(t, now) >= limit
                 for t in inputs_of[node]
                 if t in arrivals
             )
