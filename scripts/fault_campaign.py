@@ -795,13 +795,13 @@ def judge(ep: Episode, data: RunData, result: Any, inj: list[Injector], plan: Ru
     # start-up to sample 0 gives the data's time).
     shift = result.first_sample_wall_s or 0.0
     failures = []
-    for f in result.node_failures:
-        tf = (f.get("wall_s") or 0.0) - shift
+    for nf in result.node_failures:
+        tf = (nf.get("wall_s") or 0.0) - shift
         # To the window's planned end, and for a kill to the run's end: its exit is reported
         # after the data (the recorder's at the stop).
         if lo - 0.5 <= tf < (math.inf if spec.terminal else ep.window_end):
-            failures.append(f)
-            o.flags.append(f"{f['node']}:{f['what']}")
+            failures.append(nf)
+            o.flags.append(f"{nf['node']}:{nf['what']}")
     flagged = {f["node"] for f in failures}
     # The filter's own flags in the window.
     cbf_flags: dict[str, int] = {}
@@ -827,7 +827,7 @@ def judge(ep: Episode, data: RunData, result: Any, inj: list[Injector], plan: Ru
         if grew:
             sim[key] = grew
             o.flags.append(f"sim:{key}=+{grew}")
-    if sim.get("command_retreats") and f not in RETREAT_EXPECTED:
+    if sim.get("command_retreats") and ep.fault not in RETREAT_EXPECTED:
         # Evidence for the reader: a retreat the fault did not ask for (a stalled chain).
         o.note = (
             o.note + f" simulator watchdog retreat(s) near t = {retreat_times(data, lo, hi)}"
