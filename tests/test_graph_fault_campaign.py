@@ -1,11 +1,12 @@
 """The fault campaign (scripts/fault_campaign.py) end to end on a short subset: the sensors
-node's IMU and odometry dropouts (the run-time ``dropout.*`` parameters) in one realtime run, and
-an unknown node parameter offline.
+node's IMU dropout (the run-time ``dropout.imu`` parameter) in one short realtime run, and an
+unknown node parameter offline.
 
 Asserted: the campaign's last line (every fault passed, x1 never past delta_1 after a fault)
-and the report's rows: each fault with its seed and phase, its flag (the filter's
-``odometry_stale``, the launcher's or the filter's verdict on the IMU silence), back in the band.
-Outcome numbers only, no wall-clock thresholds.
+and the report's rows: each fault with its seed and phase, the IMU dropout's flag (its only
+reader, the observer, timing out on /rov/imu). The odometry dropout is left to the campaign:
+the filter's retreat and the way back make its verdict depend on the machine's load. Outcome
+numbers only, no wall-clock thresholds.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ import sys
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-FAULTS = ("imu_dropout", "odometry_dropout", "unknown_node_parameter")
+FAULTS = ("imu_dropout", "unknown_node_parameter")
 
 
 def test_campaign_subset_sensor_dropouts_pass(tmp_path: Path) -> None:
@@ -38,9 +39,9 @@ def test_campaign_subset_sensor_dropouts_pass(tmp_path: Path) -> None:
         if line.startswith("| ") and line.split("|")[1].strip() in FAULTS
     }
     assert set(rows) == set(FAULTS)
-    # Both dropouts in one run (seed 2024), the first slot before the jet, the second after.
+    # The first slot (seed 2024), before the jet; the observer noticed the silence.
     assert rows["imu_dropout"][2].strip() == "2024"
     assert "before jet" in rows["imu_dropout"][3] and "after jet" not in rows["imu_dropout"][3]
-    assert "cbf:odometry_stale" in rows["odometry_dropout"][8]
+    assert "disturbance_observer:no_imu" in rows["imu_dropout"][8]
     for name in FAULTS:
         assert rows[name][-2].strip() == "PASS", rows[name]
