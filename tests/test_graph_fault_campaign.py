@@ -20,7 +20,7 @@ REPO = Path(__file__).resolve().parents[1]
 FAULTS = ("imu_dropout", "unknown_node_parameter")
 
 
-def test_campaign_subset_sensor_dropouts_pass(tmp_path: Path) -> None:
+def test_campaign_subset_imu_dropout_passes(tmp_path: Path) -> None:
     report = tmp_path / "reliability.md"
     cmd = [sys.executable, str(REPO / "scripts" / "fault_campaign.py"), "--quick", "--only"]
     cmd += [*FAULTS, "--out", str(tmp_path / "runs"), "--report", str(report)]
