@@ -255,6 +255,7 @@ class RunPlan:
     seed: int
     duration_s: float
     episodes: list[Episode]
+    failures: list[str] = field(default_factory=list)  # the launcher's, once run
 
 
 @dataclass
@@ -996,8 +997,7 @@ def run_plan(plan: RunPlan, out_root: Path) -> list[Outcome]:
             file=sys.stderr,
             flush=True,
         )
-    if result.failures and outcomes:
-        outcomes[-1].note = (outcomes[-1].note + " launcher: " + "; ".join(result.failures)).strip()
+    plan.failures = list(result.failures)
     return outcomes
 
 
@@ -1140,6 +1140,7 @@ def write_report(
     runs = [
         f"- `{p.name}` ({p.duration_s:.0f} s, seed {p.seed}): "
         + ", ".join(f"{e.fault} at {e.t0:g} s" for e in p.episodes)
+        + (f". Launcher: {'; '.join(p.failures)}" if p.failures else "")
         for p in plans
     ]
     notes = [f"- **{o.name}** ({o.run}): {o.note}" for o in outcomes if o.note]
@@ -1165,11 +1166,12 @@ damaged input. Re-run with `scripts/fault_campaign.py` (`--quick` for every faul
 
 {chr(10).join(rows)}
 
-Runs:
+Runs (with the launcher's failures as recorded in summary.json `graph_failures`; wall seconds
+since the simulator started):
 
 {chr(10).join(runs)}
 
-Notes (the verdict's evidence; launcher failures as recorded in summary.json `graph_failures`):
+Notes (the verdict's evidence):
 
 {chr(10).join(notes)}
 
