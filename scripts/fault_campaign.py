@@ -328,9 +328,16 @@ class OdometryInjector(Injector):
     """A second /rov/odometry writer in the launcher's monitor node; it keeps the latest truth so
     that a bad sample differs from the real ones only where it is meant to."""
 
-    def __init__(self, t0: float, length_s: float, per_call: int = 1) -> None:
+    def __init__(
+        self, t0: float, length_s: float, per_call: int = 1, shots: int | None = None
+    ) -> None:
         super().__init__(t0, length_s)
         self.per_call = per_call
+        # Loops that publish (None: all of them). A single bad sample keeps its writer alive
+        # for the rest of length_s: a writer deleted right after the write may not have
+        # delivered it to every reader yet (seen under load: two of four readers missed it).
+        self.shots = shots
+        self.loops = 0
         self.pub: Any = None
         self.sub: Any = None
         self.truth: tuple[np.ndarray, np.ndarray] | None = None
@@ -366,6 +373,9 @@ class OdometryInjector(Injector):
         self.during(group, monitor)
 
     def during(self, group: Any, monitor: Any) -> None:
+        if self.shots is not None and self.loops >= self.shots:
+            return
+        self.loops += 1
         for _ in range(self.per_call):
             for msg in self.messages(time.time_ns()):
                 self.pub.publish(msg)
@@ -379,7 +389,7 @@ class OdometryInjector(Injector):
 
 class Outlier(OdometryInjector):
     def __init__(self, t0: float) -> None:
-        super().__init__(t0, 0.001)  # one loop: one message
+        super().__init__(t0, 1.0, shots=1)  # one message
 
     def messages(self, now_ns: int) -> list[Any]:
         eta, nu = self.truth_or_reference()
@@ -392,7 +402,7 @@ class NanInf(OdometryInjector):
     """A NaN position, and 0.2 s later an Inf velocity (two loops apart)."""
 
     def __init__(self, t0: float) -> None:
-        super().__init__(t0, 0.3)
+        super().__init__(t0, 1.0)
         self.kinds = ["nan", "inf"]
         self.next_at = t0
 
@@ -413,7 +423,7 @@ class NanInf(OdometryInjector):
 
 class ZeroQuaternion(OdometryInjector):
     def __init__(self, t0: float) -> None:
-        super().__init__(t0, 0.001)
+        super().__init__(t0, 1.0, shots=1)
 
     def messages(self, now_ns: int) -> list[Any]:
         eta, nu = self.truth_or_reference()
@@ -427,7 +437,7 @@ class FutureStamp(OdometryInjector):
     """A few finite odometry messages stamped 1000 s in the future (a poisoned stamp floor)."""
 
     def __init__(self, t0: float) -> None:
-        super().__init__(t0, 0.2)
+        super().__init__(t0, 1.0, shots=10)  # 0.2 s of loops
 
     def messages(self, now_ns: int) -> list[Any]:
         eta, nu = self.truth_or_reference()
