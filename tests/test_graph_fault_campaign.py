@@ -1,0 +1,47 @@
+"""The fault campaign (scripts/fault_campaign.py) end to end on a short subset: the sensors
+node's IMU dropout (the run-time ``dropout.imu`` parameter) in one short realtime run, and an
+unknown node parameter offline.
+
+Asserted: the campaign's last line (every fault passed, x1 never past delta_1 after a fault)
+and the report's rows: each fault with its seed and phase, the IMU dropout's flag (its only
+reader, the observer, timing out on /rov/imu). The odometry dropout is left to the campaign:
+the filter's retreat and the way back make its verdict depend on the machine's load. Outcome
+numbers only, no wall-clock thresholds.
+"""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+FAULTS = ("imu_dropout", "unknown_node_parameter")
+
+
+def test_campaign_subset_imu_dropout_passes(tmp_path: Path) -> None:
+    report = tmp_path / "reliability.md"
+    cmd = [sys.executable, str(REPO / "scripts" / "fault_campaign.py"), "--quick", "--only"]
+    cmd += [*FAULTS, "--out", str(tmp_path / "runs"), "--report", str(report)]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    last = done.stdout.strip().splitlines()[-1]
+    m = re.fullmatch(
+        r"faults=(\d+) passed=(\d+) worst_x_m=(\S+) worst_in_band_after_fault=(\S+)", last
+    )
+    assert m, last
+    assert int(m[1]) == len(FAULTS) and int(m[2]) == len(FAULTS), done.stderr[-3000:]
+    assert float(m[3]) <= -0.08 and 0.0 <= float(m[4]) <= 1.0
+    rows = {
+        line.split("|")[1].strip(): line.split("|")
+        for line in report.read_text().splitlines()
+        if line.startswith("| ") and line.split("|")[1].strip() in FAULTS
+    }
+    assert set(rows) == set(FAULTS)
+    # The first slot (seed 2024), before the jet; the observer noticed the silence.
+    assert rows["imu_dropout"][2].strip() == "2024"
+    assert "before jet" in rows["imu_dropout"][3] and "after jet" not in rows["imu_dropout"][3]
+    assert "disturbance_observer:no_imu" in rows["imu_dropout"][8]
+    for name in FAULTS:
+        assert rows[name][-2].strip() == "PASS", rows[name]
