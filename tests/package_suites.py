@@ -37,6 +37,7 @@ SUITES: dict[str, tuple[str, ...]] = {
         "test_workspace_*.py",
         "test_scripts_*.py",
         "test_ros_*.py",
+        "test_launcher_*.py",
     ),
 }
 
