@@ -103,9 +103,17 @@ def plot(rows: list[dict[str, Any]], controllers: list[str], path: Path) -> None
     from rov_bringup.study import LABELS
 
     hs = sorted({float(r["cell"]["hs_m"]) for r in rows})
+    # Rows are labelled by the axes that vary (the constant ones go into the title).
+    keys = [k for k in rows[0]["cell"] if k != "hs_m"]
+    varying = [k for k in keys if len({repr(r["cell"][k]) for r in rows}) > 1]
+    fixed = {k: rows[0]["cell"][k] for k in keys if k not in varying}
+
+    def row_label(cell: dict[str, Any]) -> str:
+        return short_label({k: cell[k] for k in varying}) or "-"
+
     others: list[str] = []
     for r in rows:
-        lab = short_label(r["cell"])
+        lab = row_label(r["cell"])
         if lab not in others:
             others.append(lab)
     with_oracle = [c for c in controllers if any(r["controller"] == c and r.get("oracle_runs")
@@ -115,7 +123,7 @@ def plot(rows: list[dict[str, Any]], controllers: list[str], path: Path) -> None
     fig, axes = plt.subplots(
         1,
         n,
-        figsize=(3.5 + 0.55 * len(hs) * n, 1.6 + 0.32 * len(others)),
+        figsize=(3.0 + 0.9 * len(hs) * n, 2.2 + 0.36 * len(others)),
         squeeze=False,
         constrained_layout=True,
     )
@@ -126,7 +134,7 @@ def plot(rows: list[dict[str, Any]], controllers: list[str], path: Path) -> None
         for r in rows:
             if r["controller"] != c:
                 continue
-            y = others.index(short_label(r["cell"]))
+            y = others.index(row_label(r["cell"]))
             x = hs.index(float(r["cell"]["hs_m"]))
             if is_oracle:
                 runs = r.get("oracle_runs") or 0
@@ -137,18 +145,24 @@ def plot(rows: list[dict[str, Any]], controllers: list[str], path: Path) -> None
                 txt = "fail" if r["done"] == 0 else (
                     f"{1000 * r['worst_toward_m']:.0f}|{1000 * r['worst_away_m']:.0f}"
                 )  # fmt: skip
-            ax.text(x, y, txt, ha="center", va="center", fontsize=6)
+            ax.text(x, y, txt, ha="center", va="center", fontsize=7)
         im = ax.imshow(grid, vmin=0, vmax=1, cmap="RdYlGn", aspect="auto", origin="lower")
         ax.set_xticks(range(len(hs)), [f"{h:g}" for h in hs])
         ax.set_yticks(range(len(others)), others if i == 0 else [], fontsize=7)
         ax.set_xlabel("Hs [m]")
-        title = "oracle: band holdable" if is_oracle else LABELS.get(c, c)
+        title = (
+            "oracle:\nband holdable"
+            if is_oracle
+            else LABELS.get(c, c).replace(" adaptive", "\nadaptive")
+        )
         ax.set_title(title, fontsize=9)
     if im is not None:
         fig.colorbar(im, ax=axes, label="fraction of seeds [-]", shrink=0.8)
+    fixed_text = short_label(fixed) if fixed else ""
     fig.suptitle(
-        "Operability: colour = fraction of seeds that keep the band (oracle: that could have); "
-        "text = worst mm toward | away from the structure",
+        "Operability" + (f" ({fixed_text})" if fixed_text else "") + ": colour = fraction of "
+        "seeds that keep the band\n(oracle: that could have); text = worst mm toward | away "
+        "from the structure",
         fontsize=9,
     )
     fig.savefig(path, dpi=120)
