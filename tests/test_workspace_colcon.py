@@ -119,6 +119,7 @@ ROSDEP_KEYS = {
     "moordyn": "python3-moordyn-pip",
     "cmoordyn": "python3-moordyn-pip",
     "numba": "python3-numba",
+    "llvmlite": "python3-llvmlite",
     "dask": "python3-dask",
     "distributed": "python3-distributed",
     "foxglove": "python3-foxglove-sdk-pip",

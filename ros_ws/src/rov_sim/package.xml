@@ -21,6 +21,7 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-moordyn-pip</exec_depend>
   <exec_depend>python3-numba</exec_depend>
+  <exec_depend>python3-llvmlite</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 
