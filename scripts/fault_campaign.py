@@ -1127,6 +1127,14 @@ def cpu_conditions() -> str:
     return text
 
 
+def portable_paths(text: str, out_root: Path) -> str:
+    """The report without this machine's paths: the run directory becomes ``<out>`` and the
+    repository ``.``, so a committed report reads the same on every machine."""
+    for root, name in ((out_root.resolve(), "<out>"), (REPO, ".")):
+        text = text.replace(str(root) + os.sep, name + "/").replace(str(root), name)
+    return text
+
+
 def write_report(
     path: Path,
     outcomes: list[Outcome],
@@ -1134,6 +1142,7 @@ def write_report(
     args: Any,
     wall_s: float,
     conditions: str,
+    out_root: Path,
 ) -> None:
     rows = [
         "| fault | seed | phase | expected | max x after [m] | in band after | back in band"
@@ -1173,6 +1182,8 @@ outside the band, seconds after the fault ended). "in band after" is the fractio
 window after the fault's end inside the band. Soak: {fmt(soak, ".0f")} s without a fault
 (`--quick` shortens the full campaign's 600 s). Offline faults run the scripts and a node on
 damaged input. Re-run with `scripts/fault_campaign.py` (`--quick` for every fault once).
+Paths below are relative: `<out>` is the run directory (`--out`, a temporary directory by
+default), `.` the repository.
 
 {chr(10).join(rows)}
 
@@ -1194,7 +1205,7 @@ accidental second publisher but not one that imitates the stream: only SROS2 / D
 does (docs/running.md); a second /rov/odometry writer (the outlier, NaN and zero-quaternion
 cases) is caught by the content checks, not by its origin.
 """
-    path.write_text(text)
+    path.write_text(portable_paths(text, out_root))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -1241,7 +1252,7 @@ def main(argv: list[str] | None = None) -> int:
     outcomes += bad_scenarios(out_root, wanted)
     outcomes += bad_node_parameters(out_root, wanted)
     wall = time.monotonic() - wall0
-    write_report(args.report, outcomes, plans, args, wall, conditions)
+    write_report(args.report, outcomes, plans, args, wall, conditions, out_root)
     graph = [o for o in outcomes if o.graph]
     xs = [o.max_x_m for o in graph if o.max_x_m is not None]
     bands = [o.in_band_after for o in graph if o.in_band_after is not None]

@@ -1,6 +1,6 @@
 """The fault campaign (scripts/fault_campaign.py) end to end on a short subset: the sensors
 node's IMU dropout (the run-time ``dropout.imu`` parameter) in one short realtime run, and an
-unknown node parameter offline.
+unknown node parameter and an empty scenario file offline.
 
 Asserted: the campaign's last line (every fault passed, x1 never past delta_1 after a fault)
 and the report's rows: each fault with its seed and phase, the IMU dropout's flag (its only
@@ -17,7 +17,7 @@ import sys
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-FAULTS = ("imu_dropout", "unknown_node_parameter")
+FAULTS = ("imu_dropout", "unknown_node_parameter", "bad_scenario_empty")
 
 
 def test_campaign_subset_imu_dropout_passes(tmp_path: Path) -> None:
@@ -45,3 +45,7 @@ def test_campaign_subset_imu_dropout_passes(tmp_path: Path) -> None:
     assert "disturbance_observer:no_imu" in rows["imu_dropout"][8]
     for name in FAULTS:
         assert rows[name][-2].strip() == "PASS", rows[name]
+    # A committed report carries no machine path: the run directory is <out>, the repo ".".
+    text = report.read_text()
+    assert str(tmp_path) not in text and str(REPO) not in text
+    assert "scenario file <out>/bad_scenario_empty.yaml" in text
