@@ -47,12 +47,18 @@ from typing import Any
 import numpy as np
 from rov_bringup import cli, graph_run, ros_environment
 from rov_bringup.run_report import write_run_outputs
+from rov_bringup.scenario import load_scenario
 from rov_msgs_py import conversions, mcap_io, qos, topic_series, topics
+from rov_msgs_py.command_watchdog import CommandWatchdogParams
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER = REPO / "scenarios" / "paper.yaml"
-DELTA_2_M, DELTA_1_M = -0.15, -0.08
-JET_ON_S = 20.0  # scenarios/paper.yaml jet.on_time_s
+# The band, the jet's start and the watchdog's retreat are read from where they are defined, so
+# the campaign judges against the values the graph runs with.
+_PAPER_SCENARIO = load_scenario(PAPER)
+DELTA_2_M = _PAPER_SCENARIO.control.cbf.delta_2_m
+DELTA_1_M = _PAPER_SCENARIO.control.cbf.delta_1_m
+JET_ON_S = _PAPER_SCENARIO.jet.on_time_s
 SLOTS_S = (5.0, 19.0, 33.0, 47.0, 61.0)  # two before the jet, three after
 TERMINAL_AT_S = 75.0  # a run's last fault, after the slots
 TERMINAL_AFTER_S = 12.0  # what is watched after it
@@ -61,7 +67,8 @@ RECOVERY_S = 10.0  # back in the band within this after a fault ends
 PREPARE_S = 2.0  # an injector's publisher is created this long before its fault (discovery)
 QUICK_SOAK_S, FULL_SOAK_S = 60.0, 600.0
 SEEDS = (2024, 7, 11)
-RETREAT_N, RETREAT_S = 200.0, 3.0  # rov_msgs_py.command_watchdog defaults
+RETREAT_N = CommandWatchdogParams().retreat_force_n
+RETREAT_S = CommandWatchdogParams().retreat_duration_s
 
 # Faults after which the simulator's watchdog retreat is the design (the commands stop or go
 # stale: their stamps follow the sensor clock); after any other it is noted as unasked for.
