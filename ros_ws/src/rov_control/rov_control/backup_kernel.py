@@ -18,24 +18,11 @@ numpy and numba only; no ROS imports.
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import numpy as np
+from rov_msgs_py.jit import AVAILABLE, njit
 
 __all__ = ["AVAILABLE", "backup_bounds", "update_error_level"]
-
-try:  # pragma: no cover - whichever environment runs the tests
-    from numba import njit
-
-    AVAILABLE = True
-except ImportError:  # pragma: no cover
-    AVAILABLE = False
-
-    def njit(*_a: Any, **_k: Any) -> Any:
-        def wrap(f: Any) -> Any:
-            return f
-
-        return wrap
 
 
 @njit(cache=True)

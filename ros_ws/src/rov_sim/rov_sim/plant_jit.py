@@ -30,9 +30,9 @@ from functools import cache
 from typing import Any
 
 import numpy as np
+from rov_msgs_py.jit import AVAILABLE, njit
 
 from rov_sim import vehicle_jit
-from rov_sim.jit import AVAILABLE, njit
 
 __all__ = [
     "AVAILABLE",

@@ -18,8 +18,8 @@ import math
 from typing import Any
 
 import numpy as np
+from rov_msgs_py.jit import AVAILABLE, njit
 
-from rov_sim.jit import AVAILABLE, njit
 from rov_sim.wave_kernel import airy_point
 
 __all__ = [

@@ -36,8 +36,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
-from rov_sim.jit import AVAILABLE, njit
+from rov_msgs_py.jit import AVAILABLE, njit
 
 __all__ = ["AVAILABLE", "COMPONENT_ROWS", "airy_point"]
 

@@ -1,7 +1,8 @@
 """numba's ``njit`` when numba imports, else a decorator that leaves the function as Python.
 
-numba is a pinned requirement; the fallback keeps the compiled modules (``vehicle_jit``,
-``wave_kernel``) importable and correct, only slow, where it is missing. ``AVAILABLE`` says which.
+numba is a pinned requirement; the fallback keeps the compiled modules (rov_sim's
+``vehicle_jit``, ``wave_kernel`` and ``plant_jit``, rov_control's ``backup_kernel``) importable
+and correct, only slow, where it is missing. ``AVAILABLE`` says which.
 """
 
 from __future__ import annotations
