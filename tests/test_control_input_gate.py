@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from rov_control.input_gate import InputGateParams, OdometryGate
+from rov_control.input_gate import GateResult, InputGateParams, OdometryGate, report_rejection
 
 pytestmark = pytest.mark.unit
 
@@ -198,3 +198,22 @@ def test_float_form_equals_the_array_form() -> None:
             ref.rejected_total,
         )
     assert {"ok", "position_jump", "velocity_jump", "attitude_jump", "non_finite"} <= reasons
+
+
+def test_a_rejection_is_logged_once_with_its_size_and_counted() -> None:
+    lines: list[tuple[str, float]] = []
+    rejects: list[tuple[str, str]] = []
+
+    class Logger:
+        def warning(self, text: str, throttle_duration_sec: float) -> None:
+            lines.append((text, throttle_duration_sec))
+
+    class Health:
+        def reject(self, topic: str, why: str) -> None:
+            rejects.append((topic, why))
+
+    report_rejection(Logger(), Health(), 7, GateResult(True, "ok", 0.0), "held")
+    assert lines == [] and rejects == []
+    report_rejection(Logger(), Health(), 7, GateResult(False, "position_jump", 5.1), "held")
+    assert lines == [("odometry sample 7 ns rejected: position_jump (5.1); held", 1.0)]
+    assert rejects == [("odometry", "implausible position_jump")]

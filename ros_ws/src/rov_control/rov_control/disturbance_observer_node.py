@@ -58,7 +58,7 @@ from sensor_msgs.msg import Imu
 
 from rov_control.control_chain import ObserverStage
 from rov_control.controller_params import ControlParams
-from rov_control.input_gate import InputGateParams
+from rov_control.input_gate import InputGateParams, report_rejection
 from rov_control.observer import ObserverParams
 from rov_control.surge_model import SurgeModelParams
 
@@ -251,14 +251,10 @@ class DisturbanceObserverNode(Node):
             tau_prev_surge,
             tau_prev_surge,
         )
-        gate = self.stage.last_gate
-        if not gate.accepted:
-            self.get_logger().warning(
-                f"odometry sample {sample.stamp_ns} ns rejected: {gate.reason} ({gate.size:.3g});"
-                " the estimate is held",
-                throttle_duration_sec=1.0,
-            )
-            self.health.reject("odometry", f"implausible {gate.reason}")
+        report_rejection(
+            self.get_logger(), self.health, sample.stamp_ns, self.stage.last_gate,
+            "the estimate is held",
+        )  # fmt: skip
         status = self.stage.observer.status
         self.diagnostics.set("observer_degraded", status not in ("ok", "warming_up"))
         self.health.values["observer status"] = status

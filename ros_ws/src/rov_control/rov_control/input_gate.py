@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -250,4 +250,26 @@ _PLAIN = GateResult(True, ACCEPTED, 0.0)  # frozen: one instance serves every pl
 _TWO_PI = 2.0 * np.pi  # kinematics.wrap_angle's period, the same float
 
 
-__all__ = ["ACCEPTED", "REASONS", "GateResult", "InputGateParams", "OdometryGate"]
+def report_rejection(
+    logger: Any, health: Any, stamp_ns: int, gate: GateResult, consequence: str
+) -> None:
+    """A node's report of a sample its gate rejected: a throttled log line with the reason, the
+    size and what the node does instead, and the rejection counted by its health. Duck-typed on
+    rclpy's logger and the node runtime's health, so this module stays free of rclpy."""
+    if gate.accepted:
+        return
+    logger.warning(
+        f"odometry sample {stamp_ns} ns rejected: {gate.reason} ({gate.size:.3g}); {consequence}",
+        throttle_duration_sec=1.0,
+    )
+    health.reject("odometry", f"implausible {gate.reason}")
+
+
+__all__ = [
+    "ACCEPTED",
+    "REASONS",
+    "GateResult",
+    "InputGateParams",
+    "OdometryGate",
+    "report_rejection",
+]

@@ -46,7 +46,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from rov_control.control_chain import NominalStage
 from rov_control.controller_params import ControlParams
-from rov_control.input_gate import InputGateParams
+from rov_control.input_gate import InputGateParams, report_rejection
 from rov_control.nominal_controller import NominalParams
 from rov_control.sliding_mode import SlidingModeParams
 from rov_control.surge_model import SurgeModelParams
@@ -185,14 +185,10 @@ class NominalControllerNode(Node):
             odom.eta, odom.nu, ref.eta_ref, ref.eta_ref_dot, ref.eta_ref_ddot, tau_hat,
             sample_time_s(sample.stamp_ns),
         )  # fmt: skip
-        gate = self.stage.last_gate
-        if not gate.accepted:
-            self.get_logger().warning(
-                f"odometry sample {sample.stamp_ns} ns rejected: {gate.reason} ({gate.size:.3g});"
-                " the last accepted sample's command is given again",
-                throttle_duration_sec=1.0,
-            )
-            self.health.reject("odometry", f"implausible {gate.reason}")
+        report_rejection(
+            self.get_logger(), self.health, sample.stamp_ns, self.stage.last_gate,
+            "the last accepted sample's command is given again",
+        )  # fmt: skip
         self._pub.publish(conversions.wrench_to_cdr(sample.stamp_ns, tau_nom))
         self.health.values["samples"] = self.health.values.get("samples", 0) + 1
 
