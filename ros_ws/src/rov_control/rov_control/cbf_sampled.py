@@ -290,15 +290,24 @@ def north_state(eta: NDArray[np.float64], nu: NDArray[np.float64]) -> tuple[floa
     return _north_state([float(x) for x in eta[:6]], [float(x) for x in nu[:3]])
 
 
-def _north_state(eta: list[float], nu: list[float]) -> tuple[float, float, float]:
-    """:func:`north_state` on lists of floats (the step's form)."""
-    phi, theta, psi = eta[3], eta[4], eta[5]
+def _first_row(phi: float, theta: float, psi: float) -> tuple[float, float, float]:
+    """(R_11, R_12, R_13): the first row of R_b^n (Fossen 2021 eq. 2.18) on floats, the North
+    component of a body-frame vector; the step computes it once for the state and the reach."""
     cphi, sphi = math.cos(phi), math.sin(phi)
     cth, sth = math.cos(theta), math.sin(theta)
     cpsi, spsi = math.cos(psi), math.sin(psi)
-    r11 = cpsi * cth
-    r12 = -spsi * cphi + cpsi * sth * sphi
-    r13 = spsi * sphi + cpsi * cphi * sth
+    return cpsi * cth, -spsi * cphi + cpsi * sth * sphi, spsi * sphi + cpsi * cphi * sth
+
+
+def _north_state(eta: list[float], nu: list[float]) -> tuple[float, float, float]:
+    """:func:`north_state` on lists of floats (the step's form)."""
+    return _north_of_row(eta, nu, _first_row(eta[3], eta[4], eta[5]))
+
+
+def _north_of_row(
+    eta: list[float], nu: list[float], row: tuple[float, float, float]
+) -> tuple[float, float, float]:
+    r11, r12, r13 = row
     x2 = r11 * nu[0] + r12 * nu[1] + r13 * nu[2]
     return eta[0], x2, r11
 
@@ -419,12 +428,11 @@ def _forward_reach(theta: float, psi: float, phi: float, half: tuple[float, ...]
     """``rov_msgs_py.structure.forward_reach_m`` on floats, the same operations in the same order
     (numpy's float64 cos and sin are the C library's, as math's: the same bits; the tests hold
     both equal), without its nine 0-d array operations (about 15 us)."""
-    cphi, sphi = math.cos(phi), math.sin(phi)
-    cth, sth = math.cos(theta), math.sin(theta)
-    cpsi, spsi = math.cos(psi), math.sin(psi)
-    r11 = cpsi * cth
-    r12 = -spsi * cphi + cpsi * sth * sphi
-    r13 = spsi * sphi + cpsi * cphi * sth
+    return _reach_of_row(_first_row(phi, theta, psi), half)
+
+
+def _reach_of_row(row: tuple[float, float, float], half: tuple[float, ...]) -> float:
+    r11, r12, r13 = row
     return abs(r11) * half[0] + abs(r12) * half[1] + abs(r13) * half[2]
 
 
@@ -520,10 +528,11 @@ class SampledCbfSafetyFilter:
         self._a_c += k * (raw - self._a_c)
         return self._a_c
 
-    def _forward_edge(self, t_s: float, phi: float, theta: float, psi: float) -> float:
-        """min(delta_1, face - max reach over the window - min clearance) (module docstring 5)."""
+    def _forward_edge(self, t_s: float, row: tuple[float, float, float]) -> float:
+        """min(delta_1, face - max reach over the window - min clearance) (module docstring 5);
+        ``row`` = :func:`_first_row` of the measured attitude."""
         p = self._params
-        reach = _forward_reach(theta, psi, phi, self._half_hull)
+        reach = _reach_of_row(row, self._half_hull)
         window = self._reach
         while window and window[-1][1] <= reach:
             window.pop()  # a monotone deque keeps the window's maximum at its left end
@@ -586,7 +595,8 @@ class SampledCbfSafetyFilter:
             base = invalid_state_diagnostics(t_s, self.gamma, u_nom_n)
             return u, SampledDiagnostics(**{**base.__dict__, "u_safe": u})
         u_nom, tau_hat, invalid = finite_inputs(u_nom_n, tau_hat_n)
-        x1, x2, b = _north_state(e, v)
+        row = _first_row(e[3], e[4], e[5])
+        x1, x2, b = _north_of_row(e, v, row)
         b = max(b, 0.1)  # facing away from the pile is outside the model (|psi| < 84 deg)
         m = p.model.mass_kg
         a_c = self._coupling_acceleration(t_s, x2, b, v[0])
@@ -605,7 +615,7 @@ class SampledCbfSafetyFilter:
         level = self._error_bound_n(x1, feat, b)
         self._step += 1
 
-        edge = self._forward_edge(t_s, e[3], e[4], e[5])
+        edge = self._forward_edge(t_s, row)
         # Backup conditions (module docstring 3): the forward one (eq. 18-20 counterpart, x1 +
         # tube <= edge under u_k then the full retreat) for every actuation variant, the
         # backward one (eq. 22-24, x1 - tube >= delta_2 under u_k then the full push) for every
