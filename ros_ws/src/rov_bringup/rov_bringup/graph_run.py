@@ -671,10 +671,9 @@ def run_graph(
         f"{name}: ended cleanly only after {count} SIGINTs (the first was not acted on)"
         for name, count in sorted(group.repeated_sigint().items())
     ]
-    warnings += stamp_warnings  # already printed when seen
     for line in warnings:
-        if line not in stamp_warnings:
-            print(f"WARNING: {line}", file=sys.stderr, flush=True)
+        print(f"WARNING: {line}", file=sys.stderr, flush=True)
+    warnings += stamp_warnings  # already printed when seen
     # A node that ended its stop with a non-zero status (a traceback at the shutdown, say) is a
     # failure too, named with its log: the recorder's data may be incomplete, and a control
     # node's crash is a defect even after its work is done. Watchdog exits are warnings above.
