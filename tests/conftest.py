@@ -96,6 +96,7 @@ SLOW_MODULES = {
     "test_closed_loop_paper",
     "test_closed_loop_identity",
     "test_closed_loop_sampled_step",
+    "test_closed_loop_model_error",
     "test_compare_filters",
     "test_sweep",
     "test_studies_cluster",

@@ -120,6 +120,7 @@ def node_parameters(
                     "surge_disturbance_bound_n",
                     "cbf",
                     "sampled_cbf",
+                    "observer",
                     "surge_model",
                     "input_gate",
                     "fallback",

@@ -78,6 +78,7 @@ from rov_control.cbf_sampled import SampledCbfParams
 from rov_control.control_chain import FilterStage
 from rov_control.controller_params import ControlParams, FallbackParams
 from rov_control.input_gate import ACCEPTED, REASONS, GateResult, InputGateParams
+from rov_control.observer import ObserverParams
 from rov_control.surge_model import SurgeModelParams
 
 NODE_NAME = "cbf_safety_filter"
@@ -159,6 +160,8 @@ class CbfSafetyFilterNode(Node):
                 "control": (ControlParams, ()),
                 "control.cbf": (CbfParams, ("model", "thrust_limit_n")),
                 "control.sampled_cbf": (SampledCbfParams, ()),
+                # The observer's thrust model: the sampled filter's per-variant estimate.
+                "control.observer": (ObserverParams, ("model", "gravity_m_s2")),
                 "control.surge_model": (SurgeModelParams, ()),
                 "control.input_gate": (InputGateParams, ()),
                 "control.fallback": (FallbackParams, ()),

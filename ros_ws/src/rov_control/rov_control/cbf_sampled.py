@@ -74,11 +74,14 @@ from rov_control.cbf_filter import (
     invalid_state_diagnostics,
     step_diagnostic_values,
 )
+from rov_control.estimate_variants import VariantEstimates, variant_estimates
+from rov_control.observer import ObserverParams
 from rov_control.surge_model import SurgeModelParams
 from rov_control.surge_prediction import (
     N_STATE_PARAMS,
     ActuationVariant,
     LinearSurgeModel,
+    W,
     position_map,
     tube_shape,
     velocity_error_shape,
@@ -446,6 +449,10 @@ class _Work:
         self.scalars, self.bounds = np.empty(9), np.empty(6)
         # The tables' rows the kernel reads, in one array (the same numbers).
         self.rows = np.vstack((tb.tube, tb.margin, tb.beta, tb.kappa))
+        # x1's gain on w per row, and the variant of each row: a per-variant estimate enters
+        # as w_v = w + b Delta_v (rov_control.estimate_variants).
+        self.w_col = tb.p_map[:, W].copy()
+        self.check_w_col = tb.check_old[:, W].copy()
 
 
 class SampledCbfSafetyFilter:
@@ -458,12 +465,22 @@ class SampledCbfSafetyFilter:
     form's bit for bit (tests/test_closed_loop_sampled_step.py).
     """
 
-    def __init__(self, params: SampledCbfParams, sample_period_s: float) -> None:
+    def __init__(
+        self,
+        params: SampledCbfParams,
+        sample_period_s: float,
+        observer: ObserverParams | None = None,
+    ) -> None:
+        """``observer``: the configuration of the observer whose estimate the filter is given
+        (control.observer); with it every actuation variant predicts with the estimate that
+        variant's thrust would have given (rov_control.estimate_variants). Without it every
+        variant uses the estimate as received."""
         if not (math.isfinite(sample_period_s) and sample_period_s > 0):
             raise ValueError(f"sample_period_s = {sample_period_s!r}: must be > 0")
         self.sample_period_s = float(sample_period_s)
         self._qp = SurgeQp()
         self._params = params
+        self._observer = observer
         self._tables = build_tables(params, self.sample_period_s)
         self._work = _Work(self._tables)
         self._half_hull = tuple(0.5 * float(v) for v in params.hull_dimensions_m)
@@ -489,6 +506,15 @@ class SampledCbfSafetyFilter:
         self._half_hull = tuple(0.5 * float(v) for v in value.hull_dimensions_m)
         if self._err_ms.size != len(self._tables.variants):
             self._err_ms = np.zeros(len(self._tables.variants))
+        # The variants may have changed: new thrust models, brought up to date with the
+        # commands kept (30 samples: many lag and observer time constants).
+        self._estimates = self._new_estimates()
+        if self._estimates is not None:
+            for u in reversed(self._u_hist):
+                self._estimates.advance(u)
+
+    def _new_estimates(self) -> VariantEstimates | None:
+        return variant_estimates(self._observer, self._tables.variants, self.sample_period_s)
 
     def reset(self) -> None:
         p = self._params
@@ -501,10 +527,17 @@ class SampledCbfSafetyFilter:
         self._w_recent: deque[float] = deque(maxlen=3)
         # EWMA of the squared measured prediction error per variant [m^2]
         self._err_ms = np.zeros(len(self._tables.variants))
-        self._pending: deque[tuple[int, NDArray[np.float64]]] = deque()
+        self._pending: deque[tuple[int, NDArray[np.float64], NDArray[np.float64] | None]] = deque()
         self._step = 0
         self._reach: deque[tuple[float, float]] = deque()  # (t, reach), window maximum
         self._saturated_retreat = False
+        self._estimates = self._new_estimates()
+
+    def _advance_estimates(self) -> NDArray[np.float64] | None:
+        """Delta_v for this sample (once per sample, with the previous command, as the
+        observer advances its thrust model), or None without a correction."""
+        est = self._estimates
+        return None if est is None else est.advance(self._u_hist[0])
 
     # -- measured quantities ----------------------------------------------------------------
     def _coupling_acceleration(self, t_s: float, x2: float, b: float, u: float) -> float:
@@ -541,8 +574,15 @@ class SampledCbfSafetyFilter:
             window.popleft()
         return min(p.delta_1_m, p.face_north_m - window[0][1] - p.min_clearance_m)
 
-    def _error_bound_n(self, x1: float, features: NDArray[np.float64], b: float) -> float:
-        """Tube force level from the measured open-loop prediction error (module docstring 4)."""
+    def _error_bound_n(
+        self,
+        x1: float,
+        features: NDArray[np.float64],
+        b: float,
+        b_delta: NDArray[np.float64] | None,
+    ) -> float:
+        """Tube force level from the measured open-loop prediction error (module docstring 4);
+        ``b_delta``: b Delta_v, each variant's estimate correction (None: none)."""
         p = self._params
         tb = self._tables
         t = self.sample_period_s
@@ -561,16 +601,20 @@ class SampledCbfSafetyFilter:
         while pending and pending[0][0] < self._step - tb.check_steps:
             pending.popleft()
         if pending and pending[0][0] == self._step - tb.check_steps:
-            _, old = pending.popleft()
+            _, old, old_b_delta = pending.popleft()
             # b u_{k-n} .. b u_{k-1}: the commands issued since that measurement.
             issued = b * np.array(list(itertools.islice(self._u_hist, tb.check_steps))[::-1])
             predicted = tb.check_old @ old + tb.check_new @ issued
+            if old_b_delta is not None and old_b_delta.size == predicted.size:
+                # (A prediction made before a change of the variant set has no counterpart.)
+                # Each variant predicted with its own estimate (w_v = w + b Delta_v).
+                predicted = predicted + self._work.check_w_col * old_b_delta
             clip = max(4.0 * rms, 0.02)  # one outlier moves the level by a bounded amount
             # err_ms += a (e^2 - err_ms), e = clip(x1 - predicted, -clip, clip) (compiled)
             update_error_level(
                 self._err_ms, x1, predicted, clip, t / (p.error_adaptation_time_s + t)
             )
-        pending.append((self._step, features))
+        pending.append((self._step, features, b_delta))
         return min(level_now, p.disturbance_error_max_n)
 
     # -- the step ----------------------------------------------------------------------------
@@ -588,6 +632,7 @@ class SampledCbfSafetyFilter:
         e = np.asarray(eta, dtype=float).tolist()
         v = np.asarray(nu, dtype=float).tolist()
         lim = p.thrust_limit_n
+        delta = self._advance_estimates()
         if not (math.isfinite(t_s) and all(map(math.isfinite, e)) and all(map(math.isfinite, v))):
             # No trusted state: retreat for this sample (away from the structure, docs/nodes.md).
             u = -min(p.fallback_retreat_n, lim)
@@ -612,7 +657,8 @@ class SampledCbfSafetyFilter:
         feat = np.empty(N_STATE_PARAMS + HISTORY_SAMPLES)
         feat[0], feat[1], feat[2] = x1, x2, w
         feat[N_STATE_PARAMS:] = b * hist
-        level = self._error_bound_n(x1, feat, b)
+        b_delta = None if delta is None else b * delta
+        level = self._error_bound_n(x1, feat, b, b_delta)
         self._step += 1
 
         edge = self._forward_edge(t_s, row)
@@ -629,6 +675,8 @@ class SampledCbfSafetyFilter:
         wk = self._work
         back = p.backup_force_fraction * lim  # the backup's force, a margin below the limit
         np.matmul(tb.p_map, feat, out=wk.free)  # x1 on the horizon, u_k = U = 0
+        if b_delta is not None:
+            wk.free += wk.w_col * b_delta[tb.row_variant]  # each variant with its estimate
         # The operability margin's vehicle at rest holding the estimated force w.
         hold = min(max(-w / b, -lim), lim)
         rest_feat = wk.rest_feat  # zeros but for w and the held command
@@ -690,6 +738,7 @@ class SampledCbfSafetyFilter:
     def record_command(self, u_n: float) -> None:
         """A command issued without a filter step (the stage's fallback on an untrusted sample):
         the predictor's history must hold every command that acts."""
+        self._advance_estimates()
         self._record(u_n)
         self._step += 1
 

@@ -166,7 +166,11 @@ class FilterStage:
         # control.cbf.formulation: the paper's filter as published, or the sampled-data variant
         # (docs/model_cbf_sampled.md); both share the step() interface and the diagnostics.
         if params.cbf.formulation == "sampled":
-            self.filter = SampledCbfSafetyFilter(params.sampled_cbf, sample_period_s)
+            # Told the observer's configuration: each actuation variant then predicts with the
+            # estimate its own thrust would have given (rov_control.estimate_variants).
+            self.filter = SampledCbfSafetyFilter(
+                params.sampled_cbf, sample_period_s, observer=params.observer
+            )
         else:
             self.filter = CbfSafetyFilter(params.cbf, sample_period_s)
         self._limits = np.asarray(params.thrust_limits, dtype=float)

@@ -10,5 +10,6 @@
         hull_dimensions_m: [0.46, 0.58, 0.38]
         position_noise_m: 0.003
         velocity_noise_m_s: 0.003
+      observer: {a_per_s: 10.0, b_per_s: 10.0, input: applied, acceleration_source: imu}
       surge_model: {mass_kg: 257.36, drag_linear_n_s_m: 31.17, drag_quadratic_n_s2_m2: 189.5}
     timing: {sample_rate_hz: 15.0}
