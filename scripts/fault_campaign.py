@@ -3,22 +3,23 @@
 state read back from the bag; writes docs/reliability.md (or --report).
 
     fault_campaign.py [--quick] [--seeds 2024 7 11] [--soak-s S] [--out DIR] [--report FILE]
-                      [--only NAME ...]
+                      [--only NAME ...] [--scenario FILE]
 
-Graph faults run in the paper's case (scenarios/paper.yaml, realtime; the water jet starts at
-t = 20 s). Several faults share one run, each at its own slot (t = 5, 19, 33, 47, 61 s after the
-simulator's sample 0, the vehicle in the band by ~3 s), so each is judged on its own window:
-from its start to the next fault's. A fault that ends the run or the control chain (a SIGKILL)
-is the last of its run. Sensor inputs: one odometry sample at x = +5 m from a second publisher
-(correct stamp), NaN / Inf odometry, a zero quaternion, odometry stamped 1000 s ahead, an
-odometry flood of 2000 msg/s; sensor faults of the sensors node at run time: IMU and odometry
-dropouts, stamps jumping 5 s back and 5 s forward, frozen stamps; control: the nominal
-controller and the safety filter SIGSTOPped, a second /rov/wrench publisher with 1e9 N, both
-cores hogged by busy loops, the filter SIGKILLed with the run going on (the simulator's command
-watchdog must retreat: 200 N away for 3 s, then zero), the observer and the recorder SIGKILLed;
-parameter attacks at run time (each set call must be refused); a soak (no fault, --soak-s).
-Offline faults: a damaged bag, bad scenario files, a params file that is not YAML and an
-unknown node parameter (one stderr line, exit 2).
+Graph faults run in ``--scenario`` (default scenarios/vehicle.yaml: the paper's case with
+thrusters, one sample of latency and the sampled-data filter, the configuration recommended for a
+vehicle; scenarios/paper.yaml runs the paper's filter as published), realtime; the water jet starts
+at t = 20 s. Several faults share one run, each at its own slot (t = 5, 19, 33, 47, 61 s after the
+simulator's sample 0, the vehicle in the band by ~3 s), so each is judged on its own window: from
+its start to the next fault's. A fault that ends the run or the control chain (a SIGKILL) is the
+last of its run. Sensor inputs: one odometry sample at x = +5 m from a second publisher (correct
+stamp), NaN / Inf odometry, a zero quaternion, odometry stamped 1000 s ahead, an odometry flood of
+2000 msg/s; sensor faults of the sensors node at run time: IMU and odometry dropouts, stamps
+jumping 5 s back and 5 s forward, frozen stamps; control: the nominal controller and the safety
+filter SIGSTOPped, a second /rov/wrench publisher with 1e9 N, both cores hogged by busy loops, the
+filter SIGKILLed with the run going on (the simulator's command watchdog must retreat: 200 N away
+for 3 s, then zero), the observer and the recorder SIGKILLed; parameter attacks at run time (each
+set call must be refused); a soak (no fault, --soak-s). Offline faults: a damaged bag, bad scenario
+files, a params file that is not YAML and an unknown node parameter (one stderr line, exit 2).
 
 ``--quick``: every fault once (seed 2024, a 60 s soak), under 10 minutes. The full campaign:
 every graph fault on each of ``--seeds`` (default three), the faults rotated through the slots
@@ -53,9 +54,10 @@ from rov_msgs_py.command_watchdog import CommandWatchdogParams
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER = REPO / "scenarios" / "paper.yaml"
+VEHICLE = REPO / "scenarios" / "vehicle.yaml"
 # The band, the jet's start and the watchdog's retreat are read from where they are defined, so
 # the campaign judges against the values the graph runs with.
-_PAPER_SCENARIO = load_scenario(PAPER)
+_PAPER_SCENARIO = load_scenario(VEHICLE)
 DELTA_2_M = _PAPER_SCENARIO.control.cbf.delta_2_m
 DELTA_1_M = _PAPER_SCENARIO.control.cbf.delta_1_m
 JET_ON_S = _PAPER_SCENARIO.jet.on_time_s
@@ -966,7 +968,7 @@ def retreat_profile(ep: Episode, data: RunData) -> tuple[bool, str]:
 
 
 # ------------------------------------------------------------------ running a plan
-def run_plan(plan: RunPlan, out_root: Path) -> list[Outcome]:
+def run_plan(plan: RunPlan, out_root: Path, scenario: Path = VEHICLE) -> list[Outcome]:
     out = out_root / plan.name
     per_ep = [(ep, injectors_for(ep)) for ep in plan.episodes]
     all_inj = [i for _, injs in per_ep for i in injs]
@@ -986,7 +988,7 @@ def run_plan(plan: RunPlan, out_root: Path) -> list[Outcome]:
     )
     try:
         result = graph_run.run_graph(
-            PAPER,
+            scenario,
             out,
             mode="realtime",
             seed=plan.seed,
@@ -1142,6 +1144,17 @@ def portable_paths(text: str, out_root: Path) -> str:
     return text
 
 
+def _scenario_words(path: Path) -> str:
+    sc = load_scenario(path)
+    filt = (
+        "the sampled-data filter"
+        if sc.control.cbf.formulation == "sampled"
+        else ("the paper's filter as published")
+    )
+    act = "thrusters, lag and latency" if sc.actuation.model == "thrusters" else "ideal actuation"
+    return f"{act}, {filt}"
+
+
 def write_report(
     path: Path,
     outcomes: list[Outcome],
@@ -1175,9 +1188,9 @@ def write_report(
 
 Generated by `scripts/fault_campaign.py{" --quick" if args.quick else ""}` on
 {time.strftime("%Y-%m-%d %H:%M")} ({wall_s:.0f} s wall, {os.cpu_count()} shared cores; at the start
-{conditions}). Graph faults: the paper's
-case (`scenarios/paper.yaml`, the water jet from t = 20 s) in realtime mode; several faults share
-a run, each in its own slot, judged on its own window (from its start to the next fault's);
+{conditions}). Graph faults: `{portable_paths(str(args.scenario), out_root)}`
+({_scenario_words(args.scenario)}; the water jet from t = 20 s) in realtime mode; several faults
+share a run, each in its own slot, judged on its own window (from its start to the next fault's);
 times are seconds since the simulator's sample 0 (the vehicle is in the band by ~3 s). The vehicle
 state (`/sim/ground_truth` x1), the achieved wrench, `/rov/cbf/state` and `/sim/status` are read
 back from the bag. A pass needs x1 <= -0.08 m (never past delta_1, toward the structure)
@@ -1223,9 +1236,23 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, default=None, help="run directories (default: a tmp dir)")
     p.add_argument("--report", type=Path, default=REPO / "docs" / "reliability.md")
     p.add_argument("--only", nargs="+", default=None, help="fault names to run")
+    p.add_argument("--scenario", type=Path, default=VEHICLE,
+                   help="the graph's scenario (default scenarios/vehicle.yaml)")  # fmt: skip
     args = p.parse_args(argv)
     if not PAPER.is_file():
         raise FileNotFoundError(f"{PAPER}: missing")
+    try:
+        chosen = load_scenario(args.scenario)
+    except (OSError, ValueError) as exc:
+        p.error(f"--scenario {args.scenario}: {exc}")
+    same = (chosen.control.cbf.delta_1_m, chosen.control.cbf.delta_2_m, chosen.jet.on_time_s) == (
+        DELTA_1_M,
+        DELTA_2_M,
+        JET_ON_S,
+    )
+    if not same:
+        p.error(f"--scenario {args.scenario}: the campaign's slots and verdicts assume the band "
+                f"[{DELTA_2_M}, {DELTA_1_M}] m and the jet from {JET_ON_S} s")  # fmt: skip
     names = list(args.only or EVERY)
     unknown = [n for n in names if n not in EVERY]
     if unknown:
@@ -1241,14 +1268,14 @@ def main(argv: list[str] | None = None) -> int:
     plans = make_plans([n for n in names if n in FAULTS], args.quick, args.seeds, soak_s)
     outcomes: list[Outcome] = []
     for plan in plans:
-        outcomes += run_plan(plan, out_root)
+        outcomes += run_plan(plan, out_root, args.scenario)
     wanted = set(names)
     if "damaged_bag" in wanted:
         bags = [out_root / pl.name / "bag" for pl in plans]
         bags = [b for b in bags if (b / "metadata.yaml").is_file()]
         if not bags:  # a nominal run to damage
             result = graph_run.run_graph(
-                PAPER,
+                args.scenario,
                 out_root / "nominal",
                 mode="realtime",
                 duration_s=8.0,
