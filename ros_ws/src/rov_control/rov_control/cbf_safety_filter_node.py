@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -46,10 +46,10 @@ from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rov_msgs_py import cbf_state, conversions, qos, stamps, topics
+from rov_msgs_py import cbf_state, conversions, stamps, topics
 from rov_msgs_py.diagnostics import ERROR, WARN, Condition, NodeHealth
 from rov_msgs_py.node_health import NodeDiagnostics
-from rov_msgs_py.node_io import ReceiverClock, lean_publisher, synced_subscription
+from rov_msgs_py.node_io import ReceiverClock, contract_publisher, synced_subscriber
 from rov_msgs_py.node_parameters import (
     LOCKSTEP_SYNC_TIMEOUT_S,
     REALTIME_MAX_SAMPLE_AGE_S,
@@ -59,6 +59,7 @@ from rov_msgs_py.node_parameters import (
     build,
     check_non_negative,
     check_positive,
+    declare_sample_rate,
     declare_stamp_checks,
     declare_tree,
     declare_value,
@@ -164,9 +165,7 @@ class CbfSafetyFilterNode(Node):
                 "control.fallback": (FallbackParams, ()),
             },
         )
-        rate = declare_value(
-            self, "timing.sample_rate_hz", 15.0, "sensor sample rate [Hz]", check_positive
-        )
+        rate = declare_sample_rate(self)
         self.clock = ReceiverClock(self)
         deadline_default = (
             LOCKSTEP_SYNC_TIMEOUT_S if self.clock.sim_time else REALTIME_NOMINAL_DEADLINE_S
@@ -247,23 +246,22 @@ class CbfSafetyFilterNode(Node):
         self.stale = False
         self._stale_since_ns: int | None = None
         self._fallback_mode: str | None = None
-        self._wrench_pub = lean_publisher(
-            self, WrenchStamped, topics.ROV_WRENCH, qos.to_rclpy(qos.qos_for(topics.ROV_WRENCH))
-        )
+        self._wrench_pub = contract_publisher(self, WrenchStamped, topics.ROV_WRENCH)
         self.health = NodeHealth(HEALTH_CONDITIONS)
         self.diagnostics = NodeDiagnostics(self, "safety filter", self.health)
-        self._state_pub = lean_publisher(
+        self._state_pub = contract_publisher(self, cbf_state.message_class(), topics.ROV_CBF_STATE)
+        subscribe = synced_subscriber(
             self,
-            cbf_state.message_class(),
-            topics.ROV_CBF_STATE,
-            qos.to_rclpy(qos.qos_for(topics.ROV_CBF_STATE)),
+            self.sync,
+            self._on_accepted,
+            on_non_finite=self._reject_non_finite,
+            clock=self.clock.stamp_ns,
+            on_rejected=self._on_rejected,
         )
-        self._subscribe(Odometry, topics.ROV_ODOMETRY, "odometry", conversions.odometry_from_msg)
-        self._subscribe(WrenchStamped, topics.ROV_WRENCH_NOMINAL, "nominal", _stamped_wrench)
+        subscribe(Odometry, topics.ROV_ODOMETRY, "odometry", conversions.odometry_from_msg)
+        subscribe(WrenchStamped, topics.ROV_WRENCH_NOMINAL, "nominal", _stamped_wrench)
         if self.uses_estimate:
-            self._subscribe(
-                WrenchStamped, topics.ROV_DISTURBANCE_ESTIMATE, "estimate", _stamped_wrench
-            )
+            subscribe(WrenchStamped, topics.ROV_DISTURBANCE_ESTIMATE, "estimate", _stamped_wrench)
         # Samples are processed in the callbacks; this one-shot steady timer, armed by each
         # odometry sample, acts on the sample when its nominal misses the deadline.
         self._deadline_timer = self.create_timer(
@@ -288,22 +286,6 @@ class CbfSafetyFilterNode(Node):
         )
 
     # ------------------------------------------------------------------ inputs
-    def _subscribe(
-        self, msg_type: type, topic: str, channel: str, convert: Callable[[Any], Any]
-    ) -> None:
-        synced_subscription(
-            self,
-            self.sync,
-            msg_type,
-            topic,
-            channel,
-            convert,
-            self._on_accepted,
-            on_non_finite=self._reject_non_finite,
-            clock=self.clock.stamp_ns,
-            on_rejected=self._on_rejected,
-        )
-
     def _on_accepted(self, channel: str, t_ns: int) -> None:
         self.health.seen(channel, time.monotonic())
         if channel == "odometry":

@@ -32,13 +32,13 @@ from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rov_msgs_py import conversions, qos, stamps, topics
+from rov_msgs_py import conversions, stamps, topics
 from rov_msgs_py.diagnostics import WARN, Condition, NodeHealth
 from rov_msgs_py.node_health import NodeDiagnostics
 from rov_msgs_py.node_io import (
     ReceiverClock,
-    lean_publisher,
-    lean_subscription,
+    contract_publisher,
+    contract_subscription,
     stamp_rejection_detail,
 )
 from rov_msgs_py.node_parameters import (
@@ -46,8 +46,8 @@ from rov_msgs_py.node_parameters import (
     check_non_negative,
     check_period_s,
     check_positive,
+    declare_sample_sync,
     declare_stamp_checks,
-    declare_sync_timeout,
     declare_tree,
     declare_value,
 )
@@ -96,14 +96,7 @@ class DisturbanceObserverNode(Node):
         g = declare_value(
             self, "environment.gravity_m_s2", 9.82, "gravity [m/s^2] (Tab. III)", check_positive
         )
-        rate = declare_value(
-            self, "timing.sample_rate_hz", 15.0, "sensor sample rate [Hz]", check_positive
-        )
-        timeout = declare_sync_timeout(
-            self,
-            "sync_timeout_s",
-            "wall-clock wait for a complete sample before using the latest inputs [s]",
-        )
+        rate, timeout = declare_sample_sync(self)
         period_s = 1.0 / rate
         imu_tolerance = declare_value(
             self,
@@ -131,31 +124,12 @@ class DisturbanceObserverNode(Node):
             future_tolerance_ns=future_tol_ns,
             max_age_ns=window_ns,
         )
-        self._pub = lean_publisher(
-            self,
-            WrenchStamped,
-            topics.ROV_DISTURBANCE_ESTIMATE,
-            qos.to_rclpy(qos.qos_for(topics.ROV_DISTURBANCE_ESTIMATE)),
-        )
+        self._pub = contract_publisher(self, WrenchStamped, topics.ROV_DISTURBANCE_ESTIMATE)
         self.health = NodeHealth(HEALTH_CONDITIONS)
         self.diagnostics = NodeDiagnostics(self, "disturbance observer", self.health)
-        lean_subscription(
-            self,
-            Odometry,
-            topics.ROV_ODOMETRY,
-            self._on_odometry,
-            qos.to_rclpy(qos.qos_for(topics.ROV_ODOMETRY)),
-        )
-        lean_subscription(
-            self, Imu, topics.ROV_IMU, self._on_imu, qos.to_rclpy(qos.qos_for(topics.ROV_IMU))
-        )
-        lean_subscription(
-            self,
-            WrenchStamped,
-            self._input_topic,
-            self._on_wrench,
-            qos.to_rclpy(qos.qos_for(self._input_topic)),
-        )
+        contract_subscription(self, Odometry, topics.ROV_ODOMETRY, self._on_odometry)
+        contract_subscription(self, Imu, topics.ROV_IMU, self._on_imu)
+        contract_subscription(self, WrenchStamped, self._input_topic, self._on_wrench)
         # Samples are processed in the callbacks; this timer only releases timed-out samples.
         self.create_timer(
             check_period_s(timeout), self._poll, clock=Clock(clock_type=ClockType.STEADY_TIME)

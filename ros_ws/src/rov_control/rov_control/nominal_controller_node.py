@@ -19,25 +19,23 @@ Parameters: ``control.mode``, ``control.thrust_limits``, ``control.nominal.*``,
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rov_msgs_py import conversions, qos, stamps, topics
+from rov_msgs_py import conversions, stamps, topics
 from rov_msgs_py.diagnostics import WARN, Condition, NodeHealth
 from rov_msgs_py.node_health import NodeDiagnostics
-from rov_msgs_py.node_io import ReceiverClock, lean_publisher, synced_subscription
+from rov_msgs_py.node_io import ReceiverClock, contract_publisher, synced_subscriber
 from rov_msgs_py.node_parameters import (
     build,
     check_period_s,
-    check_positive,
+    declare_sample_sync,
     declare_stamp_checks,
-    declare_sync_timeout,
     declare_tree,
-    declare_value,
 )
 from rov_msgs_py.node_runtime import node_main, node_options
 from rov_msgs_py.runtime_params import RuntimeParameters
@@ -71,14 +69,7 @@ class NominalControllerNode(Node):
                 "control.input_gate": (InputGateParams, ()),
             },
         )
-        rate = declare_value(
-            self, "timing.sample_rate_hz", 15.0, "sensor sample rate [Hz]", check_positive
-        )
-        timeout = declare_sync_timeout(
-            self,
-            "sync_timeout_s",
-            "wall-clock wait for a complete sample before using the latest inputs [s]",
-        )
+        rate, timeout = declare_sample_sync(self)
         future_tol_ns, window_ns = declare_stamp_checks(self)
         self.clock = ReceiverClock(self)
         self.control: ControlParams = build(
@@ -94,23 +85,22 @@ class NominalControllerNode(Node):
             future_tolerance_ns=future_tol_ns,
             max_age_ns=window_ns,
         )
-        self._pub = lean_publisher(
-            self,
-            WrenchStamped,
-            topics.ROV_WRENCH_NOMINAL,
-            qos.to_rclpy(qos.qos_for(topics.ROV_WRENCH_NOMINAL)),
-        )
+        self._pub = contract_publisher(self, WrenchStamped, topics.ROV_WRENCH_NOMINAL)
         self.health = NodeHealth(HEALTH_CONDITIONS)
         self.diagnostics = NodeDiagnostics(self, "nominal controller", self.health)
-        self._subscribe(Odometry, topics.ROV_ODOMETRY, "odometry", conversions.odometry_from_msg)
-        self._subscribe(
-            MultiDOFJointTrajectory,
-            topics.ROV_REFERENCE,
-            "reference",
-            conversions.reference_from_msg,
+        subscribe = synced_subscriber(
+            self,
+            self.sync,
+            self._on_accepted,
+            clock=self.clock.stamp_ns,
+            on_rejected=lambda c, _t, reason: self.health.reject(c, reason),
+            on_non_finite=self._on_non_finite,
         )
+        subscribe(Odometry, topics.ROV_ODOMETRY, "odometry", conversions.odometry_from_msg)
+        reference = conversions.reference_from_msg
+        subscribe(MultiDOFJointTrajectory, topics.ROV_REFERENCE, "reference", reference)
         if self.feedforward:
-            self._subscribe(
+            subscribe(
                 WrenchStamped,
                 topics.ROV_DISTURBANCE_ESTIMATE,
                 "estimate",
@@ -126,22 +116,6 @@ class NominalControllerNode(Node):
         self.get_logger().info(
             f"nominal_controller ready: mode {self.control.mode}, kp = {self.control.nominal.kp}, "
             f"kd = {self.control.nominal.kd}, disturbance feed-forward {self.feedforward}"
-        )
-
-    def _subscribe(
-        self, msg_type: type, topic: str, channel: str, convert: Callable[[Any], Any]
-    ) -> None:
-        synced_subscription(
-            self,
-            self.sync,
-            msg_type,
-            topic,
-            channel,
-            convert,
-            self._on_accepted,
-            clock=self.clock.stamp_ns,
-            on_rejected=lambda c, _t, reason: self.health.reject(c, reason),
-            on_non_finite=self._on_non_finite,
         )
 
     def _on_accepted(self, channel: str, _t_ns: int) -> None:

@@ -21,13 +21,13 @@ from typing import Any
 
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
-from rov_msgs_py import conversions, qos, stamps, topics
+from rov_msgs_py import conversions, stamps, topics
 from rov_msgs_py.diagnostics import NodeHealth
 from rov_msgs_py.node_health import NodeDiagnostics
 from rov_msgs_py.node_io import (
     ReceiverClock,
-    lean_publisher,
-    lean_subscription,
+    contract_publisher,
+    contract_subscription,
     stamp_rejection_detail,
 )
 from rov_msgs_py.node_parameters import (
@@ -68,24 +68,15 @@ class ReferenceSourceNode(Node):
             future_tolerance_ns=future_tol_ns,
             max_age_ns=window_ns,
         )
-        self._pub = lean_publisher(
-            self,
-            conversions.MultiDOFJointTrajectory,
-            topics.ROV_REFERENCE,
-            qos.to_rclpy(qos.qos_for(topics.ROV_REFERENCE)),
+        self._pub = contract_publisher(
+            self, conversions.MultiDOFJointTrajectory, topics.ROV_REFERENCE
         )
         self.health = NodeHealth({})
         self.diagnostics = NodeDiagnostics(self, "reference", self.health)
         # No runtime parameters (the reference is a function of time fixed at start-up); this
         # refuses use_sim_time at run time.
         self.runtime = RuntimeParameters(self)
-        lean_subscription(
-            self,
-            Odometry,
-            topics.ROV_ODOMETRY,
-            self._on_odometry,
-            qos.to_rclpy(qos.qos_for(topics.ROV_ODOMETRY)),
-        )
+        contract_subscription(self, Odometry, topics.ROV_ODOMETRY, self._on_odometry)
         self.get_logger().info(f"reference_source ready: {self.params}")
 
     def _on_odometry(self, msg: Odometry) -> None:

@@ -6,7 +6,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from . import topics
+from . import qos, topics
 
 
 def lean_publisher(node: Any, msg_type: Any, topic: str, qos_profile: Any) -> Any:
@@ -87,6 +87,18 @@ def lean_subscription(
         raw=decode is not None,
         event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False),
     )
+
+
+def contract_publisher(node: Any, msg_type: Any, topic: str) -> Any:
+    """:func:`lean_publisher` with the topic's contract QoS (rov_msgs_py.qos)."""
+    return lean_publisher(node, msg_type, topic, qos.to_rclpy(qos.qos_for(topic)))
+
+
+def contract_subscription(
+    node: Any, msg_type: Any, topic: str, callback: Callable[..., None]
+) -> Any:
+    """:func:`lean_subscription` with the topic's contract QoS (rov_msgs_py.qos)."""
+    return lean_subscription(node, msg_type, topic, callback, qos.to_rclpy(qos.qos_for(topic)))
 
 
 def _type_name(msg_type: Any) -> str:
@@ -190,7 +202,7 @@ def synced_subscription(
     """
     import time
 
-    from rov_msgs_py import conversions, qos
+    from rov_msgs_py import conversions
 
     def callback(msg: Any) -> None:
         t_ns = -1
@@ -229,4 +241,24 @@ def synced_subscription(
             return
         on_accepted(channel, t_ns)
 
-    return lean_subscription(node, msg_type, topic, callback, qos.to_rclpy(qos.qos_for(topic)))
+    return contract_subscription(node, msg_type, topic, callback)
+
+
+def synced_subscriber(
+    node: Any,
+    sync: Any,
+    on_accepted: Callable[[str, int], None],
+    on_non_finite: Callable[[str, int], None] | None = None,
+    clock: Callable[[], int] | None = None,
+    on_rejected: Callable[[str, int, str], None] | None = None,
+) -> Callable[[Any, str, str, Callable[[Any], Any]], Any]:
+    """``subscribe(msg_type, topic, channel, convert)``: a :func:`synced_subscription` of one
+    synchroniser with these handlers, which every input of a node shares."""
+
+    def subscribe(msg_type: Any, topic: str, channel: str, convert: Callable[[Any], Any]) -> Any:
+        return synced_subscription(
+            node, sync, msg_type, topic, channel, convert, on_accepted,
+            on_non_finite=on_non_finite, clock=clock, on_rejected=on_rejected,
+        )  # fmt: skip
+
+    return subscribe

@@ -336,6 +336,29 @@ def uses_sim_time(node: Any) -> bool:
     return bool(node.get_parameter("use_sim_time").value)
 
 
+def declare_sample_rate(node: Any) -> float:
+    """``timing.sample_rate_hz``: the sensor sample rate the control nodes run at [Hz]."""
+    return declare_value(
+        node,
+        "timing.sample_rate_hz",
+        DEFAULT_SAMPLE_RATE_HZ,
+        "sensor sample rate [Hz]",
+        check_positive,
+    )
+
+
+def declare_sample_sync(node: Any) -> tuple[float, float]:
+    """(``timing.sample_rate_hz``, ``sync_timeout_s``) of a node that pairs its inputs into
+    samples and, on a timeout, goes on with the latest ones."""
+    rate = declare_sample_rate(node)
+    timeout = declare_sync_timeout(
+        node,
+        "sync_timeout_s",
+        "wall-clock wait for a complete sample before using the latest inputs [s]",
+    )
+    return rate, timeout
+
+
 def declare_sync_timeout(node: Any, name: str, description: str) -> float:
     """A synchronisation timeout [s, steady wall clock] whose default depends on the time mode:
     LOCKSTEP_SYNC_TIMEOUT_S on sim time, REALTIME_SYNC_TIMEOUT_S otherwise."""

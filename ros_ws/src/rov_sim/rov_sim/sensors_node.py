@@ -38,16 +38,12 @@ from rclpy.node import Node
 from rov_msgs_py import conversions, qos, stamps, topics
 from rov_msgs_py.diagnostics import WARN, Condition, NodeHealth
 from rov_msgs_py.node_health import NodeDiagnostics
-from rov_msgs_py.node_io import lean_publisher, lean_subscription
+from rov_msgs_py.node_io import contract_publisher, lean_subscription
 from rov_msgs_py.node_parameters import (
     LOCKSTEP_SYNC_TIMEOUT_S,
     REALTIME_SYNC_TIMEOUT_S,
-    ConfigError,
     build,
-    check_choice,
-    check_int_at_least,
     check_positive,
-    check_string,
     declare_tree,
     declare_value,
 )
@@ -59,8 +55,8 @@ from sensor_msgs.msg import Imu
 from rov_sim.sensor_clock import SensorClock, SensorClockFault, SensorDropout
 from rov_sim.sensors import Measurement, SensorModel, sensor_seed
 from rov_sim.simulator_node import (
-    TIME_MODES,
     accel_from_msg,
+    declare_scenario_source,
     load_scenario_with_seed,
 )
 
@@ -96,17 +92,7 @@ def imu_cdr(t_ns: int, m: Measurement) -> bytes:
 class SensorsNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **node_options(**kwargs))
-        path = declare_value(
-            self, "scenario_file", "", "scenario YAML (scenarios/*.yaml)", check_string
-        )
-        if not path:
-            raise ConfigError("parameter scenario_file = '': must name a scenario YAML file")
-        self.time_mode = declare_value(
-            self, "time_mode", "lockstep", "lockstep | realtime", check_choice(TIME_MODES)
-        )
-        seed = declare_value(
-            self, "seed", -1, "scenario seed override (-1 = the scenario's)", check_int_at_least(-1)
-        )
+        path, self.time_mode, seed = declare_scenario_source(self)
         default_timeout = (
             LOCKSTEP_SYNC_TIMEOUT_S if self.time_mode == "lockstep" else REALTIME_SYNC_TIMEOUT_S
         )
@@ -131,11 +117,8 @@ class SensorsNode(Node):
         self._latest: tuple[Any, np.ndarray] | None = None
         self._latest_accel: np.ndarray | None = None
         self._last_out: tuple[int, bytes, bytes] | None = None
-        sensor_qos = qos.to_rclpy(qos.qos_for(topics.ROV_ODOMETRY))
-        self._odom_pub = lean_publisher(self, Odometry, topics.ROV_ODOMETRY, sensor_qos)
-        self._imu_pub = lean_publisher(
-            self, Imu, topics.ROV_IMU, qos.to_rclpy(qos.qos_for(topics.ROV_IMU))
-        )
+        self._odom_pub = contract_publisher(self, Odometry, topics.ROV_ODOMETRY)
+        self._imu_pub = contract_publisher(self, Imu, topics.ROV_IMU)
         self.health = NodeHealth(HEALTH_CONDITIONS)
         self.diagnostics = NodeDiagnostics(self, "sensor models", self.health)
         fault_tree = declare_tree(

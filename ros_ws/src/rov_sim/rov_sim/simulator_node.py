@@ -85,7 +85,12 @@ from rov_msgs_py import cdr_views, cdr_writers, conversions, frames, qos, topics
 from rov_msgs_py.command_watchdog import CommandWatchdogParams
 from rov_msgs_py.diagnostics import ERROR, OK, WARN, Condition, NodeHealth
 from rov_msgs_py.node_health import NodeDiagnostics
-from rov_msgs_py.node_io import graph_topic, lean_publisher, lean_subscription
+from rov_msgs_py.node_io import (
+    contract_publisher,
+    contract_subscription,
+    graph_topic,
+    lean_publisher,
+)
 from rov_msgs_py.node_parameters import (
     LOCKSTEP_WRENCH_TIMEOUT_S,
     ConfigError,
@@ -187,6 +192,23 @@ def load_scenario_with_seed(path: str, seed: int) -> PlantConfig:
     return scenario
 
 
+def declare_scenario_source(node: Any) -> tuple[str, str, int]:
+    """(``scenario_file``, ``time_mode``, ``seed``), the parameters the simulator and the sensors
+    node run a scenario by; ConfigError without a scenario file."""
+    path = declare_value(
+        node, "scenario_file", "", "scenario YAML (scenarios/*.yaml)", check_string
+    )
+    if not path:
+        raise ConfigError("parameter scenario_file = '': must name a scenario YAML file")
+    time_mode = declare_value(
+        node, "time_mode", "lockstep", "lockstep | realtime", check_choice(TIME_MODES)
+    )
+    seed = declare_value(
+        node, "seed", -1, "scenario seed override (-1 = the scenario's)", check_int_at_least(-1)
+    )
+    return path, time_mode, seed
+
+
 class SimulatorNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **node_options(**kwargs))
@@ -194,17 +216,7 @@ class SimulatorNode(Node):
             # The simulator is the clock; on sim time it would wait on its own /clock.
             self.set_parameters([Parameter("use_sim_time", Parameter.Type.BOOL, False)])
             self.get_logger().info("use_sim_time ignored: the simulator publishes /clock")
-        path = declare_value(
-            self, "scenario_file", "", "scenario YAML (scenarios/*.yaml)", check_string
-        )
-        if not path:
-            raise ConfigError("parameter scenario_file = '': must name a scenario YAML file")
-        self.time_mode = declare_value(
-            self, "time_mode", "lockstep", "lockstep | realtime", check_choice(TIME_MODES)
-        )
-        seed = declare_value(
-            self, "seed", -1, "scenario seed override (-1 = the scenario's)", check_int_at_least(-1)
-        )
+        path, self.time_mode, seed = declare_scenario_source(self)
         self.wrench_timeout_s = declare_value(
             self,
             "wrench_timeout_s",
@@ -339,9 +351,7 @@ class SimulatorNode(Node):
         self._unknown_since_ns: int | None = None
 
         sim_qos = qos.to_rclpy(qos.qos_for(topics.SIM_GROUND_TRUTH))
-        self._clock_pub = lean_publisher(
-            self, ClockMsg, topics.CLOCK, qos.to_rclpy(qos.qos_for(topics.CLOCK))
-        )
+        self._clock_pub = contract_publisher(self, ClockMsg, topics.CLOCK)
         self._truth_pub = lean_publisher(self, Odometry, topics.SIM_GROUND_TRUTH, sim_qos)
         self._accel_pub = lean_publisher(self, AccelStamped, topics.SIM_GROUND_TRUTH_ACCEL, sim_qos)
         self._dist_pubs = {
@@ -364,12 +374,8 @@ class SimulatorNode(Node):
             self.status,
             self.plant.tether_node_positions_ned,
         )
-        self._wrench_sub = lean_subscription(
-            self,
-            WrenchStamped,
-            topics.ROV_WRENCH,
-            self._on_wrench,
-            qos.to_rclpy(qos.qos_for(topics.ROV_WRENCH)),
+        self._wrench_sub = contract_subscription(
+            self, WrenchStamped, topics.ROV_WRENCH, self._on_wrench
         )
         self.health = NodeHealth(HEALTH_CONDITIONS)
         self._missed_seen = (0, -math.inf)  # (missed deadlines, steady time of the last increase)
