@@ -55,7 +55,12 @@ from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rov_msgs_py import conversions, frames, qos, topics
-from rov_msgs_py.command_watchdog import MODE_COMMAND, CommandWatchdog, CommandWatchdogParams
+from rov_msgs_py.command_watchdog import (
+    MODE_COMMAND,
+    CommandWatchdog,
+    CommandWatchdogParams,
+    ModeTransitions,
+)
 from rov_msgs_py.node_parameters import (
     EXIT_CONFIG_ERROR,
     build,
@@ -158,7 +163,7 @@ class ExampleVehicleDriver(Node):
         self.watchdog = CommandWatchdog(watchdog_params)
         self.watchdog.start(time.monotonic_ns())
         self.applied = np.zeros(6)  # what the thrusters get (here: logged only)
-        self._mode = MODE_COMMAND
+        self._transitions = ModeTransitions(MODE_COMMAND)
         self.rng = np.random.default_rng(seed)
         self.periods_ns = {"odometry": round(1e9 / odom_rate), "imu": round(1e9 / imu_rate)}
         self.odom_pub = self.create_publisher(
@@ -299,7 +304,7 @@ class ExampleVehicleDriver(Node):
         and then the hold once the commands stopped (one log line per transition)."""
         self.applied = self.watchdog.wrench(time.monotonic_ns())
         mode = self.watchdog.mode
-        if mode != self._mode:
+        if self._transitions.to(mode):
             if mode == MODE_COMMAND:
                 self.get_logger().info("fresh /rov/wrench again: commands applied")
             else:
@@ -307,7 +312,6 @@ class ExampleVehicleDriver(Node):
                     f"no fresh /rov/wrench: {mode}, surge {self.applied[0]:.0f} N (away from "
                     "the structure)"
                 )
-            self._mode = mode
 
     def close(self) -> None:
         """Stop the publishing thread before the node is destroyed."""

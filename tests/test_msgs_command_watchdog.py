@@ -13,6 +13,7 @@ from rov_msgs_py.command_watchdog import (
     MODE_RETREAT,
     CommandWatchdog,
     CommandWatchdogParams,
+    ModeTransitions,
     fallback_wrench,
 )
 
@@ -78,3 +79,13 @@ def test_parameters_validated_like_every_section() -> None:
         CommandWatchdogParams.from_dict({"timeout": 1.0})
     with pytest.raises(ValueError, match="finite"):
         CommandWatchdog().offer(0, np.array([np.nan] * 6), 0)
+
+
+def test_mode_transitions_report_a_change_once_and_remember_the_one_before() -> None:
+    t = ModeTransitions(MODE_COMMAND)
+    assert not t.to(MODE_COMMAND)
+    assert t.to(MODE_RETREAT) and t.previous == MODE_COMMAND
+    assert not t.to(MODE_RETREAT) and t.previous == MODE_RETREAT
+    assert t.to(MODE_HOLD) and t.to(MODE_COMMAND) and t.previous == MODE_HOLD
+    fallback = ModeTransitions(None)  # the filter's: None while the inputs are trusted
+    assert fallback.to("retreat") and fallback.previous is None and not fallback.to("retreat")

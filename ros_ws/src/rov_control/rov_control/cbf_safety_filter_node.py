@@ -47,6 +47,7 @@ from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rov_msgs_py import cbf_state, conversions, stamps, topics
+from rov_msgs_py.command_watchdog import ModeTransitions
 from rov_msgs_py.diagnostics import ERROR, WARN, Condition, NodeHealth
 from rov_msgs_py.node_health import NodeDiagnostics
 from rov_msgs_py.node_io import ReceiverClock, contract_publisher, synced_subscriber
@@ -245,7 +246,7 @@ class CbfSafetyFilterNode(Node):
         self.modes: dict[str, bool] = {k: False for k in DEGRADED_MODES}
         self.stale = False
         self._stale_since_ns: int | None = None
-        self._fallback_mode: str | None = None
+        self._fallback = ModeTransitions(None)
         self._wrench_pub = contract_publisher(self, WrenchStamped, topics.ROV_WRENCH)
         self.health = NodeHealth(HEALTH_CONDITIONS)
         self.diagnostics = NodeDiagnostics(self, "safety filter", self.health)
@@ -437,7 +438,7 @@ class CbfSafetyFilterNode(Node):
                 throttle_duration_sec=1.0,
             )
             self.health.reject("odometry", f"implausible {gate.reason}")
-        if fallback != self._fallback_mode:
+        if self._fallback.to(fallback):
             if fallback is not None:
                 self.get_logger().warning(
                     f"fallback {fallback}: surge {self.stage.fallback_surge_n(0.0)[0]:.0f} N "
@@ -445,7 +446,6 @@ class CbfSafetyFilterNode(Node):
                 )
             else:
                 self.get_logger().info("fallback ended: a trusted sample, filtering resumed")
-            self._fallback_mode = fallback
         self.health.set("fallback", fallback is not None)
 
     def _publish(

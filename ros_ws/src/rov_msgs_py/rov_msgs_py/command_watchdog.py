@@ -60,6 +60,7 @@ __all__ = [
     "MODE_RETREAT",
     "CommandWatchdog",
     "CommandWatchdogParams",
+    "ModeTransitions",
     "fallback_wrench",
 ]
 
@@ -108,6 +109,21 @@ def fallback_wrench(force_n: float) -> NDArray[np.float64]:
     tau = np.zeros(6)
     tau[0] = -abs(float(force_n))
     return tau
+
+
+class ModeTransitions:
+    """A fallback mode as last reported, so that its user logs one line per transition instead
+    of one per sample: the last hop's watchdog mode (the simulator's command gate, a vehicle
+    driver) and the safety filter's retreat / hold (None while its inputs are trusted)."""
+
+    def __init__(self, mode: str | None) -> None:
+        self.mode = mode
+        self.previous = mode
+
+    def to(self, mode: str | None) -> bool:
+        """Record ``mode``; True when it differs from the one before (now ``previous``)."""
+        self.previous, self.mode = self.mode, mode
+        return mode != self.previous
 
 
 class CommandWatchdog:

@@ -23,6 +23,7 @@ from rov_msgs_py.command_watchdog import (
     MODE_RETREAT,
     CommandWatchdog,
     CommandWatchdogParams,
+    ModeTransitions,
 )
 
 Log = Callable[[str], None]
@@ -39,7 +40,7 @@ class CommandGate:
         self._warn = warn
         self._info = info
         self._drop = drop
-        self._mode = MODE_COMMAND
+        self._transitions = ModeTransitions(MODE_COMMAND)
         self.last_drop: str | None = None
 
     def start(self, arrival_ns: int) -> None:
@@ -75,7 +76,7 @@ class CommandGate:
         """The wrench to apply now; logs a transition into or out of the fallback once."""
         tau = self.watchdog.wrench(arrival_ns)
         mode = self.watchdog.mode
-        if mode != self._mode:
+        if self._transitions.to(mode):
             p = self.params
             if mode == MODE_RETREAT:
                 self._warn(
@@ -88,8 +89,8 @@ class CommandGate:
                     "a fresh command arrives"
                 )
             else:
-                self._info(f"fresh /rov/wrench again: commands applied (after the {self._mode})")
-            self._mode = mode
+                previous = self._transitions.previous
+                self._info(f"fresh /rov/wrench again: commands applied (after the {previous})")
         return tau
 
     @property
