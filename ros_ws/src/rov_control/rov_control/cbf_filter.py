@@ -52,7 +52,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, fields
 from functools import cache
-from typing import ClassVar, Self
+from typing import Any, ClassVar, Self
 
 import numpy as np
 import osqp
@@ -143,10 +143,7 @@ class CbfParams(Section):
 
     def check(self) -> None:
         s = SECTION
-        if self.delta_2_m >= self.delta_1_m:
-            raise ValueError(
-                f"{s}.delta_2_m = {self.delta_2_m!r}: must be < {s}.delta_1_m = {self.delta_1_m!r}"
-            )
+        check_band(s, self.delta_2_m, self.delta_1_m)
         if self.gamma_min is not None and self.gamma_max is not None:
             if self.gamma_min > self.gamma_max:
                 raise ValueError(
@@ -157,11 +154,24 @@ class CbfParams(Section):
             raise ValueError(f"{s}.gamma0 = {self.gamma0!r}: must be >= {self.gamma_min!r}")
         if self.gamma_max is not None and self.gamma0 > self.gamma_max:
             raise ValueError(f"{s}.gamma0 = {self.gamma0!r}: must be <= {self.gamma_max!r}")
-        lim = self.thrust_limit_n
-        if lim is not None:
-            if not (isinstance(lim, int | float) and math.isfinite(lim) and lim > 0):
-                raise ValueError(f"control.thrust_limits[0] = {lim!r}: must be > 0")
-            object.__setattr__(self, "thrust_limit_n", float(lim))
+        if self.thrust_limit_n is not None:
+            object.__setattr__(self, "thrust_limit_n", checked_thrust_limit(self.thrust_limit_n))
+
+
+def check_band(section: str, delta_2_m: float, delta_1_m: float) -> None:
+    """The band of both filters' sections: delta_2_m < delta_1_m."""
+    if delta_2_m >= delta_1_m:
+        raise ValueError(
+            f"{section}.delta_2_m = {delta_2_m!r}: must be < {section}.delta_1_m = {delta_1_m!r}"
+        )
+
+
+def checked_thrust_limit(lim: Any) -> float:
+    """The surge thrust limit both filters derive from control.thrust_limits[0], as a float;
+    ValueError unless a finite number > 0."""
+    if not (isinstance(lim, int | float) and math.isfinite(lim) and lim > 0):
+        raise ValueError(f"control.thrust_limits[0] = {lim!r}: must be > 0")
+    return float(lim)
 
 
 @cache
@@ -353,35 +363,17 @@ def step_diagnostics(
     thrust_limit_n: float | None,
 ) -> CbfDiagnostics:
     """The diagnostics of one solved step; ``active`` and ``saturated`` by one definition
-    (``interval_flags`` = (bounds_crossed, cbf_infeasible), ``qp`` = (status, solve time))."""
-    return CbfDiagnostics.of_values(
-        step_diagnostic_values(
-            t_s, barriers, gamma, gamma_rate_value, u_nom, u_safe, bounds, interval_flags,
-            invalid, qp, thrust_limit_n,
-        )
-    )  # fmt: skip
-
-
-def step_diagnostic_values(
-    t_s: float,
-    barriers: tuple[float, float, float, float],
-    gamma: float,
-    gamma_rate_value: float,
-    u_nom: float,
-    u_safe: float,
-    bounds: tuple[float, float],
-    interval_flags: tuple[bool, bool],
-    invalid: bool,
-    qp: tuple[int, float],
-    thrust_limit_n: float | None,
-) -> tuple[float | bool | int, ...]:
-    """:func:`step_diagnostics` as the tuple of its field values (a subclass appends its own)."""
+    (``interval_flags`` = (bounds_crossed, cbf_infeasible), ``qp`` = (status, solve time)).
+    The sampled filter extends its :meth:`CbfDiagnostics.values` with its own fields."""
     lim = thrust_limit_n
     saturated = lim is not None and abs(u_safe) >= lim - SATURATION_TOLERANCE_N
     crossed, infeasible = interval_flags
-    return (
-        t_s, *barriers, gamma, gamma_rate_value, u_nom, u_safe, *bounds,
-        abs(u_safe - u_nom) > ACTIVE_TOLERANCE_N, crossed, saturated, infeasible, invalid, *qp,
+    return CbfDiagnostics.of_values(
+        (
+            t_s, *barriers, gamma, gamma_rate_value, u_nom, u_safe, *bounds,
+            abs(u_safe - u_nom) > ACTIVE_TOLERANCE_N, crossed, saturated, infeasible, invalid,
+            *qp,
+        )
     )  # fmt: skip
 
 

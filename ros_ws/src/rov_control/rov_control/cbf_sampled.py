@@ -70,9 +70,11 @@ from rov_control.cbf_filter import (
     QP_NOT_SOLVED,
     CbfDiagnostics,
     SurgeQp,
+    check_band,
+    checked_thrust_limit,
     finite_inputs,
     invalid_state_diagnostics,
-    step_diagnostic_values,
+    step_diagnostics,
 )
 from rov_control.surge_model import SurgeModelParams
 from rov_control.surge_prediction import (
@@ -193,13 +195,8 @@ class SampledCbfParams(Section):
 
     def check(self) -> None:
         s = SECTION
-        if self.delta_2_m >= self.delta_1_m:
-            raise ValueError(
-                f"{s}.delta_2_m = {self.delta_2_m!r}: must be < {s}.delta_1_m = {self.delta_1_m!r}"
-            )
-        lim = self.thrust_limit_n
-        if not (isinstance(lim, int | float) and math.isfinite(lim) and lim > 0):
-            raise ValueError(f"control.thrust_limits[0] = {lim!r}: must be > 0")
+        check_band(s, self.delta_2_m, self.delta_1_m)
+        lim = checked_thrust_limit(self.thrust_limit_n)
         if self.disturbance_error_max_n < self.disturbance_error_bound_n:
             raise ValueError(
                 f"{s}.disturbance_error_max_n = {self.disturbance_error_max_n!r}: must be >= "
@@ -210,7 +207,7 @@ class SampledCbfParams(Section):
                 f"{s}.gamma0 = {self.gamma0!r}: must be <= {s}.gamma_max_m_s2 = "
                 f"{self.gamma_max_m_s2!r}"
             )
-        object.__setattr__(self, "thrust_limit_n", float(lim))
+        object.__setattr__(self, "thrust_limit_n", lim)
         object.__setattr__(self, "delta_1_m", float(self.delta_1_m))
         object.__setattr__(self, "delta_2_m", float(self.delta_2_m))
 
@@ -669,13 +666,13 @@ class SampledCbfSafetyFilter:
         # interval in which both backup conditions hold (x1 enters every trajectory with gain 1).
         room = room_hi - room_lo
         reach = self._reach[-1][1] if self._reach else 0.5 * p.hull_dimensions_m[0]
-        values = step_diagnostic_values(
+        base = step_diagnostics(
             t_s, (b1f, b2f, b1b, b2b), self.gamma, rate, u_nom, u_safe, (u_min, u_max),
             (crossed, infeasible), invalid, (status, solve_time_us), lim,
         )  # fmt: skip
         return u_safe, SampledDiagnostics.of_values(
             (
-                *values,
+                *base.values(),
                 p.face_north_m - x1 - reach,  # clearance_m
                 edge,  # forward_edge_m
                 level + m * self.gamma,  # error_bound_n

@@ -126,21 +126,27 @@ def _put_cov(v: np.ndarray, start: int, c: Any, n: int, name: str) -> None:
         v[start : start + n * n] = _cov(a, n, name).reshape(n * n)
 
 
-# ---------------------------------------------------------------- odometry
 @dataclass(frozen=True)
-class OdometrySample:
-    """Content of a nav_msgs/Odometry in the marine frames."""
+class _Stamped:
+    """The stamp of a message's content, first field of every sample below."""
 
     t_ns: int
+
+    @property
+    def t_s(self) -> float:
+        return stamps.ns_to_seconds(self.t_ns)
+
+
+# ---------------------------------------------------------------- odometry
+@dataclass(frozen=True)
+class OdometrySample(_Stamped):
+    """Content of a nav_msgs/Odometry in the marine frames."""
+
     eta: np.ndarray  # (6,) [N, E, D, phi, theta, psi] in map_ned
     nu: np.ndarray  # (6,) [u, v, w, p, q, r] in base_link_fsd
     pose_covariance: np.ndarray  # (6, 6) of [N, E, D, phi, theta, psi]
     twist_covariance: np.ndarray  # (6, 6) of nu
     quaternion: np.ndarray  # (4,) x, y, z, w of base_link_fsd in map_ned
-
-    @property
-    def t_s(self) -> float:
-        return stamps.ns_to_seconds(self.t_ns)
 
 
 def odometry_values(
@@ -279,10 +285,9 @@ def odometry_from_msg(msg: Odometry | OdometryCdr) -> OdometrySample:
 
 # ---------------------------------------------------------------- imu
 @dataclass(frozen=True)
-class ImuSample:
+class ImuSample(_Stamped):
     """Content of a sensor_msgs/Imu in base_link_fsd."""
 
-    t_ns: int
     quaternion: np.ndarray  # (4,) x, y, z, w of base_link_fsd in map_ned
     euler: np.ndarray  # (3,) [phi, theta, psi]
     angular_rate_body: np.ndarray  # (3,) [p, q, r]
@@ -290,10 +295,6 @@ class ImuSample:
     orientation_covariance: np.ndarray  # (3, 3)
     angular_velocity_covariance: np.ndarray  # (3, 3)
     linear_acceleration_covariance: np.ndarray  # (3, 3)
-
-    @property
-    def t_s(self) -> float:
-        return stamps.ns_to_seconds(self.t_ns)
 
 
 def imu_values(
@@ -464,17 +465,12 @@ def clock_from_msg(msg: Clock) -> int:
 
 # ---------------------------------------------------------------- reference
 @dataclass(frozen=True)
-class ReferenceSample:
+class ReferenceSample(_Stamped):
     """Content of the /rov/reference message (see `reference_to_msg`)."""
 
-    t_ns: int
     eta_ref: np.ndarray  # (6,)
     eta_ref_dot: np.ndarray  # (6,)
     eta_ref_ddot: np.ndarray  # (6,)
-
-    @property
-    def t_s(self) -> float:
-        return stamps.ns_to_seconds(self.t_ns)
 
 
 def reference_to_msg(
