@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from reference_sliding_mode import compute_reference
 from rov_control.controller_params import ControlParams
 from rov_control.reference import ReferenceParams, reference_at
 from rov_control.sliding_mode import (
@@ -151,7 +152,8 @@ def test_reference_validation(d: dict, key: str) -> None:
 def test_float_form_equals_the_array_form_bit_for_bit(
     damping: str, restoring: bool, limits: bool
 ) -> None:
-    """compute() runs per DOF on floats; compute_reference() is the array form it replaced."""
+    """compute() runs per DOF on floats; compute_reference (tests/reference_sliding_mode.py) is
+    the array form it replaced."""
     p = dataclasses.replace(
         SlidingModeParams(),
         damping_compensation=damping,
@@ -167,7 +169,7 @@ def test_float_form_equals_the_array_form_bit_for_bit(
         nu = rng.normal(0.0, 0.8, 6)
         ref = (eta + rng.normal(0.0, 0.5, 6), rng.normal(0.0, 0.3, 6), rng.normal(0.0, 0.2, 6))
         a = smc.compute(eta, nu, *ref)
-        b = smc.compute_reference(eta, nu, *ref)
+        b = compute_reference(smc, eta, nu, *ref)
         np.testing.assert_array_equal(a.tau_body, b.tau_body)
         np.testing.assert_array_equal(a.sliding_variable, b.sliding_variable)
         np.testing.assert_array_equal(a.saturated, b.saturated)

@@ -121,30 +121,26 @@ class NominalStage:
             if not self.last_gate.accepted and last is not None:
                 eta, nu = last[1], last[2]
         tau = self.sliding_mode.compute(eta, nu, eta_ref, eta_ref_dot, eta_ref_ddot).tau_body.copy()
-        # Control design model (5): x1 = eta_1 (structure-relative surge position), x2 = nu_1.
+        # Control design model (5): x1 = eta_1 (structure-relative surge position), x2 = nu_1;
+        # (x1, x2, x1d, x2d, x2d_dot) for either surge law.
+        surge = (
+            float(eta[0]),
+            float(nu[0]),
+            float(np.asarray(eta_ref)[0]),
+            float(np.asarray(eta_ref_dot)[0]),
+            float(np.asarray(eta_ref_ddot)[0]),
+        )
         if self.params.mode == "sliding_mode":
             # Comparison study: the SMC law on surge in place of eq. (15)/(17) + filter.
             ff = self.params.nominal.disturbance_feedforward
             tau[0] = surge_sliding_mode_force(
                 self.params.sliding_mode,
                 self.params.surge_model,
-                float(eta[0]),
-                float(nu[0]),
-                float(np.asarray(eta_ref)[0]),
-                float(np.asarray(eta_ref_dot)[0]),
-                float(np.asarray(eta_ref_ddot)[0]),
+                *surge,
                 tau_hat_surge_n if ff else 0.0,
             )
             return tau
-        tau[0] = nominal_surge_force(
-            self.params.nominal,
-            float(eta[0]),
-            float(nu[0]),
-            float(np.asarray(eta_ref)[0]),
-            float(np.asarray(eta_ref_dot)[0]),
-            float(np.asarray(eta_ref_ddot)[0]),
-            tau_hat_surge_n,
-        )
+        tau[0] = nominal_surge_force(self.params.nominal, *surge, tau_hat_surge_n)
         return tau
 
 

@@ -47,7 +47,7 @@ from typing import ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from rov_msgs_py.kinematics import J, cross, rotation_body_to_ned, wrap_angle
+from rov_msgs_py.kinematics import J, cross, rotation_body_to_ned
 from rov_msgs_py.param_schema import Section, param
 
 from rov_control.surge_model import SurgeModelParams, drag_force
@@ -184,10 +184,7 @@ class SlidingModeController:
 
     def __init__(self, params: SlidingModeParams) -> None:
         self.params = params
-        self._inertia = np.array(params.inertia)
         self._lam = np.array(params.lambda_per_s)
-        self._gain = np.array(params.gain)
-        self._phi = np.array(params.boundary_layer)
         # Per DOF sway..yaw as floats, for compute().
         rows = (params.lambda_per_s, params.inertia, params.gain, params.boundary_layer)
         self._rows = tuple(zip(*rows, strict=True))
@@ -204,9 +201,9 @@ class SlidingModeController:
         eta_ref_ddot: ArrayLike,
     ) -> SlidingModeOutput:
         # On floats per DOF (a numpy operation on five elements costs more than its
-        # arithmetic): the operations of the array form (:meth:`compute_reference`), element
-        # by element in the same order, and the same matrix products, so the same numbers
-        # (tests/test_control_sliding_mode.py).
+        # arithmetic): the operations of the array form of the module docstring (kept as
+        # tests/reference_sliding_mode.py), element by element in the same order, and the same
+        # matrix products, so the same numbers (tests/test_control_sliding_mode.py).
         p = self.params
         eta = np.asarray(eta, dtype=float)
         nu = np.asarray(nu, dtype=float)
@@ -226,7 +223,12 @@ class SlidingModeController:
             sat = min(max(s[k] / phi, -1.0), 1.0)
             tau_eta[k] = inertia * (rdd_l[k] + lam * e_dot[k]) + gain * sat
         if p.damping_compensation == "reference":
-            # Slotine & Li's reference velocity (see compute_reference): kept in array form.
+            # Slotine & Li's reference velocity nu_r = J^-1 (eta_d_dot + lambda e): D(nu) nu_r
+            # equals D(nu) nu on the sliding surface and, off it, never cancels the drag that
+            # opposes an unwanted motion (a wave lifting the vehicle at 2 m/s: D(nu) nu would
+            # command the saturated heave thrust upward, with the wave).
+            # Translations only: the attitude rows keep D(nu) nu (their reference velocity goes
+            # through T_Theta^-1, singular at 90 deg of pitch). Kept in array form.
             eta_r_dot = np.asarray(eta_ref_dot, dtype=float).copy()
             eta_r_dot[_IDX] += self._lam * np.array(e)[_IDX]
             nu_r = nu.copy()
@@ -249,54 +251,6 @@ class SlidingModeController:
                 saturated[k] = abs(tau[k]) >= lim
                 tau[k] = min(max(tau[k], -lim), lim)
         return SlidingModeOutput(np.array(tau), np.array(s), np.array(saturated), discarded)
-
-    def compute_reference(
-        self,
-        eta: ArrayLike,
-        nu: ArrayLike,
-        eta_ref: ArrayLike,
-        eta_ref_dot: ArrayLike,
-        eta_ref_ddot: ArrayLike,
-    ) -> SlidingModeOutput:
-        """:meth:`compute` in the array form of the module docstring (the reference of the
-        tests)."""
-        eta = np.asarray(eta, dtype=float)
-        nu = np.asarray(nu, dtype=float)
-        eta_ref = np.asarray(eta_ref, dtype=float)
-        j = J(np.asarray(eta, dtype=float))
-        e = eta_ref - eta
-        e[3:] = wrap_angle(e[3:])
-        e_dot = np.asarray(eta_ref_dot, dtype=float) - j @ nu
-        s = np.zeros(6)
-        s[_IDX] = e_dot[_IDX] + self._lam * e[_IDX]
-        tau_eta = np.zeros(6)  # surge row left at 0: not this controller's axis
-        tau_eta[_IDX] = self._inertia * (
-            np.asarray(eta_ref_ddot, dtype=float)[_IDX] + self._lam * e_dot[_IDX]
-        ) + self._gain * np.clip(s[_IDX] / self._phi, -1.0, 1.0)
-        if self.params.damping_compensation == "reference":
-            # Slotine & Li's reference velocity nu_r = J^-1 (eta_d_dot + lambda e): D(nu) nu_r
-            # equals D(nu) nu on the sliding surface and, off it, never cancels the drag that
-            # opposes an unwanted motion (a wave lifting the vehicle at 2 m/s: D(nu) nu would
-            # command the saturated heave thrust upward, with the wave).
-            # Translations only: the attitude rows keep D(nu) nu (their reference velocity goes
-            # through T_Theta^-1, singular at 90 deg of pitch).
-            eta_r_dot = np.asarray(eta_ref_dot, dtype=float).copy()
-            eta_r_dot[_IDX] += self._lam * e[_IDX]
-            nu_r = np.asarray(nu, dtype=float).copy()
-            nu_r[:3] = rotation_body_to_ned(eta[3], eta[4], eta[5]).T @ eta_r_dot[:3]
-            tau = j.T @ tau_eta + damping_matrix_force(self.params, nu, nu_r)
-        else:
-            tau = j.T @ tau_eta + damping_force(self.params, nu)
-        if self.params.restoring_compensation:
-            tau += restoring_force(self.params, eta) * np.r_[0.0, np.ones(5)]
-        discarded = float(tau[0])
-        tau[0] = 0.0
-        saturated = np.zeros(6, dtype=bool)
-        if self.params.thrust_limits is not None:
-            lim = np.array(self.params.thrust_limits)
-            saturated[_IDX] = np.abs(tau[_IDX]) >= lim
-            tau[_IDX] = np.clip(tau[_IDX], -lim, lim)
-        return SlidingModeOutput(tau, s, saturated, discarded)
 
 
 def surge_sliding_mode_force(
