@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from reference_input_gate import ReferenceOdometryGate
 from rov_control.input_gate import GateResult, InputGateParams, OdometryGate, report_rejection
 
 pytestmark = pytest.mark.unit
@@ -159,11 +160,12 @@ def test_the_stages_do_not_believe_an_outlier() -> None:
 
 
 def test_float_form_equals_the_array_form() -> None:
-    """check() on floats against check_reference(), the array form, over a long noisy sequence
-    with outliers of every kind: the same verdict, size and accepted reference at every step."""
+    """check() on floats against check_reference() (tests/reference_input_gate.py), the array
+    form, over a long noisy sequence with outliers of every kind: the same verdict, size and
+    accepted reference at every step."""
     rng = np.random.default_rng(12)
     fast = OdometryGate(InputGateParams(), T)
-    ref = OdometryGate(InputGateParams(), T)
+    ref = ReferenceOdometryGate(InputGateParams(), T)
     eta, nu = np.array([-0.1, 0.0, 10.0, 0.0, 0.0, 0.0]), np.zeros(6)
     t = 0.0
     reasons = set()

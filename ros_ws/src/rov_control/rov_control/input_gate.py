@@ -33,7 +33,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike
-from rov_msgs_py.kinematics import attitude_rate_matrix, rotation_body_to_ned, wrap_angle
+from rov_msgs_py.kinematics import attitude_rate_matrix, rotation_body_to_ned
 from rov_msgs_py.param_schema import (
     ENVELOPE_FROZEN,
     TIGHTEN_LOWER,
@@ -128,8 +128,8 @@ class OdometryGate:
         if not p.enabled:
             return _PLAIN
         # Three stages check every sample (docs/nodes.md): on floats, with the matrix products
-        # of the array form (check_reference) and every other operation element by element,
-        # so the same verdicts and sizes (tests/test_control_input_gate.py).
+        # of the array form (kept as tests/reference_input_gate.py) and every other operation
+        # element by element, so the same verdicts and sizes (tests/test_control_input_gate.py).
         e, v = eta.tolist(), nu.tolist()
         finite = math.isfinite(t_s) and all(map(math.isfinite, e)) and all(map(math.isfinite, v))
         if self._last is None:
@@ -145,26 +145,6 @@ class OdometryGate:
         dt = float(t_s) - t0
         verdict = self._verdict_floats(dt, e, v, eta0, nu0)
         return self._conclude(t_s, eta, nu, dt, verdict)
-
-    def check_reference(self, t_s: float, eta: ArrayLike, nu: ArrayLike) -> GateResult:
-        """:meth:`check` in its array form (the reference of the tests)."""
-        eta = np.asarray(eta, dtype=float)
-        nu = np.asarray(nu, dtype=float)
-        p = self.params
-        if not p.enabled:
-            return GateResult(True, ACCEPTED, 0.0)
-        if self._last is None:
-            if not (math.isfinite(t_s) and np.isfinite(eta).all() and np.isfinite(nu).all()):
-                return GateResult(False, "non_finite", math.nan)
-            self._last = (float(t_s), eta.copy(), nu.copy())
-            return GateResult(True, ACCEPTED, 0.0)
-        if not (math.isfinite(t_s) and np.isfinite(eta).all() and np.isfinite(nu).all()):
-            self.rejected_total += 1
-            self.rejections_in_a_row += 1
-            return GateResult(False, "non_finite", math.nan)
-        t0, eta0, nu0 = self._last
-        dt = float(t_s) - t0
-        return self._conclude(t_s, eta, nu, dt, self._verdict(dt, eta, nu, eta0, nu0))
 
     def _conclude(
         self,
@@ -190,12 +170,16 @@ class OdometryGate:
     def _verdict_floats(
         self, dt: float, e: list[float], v: list[float], eta0: np.ndarray, nu0: np.ndarray
     ) -> tuple[str, float] | None:
-        """:meth:`_verdict` with the sample as floats (e, v); the last one's products in numpy."""
+        """The verdict on a sample (e, v) as floats, ``dt`` after the last accepted one (eta0,
+        nu0), whose products are taken in numpy: None (plausible) or (reason, size)."""
         p = self.params
         if dt == 0.0:
             return "duplicate", 0.0
         if dt < 0.0:
             return "not_increasing", -dt
+        # The velocity may be off by what the velocity gate lets through per sample, so the
+        # position gate widens by that times the interval (a growth in dt^2 would pass a 5 m
+        # jump after a second of rejections).
         dv_max = p.velocity_jump_m_s + p.max_acceleration_m_s2 * self.sample_period_s
         e0 = eta0.tolist()
         rot = rotation_body_to_ned(e0[3], e0[4], e0[5])
@@ -214,33 +198,6 @@ class OdometryGate:
                 abs((e[3 + i] - (e0[3 + i] + turned[i] * dt) + math.pi) % _TWO_PI - math.pi)
                 for i in range(3)
             )
-            if dth > p.attitude_jump_rad:
-                return "attitude_jump", dth
-        return None
-
-    def _verdict(
-        self, dt: float, eta: np.ndarray, nu: np.ndarray, eta0: np.ndarray, nu0: np.ndarray
-    ) -> tuple[str, float] | None:
-        p = self.params
-        if dt == 0.0:
-            return "duplicate", 0.0
-        if dt < 0.0:
-            return "not_increasing", -dt
-        # The velocity may be off by what the velocity gate lets through per sample, so the
-        # position gate widens by that times the interval (a growth in dt^2 would pass a 5 m
-        # jump after a second of rejections).
-        dv_max = p.velocity_jump_m_s + p.max_acceleration_m_s2 * self.sample_period_s
-        rot = rotation_body_to_ned(eta0[3], eta0[4], eta0[5])
-        p_pred = eta0[:3] + rot @ nu0[:3] * dt
-        jump = float(np.max(np.abs(eta[:3] - p_pred)))
-        if jump > p.position_jump_m + dv_max * dt:
-            return "position_jump", jump
-        dv = float(np.max(np.abs(nu[:3] - nu0[:3])))
-        if dv > p.velocity_jump_m_s + p.max_acceleration_m_s2 * dt:
-            return "velocity_jump", dv
-        if abs(math.cos(eta0[4])) > 1e-6:
-            theta_pred = eta0[3:] + attitude_rate_matrix(eta0[3], eta0[4]) @ nu0[3:] * dt
-            dth = float(np.max(np.abs(wrap_angle(eta[3:] - theta_pred))))
             if dth > p.attitude_jump_rad:
                 return "attitude_jump", dth
         return None
