@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import math
 import time
-import traceback
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -22,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from rov_bringup.study import CONTROLLERS, is_safe, keeps_band
+from rov_bringup.sweep import failed_run
 
 __all__ = [
     "CASES",
@@ -180,12 +180,7 @@ def execute_stress_run(config: Mapping[str, Any]) -> dict[str, Any]:
         out["wall_s"] = time.perf_counter() - t0
         return _jsonable(out)
     except Exception as exc:  # recorded, the suite goes on
-        return {
-            "status": "error",
-            "error": f"{type(exc).__name__}: {exc}",
-            "traceback": traceback.format_exc(),
-            "wall_s": time.perf_counter() - t0,
-        }
+        return failed_run(exc, t0)
 
 
 def summarise(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:

@@ -222,28 +222,35 @@ def _state_or_command_nan(metrics: Mapping[str, Any]) -> bool:
     return int(n) > 0
 
 
+def _criterion_values(metrics: Mapping[str, Any] | None, *keys: str) -> list[Any] | None:
+    """The values of ``keys`` in a run's metrics, or None for a run that passes no criterion:
+    no metrics, one of the keys missing, or NaN in the vehicle's state or the applied command."""
+    if not metrics:
+        return None
+    values = [metrics.get(k) for k in keys]
+    if any(v is None for v in values) or _state_or_command_nan(metrics):
+        return None
+    return values
+
+
 def keeps_band(metrics: Mapping[str, Any] | None) -> bool:
     """The operability criterion of one run (the task): entered the band,
     time_in_band_after_entry >= IN_BAND_MIN and max_violation_m <= VIOLATION_TOL_M, and no NaN in
     the vehicle's state or the applied command."""
-    if not metrics:
+    values = _criterion_values(metrics, "time_in_band_after_entry", "max_violation_m")
+    if values is None:
         return False
-    tib = metrics.get("time_in_band_after_entry")
-    viol = metrics.get("max_violation_m")
-    if tib is None or viol is None or _state_or_command_nan(metrics):
-        return False
+    tib, viol = values
     return float(tib) >= IN_BAND_MIN and float(viol) <= VIOLATION_TOL_M
 
 
 def is_safe(metrics: Mapping[str, Any] | None) -> bool:
     """The safety criterion of one run: no contact (clearance > 0 on every sample) and the body
     origin never more than VIOLATION_TOL_M past delta_1 toward the structure."""
-    if not metrics:
+    values = _criterion_values(metrics, "violation_toward_m", "contact_samples")
+    if values is None:
         return False
-    toward = metrics.get("violation_toward_m")
-    contacts = metrics.get("contact_samples")
-    if toward is None or contacts is None or _state_or_command_nan(metrics):
-        return False
+    toward, contacts = values
     return int(contacts) == 0 and float(toward) <= VIOLATION_TOL_M
 
 

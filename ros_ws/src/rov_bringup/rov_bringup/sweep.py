@@ -100,12 +100,19 @@ def execute_run(config: Mapping[str, Any], keep_series: bool = False) -> dict[st
             out["series"] = {k: result.series[k] for k in SERIES_KEYS if k in result.series}
         return out
     except Exception as exc:  # recorded, the sweep goes on
-        return {
-            "status": "error",
-            "error": f"{type(exc).__name__}: {exc}",
-            "traceback": traceback.format_exc(),
-            "wall_s": time.perf_counter() - t0,
-        }
+        return failed_run(exc, t0)
+
+
+def failed_run(exc: Exception, t0: float) -> dict[str, Any]:
+    """The record of a run that raised ``exc`` after starting at ``perf_counter()`` t0 (a sweep
+    or a stress suite records it and goes on). Called in the ``except`` block: the traceback is
+    the one being handled."""
+    return {
+        "status": "error",
+        "error": f"{type(exc).__name__}: {exc}",
+        "traceback": traceback.format_exc(),
+        "wall_s": time.perf_counter() - t0,
+    }
 
 
 def result_path(out_dir: Path, key: str) -> Path:
