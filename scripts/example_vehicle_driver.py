@@ -71,7 +71,7 @@ from rov_msgs_py.node_parameters import (
     declare_dataclass,
     declare_value,
 )
-from rov_msgs_py.node_runtime import node_options
+from rov_msgs_py.node_runtime import close_nodes, node_options
 from sensor_msgs.msg import Imu
 
 NODE_NAME = "example_vehicle_driver"
@@ -336,11 +336,7 @@ def main(args: Sequence[str] | None = None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        if node is not None:
-            node.close()
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+        close_nodes([] if node is None else [node])
     return 0
 
 

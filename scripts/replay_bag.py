@@ -101,6 +101,29 @@ def cdr_header_stamp_ns(data: bytes) -> int:
     return sec * 1_000_000_000 + nanosec
 
 
+def _replayed_topics(
+    info: mcap_io.BagInfo, topic_filter: list[str] | None, without_clock: bool
+) -> list[str]:
+    """The bag's topics to replay, in its order (``topic_filter``: only those; ``without_clock``:
+    not its /clock, which the replay publishes itself); SystemExit for a topic not in the bag."""
+    wanted = [t for t in info.topics if topic_filter is None or t in topic_filter]
+    unknown = sorted(set(topic_filter or ()) - set(info.topics))
+    if unknown:
+        raise SystemExit(f"replay_bag: topics not in the bag: {', '.join(unknown)}")
+    return [t for t in wanted if t != CLOCK_TOPIC] if without_clock else wanted
+
+
+def _playback_publishers(node: Any, info: mcap_io.BagInfo, wanted: list[str]) -> dict[str, Any]:
+    """A publisher per replayed topic, with the QoS it was recorded with (qos.playback_qos)."""
+    pubs = {}
+    for t in wanted:
+        spec = qos.playback_qos(info.qos.get(t) or [], t)
+        pubs[t] = node.create_publisher(
+            mcap_io.message_class(info.topics[t]), t, qos.to_rclpy(spec)
+        )
+    return pubs
+
+
 def replay(
     bag: Path,
     rate: float = 1.0,
@@ -116,21 +139,11 @@ def replay(
     from rosgraph_msgs.msg import Clock
 
     info = mcap_io.bag_info(bag)
-    wanted = [t for t in info.topics if topic_filter is None or t in topic_filter]
-    unknown = sorted(set(topic_filter or ()) - set(info.topics))
-    if unknown:
-        raise SystemExit(f"replay_bag: topics not in the bag: {', '.join(unknown)}")
-    if publish_clock:
-        wanted = [t for t in wanted if t != CLOCK_TOPIC]
+    wanted = _replayed_topics(info, topic_filter, without_clock=publish_clock)
     rclpy.init(domain_id=domain_id) if domain_id is not None else rclpy.init()
     node = rclpy.create_node("bag_replay")
     try:
-        pubs = {}
-        for t in wanted:
-            spec = qos.playback_qos(info.qos.get(t) or [], t)
-            pubs[t] = node.create_publisher(
-                mcap_io.message_class(info.topics[t]), t, qos.to_rclpy(spec)
-            )
+        pubs = _playback_publishers(node, info, wanted)
         clock_pub = (
             node.create_publisher(Clock, CLOCK_TOPIC, qos.to_rclpy(qos.CLOCK))
             if publish_clock
@@ -192,11 +205,7 @@ def replay_lockstep(
     from rov_msgs_py import conversions
 
     info = mcap_io.bag_info(bag)
-    wanted = [t for t in info.topics if (topic_filter is None or t in topic_filter)]
-    wanted = [t for t in wanted if t != CLOCK_TOPIC]
-    unknown = sorted(set(topic_filter or ()) - set(info.topics))
-    if unknown:
-        raise SystemExit(f"replay_bag: topics not in the bag: {', '.join(unknown)}")
+    wanted = _replayed_topics(info, topic_filter, without_clock=True)
     samples: dict[int, list[tuple[str, bytes]]] = {}
     for m in mcap_io.read_bag(bag, wanted, decode=False):
         samples.setdefault(cdr_header_stamp_ns(m.data), []).append((m.topic, m.data))
@@ -211,12 +220,7 @@ def replay_lockstep(
         answers.setdefault(t_ns, tau)
 
     try:
-        pubs = {}
-        for t in wanted:
-            spec = qos.playback_qos(info.qos.get(t) or [], t)
-            pubs[t] = node.create_publisher(
-                mcap_io.message_class(info.topics[t]), t, qos.to_rclpy(spec)
-            )
+        pubs = _playback_publishers(node, info, wanted)
         clock_pub = node.create_publisher(Clock, CLOCK_TOPIC, qos.to_rclpy(qos.CLOCK))
         ack_sub = node.create_subscription(
             WrenchStamped, ack_topic, on_ack, qos.to_rclpy(qos.qos_for(ack_topic).with_depth(100))

@@ -55,7 +55,7 @@ from . import mcap_io, msgdef, qos, topics
 from .diagnostics import NodeHealth
 from .node_health import NodeDiagnostics
 from .node_parameters import FIXED_REASON
-from .node_runtime import exit_process, freeze_startup_heap, node_options
+from .node_runtime import close_nodes, exit_process, freeze_startup_heap, node_options
 from .runtime_params import RuntimeParameters
 from .subscription_pump import SubscriptionPump
 
@@ -359,11 +359,7 @@ def record(args: list[str] | None = None) -> int:
         print(f"recorder: {e}", file=sys.stderr)
         return 2
     finally:
-        if node is not None:
-            node.close()
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+        close_nodes([] if node is None else [node])
 
 
 if __name__ == "__main__":
