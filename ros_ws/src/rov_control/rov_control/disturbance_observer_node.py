@@ -33,7 +33,7 @@ from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rov_msgs_py import conversions, stamps, topics
-from rov_msgs_py.diagnostics import WARN, Condition, NodeHealth
+from rov_msgs_py.diagnostics import INPUTS_LATE, WARN, Condition, NodeHealth
 from rov_msgs_py.node_health import NodeDiagnostics
 from rov_msgs_py.node_io import (
     ReceiverClock,
@@ -64,7 +64,7 @@ from rov_control.surge_model import SurgeModelParams
 
 NODE_NAME = "disturbance_observer"
 HEALTH_CONDITIONS: dict[str, Condition] = {
-    "inputs_late": Condition(WARN, "last sample incomplete within sync_timeout_s: latest used"),
+    "inputs_late": INPUTS_LATE,
     "observer_degraded": Condition(WARN, "observer status not ok: estimate held"),
 }
 

@@ -46,6 +46,11 @@ class Condition:
     text: str
 
 
+# The condition of a node that pairs its inputs by stamp (rov_msgs_py.sample_sync) and, after
+# its sync_timeout_s, goes on with the latest ones (the observer and the nominal controller).
+INPUTS_LATE = Condition(WARN, "last sample incomplete within sync_timeout_s: latest used")
+
+
 @dataclass(frozen=True)
 class Report:
     level: int

@@ -40,6 +40,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from rov_msgs_py.fast_init import FieldsWithoutInit
 from rov_msgs_py.topics import DISTURBANCE_COMPONENTS
 
 from rov_sim import plant_jit, vehicle_jit, wave_kernel
@@ -57,7 +58,7 @@ _TILING_TOLERANCE_S = 1e-9
 
 
 @dataclass(frozen=True)
-class PlantOutput:
+class PlantOutput(FieldsWithoutInit):
     """The plant at one instant; all wrenches in base_link_fsd about the body origin (COM).
 
     nu_dot and the disturbances use the thrust held over the interval that ENDS here (the left
@@ -77,14 +78,6 @@ class PlantOutput:
     tether_force_ned: np.ndarray
     tau_commanded: np.ndarray | None = None
     thruster_forces_n: np.ndarray | None = None
-
-    @classmethod
-    def of_fields(cls, **values: Any) -> PlantOutput:
-        """The instance with exactly these fields, built without the frozen dataclass's
-        __init__ (an object.__setattr__ per field, once per sample); equal to cls(**values)."""
-        obj = object.__new__(cls)
-        obj.__dict__.update(values)
-        return obj
 
 
 Vec = tuple[float, ...]

@@ -22,9 +22,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import ClassVar
 
 import numpy as np
+from rov_msgs_py.fast_init import FieldsWithoutInit
 from rov_msgs_py.kinematics import cross, rotation_body_to_ned
 from rov_msgs_py.param_schema import Section, param
 
@@ -88,7 +89,7 @@ class SensorParams(Section):
 
 
 @dataclass(frozen=True)
-class Measurement:
+class Measurement(FieldsWithoutInit):
     """One sensor sample. Arrays are float64; sigmas are the 1-sigma used (covariance = sigma^2)."""
 
     t_s: float
@@ -100,14 +101,6 @@ class Measurement:
     nu_sigma: np.ndarray  # (6,)
     specific_force_sigma: np.ndarray  # (3,)
     angular_rate_sigma: np.ndarray  # (3,)
-
-    @classmethod
-    def of_fields(cls, **values: Any) -> Measurement:
-        """The instance with exactly these fields, built without the frozen dataclass's
-        __init__ (an object.__setattr__ per field, once per sample); equal to cls(**values)."""
-        obj = object.__new__(cls)
-        obj.__dict__.update(values)
-        return obj
 
 
 def _wrap_scalar(angle_rad: float) -> float:
