@@ -16,7 +16,7 @@ Other types are skipped. Uses rclpy deserialisation (through `mcap_io.read_bag`)
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
@@ -26,32 +26,31 @@ from . import cbf_state, mcap_io
 from . import conversions as cv
 from . import topics as _topics
 
+# The sample readers of conversions and the fields of their samples a series keeps (after t_ns).
+_SAMPLES: dict[str, tuple[Callable[[Any], Any], tuple[str, ...]]] = {
+    "nav_msgs/msg/Odometry": (cv.odometry_from_msg, ("eta", "nu")),
+    "sensor_msgs/msg/Imu": (
+        cv.imu_from_msg,
+        ("euler", "angular_rate_body", "specific_force_body"),
+    ),
+    "trajectory_msgs/msg/MultiDOFJointTrajectory": (
+        cv.reference_from_msg,
+        ("eta_ref", "eta_ref_dot", "eta_ref_ddot"),
+    ),
+}
+
 
 def _rows(msg_type: str, msg: Any) -> dict[str, Any] | None:
-    if msg_type == "nav_msgs/msg/Odometry":
-        s = cv.odometry_from_msg(msg)
-        return {"t_ns": s.t_ns, "eta": s.eta, "nu": s.nu}
-    if msg_type == "sensor_msgs/msg/Imu":
-        s = cv.imu_from_msg(msg)
-        return {
-            "t_ns": s.t_ns,
-            "euler": s.euler,
-            "angular_rate_body": s.angular_rate_body,
-            "specific_force_body": s.specific_force_body,
-        }
+    sample = _SAMPLES.get(msg_type)
+    if sample is not None:
+        read, names = sample
+        s = read(msg)
+        return {"t_ns": s.t_ns, **{name: getattr(s, name) for name in names}}
     if msg_type == "geometry_msgs/msg/WrenchStamped":
         t, tau = cv.wrench_from_msg(msg)
         return {"t_ns": t, "tau": tau}
     if msg_type == "rosgraph_msgs/msg/Clock":
         return {"t_ns": cv.clock_from_msg(msg)}
-    if msg_type == "trajectory_msgs/msg/MultiDOFJointTrajectory":
-        r = cv.reference_from_msg(msg)
-        return {
-            "t_ns": r.t_ns,
-            "eta_ref": r.eta_ref,
-            "eta_ref_dot": r.eta_ref_dot,
-            "eta_ref_ddot": r.eta_ref_ddot,
-        }
     if msg_type == cbf_state.MSG_TYPE:
         row: dict[str, Any] = {"t_ns": cbf_state.msg_stamp_ns(msg)}
         row.update(cbf_state.from_msg(msg))
