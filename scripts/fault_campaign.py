@@ -98,6 +98,9 @@ PARAM_ATTACKS: dict[str, tuple[str, Any, Any]] = {
         [120.0, 500.0, 500.0, 100.0, 100.0, 100.0],
         [500.0, 500.0, 500.0, 100.0, 100.0, 100.0],
     ),
+    # The sampled-data filter's own envelope: a thinner tube and a smaller robust set loosen it.
+    "param_sampled_tube_floor_zero": ("control.sampled_cbf.disturbance_error_bound_n", 0.0, 50.0),
+    "param_sampled_no_lag_uncertainty": ("control.sampled_cbf.lag_uncertainty", 0.0, 0.5),
 }
 
 
