@@ -328,10 +328,14 @@ class Tether:
 
     # -- stepping ------------------------------------------------------------------------------
     def _set_kinematics(self, t_s: float, kin: WaterKinematics) -> None:
-        coords_md = np.asarray(cmoordyn.ext_wave_coords(self._system), dtype=float).reshape(-1, 3)
-        vel_ned, acc_ned = kin(moordyn_to_ned(coords_md), t_s)
-        vel_md = ned_to_moordyn(np.asarray(vel_ned, dtype=float).reshape(coords_md.shape))
-        acc_md = ned_to_moordyn(np.asarray(acc_ned, dtype=float).reshape(coords_md.shape))
+        # Once per water update (15 Hz): the frame maps as one product each on the array
+        # (moordyn_to_ned / ned_to_moordyn's products, without their asarray calls).
+        coords = np.array(cmoordyn.ext_wave_coords(self._system), dtype=float).reshape(-1, 3)
+        coords *= _NED_TO_MD  # moordyn_to_ned
+        vel_ned, acc_ned = kin(coords, t_s)
+        shape = coords.shape
+        vel_md = np.multiply(np.asarray(vel_ned, dtype=float).reshape(shape), _NED_TO_MD)
+        acc_md = np.multiply(np.asarray(acc_ned, dtype=float).reshape(shape), _NED_TO_MD)
         _check(
             cmoordyn.ext_wave_set(
                 self._system, vel_md.ravel().tolist(), acc_md.ravel().tolist(), t_s

@@ -351,6 +351,8 @@ class WaveField:
         self._weights = w.reshape(4 * m, 6).astype(self._dtype)
         self._weights_4 = self._weights.reshape(2, 2, m, 6)  # [exponential, trig, component, out]
         self._neg_k = (-self.k_rad_m).astype(self._dtype)
+        self._two_pi_t = self._dtype(_TWO_PI)
+        self._buffers: dict[int, tuple[np.ndarray, ...]] = {}
         self._jit_args: tuple[Any, ...] | None = None
         if use_jit and self._enabled and wave_kernel.AVAILABLE:
             rows = {
@@ -458,24 +460,49 @@ class WaveField:
             time_cyc = self._phase_cyc - t[:, None] * self._omega_cyc
         else:
             raise ValueError(f"t_s has shape {t.shape}: must be a scalar or ({n},)")
-        dtype = self._dtype
-        m = self._phase_cyc.size
-        cycles = pts[:, :2] @ self._k_ne_cyc
+        # The tether's node query (15 Hz, the same n each time) writes into buffers kept per n:
+        # the same ufuncs on arrays of the same shapes, strides and dtypes as fresh ones (so
+        # the same float32 kernels and bits), without allocating five arrays a call.
+        buf = self._buffers.get(n)
+        if buf is None:
+            buf = self._new_buffers(n)
+        cycles, rint, chi, trig, arg, e, products, flat, out32 = buf
+        np.matmul(pts[:, :2], self._k_ne_cyc, out=cycles)
         cycles += time_cyc
-        cycles -= np.rint(cycles)
-        chi = cycles.astype(dtype)
-        chi *= dtype(_TWO_PI)
-        trig = np.empty((n, 1, 2, m), dtype=dtype)
+        cycles -= np.rint(cycles, out=rint)
+        chi[...] = cycles  # astype(float32): the same round-to-nearest cast
+        chi *= self._two_pi_t
         np.cos(chi, out=trig[:, 0, 0])
         np.sin(chi, out=trig[:, 0, 1])
         depth = np.minimum(np.maximum(pts[:, 2], 0.0), self.depth_m)  # np.clip, less dispatch
-        arg = np.empty((n, 2, 1), dtype=dtype)
         arg[:, 0, 0] = depth
         arg[:, 1, 0] = self._two_d - depth
-        e = np.exp(arg * self._neg_k)  # [e^{-kD}, e^{-k(2d - D)}], (n, 2, m)
-        products = e[:, :, None, :] * trig  # (n, 2 exponentials, 2 trig, m)
-        out = (products.reshape(n, 4 * m) @ self._weights).astype(np.float64)
+        np.multiply(arg, self._neg_k, out=e)
+        np.exp(e, out=e)  # [e^{-kD}, e^{-k(2d - D)}], (n, 2, m)
+        np.multiply(e[:, :, None, :], trig, out=products)  # (n, 2 exponentials, 2 trig, m)
+        np.matmul(flat, self._weights, out=out32)
+        out = out32.astype(np.float64)
         return out[:, :3], out[:, 3:]
+
+    def _new_buffers(self, n: int) -> tuple[np.ndarray, ...]:
+        """The work arrays of :meth:`kinematics` for n points (kept: a few per sea)."""
+        dtype = self._dtype
+        m = self._phase_cyc.size
+        products = np.empty((n, 2, 2, m), dtype=dtype)
+        buf = (
+            np.empty((n, m)),  # cycles
+            np.empty((n, m)),  # rint(cycles)
+            np.empty((n, m), dtype=dtype),  # chi
+            np.empty((n, 1, 2, m), dtype=dtype),  # trig
+            np.empty((n, 2, 1), dtype=dtype),  # arg
+            np.empty((n, 2, m), dtype=dtype),  # e
+            products,
+            products.reshape(n, 4 * m),  # a view: the product's rows
+            np.empty((n, 6), dtype=dtype),  # out32
+        )
+        if len(self._buffers) < 8:
+            self._buffers[n] = buf
+        return buf
 
     def point_kinematics(
         self, point_ned: np.ndarray, times_s: np.ndarray
