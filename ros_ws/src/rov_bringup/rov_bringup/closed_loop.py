@@ -60,6 +60,26 @@ def as_published(eta: np.ndarray) -> np.ndarray:
     return out
 
 
+class _PublishedReference:
+    """:func:`as_published` for the reference, whose attitude rarely changes (the paper's is
+    constant): the round trip of the last attitude is kept and reused while the attitude is the
+    same to the bit (its bytes are the key, so -0.0 and NaN payloads are told apart), which is
+    what computing it again would give."""
+
+    def __init__(self) -> None:
+        self._key: bytes | None = None
+        self._value: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def __call__(self, eta: np.ndarray) -> np.ndarray:
+        out = np.array(eta, dtype=float)
+        key = out[3:6].tobytes()
+        if key != self._key:
+            self._value = euler_round_trip(*out[3:6].tolist())
+            self._key = key
+        out[3:6] = self._value
+        return out
+
+
 class _RecordingGate(OdometryGate):
     """An odometry gate that keeps its last call (inputs and verdict) for _FollowingGate."""
 
@@ -174,6 +194,7 @@ def run_closed_loop(
     prev_nominal_surge = 0.0
     zero_wrench = np.zeros(6)
     reference_clock = ReferenceClock()
+    published_reference = _PublishedReference()
     wall0 = time.perf_counter()
     try:
         # The plant's state at t_0; afterwards the output Plant.step returns (the state at the
@@ -218,7 +239,7 @@ def run_closed_loop(
             # clock: seconds since the first sensor stamp.
             t_ref = reference_clock.time_s(round(meas.t_s * 1e9))
             eta_ref, eta_ref_dot, eta_ref_ddot = reference_at(scenario.reference, t_ref)
-            eta_ref = as_published(eta_ref)
+            eta_ref = published_reference(eta_ref)
             tau_nom = nominal.compute(
                 meas_eta, meas.nu, eta_ref, eta_ref_dot, eta_ref_ddot, tau_hat, t
             )

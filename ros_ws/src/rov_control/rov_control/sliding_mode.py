@@ -47,7 +47,13 @@ from typing import ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from rov_msgs_py.kinematics import J, cross, rotation_body_to_ned, wrap_angle
+from rov_msgs_py.kinematics import (
+    J,
+    attitude_rate_matrix,
+    cross,
+    rotation_body_to_ned,
+    wrap_angle,
+)
 from rov_msgs_py.param_schema import Section, param
 
 from rov_control.surge_model import SurgeModelParams, drag_force
@@ -143,10 +149,17 @@ class SlidingModeOutput:
     discarded_body_x_n: float
 
 
-def restoring_force(params: SlidingModeParams, eta: ArrayLike) -> NDArray[np.float64]:
-    """g(eta), Fossen 2021 eq. (4.6): weight and buoyancy, body frame, left-hand side of (4.1)."""
+def restoring_force(
+    params: SlidingModeParams, eta: ArrayLike, rot: NDArray[np.float64] | None = None
+) -> NDArray[np.float64]:
+    """g(eta), Fossen 2021 eq. (4.6): weight and buoyancy, body frame, left-hand side of (4.1).
+
+    ``rot``: R_b^n of eta's attitude if the caller has it (rotation_body_to_ned's array, not a
+    view: the same operands, so the same products)."""
     eta = np.asarray(eta, dtype=float)
-    r_ned_to_body = rotation_body_to_ned(eta[3], eta[4], eta[5]).T
+    if rot is None:
+        rot = rotation_body_to_ned(eta[3], eta[4], eta[5])
+    r_ned_to_body = rot.T
     f_w = r_ned_to_body @ np.array([0.0, 0.0, params.weight_n])
     f_b = r_ned_to_body @ np.array([0.0, 0.0, -params.buoyancy_n])
     force = f_w + f_b
@@ -214,7 +227,12 @@ class SlidingModeController:
         r_l = np.asarray(eta_ref, dtype=float).tolist()
         rd_l = np.asarray(eta_ref_dot, dtype=float).tolist()
         rdd_l = np.asarray(eta_ref_ddot, dtype=float).tolist()
-        j = J(eta)
+        # J(eta) built here around R_b^n, which the restoring force below reuses (one rotation
+        # a sample instead of two; kinematics.J's operations).
+        rot = rotation_body_to_ned(eta[3], eta[4], eta[5])
+        j = np.zeros((6, 6))
+        j[:3, :3] = rot
+        j[3:, 3:] = attitude_rate_matrix(eta[3], eta[4])
         jn = (j @ nu).tolist()
         e = [r - x for r, x in zip(r_l, e_l, strict=True)]
         e[3:] = [(a + math.pi) % _TWO_PI - math.pi for a in e[3:]]  # kinematics.wrap_angle
@@ -239,7 +257,7 @@ class SlidingModeController:
                 damping[k] = (lin + quad * abs(v) + cub * v * v) * v
         tau = [a + d for a, d in zip((j.T @ np.array(tau_eta)).tolist(), damping, strict=True)]
         if p.restoring_compensation:
-            g = restoring_force(p, eta).tolist()
+            g = restoring_force(p, eta, rot).tolist()
             tau = [tau[0] + g[0] * 0.0, *(a + b for a, b in zip(tau[1:], g[1:], strict=True))]
         discarded = tau[0]
         tau[0] = 0.0
