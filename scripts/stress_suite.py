@@ -23,6 +23,7 @@ held.
 Usage: stress_suite.py [--quick] [--out DIR] [--seeds N] [--comparison-seeds N]
                        [--controllers a,b] [--cases a,b]
                        [--scheduler tcp://host:port | --workers N | --serial] [--no-docs]
+                       [--set key=value ...]   (overrides: results in --out only)
 """
 
 from __future__ import annotations
@@ -54,10 +55,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--workers", type=int, default=2, help="local Dask workers (default 2)")
     ap.add_argument("--serial", action="store_true", help="no Dask: one run after another")
     ap.add_argument("--no-docs", action="store_true", help="do not write docs/stress.md")
+    ap.add_argument("--set", action="append", default=[],
+                    help="override of every case's scenario, key=value (YAML), e.g. "
+                         "control.sampled_cbf.variant_estimates=on")  # fmt: skip
     args = ap.parse_args(argv)
 
     from rov_bringup.stress import CASES, case_configs, execute_stress_run, summarise
-    from rov_bringup.study import CONTROLLERS, config_key
+    from rov_bringup.study import CONTROLLERS, apply_overrides, config_key
     from rov_bringup.sweep import RunSpec, read_result, run_serial, run_sweep
     from rov_msgs_py.scenario_file import read_scenario_dict
 
@@ -81,6 +85,11 @@ def main(argv: list[str] | None = None) -> int:
     specs: list[RunSpec] = []
     for case in cases:
         raw = read_scenario_dict(REPO / "scenarios" / case.base)
+        try:
+            apply_overrides(raw, args.set)
+        except ValueError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
         for group, n in (([c for c in controllers if c == "sampled_cbf"], seeds),
                          ([c for c in controllers if c != "sampled_cbf"], comparison_seeds)):  # fmt: skip
             for controller, seed, cfg in case_configs(case, raw, group, range(1, n + 1),
@@ -113,7 +122,8 @@ def main(argv: list[str] | None = None) -> int:
     write_figures(records, cases, out)
     text = write_report(summary, cases, seed_text, controllers, args.quick, stats)
     (out / "stress.md").write_text(text)
-    if not args.quick and not args.no_docs:
+    # docs/stress.md is the suite as shipped: a run with --set overrides writes only to --out.
+    if not args.quick and not args.no_docs and not args.set:
         (REPO / "docs" / "stress.md").write_text(text)
         for name in ("stress_clearance.png", "stress_worst.png"):
             shutil.copy(out / name, REPO / "docs" / "figures" / name)

@@ -35,8 +35,6 @@ import sys
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 REPO = Path(__file__).resolve().parents[1]
 # The quick grid: the last 40 s of the climb (7.4 m -> 5 m, where the waves act hardest), jet on
 # at 20 s, the paper's observer; 3 sea states x 2 seeds x 3 controllers = 18 runs.
@@ -62,16 +60,6 @@ FULL_SET = list(QUICK["set"])
 
 def floats(text: str) -> list[float]:
     return [float(x) for x in text.split(",") if x.strip()]
-
-
-def parse_set(items: list[str]) -> dict[str, Any]:
-    out = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep:
-            raise ValueError(f"--set {item!r}: must be key=value")
-        out[key.strip()] = yaml.safe_load(value)
-    return out
 
 
 SHORT = {
@@ -249,8 +237,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"sweep: unknown controllers {bad}; choose from {CONTROLLERS}", file=sys.stderr)
         return 2
     base = read_scenario_dict(args.base)
-    for key, value in parse_set(args.set).items():
-        study._set_path(base, key, value)
+    try:
+        study.apply_overrides(base, args.set)
+    except ValueError as exc:
+        print(f"sweep: {exc}", file=sys.stderr)
+        return 2
     axes = {
         "hs_m": floats(args.hs),
         "tp_s": floats(args.tp),

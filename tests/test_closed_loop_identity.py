@@ -10,11 +10,8 @@ first samples in full.
 
 Re-recording (``python tests/test_closed_loop_identity.py --record``) is only right on the commit
 *before* a change that must keep the results, or after a deliberate model change; a performance
-change is then checked against it. The paper case's recording is main's c602900 (the code issue
-20's speed work was merged onto); ``paper_actuated`` with the sampled filter was re-recorded with
-the per-variant estimates (rov_control.estimate_variants, a deliberate model change; the paper
-case's digests unchanged by it). A later model change on main re-records it from that change's
-commit.
+change is then checked against it. The recording is main's c602900 (the code issue 20's speed work
+was merged onto). A later model change on main re-records it from that change's commit.
 
 Bits are only comparable on the kind of CPU the recording was made on: numpy's SIMD kernels, the
 BLAS kernel and the compiled code differ between instruction sets (tests/test_actuation.py

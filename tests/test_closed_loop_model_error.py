@@ -1,20 +1,17 @@
 """The stress suite's ``model_fast`` case (the controller assumes half the thruster lag and one
 sample less latency than the plant has) in the in-process closed loop: with the per-variant
-estimates (rov_control.estimate_variants) the vehicle stays behind delta_1; with the observer's
-estimate given to every variant (the filter before them) it went 23 mm past it on this seed
-(docs/model_cbf_sampled.md section 13)."""
+estimates (``control.sampled_cbf.variant_estimates: on``, rov_control.estimate_variants) the
+vehicle stays behind delta_1 on this seed; with the observer's estimate given to every variant
+(``off``, the default) it goes 23 mm past it (docs/model_cbf_sampled.md section 4)."""
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 import numpy as np
-import pytest
 from rov_bringup.closed_loop import run_closed_loop
 from rov_bringup.scenario import scenario_from_dict
 from rov_bringup.stress import CASES, case_configs
-from rov_control import cbf_sampled
 from rov_msgs_py.scenario_file import read_scenario_dict
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
@@ -22,27 +19,22 @@ SEED = 4  # the suite's worst seed of model_fast before the change
 DURATION_S = 20.0  # the violation came at 13.5 s
 
 
-def _toward_mm(monkeypatch: pytest.MonkeyPatch | None) -> float:
+def _toward_mm(mode: str) -> float:
     case = next(c for c in CASES if c.name == "model_fast")
     raw = read_scenario_dict(SCENARIOS / case.base)
     ((_, _, cfg),) = case_configs(case, raw, ["sampled_cbf"], [SEED], quick=True)
     cfg = {k: v for k, v in cfg.items() if k != "stress_case"}
     cfg["duration_s"] = DURATION_S
+    cfg["control"]["sampled_cbf"]["variant_estimates"] = mode
     sc = scenario_from_dict(cfg)
-    if monkeypatch is not None:
-
-        def no_correction(*_: Any) -> None:
-            return None
-
-        monkeypatch.setattr(cbf_sampled, "variant_estimates", no_correction)
     s = run_closed_loop(sc).series
     x1 = np.asarray(s["eta_true"])[:, 0]
     return 1000.0 * max(float(np.max(x1 - sc.control.cbf.delta_1_m)), 0.0)
 
 
-def test_model_fast_stays_behind_delta_1(monkeypatch: pytest.MonkeyPatch) -> None:
-    with_correction = _toward_mm(None)
-    without = _toward_mm(monkeypatch)
+def test_model_fast_stays_behind_delta_1() -> None:
+    with_correction = _toward_mm("on")
+    without = _toward_mm("off")
     assert with_correction <= 1.0
     # The mechanism: the same run with one estimate for every variant goes past delta_1.
     assert without > 10.0

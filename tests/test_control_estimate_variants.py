@@ -99,7 +99,7 @@ def test_filter_without_a_correction_is_unchanged() -> None:
     the filter without it, bit for bit."""
     p = SampledCbfParams(
         actuator_time_constant_s=0.15, measurement_delay_s=T, lag_uncertainty=0.0,
-        latency_uncertainty_samples=0,
+        latency_uncertainty_samples=0, variant_estimates="on",
     )  # fmt: skip
     told = _observer(input="modelled_thrust", actuator_time_constant_s=0.15, actuation_delay_s=T)
     a, b = SampledCbfSafetyFilter(p, T), SampledCbfSafetyFilter(p, T, observer=told)
@@ -115,15 +115,22 @@ def test_filter_without_a_correction_is_unchanged() -> None:
 
 def test_correction_moves_the_bounds_of_the_variants_only() -> None:
     """The robust set's variants predict with their own estimate: after commands that swing,
-    the filter told the observer gives other bounds than the one that is not."""
-    p = SampledCbfParams(actuator_time_constant_s=0.15, measurement_delay_s=T)
+    the filter told the observer gives other bounds than the one that is not; with
+    ``variant_estimates: off`` (the default) the same bounds."""
+    p = SampledCbfParams(
+        actuator_time_constant_s=0.15, measurement_delay_s=T, variant_estimates="on"
+    )
+    off = dataclasses.replace(p, variant_estimates="off")
     told = _observer(input="modelled_thrust", actuator_time_constant_s=0.15, actuation_delay_s=T)
     a, b = SampledCbfSafetyFilter(p, T), SampledCbfSafetyFilter(p, T, observer=told)
+    c = SampledCbfSafetyFilter(off, T, observer=told)
     eta = np.array([-0.11, 0.0, 8.0, 0.0, 0.0, 0.0])
     differ = 0
     for k in range(60):
         u_nom = 500.0 if (k // 4) % 2 else -500.0
         _, da = a.step(k * T, eta, np.zeros(6), u_nom, 0.0)
         _, db = b.step(k * T, eta, np.zeros(6), u_nom, 0.0)
+        _, dc = c.step(k * T, eta, np.zeros(6), u_nom, 0.0)
         differ += (da.u_max != db.u_max) or (da.u_min != db.u_min)
+        assert (dc.u_max, dc.u_min) == (da.u_max, da.u_min)
     assert differ > 10

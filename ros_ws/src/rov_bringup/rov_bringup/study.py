@@ -110,6 +110,19 @@ def controller_variant(raw: Mapping[str, Any], controller: str) -> dict[str, Any
     return d
 
 
+def apply_overrides(base: dict[str, Any], items: list[str]) -> dict[str, Any]:
+    """``--set key=value`` items of the study scripts (dotted key, YAML value) applied to a
+    scenario mapping in place; returns it. A malformed item raises ValueError."""
+    import yaml
+
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise ValueError(f"--set {item!r}: must be key=value")
+        _set_path(base, key.strip(), yaml.safe_load(value))
+    return base
+
+
 def _set_path(d: dict[str, Any], dotted: str, value: Any) -> None:
     keys = dotted.split(".")
     node = d

@@ -150,6 +150,10 @@ class SampledCbfParams(Section):
     error_quantile_factor: float = param(
         3.0, "tube level = factor x the RMS measured prediction error (as a held force)", gt=0
     )
+    variant_estimates: str = param(
+        "off", "each actuation variant with the estimate its own thrust would have given "
+        "(docs/model_cbf_sampled.md section 4): off or on", choices=("off", "on"),
+    )  # fmt: skip
     position_noise_m: float = param(
         0.003, "1-sigma noise of the measured x1 (sensors.position_sigma_m)", "m", ge=0
     )
@@ -266,6 +270,7 @@ declare_envelope(
                 "gamma_max_m_s2",
                 "gamma_rate_max_m_s3",
                 "fallback_retreat_n",
+                "variant_estimates",
             ),
             (ENVELOPE_FROZEN, _LAW),
         ),
@@ -511,6 +516,8 @@ class SampledCbfSafetyFilter:
                 self._estimates.advance(u)
 
     def _new_estimates(self) -> VariantEstimates | None:
+        if self._params.variant_estimates == "off":
+            return None
         return variant_estimates(self._observer, self._tables.variants, self.sample_period_s)
 
     def reset(self) -> None:
