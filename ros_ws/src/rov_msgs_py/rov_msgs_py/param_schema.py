@@ -429,7 +429,7 @@ def section_rows(cls: type, prefix: str | None = None) -> list[tuple[str, str, s
         default = f.default
         allowed = spec.bounds_text()
         if spec.choices:
-            allowed = " | ".join(spec.choices)
+            allowed = " / ".join(spec.choices)  # (a "|" would split a Markdown table's cell)
         if spec.length:
             allowed = f"{spec.length} values" + (f", each {allowed}" if allowed else "")
         if spec.optional:
