@@ -57,7 +57,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-docs", action="store_true", help="do not write docs/stress.md")
     ap.add_argument("--set", action="append", default=[],
                     help="override of every case's scenario, key=value (YAML), e.g. "
-                         "control.sampled_cbf.variant_estimates=on")  # fmt: skip
+                         "control.sampled_cbf.variant_estimates=own")  # fmt: skip
     args = ap.parse_args(argv)
 
     from rov_bringup.stress import CASES, case_configs, execute_stress_run, summarise

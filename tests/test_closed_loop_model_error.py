@@ -1,8 +1,8 @@
 """The stress suite's ``model_fast`` case (the controller assumes half the thruster lag and one
 sample less latency than the plant has) in the in-process closed loop: with the per-variant
-estimates (``control.sampled_cbf.variant_estimates: on``, rov_control.estimate_variants) the
+estimates (``control.sampled_cbf.variant_estimates: own``, rov_control.estimate_variants) the
 vehicle stays behind delta_1 on this seed; with the observer's estimate given to every variant
-(``off``, the default) it goes 23 mm past it (docs/model_cbf_sampled.md section 4)."""
+(``shared``, the default) it goes 23 mm past it (docs/model_cbf_sampled.md section 4)."""
 
 from __future__ import annotations
 
@@ -33,8 +33,8 @@ def _toward_mm(mode: str) -> float:
 
 
 def test_model_fast_stays_behind_delta_1() -> None:
-    with_correction = _toward_mm("on")
-    without = _toward_mm("off")
+    with_correction = _toward_mm("own")
+    without = _toward_mm("shared")
     assert with_correction <= 1.0
     # The mechanism: the same run with one estimate for every variant goes past delta_1.
     assert without > 10.0

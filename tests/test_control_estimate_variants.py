@@ -99,7 +99,7 @@ def test_filter_without_a_correction_is_unchanged() -> None:
     the filter without it, bit for bit."""
     p = SampledCbfParams(
         actuator_time_constant_s=0.15, measurement_delay_s=T, lag_uncertainty=0.0,
-        latency_uncertainty_samples=0, variant_estimates="on",
+        latency_uncertainty_samples=0, variant_estimates="own",
     )  # fmt: skip
     told = _observer(input="modelled_thrust", actuator_time_constant_s=0.15, actuation_delay_s=T)
     a, b = SampledCbfSafetyFilter(p, T), SampledCbfSafetyFilter(p, T, observer=told)
@@ -116,11 +116,11 @@ def test_filter_without_a_correction_is_unchanged() -> None:
 def test_correction_moves_the_bounds_of_the_variants_only() -> None:
     """The robust set's variants predict with their own estimate: after commands that swing,
     the filter told the observer gives other bounds than the one that is not; with
-    ``variant_estimates: off`` (the default) the same bounds."""
+    ``variant_estimates: shared`` (the default) the same bounds."""
     p = SampledCbfParams(
-        actuator_time_constant_s=0.15, measurement_delay_s=T, variant_estimates="on"
+        actuator_time_constant_s=0.15, measurement_delay_s=T, variant_estimates="own"
     )
-    off = dataclasses.replace(p, variant_estimates="off")
+    off = dataclasses.replace(p, variant_estimates="shared")
     told = _observer(input="modelled_thrust", actuator_time_constant_s=0.15, actuation_delay_s=T)
     a, b = SampledCbfSafetyFilter(p, T), SampledCbfSafetyFilter(p, T, observer=told)
     c = SampledCbfSafetyFilter(off, T, observer=told)

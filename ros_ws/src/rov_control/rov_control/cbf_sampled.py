@@ -151,8 +151,9 @@ class SampledCbfParams(Section):
         3.0, "tube level = factor x the RMS measured prediction error (as a held force)", gt=0
     )
     variant_estimates: str = param(
-        "off", "each actuation variant with the estimate its own thrust would have given "
-        "(docs/model_cbf_sampled.md section 4): off or on", choices=("off", "on"),
+        "shared", "the disturbance estimate of each actuation variant: the received one for "
+        "all (shared) or the one its own thrust would have given (own; docs/model_cbf_sampled.md "
+        "section 4)", choices=("shared", "own"),
     )  # fmt: skip
     position_noise_m: float = param(
         0.003, "1-sigma noise of the measured x1 (sensors.position_sigma_m)", "m", ge=0
@@ -516,7 +517,7 @@ class SampledCbfSafetyFilter:
                 self._estimates.advance(u)
 
     def _new_estimates(self) -> VariantEstimates | None:
-        if self._params.variant_estimates == "off":
+        if self._params.variant_estimates == "shared":
             return None
         return variant_estimates(self._observer, self._tables.variants, self.sample_period_s)
 
