@@ -497,3 +497,52 @@ def test_observer_imu_stops_samples_released_after_the_timeout(context: Any) -> 
     assert node.sync.timed_out_count == 1
     assert all(np.isfinite(conversions.wrench_from_msg(m)[1]).all() for m in out.msgs)
     node.destroy_node()
+
+
+def test_rejected_odometry_brings_the_safe_command_sooner(context: Any) -> None:
+    """After a rejected odometry sample (stamped far ahead: a sensor clock that jumped) the
+    previous command must not act for the whole odometry_timeout_s (0.5 s): the safe command
+    (the retreat) comes once no odometry was accepted for rejected_odometry_timeout_s (0.1 s)."""
+    from rov_msgs_py import conversions
+
+    node, wrench, _ = _filter_node(context)
+    cbs = _callbacks(node)
+    for k in range(10):
+        _set_clock(cbs, t_ns(k))
+        cbs["/rov/odometry"](_odom(t_ns(k), -0.12, 0.0))
+        cbs["/rov/wrench_nominal"](_wrench(t_ns(k), 100.0))
+        node._check_staleness()
+    n_filtered = len(wrench.msgs)
+    assert n_filtered == 10 and not node.stale
+    # From sample 10 the odometry is stamped 5 s ahead (rejected); sim time goes on.
+    retreat_at = None
+    for k in range(10, 20):
+        _set_clock(cbs, t_ns(k))
+        cbs["/rov/odometry"](_odom(t_ns(k) + 5_000_000_000, -0.12, 0.0))
+        node._check_staleness()
+        if node.stale and retreat_at is None:
+            retreat_at = k
+    assert retreat_at is not None
+    # Last accepted at sample 9: stale as soon as more than 0.1 s passed (sample 11), long
+    # before the 0.5 s timeout (sample 17).
+    assert (retreat_at - 9) / RATE_HZ > 0.1
+    assert (retreat_at - 10) / RATE_HZ <= 0.1
+    safe = [conversions.wrench_from_msg(m)[1] for m in wrench.msgs[n_filtered:]]
+    assert safe and all(tau[0] == -200.0 for tau in safe)
+
+
+def test_without_rejections_the_timeout_is_odometry_timeout_s(context: Any) -> None:
+    node, _, _ = _filter_node(context)
+    cbs = _callbacks(node)
+    for k in range(10):
+        _set_clock(cbs, t_ns(k))
+        cbs["/rov/odometry"](_odom(t_ns(k), -0.12, 0.0))
+        cbs["/rov/wrench_nominal"](_wrench(t_ns(k), 100.0))
+        node._check_staleness()
+    stale_at = None
+    for k in range(10, 20):  # odometry simply stops
+        _set_clock(cbs, t_ns(k))
+        node._check_staleness()
+        if node.stale and stale_at is None:
+            stale_at = k
+    assert stale_at is not None and (stale_at - 9) / RATE_HZ > 0.5

@@ -26,6 +26,11 @@ Faults and degraded modes (docs/nodes.md, "The safety filter as the last line of
   (zero thrust is not safe near the structure: before the jet the environment pushes toward
   it), is published stamped with the node clock, with ``odometry_stale = 1``,
   ``input_stale = 1``, ``fallback_active = 1`` and NaN barrier values on ``/rov/cbf/state``;
+  after an odometry sample was rejected (a stamp out of range, a non-finite value) the same
+  happens once no odometry was accepted for ``rejected_odometry_timeout_s`` (0.1 s, 1.5 sample
+  periods): the previous command, which may push toward the structure, must not act for the
+  whole ``odometry_timeout_s`` (measured: a sensor clock 5 s ahead held +500 N for 0.6 s and the
+  bow crossed the face);
 * an odometry sample the plausibility gate does not believe (rov_control.input_gate: a jump
   against the filter's prediction, a stamp that does not advance) is not filtered: the retreat
   is commanded for it, gamma and the filter's state do not move, ``gate_rejected``,
@@ -211,7 +216,16 @@ class CbfSafetyFilterNode(Node):
             "odometry_timeout_s",
             0.5,
             "no odometry accepted for this long (from its arrival: steady clock in realtime, sim "
-            "time in lockstep) triggers the safe (zero) command [s]",
+            "time in lockstep) triggers the safe command (the retreat, then the hold) [s]",
+            check_positive,
+        )
+        self.rejected_odometry_timeout_s = declare_value(
+            self,
+            "rejected_odometry_timeout_s",
+            0.1,
+            "after a rejected odometry sample, no odometry accepted for this long triggers the "
+            "safe command (the previous command may push toward the structure) [s]; the smaller "
+            "of it and odometry_timeout_s holds",
             check_positive,
         )
         check_period = declare_value(
@@ -243,6 +257,8 @@ class CbfSafetyFilterNode(Node):
         self._last_odometry_arrival_ns: int | None = None
         self._watch_start_ns: int | None = None
         self._rejected_since_publish: list[str] = []
+        # An odometry sample rejected since the last accepted one: the shorter timeout holds.
+        self._odometry_rejected = False
         self.stale_samples_dropped = 0
         self._dropping_old = False
         # Degraded-mode flags as last published (a log line per transition, not per sample).
@@ -294,6 +310,7 @@ class CbfSafetyFilterNode(Node):
         self.health.seen(channel, time.monotonic())
         if channel == "odometry":
             self._last_odometry_arrival_ns = self.clock.arrival_ns()
+            self._odometry_rejected = False
             # Arm the deadline for a sample that is now the oldest pending one.
             if self.sync.pending_count == 1 or self._deadline_timer.is_canceled():
                 self._deadline_timer.reset()
@@ -305,6 +322,7 @@ class CbfSafetyFilterNode(Node):
         if reason not in (REJECT_DUPLICATE, REJECT_LATE):
             self._rejected_since_publish.append(f"{channel} {reason}")
             self.health.reject(channel, reason)
+            self._odometry_rejected |= channel == "odometry"
 
     def _reject_non_finite(self, channel: str, t_ns: int) -> None:
         self.get_logger().warning(
@@ -313,6 +331,7 @@ class CbfSafetyFilterNode(Node):
         )
         self._rejected_since_publish.append(f"{channel} non-finite")
         self.health.reject(channel, "non-finite")
+        self._odometry_rejected |= channel == "odometry"
         if channel == "nominal":
             # Remembered (bounded) so that the sample, if it then times out, says why.
             self._faulted_nominal.add(t_ns)
@@ -513,7 +532,12 @@ class CbfSafetyFilterNode(Node):
             self._watch_start_ns = now_ns
         last = self._last_odometry_arrival_ns
         last = self._watch_start_ns if last is None else last
-        stale = now_ns - last > stamps.seconds_to_ns(self.odometry_timeout_s)
+        timeout_s = (
+            min(self.rejected_odometry_timeout_s, self.odometry_timeout_s)
+            if self._odometry_rejected
+            else self.odometry_timeout_s
+        )
+        stale = now_ns - last > stamps.seconds_to_ns(timeout_s)
         if stale != self.stale:
             # One call site per severity: rclpy fixes a call site's severity at its first call
             # ("Logger severity cannot be changed between calls").
@@ -529,7 +553,7 @@ class CbfSafetyFilterNode(Node):
         if stale:
             stamp_ns = self.clock.stamp_ns()
             since = 0 if self._stale_since_ns is None else now_ns - self._stale_since_ns
-            force, mode = self.stage.fallback_surge_n(since * 1e-9 + self.odometry_timeout_s)
+            force, mode = self.stage.fallback_surge_n(since * 1e-9 + timeout_s)
             tau = np.zeros(6)
             tau[0] = force
             values = state_values(
