@@ -950,20 +950,32 @@ def log_hits(data: RunData, node: str, needle: str, lo: float, hi: float) -> int
     return n
 
 
+def _actuator_lag_s(data: RunData) -> float:
+    """The run's thruster lag (its scenario.yaml), behind which the achieved wrench follows."""
+    sc = load_scenario(data.out / "scenario.yaml")
+    return sc.actuation.time_constant_s if sc.actuation.model == "thrusters" else 0.0
+
+
 def retreat_profile(ep: Episode, data: RunData) -> tuple[bool, str]:
-    """After the filter's death: RETREAT_N along -x for RETREAT_S, then zero (achieved surge)."""
+    """After the filter's death: RETREAT_N along -x for RETREAT_S, then zero (achieved surge).
+    With thrusters the achieved surge follows the command through the lag T_a (within 5 % of
+    the retreat after 3 T_a, under 1 N of zero 6 T_a after it; ideal actuation: 1 N and 1e-6 N
+    at once), so the retreat's start and length are judged with 6 T_a of slack."""
     if not data.wrench_t.size:
         return False, "no /sim/wrench_achieved"
+    lag = _actuator_lag_s(data)
+    band = 1.0 if lag == 0.0 else 0.05 * RETREAT_N
+    settle = 6.0 * lag
     after = data.wrench_t >= ep.t0
     t, fx = data.wrench_t[after], data.wrench_x[after]
-    retreat = np.abs(fx + RETREAT_N) < 1.0
+    retreat = np.abs(fx + RETREAT_N) < band
     if not retreat.any():
         return False, f"no {RETREAT_N:.0f} N retreat seen (surge {fx.min():.0f}..{fx.max():.0f} N)"
     t_a, t_b = float(t[retreat].min()), float(t[retreat].max())
-    later = t > t_b + 0.1
-    zero = bool(later.any()) and bool(np.all(np.abs(fx[later]) < 1e-6))
+    later = t > t_b + 0.1 + settle
+    zero = bool(later.any()) and bool(np.all(np.abs(fx[later]) < (1e-6 if lag == 0.0 else 1.0)))
     dur = t_b - t_a
-    ok = abs(dur - RETREAT_S) < 0.3 and zero and t_a - ep.t0 < 1.5
+    ok = abs(dur - RETREAT_S) < 0.3 + settle and zero and t_a - ep.t0 < 1.5 + settle
     return ok, (
         f"retreat {fx[retreat].mean():.0f} N from {t_a - ep.t0:.2f} s after the kill for"
         f" {dur:.2f} s, then {'zero' if zero else 'NOT zero'}"
