@@ -164,8 +164,8 @@ FAULTS: dict[str, Fault] = {
         length_s=2.0,
     ),
     "second_wrench_publisher": Fault(
-        "a second /rov/wrench writer with 1e9 N for 2 s: the simulator refuses it (flagged),"
-        " follows the filter's stream; in band",
+        "a second /rov/wrench writer with 1e9 N for 2 s: the simulator refuses every command"
+        " while it is matched (flagged) and retreats; never past delta_1",
         length_s=2.0,
     ),
     "cpu_starvation": Fault(
@@ -1234,10 +1234,10 @@ Notes (the verdict's evidence):
 What the campaign does not show: the runs share a loaded 2-core machine, so timing-dependent
 outcomes (the SIGSTOP, flood and CPU starvation cases) can differ between runs; faults sharing a
 run start from the state the previous one left (its window must have ended in the band); the
-command integrity check attributes each /rov/wrench to the stream it followed before the foreign
-writer appeared (the DDS writer's sequence number; rclpy 7.1 gives no writer id), which stops an
-accidental second publisher but not one that imitates the stream: only SROS2 / DDS security
-does (docs/running.md); a second /rov/odometry writer (the outlier, NaN and zero-quaternion
+command integrity check cannot tell writers apart (rclpy 7.1 gives no writer id): in realtime
+it refuses every command while a foreign writer is matched and the watchdog retreats (a
+fail-safe stop, not a defence that keeps the task going: only SROS2 / DDS security does,
+docs/running.md); a second /rov/odometry writer (the outlier, NaN and zero-quaternion
 cases) is caught by the content checks, not by its origin.
 """
     path.write_text(portable_paths(text, out_root))

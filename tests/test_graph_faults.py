@@ -267,8 +267,9 @@ class _WrenchAttacker:
     """A second /rov/wrench writer (the launcher's monitor node) sending 1e9 N in [t0, t1) s
     after the simulator's sample 0, then destroyed."""
 
-    def __init__(self, t0_s: float, t1_s: float) -> None:
+    def __init__(self, t0_s: float, t1_s: float, per_call: int = 1) -> None:
         self.t0, self.t1 = t0_s, t1_s
+        self.per_call = per_call
         self.pub: Any = None
         self.sent = 0
         self.closed = False
@@ -290,14 +291,18 @@ class _WrenchAttacker:
             self.closed = True
             return
         w = np.array([1e9, 0.0, 0.0, 0.0, 0.0, 0.0])
-        self.pub.publish(conversions.wrench_to_msg(time.time_ns(), w))
-        self.sent += 1
+        for _ in range(self.per_call):
+            self.pub.publish(conversions.wrench_to_msg(time.time_ns(), w))
+            self.sent += 1
 
 
 def test_second_wrench_publisher_is_refused(tmp_path: Path) -> None:
     """Command integrity (docs/running.md): only the safety filter's /rov/wrench stream is
     applied while a second writer publishes 1e9 N."""
-    attack = _WrenchAttacker(4.0, 6.0)
+    # Early (the filter's writer has published some 30 commands) and fast (about 100 a second):
+    # a rule that follows the filter's sequence numbers was hijacked once the attacker's caught
+    # up (the fault campaign: +500 N toward the pile applied, the bow through the face).
+    attack = _WrenchAttacker(2.0, 5.0, per_call=2)
     result = graph_run.run_graph(
         PAPER,
         tmp_path / "run",
@@ -315,15 +320,18 @@ def test_second_wrench_publisher_is_refused(tmp_path: Path) -> None:
     per = topic_series.load_series(result.bag_dir)
     achieved = per[topics.SIM_WRENCH_ACHIEVED]["tau"]
     assert np.max(np.abs(achieved[:, :3])) <= 500.0 + 1e-9  # never the 1e9 N
-    # The foreign writer's messages are refused, the filter's keep acting: the vehicle (in the
-    # band by ~3 s) never reaches the structure side of the band during or after the attack.
+    # In realtime every message is refused while the foreign writer is matched (no writer id
+    # tells them apart) and the watchdog retreats: the vehicle (in the band by ~3 s) never
+    # reaches the structure side of the band during or after the attack.
     truth = per[topics.SIM_GROUND_TRUTH]
     t_s = (truth["t_ns"] - truth["t_ns"][0]) * 1e-9
-    assert np.max(truth["eta"][t_s > 3.5, 0]) <= -0.08
-    # Hardly any of the filter's own commands were lost (each refusal is a foreign message).
-    assert status["wrench_refused"] >= attack.sent - 5
+    assert np.max(truth["eta"][t_s > 3.0, 0]) <= -0.08
+    # The attacker's messages refused (some are lost in the reader's queue, and the filter's are
+    # refused too while the attacker is matched), and the watchdog's retreat ran.
+    assert status["wrench_refused"] >= 0.8 * attack.sent
+    assert status["command_retreats"] >= 1
     log = (result.out_dir / "logs" / "simulator.log").read_text()
     assert "graph_launcher" in log and "refused" in log
-    # ... and says what happens: the filter's stream goes on (not "thrusters held at zero").
+    # ... and says what happens.
     assert "foreign publisher(s) /graph_launcher" in log
-    assert "keeps applying 'cbf_safety_filter'" in log and "held at zero" not in log
+    assert "every message is refused" in log and "retreats away from the structure" in log

@@ -10,7 +10,6 @@ wrench). The assertions are on which wrench acted in which sample, never on wall
 
 from __future__ import annotations
 
-import math
 import subprocess
 import sys
 import threading
@@ -174,18 +173,25 @@ def test_simulator_retreats_then_holds_when_the_commands_stop(
     n = round(duration_s * RATE_HZ) - 1
     assert sorted(acted) == list(range(n)), sorted(acted)
     last = answered - 1
-    hold_samples = math.floor(DEFAULTS.timeout_s * RATE_HZ + 1e-9)
-    retreat_samples = round(DEFAULTS.retreat_duration_s * RATE_HZ)
+
+    def t_ns(k: int) -> int:  # the simulator's sample instants (integer ns, sim time)
+        return round(k * 1e9 / RATE_HZ)
+
+    timeout_ns = round(DEFAULTS.timeout_s * 1e9)
+    retreat_ns = round(DEFAULTS.retreat_duration_s * 1e9)
+    start_ns = t_ns(last) + timeout_ns  # the retreat starts when the last command is that old
+    first_retreat = None
     for k in range(n):
         tau = acted[k]
-        if k <= last + hold_samples:
-            expected = command  # fresh, then held while younger than timeout_s
-        elif k <= last + hold_samples + retreat_samples:
+        if t_ns(k) - t_ns(last) <= timeout_ns:
+            expected = command  # fresh, then held while at most timeout_s old
+        elif t_ns(k) - start_ns < retreat_ns:
             expected = np.array([-DEFAULTS.retreat_force_n, 0, 0, 0, 0, 0])
+            first_retreat = k if first_retreat is None else first_retreat
         else:
             expected = np.array([-DEFAULTS.hold_force_n, 0, 0, 0, 0, 0])
         np.testing.assert_array_equal(tau, expected, err_msg=f"sample {k}")
-    assert _surge(acted[last + hold_samples + 1]) < 0.0  # away from the structure (-x body)
+    assert first_retreat is not None and _surge(acted[first_retreat]) < 0.0  # away (-x body)
     final = status[-1]
     assert final["command_retreats"] == 1 and final["command_mode"] == "hold"
     assert "retreat, 200 N along body -x" in log and "hold, 0 N along body -x" in log

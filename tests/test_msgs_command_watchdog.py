@@ -25,15 +25,17 @@ def test_fresh_command_then_retreat_then_hold() -> None:
     """The last command while younger than timeout_s, then retreat_force_n along -x for
     retreat_duration_s, then hold_force_n along -x; a fresh command ends the fallback."""
     p = CommandWatchdogParams(hold_force_n=20.0)
+    assert p.timeout_s == 0.2  # three samples at 15 Hz (the module docstring says why)
     w = CommandWatchdog(p)
+    t_out = S // 5
     assert w.offer(10 * S, TOWARD, arrival_ns=100 * S) is None
-    np.testing.assert_array_equal(w.wrench(100 * S + S // 2), TOWARD)  # 0.5 s: still fresh
+    np.testing.assert_array_equal(w.wrench(100 * S + t_out), TOWARD)  # 0.2 s: still fresh
     assert w.mode == MODE_COMMAND
-    retreat = w.wrench(100 * S + S // 2 + 1)
+    retreat = w.wrench(100 * S + t_out + 1)
     np.testing.assert_array_equal(retreat, [-200.0, 0, 0, 0, 0, 0])
     assert w.mode == MODE_RETREAT and w.retreats == 1
-    np.testing.assert_array_equal(w.wrench(103 * S + S // 2 - 1), retreat)  # 3 s of retreat
-    np.testing.assert_array_equal(w.wrench(103 * S + S // 2), [-20.0, 0, 0, 0, 0, 0])
+    np.testing.assert_array_equal(w.wrench(103 * S + t_out - 1), retreat)  # 3 s of retreat
+    np.testing.assert_array_equal(w.wrench(103 * S + t_out), [-20.0, 0, 0, 0, 0, 0])
     assert w.mode == MODE_HOLD
     np.testing.assert_array_equal(w.wrench(1000 * S), [-20.0, 0, 0, 0, 0, 0])  # hold lasts
     assert w.offer(11 * S, TOWARD * 0.5, arrival_ns=1000 * S) is None
@@ -66,8 +68,8 @@ def test_a_stream_that_never_starts_is_a_stream_that_stopped() -> None:
     w = CommandWatchdog()
     np.testing.assert_array_equal(w.wrench(5 * S), np.zeros(6))  # not armed: idle
     w.start(5 * S)
-    np.testing.assert_array_equal(w.wrench(5 * S + S // 2), np.zeros(6))
-    assert w.wrench(5 * S + S)[0] == -200.0 and w.mode == MODE_RETREAT
+    np.testing.assert_array_equal(w.wrench(5 * S + S // 5), np.zeros(6))
+    assert w.wrench(5 * S + S // 2)[0] == -200.0 and w.mode == MODE_RETREAT
 
 
 def test_parameters_validated_like_every_section() -> None:

@@ -138,15 +138,12 @@ def test_simulator_band_default_is_the_filters() -> None:
 
 
 def test_foreign_writer_line_says_what_happens_on_the_resolved_topic() -> None:
-    following = foreign_writer_line(
-        "/rov2/rov/wrench", ["/rov2/intruder"], "cbf_safety_filter", True
-    )
-    assert following.startswith("/rov2/rov/wrench: foreign publisher(s) /rov2/intruder")
-    assert "refused" in following and "keeps applying 'cbf_safety_filter'" in following
-    assert "held at zero" not in following
-    blind = foreign_writer_line("/rov/wrench", ["/x", "/y"], "cbf_safety_filter", False)
-    assert "/x, /y" in blind and "every message is refused" in blind
-    assert "lockstep holds the previous wrench" in blind
+    rt = foreign_writer_line("/rov2/rov/wrench", ["/rov2/intruder"], "cbf_safety_filter", True)
+    assert rt.startswith("/rov2/rov/wrench: foreign publisher(s) /rov2/intruder")
+    assert "every message is refused" in rt and "retreats away from the structure" in rt
+    ls = foreign_writer_line("/rov/wrench", ["/x", "/y"], "cbf_safety_filter", False)
+    assert "/x, /y" in ls and "awaited sample" in ls
+    assert "'cbf_safety_filter''s commands keep acting" in ls
 
 
 def test_progress_line_shows_the_running_status() -> None:

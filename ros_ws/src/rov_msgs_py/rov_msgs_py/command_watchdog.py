@@ -33,9 +33,13 @@ vehicle driver contract):
   A constant force along body -x is not a safer hold: without attitude control the vehicle
   tumbles within some 10 s, body -x stops pointing away, and a 30 N hold brought it back to
   -0.61 m. Zero is safe only after the retreat (from the band it is what crossed the face);
-* 0.5 s timeout: a stall of a sample or two keeps the last command (the zero-order hold the
-  controller is designed for, at most -0.094 m in the cases above), little enough that the
-  vehicle has not yet moved far (issue 18: 2.3 s from the band to the face).
+* 0.2 s timeout (3 samples at 15 Hz): a stall of a sample or two keeps the last command (the
+  zero-order hold the controller is designed for), and no longer: the sampled-data filter's
+  backup condition lets a command act for one sample before the retreat, and it commands up to
+  the full 500 N toward the structure to bring the vehicle back from delta_2. With 0.5 s the
+  fault campaign measured the filter SIGSTOPped at its last command and the vehicle 23 mm past
+  delta_1 (the paper's filter, which never commands that hard, stayed at -0.094 m in the cases
+  above with 0.5 s).
 
 No ROS imports; times are integer nanoseconds.
 """
@@ -80,7 +84,7 @@ class CommandWatchdogParams(Section):
 
     SECTION: ClassVar[str] = "command_watchdog"
     timeout_s: float = param(
-        0.5, "no fresh command for this long (arrival clock) starts the retreat", "s", gt=0
+        0.2, "no fresh command for this long (arrival clock) starts the retreat", "s", gt=0
     )
     max_command_age_s: float = param(
         0.5, "realtime: a command stamped more than this before the clock is dropped", "s", gt=0

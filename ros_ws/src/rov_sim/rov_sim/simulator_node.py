@@ -45,10 +45,10 @@ Command integrity (docs/running.md, securing the graph): ``/rov/wrench`` is appl
 every writer matched to the simulator's subscription belongs to the node ``wrench_source_node``
 (the safety filter). rclpy 7.1 (Jazzy) gives no publisher GID in a message's MessageInfo; while
 any other writer is matched (DDS match count above the configured node's publishers in the graph,
-or a publisher of another node in the graph), only the continuation of the stream followed so far
-(the writer's publication sequence number, +1 per message) is applied and every other message is
-refused, with one warning naming the foreign node(s). Every accepted wrench is clipped to
-``wrench_limits``.
+or a publisher of another node in the graph), realtime refuses every message (the command
+watchdog then retreats and holds: fail-safe) and lockstep applies only the command stamped for
+the awaited sample, with one error line naming the foreign node(s) (``rov_sim.wrench_source``).
+Every accepted wrench is clipped to ``wrench_limits``.
 
 Command watchdog (the last hop's fallback, ``rov_sim.command_gate`` over
 ``rov_msgs_py.command_watchdog``, parameters ``command_watchdog.*``): a command is applied once,
@@ -528,7 +528,7 @@ class SimulatorNode(Node):
                     graph_topic(self, topics.ROV_WRENCH),
                     new,
                     self.wrench_source_node,
-                    following_stream=self._stream_seq is not None,
+                    realtime=self.time_mode == "realtime",
                 )
             )
         self._sources_ok = not named and not unknown
@@ -590,23 +590,15 @@ class SimulatorNode(Node):
             self._emit(self.k + 1)
 
     def _follows_source_stream(self, info: Any, trusted_writers: bool) -> bool:
-        """Attribute a /rov/wrench to its writer by the writer's sequence number.
-
-        rclpy 7.1 gives no writer GID, but each DDS writer numbers its samples 1, 2, 3, ...
-        (``publication_sequence_number``). While only the configured node writes, every message
-        is accepted and its number remembered; while a foreign writer is matched, only the next
-        number of the stream followed so far is accepted, so the foreign writer's messages are
-        refused and the filter's keep acting. A writer that imitates the stream (stamps and
-        sequence) is not stopped by this: that needs DDS security (docs/running.md).
-        """
+        """Whether a /rov/wrench may act: always while only the configured node writes; while a
+        foreign writer is matched, in lockstep (the awaited-stamp check follows, which a writer
+        stamping with its own clock never passes), never in realtime (no writer id tells the
+        writers apart; the watchdog's retreat takes over: rov_sim.wrench_source)."""
         seq = info.get("publication_sequence_number") if isinstance(info, dict) else None
         if trusted_writers:
             self._stream_seq = seq
             return True
-        if seq is None or self._stream_seq is None or seq != self._stream_seq + 1:
-            return False
-        self._stream_seq = seq
-        return True
+        return self.time_mode == "lockstep"
 
     def _on_wrench(self, msg: WrenchStamped, info: Any) -> None:
         try:
