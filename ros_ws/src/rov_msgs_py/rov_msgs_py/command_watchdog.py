@@ -39,7 +39,8 @@ vehicle driver contract):
   the full 500 N toward the structure to bring the vehicle back from delta_2. With 0.5 s the
   fault campaign measured the filter SIGSTOPped at its last command and the vehicle 23 mm past
   delta_1 (the paper's filter, which never commands that hard, stayed at -0.094 m in the cases
-  above with 0.5 s).
+  above with 0.5 s; with 0.2 s, `scripts/retreat_check.py`: worst -0.0935 m with the watchdog,
+  the hold never closer than 2.00 m, zero thrust up to +0.097 m).
 
 No ROS imports; times are integer nanoseconds.
 """
