@@ -499,6 +499,15 @@ def test_observer_imu_stops_samples_released_after_the_timeout(context: Any) -> 
     node.destroy_node()
 
 
+def _filtered_samples(node: Any, cbs: dict[str, Any], n: int) -> None:
+    """n ordinary samples (odometry in the band, a nominal of 100 N), the staleness checked."""
+    for k in range(n):
+        _set_clock(cbs, t_ns(k))
+        cbs["/rov/odometry"](_odom(t_ns(k), -0.12, 0.0))
+        cbs["/rov/wrench_nominal"](_wrench(t_ns(k), 100.0))
+        node._check_staleness()
+
+
 def test_rejected_odometry_brings_the_safe_command_sooner(context: Any) -> None:
     """After a rejected odometry sample (stamped far ahead: a sensor clock that jumped) the
     previous command must not act for the whole odometry_timeout_s (0.5 s): the safe command
@@ -507,11 +516,7 @@ def test_rejected_odometry_brings_the_safe_command_sooner(context: Any) -> None:
 
     node, wrench, _ = _filter_node(context)
     cbs = _callbacks(node)
-    for k in range(10):
-        _set_clock(cbs, t_ns(k))
-        cbs["/rov/odometry"](_odom(t_ns(k), -0.12, 0.0))
-        cbs["/rov/wrench_nominal"](_wrench(t_ns(k), 100.0))
-        node._check_staleness()
+    _filtered_samples(node, cbs, 10)
     n_filtered = len(wrench.msgs)
     assert n_filtered == 10 and not node.stale
     # From sample 10 the odometry is stamped 5 s ahead (rejected); sim time goes on.
@@ -534,11 +539,7 @@ def test_rejected_odometry_brings_the_safe_command_sooner(context: Any) -> None:
 def test_without_rejections_the_timeout_is_odometry_timeout_s(context: Any) -> None:
     node, _, _ = _filter_node(context)
     cbs = _callbacks(node)
-    for k in range(10):
-        _set_clock(cbs, t_ns(k))
-        cbs["/rov/odometry"](_odom(t_ns(k), -0.12, 0.0))
-        cbs["/rov/wrench_nominal"](_wrench(t_ns(k), 100.0))
-        node._check_staleness()
+    _filtered_samples(node, cbs, 10)
     stale_at = None
     for k in range(10, 20):  # odometry simply stops
         _set_clock(cbs, t_ns(k))
