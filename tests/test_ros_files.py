@@ -286,7 +286,10 @@ def test_launch_files_are_plain_xml_of_the_frontend() -> None:
         assert root.tag == "launch"
         text = path.read_text(encoding="utf-8")
         assert ros_files.HEADER in text
-        assert "/work/" not in text and "/home/" not in text  # no machine paths
+        # No path of the machine that generated them: the checkout and the home directory (a
+        # home of "/" is every absolute name, so it is not looked for).
+        assert str(REPO) not in text
+        assert len(Path.home().parts) < 2 or f"{Path.home()}/" not in text
 
 
 def test_layout_reads_the_graph_topics() -> None:
