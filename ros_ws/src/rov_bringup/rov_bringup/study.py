@@ -36,6 +36,8 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
+import yaml
+
 CONTROLLERS = (
     "paper_cbf",
     "nominal",
@@ -113,8 +115,6 @@ def controller_variant(raw: Mapping[str, Any], controller: str) -> dict[str, Any
 def apply_overrides(base: dict[str, Any], items: list[str]) -> dict[str, Any]:
     """``--set key=value`` items of the study scripts (dotted key, YAML value) applied to a
     scenario mapping in place; returns it. A malformed item raises ValueError."""
-    import yaml
-
     for item in items:
         key, sep, value = item.partition("=")
         if not sep or not key.strip():

@@ -343,7 +343,6 @@ class SimulatorNode(Node):
         self.wrench_clipped = 0
         self.wrench_stale = 0
         self.foreign_publishers: list[str] = []
-        self._stream_seq: int | None = None
         self._warned_foreign: set[str] = set()
         self._sources_checked_ns = -1
         self._sources_matched = -1
@@ -589,18 +588,17 @@ class SimulatorNode(Node):
         else:
             self._emit(self.k + 1)
 
-    def _follows_source_stream(self, info: Any, trusted_writers: bool) -> bool:
+    def _command_may_act(self, trusted_writers: bool) -> bool:
         """Whether a /rov/wrench may act: always while only the configured node writes; while a
         foreign writer is matched, in lockstep (the awaited-stamp check follows, which a writer
         stamping with its own clock never passes), never in realtime (no writer id tells the
         writers apart; the watchdog's retreat takes over: rov_sim.wrench_source)."""
-        seq = info.get("publication_sequence_number") if isinstance(info, dict) else None
-        if trusted_writers:
-            self._stream_seq = seq
-            return True
-        return self.time_mode == "lockstep"
+        return trusted_writers or self.time_mode == "lockstep"
 
     def _on_wrench(self, msg: WrenchStamped, info: Any) -> None:
+        # ``info`` (the message info) is no longer read: the foreign-writer rule does not follow
+        # writer sequence numbers any more (rov_sim.wrench_source); the signature stays so the
+        # executor set-up measured in docs/executors.md is unchanged.
         try:
             t_ns, tau = conversions.wrench_from_msg(msg)
         except ValueError as exc:
@@ -613,7 +611,7 @@ class SimulatorNode(Node):
             return
         if self.done or self._finish_at is not None:
             return
-        trusted = self._follows_source_stream(info, self._wrench_sources_ok())
+        trusted = self._command_may_act(self._wrench_sources_ok())
         if not trusted:
             self.wrench_refused += 1
             return  # a foreign writer's message: ignored, the filter's stream keeps acting
