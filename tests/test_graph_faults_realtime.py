@@ -105,7 +105,11 @@ def test_future_stamped_odometry_is_rejected_and_the_filter_keeps_acting(
     assert gaps.max() < 2.5 * PERIOD_S
     state = per[topics.ROV_CBF_STATE]
     assert state["input_rejected"].sum() >= 1  # the one rejected message, flagged
-    assert np.all(state["odometry_stale"][state["stamp_s"] * 1e9 > odom_ns[0] + 2e9] == 0.0)
+    # Up to the last genuine sample: once the simulator has finished, its truth and so the
+    # sensors stop, and the filter rightly reports its odometry stale until the launcher stops it.
+    t_state_ns = state["stamp_s"] * 1e9
+    running = (t_state_ns > odom_ns[0] + 2e9) & (t_state_ns <= odom_ns.max())
+    assert np.all(state["odometry_stale"][running] == 0.0)
     x1 = _x1_after_entry(per)
     assert np.all(x1 <= DELTA_1_M), x1.max()
     for node in ("reference_source", "disturbance_observer", "nominal_controller"):

@@ -26,21 +26,24 @@ def test_realtime_graph_runs_at_the_sensor_rate_and_answers_every_sample(tmp_pat
         PAPER, tmp_path / "rt", mode="realtime", duration_s=8.0, domain_id=domain
     )
     assert result.ok, result.failures
-    per_topic = topic_series.load_series(result.bag_dir, [topics.ROV_ODOMETRY, topics.ROV_WRENCH])
+    per_topic = topic_series.load_series(
+        result.bag_dir, [topics.ROV_ODOMETRY, topics.ROV_WRENCH, topics.SIM_GROUND_TRUTH]
+    )
     odom_t = per_topic[topics.ROV_ODOMETRY]["t_ns"]
+    truth_t = per_topic[topics.SIM_GROUND_TRUTH]["t_ns"]
     wrench = per_topic[topics.ROV_WRENCH]
-    # The sensors sample at 15 Hz on the wall clock: the stamp grid is 1/15 s apart.
+    # The sensors sample the truth stream on its own 15 Hz grid (docs/running.md, realtime
+    # timing): every stamp is a truth stamp, and consecutive samples are four 60 Hz truths apart.
     assert odom_t.size >= 100
-    assert abs(np.median(np.diff(odom_t)) * 1e-9 - 1 / 15) < 0.1 / 15
+    assert np.isin(odom_t, truth_t).all()
+    assert np.all(np.abs(np.diff(odom_t) - 4e9 / 60.0) <= 1.0)
     # Every measurement got its command, stamped with the sample it answers (the last few may be
     # in flight when the run stops), and no command is NaN.
     assert np.isin(odom_t, wrench["t_ns"])[:-3].all()
     assert np.all(np.isfinite(wrench["tau"]))
 
     series = series_from_bag(result.bag_dir)
-    # Rows on the simulator's time (not before its sample 0), strictly increasing. How soon the
-    # first one comes is the wall clock's business (the sensors' first tick after the first
-    # truth plus a DDS hop: measured 0.068-0.088 s on a loaded machine), not a bound to assert.
+    # Rows on the simulator's time (not before its sample 0), strictly increasing.
     assert 0.0 <= series["t_s"][0] and np.all(np.diff(series["t_s"]) > 0.0)
     # The truth (published every physics step on the simulator's clock) is the latest one
     # published before each sample, and the filter state joined by its stamp: both complete.

@@ -6,8 +6,11 @@ Lockstep (default): one sample per ground-truth message; ``/sim/ground_truth`` a
 ``SensorModel.sample`` turns them into ``/rov/odometry`` (pose covariance diag(eta_sigma^2) with
 the Euler-angle variances in the rotation block, twist covariance diag(nu_sigma^2)) and
 ``/rov/imu`` (specific force, angular rate, orientation, covariances), both stamped with the
-truth stamp. Realtime: a timer at ``sensors.rate_hz`` on the system clock samples the latest
-truth and stamps with the timer's time.
+truth stamp. Realtime (``rov_sim.realtime_timing``): a sample is taken on the truth stream's own
+``sensors.rate_hz`` grid, stamped with the truth stamp (the instant of the state), and published
+``realtime_publish_lead_s`` before its latency ``actuation.measurement_delay_s`` is over: the
+simulator applies the answering command at the end of that latency, so the chain has the lead as
+its compute budget and the loop's latency is the modelled one (docs/running.md, realtime timing).
 
 The noise is seeded like the in-process runner (``rov_sim.sensors.sensor_seed``): the same
 scenario seed gives the same noise stream, sample for sample.
@@ -19,9 +22,10 @@ stepped or stuck driver clock; settable at run time, from the next measurement) 
 ``dropout.odometry`` / ``dropout.imu`` (``rov_sim.sensor_clock.SensorDropout``: that stream is
 not published while true; the fault campaign's sensor dropouts).
 
-In realtime the sampling timer runs on the steady clock: a step of the system clock (an NTP
-correction) must not stall or burst the 15 Hz measurements; the stamps stay the system clock at
-the measurement, as the driver contract says (docs/interface.md).
+In realtime the truth stamps come from the simulator's steady-clock schedule (system time at its
+start plus steady time since), so a step of the system clock (an NTP correction) neither stalls nor
+bursts the 15 Hz measurements; the stamps are the system clock at the measurement, as the driver
+contract says (docs/interface.md).
 """
 
 from __future__ import annotations
@@ -33,7 +37,6 @@ from typing import Any
 import numpy as np
 from geometry_msgs.msg import AccelStamped
 from nav_msgs.msg import Odometry
-from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rov_msgs_py import conversions, qos, stamps, topics
 from rov_msgs_py.diagnostics import WARN, Condition, NodeHealth
@@ -43,6 +46,7 @@ from rov_msgs_py.node_parameters import (
     LOCKSTEP_SYNC_TIMEOUT_S,
     REALTIME_SYNC_TIMEOUT_S,
     build,
+    check_non_negative,
     check_positive,
     declare_tree,
     declare_value,
@@ -52,6 +56,7 @@ from rov_msgs_py.runtime_params import RuntimeParameters
 from rov_msgs_py.sample_sync import StampSynchronizer, SyncedSample, sample_time_s
 from sensor_msgs.msg import Imu
 
+from rov_sim.realtime_timing import MeasurementSchedule
 from rov_sim.sensor_clock import SensorClock, SensorClockFault, SensorDropout
 from rov_sim.sensors import Measurement, SensorModel, sensor_seed
 from rov_sim.simulator_node import (
@@ -61,6 +66,10 @@ from rov_sim.simulator_node import (
 )
 
 NODE_NAME = "sensors"
+# Three physics steps: the truth reaches the sensors up to a late tick after its stamp and the
+# chain then answers within 20-25 ms on this 2-core machine (docs/running.md, realtime timing),
+# so the command is there before the latency is over.
+REALTIME_PUBLISH_LEAD_S = 0.05
 HEALTH_CONDITIONS: dict[str, Condition] = {
     "accel_late": Condition(WARN, "last truth sample without its accel: latest used"),
 }
@@ -105,16 +114,32 @@ class SensorsNode(Node):
             check_positive,
         )
         scenario = build("scenario_file", load_scenario_with_seed, path, seed)
+        delay_s = scenario.actuation.measurement_delay_s
+        lead_s = declare_value(
+            self,
+            "realtime_publish_lead_s",
+            REALTIME_PUBLISH_LEAD_S,
+            "realtime: a measurement is published this long before its latency "
+            "(actuation.measurement_delay_s) is over: the chain's compute budget [s]",
+            check_non_negative,
+        )
+        realtime = self.time_mode == "realtime"
         self.model = SensorModel(
             scenario.sensors,
             scenario.environment.gravity_m_s2,
             sensor_seed(scenario.seed),
-            delay_s=scenario.actuation.measurement_delay_s,
+            # Realtime delays by the schedule below instead of whole samples of the model.
+            delay_s=0.0 if realtime else delay_s,
+        )
+        half_step_ns = stamps.seconds_to_ns(0.5 * scenario.timing.physics_step_s)
+        self.schedule: MeasurementSchedule[tuple[int, Measurement]] = MeasurementSchedule(
+            stamps.seconds_to_ns(1.0 / scenario.sensors.rate_hz),
+            stamps.seconds_to_ns(max(0.0, delay_s - lead_s)),
+            half_step_ns,
         )
         self.sync = StampSynchronizer(
             key="truth", matched=("accel",), timeout_ns=stamps.seconds_to_ns(timeout)
         )
-        self._latest: tuple[Any, np.ndarray] | None = None
         self._latest_accel: np.ndarray | None = None
         self._last_out: tuple[int, bytes, bytes] | None = None
         self._odom_pub = contract_publisher(self, Odometry, topics.ROV_ODOMETRY)
@@ -141,12 +166,6 @@ class SensorsNode(Node):
         lean_subscription(
             self, AccelStamped, topics.SIM_GROUND_TRUTH_ACCEL, self._on_accel, sim_qos
         )
-        if self.time_mode == "realtime":
-            self.create_timer(
-                1.0 / scenario.sensors.rate_hz,
-                self._on_realtime_timer,
-                clock=Clock(clock_type=ClockType.STEADY_TIME),
-            )
         self.get_logger().info(
             f"sensors ready: {self.time_mode}, seed {scenario.seed} "
             f"(noise stream {sensor_seed(scenario.seed)}), {scenario.sensors}"
@@ -176,9 +195,10 @@ class SensorsNode(Node):
             self.health.reject("truth", "non-finite")
             return
         odom = conversions.odometry_from_msg(msg)
-        self._latest = (odom, self._latest_accel if self._latest_accel is not None else None)
         if self.time_mode == "lockstep":
             self._add("truth", odom.t_ns, odom)
+        else:
+            self._on_realtime_truth(odom.t_ns, odom)
 
     def _on_accel(self, msg: AccelStamped) -> None:
         if not conversions.is_finite_message(msg):
@@ -206,13 +226,17 @@ class SensorsNode(Node):
         self._publish(sample.stamp_ns, odom, np.zeros(6) if nu_dot is None else nu_dot)
 
     def _publish(self, t_ns: int, truth: Any, nu_dot: np.ndarray) -> None:
-        self._take_faults()
         m = self.model.sample(sample_time_s(t_ns), truth.eta, truth.nu, nu_dot)
         if m is None:  # measurement latency: nothing has arrived yet (docs/model_actuation.md)
             return
         # A delayed sample keeps the stamp of the instant it was taken (t_ns * 1e-9 round trip
-        # is exact below 2^53 ns).
-        t_ns = self._stamp(round(m.t_s * 1e9))
+        # is exact below 2^53 ns: sim time).
+        self._publish_measurement(round(m.t_s * 1e9), m)
+
+    def _publish_measurement(self, taken_ns: int, m: Measurement) -> None:
+        """Publish the measurement taken at taken_ns (its stamp, through the clock fault)."""
+        self._take_faults()
+        t_ns = self._stamp(taken_ns)
         # Serialised bytes, published as they are (rov_msgs_py.cdr_writers).
         odom, imu = odometry_cdr(t_ns, m), imu_cdr(t_ns, m)
         self._last_out = (t_ns, odom, imu)
@@ -249,12 +273,16 @@ class SensorsNode(Node):
         """The measurement's stamp through the simulated clock fault (none by default)."""
         return self.clock_fault.stamp(t_ns)  # t_ns itself without a fault
 
-    def _on_realtime_timer(self) -> None:
-        if self._latest is None:
-            return
-        truth, _ = self._latest
-        nu_dot = self._latest_accel if self._latest_accel is not None else np.zeros(6)
-        self._publish(self.get_clock().now().nanoseconds, truth, nu_dot)
+    def _on_realtime_truth(self, t_ns: int, truth: Any) -> None:
+        """Realtime: take a sample on the sensors' grid, publish those whose time has come."""
+        if self.schedule.is_sample(t_ns):
+            nu_dot = self._latest_accel if self._latest_accel is not None else np.zeros(6)
+            m = self.model.sample(sample_time_s(t_ns), truth.eta, truth.nu, nu_dot)
+            assert m is not None  # the model has no delay line in realtime
+            # The truth's own stamp: system-clock nanoseconds do not survive a float round trip.
+            self.schedule.push(t_ns, (t_ns, m))
+        for taken_ns, m in self.schedule.due(t_ns):
+            self._publish_measurement(taken_ns, m)
 
 
 def main(args: Sequence[str] | None = None) -> None:

@@ -32,14 +32,16 @@ The lockstep deadline rule (docs/nodes.md): the simulator is the deadline author
 synchronisation timeouts (4 stages x 5 s on sim time), so a slow hop under load delays a sample
 but never changes it.
 
-Realtime: the plant is integrated against the wall clock in steps of 1 / ``realtime_rate_hz``,
-with the latest ``/rov/wrench`` held; stamps are the system clock. A step published more than
-one step after its due time (the timer ran late, e.g. a CPU-starved process) is a missed
-deadline of the simulator ("tick late by > 1 physics step"); a ``/rov/wrench`` that arrives more
-than one control sample period after its stamp (the measurement it answers) is a late command of
-the chain, counted for the filter (the wrench's source) ("wrench older than 1 sample period on
-arrival"). ``/sim/status`` carries both in ``deadlines`` (node -> missed, cause, worst lateness)
-besides the simulator's own ``missed_deadlines`` (docs/running.md, missed deadlines).
+Realtime: the plant is integrated against the wall clock in steps of 1 / ``realtime_rate_hz``;
+stamps are the system clock. A ``/rov/wrench`` acts from the first step at or after its stamp
+plus ``actuation.measurement_delay_s`` (``rov_sim.realtime_timing``: the modelled latency, as in
+lockstep, not the chain's wall time) and is held until the next one acts. A step published more
+than one step after its due time (the timer ran late, e.g. a CPU-starved process) is a missed
+deadline of the simulator ("tick late by > 1 physics step"); a ``/rov/wrench`` that arrives
+after its due step (with no latency modelled: more than one control sample period after its
+stamp) is a late command of the chain, counted for the filter (the wrench's source); it acts
+from the next step. ``/sim/status`` carries both in ``deadlines`` (node -> missed, cause, worst
+lateness) besides the simulator's own ``missed_deadlines`` (docs/running.md, missed deadlines).
 
 Command integrity (docs/running.md, securing the graph): ``/rov/wrench`` is applied only while
 every writer matched to the simulator's subscription belongs to the node ``wrench_source_node``
@@ -81,8 +83,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
-from rov_msgs_py import cdr_views, cdr_writers, conversions, frames, qos, topics
-from rov_msgs_py.command_watchdog import CommandWatchdogParams
+from rov_msgs_py import cdr_views, cdr_writers, conversions, frames, qos, stamps, topics
+from rov_msgs_py.command_watchdog import MODE_COMMAND, CommandWatchdogParams
 from rov_msgs_py.diagnostics import ERROR, OK, WARN, Condition, NodeHealth
 from rov_msgs_py.node_health import NodeDiagnostics
 from rov_msgs_py.node_io import (
@@ -112,6 +114,7 @@ from std_msgs.msg import String
 from rov_sim.command_gate import CommandGate
 from rov_sim.plant import DISTURBANCE_KEYS, Plant, PlantOutput
 from rov_sim.plant_config import PlantConfig, load_plant_config
+from rov_sim.realtime_timing import CommandSchedule
 from rov_sim.sim_monitor_node import SimMonitor
 from rov_sim.wrench_source import foreign_writer_line
 
@@ -319,6 +322,12 @@ class SimulatorNode(Node):
             self.scenario.timing.sample_period_s
         )
 
+        # Realtime: a command acts from stamp + the measurement latency, as in lockstep, not on
+        # arrival (rov_sim.realtime_timing; the sensors publish early enough for it).
+        self.command_schedule = CommandSchedule(
+            stamps.seconds_to_ns(self.scenario.actuation.measurement_delay_s),
+            stamps.seconds_to_ns(0.5 * self.scenario.timing.physics_step_s),
+        )
         self.k = 0
         self.missed_deadlines = 0
         self.max_tick_late_ns = 0
@@ -619,10 +628,14 @@ class SimulatorNode(Node):
         if self.time_mode == "realtime":
             age_ns = self.get_clock().now().nanoseconds - t_ns
             self.commands_received += 1
-            if age_ns > self.scenario.timing.sample_period_s * 1e9:
-                self.late_commands += 1
             self.max_command_age_ns = max(self.max_command_age_ns, age_ns)
-            self._take_command(t_ns, tau)  # stale or replayed: dropped (counted, logged)
+            # Stale or replayed: dropped (counted, logged); else queued for its due step.
+            if self._take_command(t_ns, tau):
+                late = self.command_schedule.offer(t_ns, tau)
+                if self.command_schedule.delay_ns == 0:
+                    # No latency modelled: no command can act at its own stamp in realtime.
+                    late = age_ns > self.scenario.timing.sample_period_s * 1e9
+                self.late_commands += int(late)
             return
         if not self._waiting or t_ns != self._expected_stamp_ns():
             # A late answer to a sample already advanced past, or a stray stamp: the sample
@@ -686,8 +699,9 @@ class SimulatorNode(Node):
         elapsed_ns = int((time.monotonic() - self._wall_t0) * 1e9)
         start_ns = self._rt_start_ns
         steps = 0
-        # The last fresh command, or the retreat / hold once commands stopped.
-        self.tau = self.command_gate.wrench(self._gate_arrival_ns())
+        # The retreat / hold once fresh commands stopped, else the scheduled command per step.
+        fallback = self.command_gate.wrench(self._gate_arrival_ns())
+        commanding = self.command_gate.mode == MODE_COMMAND
         step_ns = sample_time_ns(1, self.rate_hz)
         while self.k < self.n_samples and sample_time_ns(self.k, self.rate_hz) <= elapsed_ns:
             due_ns = sample_time_ns(self.k, self.rate_hz)
@@ -696,6 +710,8 @@ class SimulatorNode(Node):
                 # Published more than one step after its due time: the tick ran late.
                 self.missed_deadlines += 1
             self.max_tick_late_ns = max(self.max_tick_late_ns, late_ns)
+            scheduled = self.command_schedule.take(start_ns + due_ns)
+            self.tau = scheduled if commanding else fallback
             self._publish_sample(start_ns + due_ns)
             if not self._step_plant(self.k):
                 return
@@ -717,6 +733,14 @@ class SimulatorNode(Node):
             }
         step_ms = 1e3 / self.rate_hz
         period_ms = self.scenario.timing.sample_period_s * 1e3
+        delay_ms = self.command_schedule.delay_ns * 1e-6
+        late_cause = (
+            f"/rov/wrench arrived after its due step (stamp + {delay_ms:.1f} ms of measurement"
+            " latency): it acted late"
+            if self.command_schedule.delay_ns
+            else f"/rov/wrench older than 1 sample period ({period_ms:.1f} ms) on arrival"
+            " at the simulator"
+        )
         return {
             NODE_NAME: {
                 "missed": self.missed_deadlines,
@@ -725,8 +749,7 @@ class SimulatorNode(Node):
             },
             self.wrench_source_node or "wrench_source": {
                 "missed": self.late_commands,
-                "cause": f"/rov/wrench older than 1 sample period ({period_ms:.1f} ms) on arrival"
-                " at the simulator",
+                "cause": late_cause,
                 "received": self.commands_received,
                 "max_age_s": self.max_command_age_ns * 1e-9,
             },
