@@ -199,6 +199,9 @@ class ReferenceSampledCbfSafetyFilter:
         self.gamma: float = p.gamma0
         self._gamma_rate_prev = 0.0
         self._t_prev: float | None = None
+        self._t_first: float | None = None
+        self._t_last_step: float | None = None
+        self._history_untrusted = 0  # samples left without error-level checks
         self._u_hist: deque[float] = deque([0.0] * HISTORY_SAMPLES, maxlen=HISTORY_SAMPLES)
         self._coupling_prev: tuple[float, float, float, float] | None = None  # t, c_v, b, u
         self._a_c = 0.0
@@ -209,6 +212,16 @@ class ReferenceSampledCbfSafetyFilter:
         self._step = 0
         self._reach: deque[tuple[float, float]] = deque()  # (t, reach), window maximum
         self._saturated_retreat = False
+
+    def _initial_caution_n(self, t_s: float) -> float:
+        p = self._params
+        if self._t_first is None:
+            self._t_first = t_s
+        if p.initial_caution_n <= 0.0:
+            return 0.0
+        return p.initial_caution_n * math.exp(
+            -max(t_s - self._t_first, 0.0) / p.initial_caution_time_s
+        )
 
     # -- measured quantities ----------------------------------------------------------------
     def _coupling_acceleration(self, t_s: float, x2: float, b: float, u: float) -> float:
@@ -259,6 +272,10 @@ class ReferenceSampledCbfSafetyFilter:
         level_now = max(
             p.disturbance_error_bound_n, p.error_quantile_factor * dist_rms / tb.check_tube
         )
+        if self._history_untrusted > 0:
+            self._history_untrusted -= 1
+            self._pending.clear()
+            return min(level_now, p.disturbance_error_max_n)
         # The prediction made check_steps samples ago, with the commands issued since.
         while self._pending and self._pending[0][0] < self._step - tb.check_steps:
             self._pending.popleft()
@@ -312,13 +329,17 @@ class ReferenceSampledCbfSafetyFilter:
         feat = np.empty(N_STATE_PARAMS + HISTORY_SAMPLES)
         feat[0], feat[1], feat[2] = x1, x2, w
         feat[N_STATE_PARAMS:] = b * hist
+        if self._t_last_step is not None and t_s - self._t_last_step > 1.5 * self.sample_period_s:
+            self._history_untrusted = HISTORY_SAMPLES  # a gap: what acted in it is unknown
+        self._t_last_step = t_s
         level = self._error_bound_n(x1, feat, b)
         self._step += 1
 
         edge = self._forward_edge(t_s, eta)
         free = tb.p_map @ feat  # x1 on the horizon with u_k = U = 0, every variant
         margin = p.position_margin_m + p.velocity_margin_m_s * tb.vel_shape
-        tube_f = (level + m * self.gamma) * tb.tube + margin
+        level_f = level + m * self.gamma + self._initial_caution_n(t_s)
+        tube_f = level_f * tb.tube + margin
         tube_b = level * tb.tube + margin
         beta, kappa = tb.beta, tb.kappa
         lam = p.decay_rate
@@ -371,7 +392,7 @@ class ReferenceSampledCbfSafetyFilter:
             **base.__dict__,
             clearance_m=p.face_north_m - x1 - reach,
             forward_edge_m=edge,
-            error_bound_n=level + m * self.gamma,
+            error_bound_n=level_f,
             operability_margin_m=room,
             operability_alarm=room < p.operability_alarm_margin_m,
         )
@@ -410,6 +431,7 @@ class ReferenceSampledCbfSafetyFilter:
         the predictor's history must hold every command that acts."""
         self._record(u_n)
         self._step += 1
+        self._history_untrusted = HISTORY_SAMPLES
 
     def _integrate_gamma(self, t_s: float) -> None:
         """eq. (21), the rate of the previous sample held over the interval, bounded."""

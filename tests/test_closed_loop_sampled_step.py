@@ -40,6 +40,7 @@ PARAMS = {
     "slow_two_samples": _params(0.3, 2, latency_uncertainty_samples=2, gamma0=0.4),
     "no_robust_set": _params(0.15, 1, lag_uncertainty=0.0, latency_uncertainty_samples=0),
     "task_side_assumed": _params(0.15, 1, task_side_variants="assumed"),
+    "initial_caution": _params(0.15, 1, initial_caution_n=250.0, initial_caution_time_s=3.0),
 }
 
 

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from rov_control.cbf_filter import CbfParams, CbfSafetyFilter
 from rov_control.cbf_sampled import (
+    HISTORY_SAMPLES,
     SampledCbfParams,
     SampledCbfSafetyFilter,
     build_tables,
@@ -195,6 +196,56 @@ def test_inside_the_band_at_rest_the_nominal_passes() -> None:
     assert u == pytest.approx(37.0, abs=1e-6)
     assert not d.active and not d.bounds_crossed and d.u_min < 37.0 < d.u_max
     assert d.operability_margin_m > 0.02 and not d.operability_alarm
+
+
+def test_initial_caution_tightens_only_the_forward_bound_and_decays_exponentially() -> None:
+    """The forward tube's level is floor + initial_caution_n exp(-t / initial_caution_time_s)
+    from the first trusted sample on (gamma 0 at rest in the band); the backward bound is the
+    one without the caution, and the forward one tighter while the caution lasts."""
+    plain = SampledCbfSafetyFilter(_params(), T)
+    cautious = SampledCbfSafetyFilter(
+        _params(initial_caution_n=250.0, initial_caution_time_s=10.0), T
+    )
+    floor = _params().disturbance_error_bound_n
+    for k in range(151):
+        t = 100.0 + k * T  # the caution's clock starts at the first sample, not at t = 0
+        _, d0 = _step(plain, -0.115, 0.0, 37.0, t=t)
+        _, d1 = _step(cautious, -0.115, 0.0, 37.0, t=t)
+        assert d0.error_bound_n == floor
+        assert d1.error_bound_n == pytest.approx(floor + 250.0 * math.exp(-k * T / 10.0), rel=1e-12)
+        assert d1.u_min == d0.u_min
+        assert d1.u_max < d0.u_max
+
+
+def _level_during_an_unannounced_retreat(before: str) -> list[float]:
+    """The measured tube level while the measured position runs away from every prediction
+    (3 cm per sample with no measured velocity: a motion the filter's history cannot explain),
+    after ``before``: nothing, one fallback command (record_command), or a 0.2 s gap in the
+    filter's own steps."""
+    flt = SampledCbfSafetyFilter(_params(), T)
+    for k in range(60):
+        _step(flt, -0.115, 0.0, 0.0, t=k * T)
+    t0 = 60 * T
+    if before == "fallback":
+        flt.record_command(-200.0)
+        t0 += T
+    elif before == "gap":
+        t0 += 3 * T
+    levels = []
+    for k in range(HISTORY_SAMPLES):
+        _, d = _step(flt, -0.115 - 0.03 * k, 0.0, 0.0, t=t0 + k * T)
+        levels.append(d.error_bound_n)
+    return levels
+
+
+def test_after_a_fallback_or_a_gap_the_error_level_is_not_learnt_from_the_fault() -> None:
+    """For one history length after a command the filter did not choose, or a gap in its own
+    steps, its predictions rest on commands that may not be what acted: the measured error level
+    is held (module docstring 4). The same motion without either raises it."""
+    floor = _params().disturbance_error_bound_n
+    assert max(_level_during_an_unannounced_retreat("fallback")) == floor
+    assert max(_level_during_an_unannounced_retreat("gap")) == floor
+    assert max(_level_during_an_unannounced_retreat("none")) > 2.0 * floor
 
 
 def test_rushing_at_the_structure_the_filter_retreats_at_the_limit() -> None:

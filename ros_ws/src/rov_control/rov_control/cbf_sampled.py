@@ -150,6 +150,14 @@ class SampledCbfParams(Section):
     error_quantile_factor: float = param(
         3.0, "tube level = factor x the RMS measured prediction error (as a held force)", gt=0
     )
+    initial_caution_n: float = param(
+        0.0, "extra force toward the structure in the forward tube at the filter's first sample, "
+        "decaying with initial_caution_time_s: the prior before the prediction error is "
+        "measured (docs/model_cbf_sampled.md section 4)", "N", ge=0,
+    )  # fmt: skip
+    initial_caution_time_s: float = param(
+        10.0, "decay time constant of initial_caution_n", "s", gt=0
+    )
     variant_estimates: str = param(
         "shared", "the disturbance estimate of each actuation variant: the received one for "
         "all (shared) or the one its own thrust would have given (own; docs/model_cbf_sampled.md "
@@ -251,6 +259,7 @@ declare_envelope(
                 "min_clearance_m",
                 "attitude_window_s",
                 "operability_alarm_margin_m",
+                "initial_caution_n",
             ),
             (TIGHTEN_RAISE, _ROBUST),
         ),
@@ -263,6 +272,7 @@ declare_envelope(
                 "horizon_s",
                 "recovery_rate",
                 "error_adaptation_time_s",
+                "initial_caution_time_s",
                 "t1_s",
                 "k1",
                 "k2",
@@ -526,6 +536,9 @@ class SampledCbfSafetyFilter:
         self.gamma: float = p.gamma0
         self._gamma_rate_prev = 0.0
         self._t_prev: float | None = None
+        self._t_first: float | None = None  # the first trusted sample (initial caution's origin)
+        self._t_last_step: float | None = None
+        self._history_untrusted = 0  # samples left without error-level checks
         self._u_hist: deque[float] = deque([0.0] * HISTORY_SAMPLES, maxlen=HISTORY_SAMPLES)
         self._coupling_prev: tuple[float, float, float, float] | None = None  # t, c_v, b, u
         self._a_c = 0.0
@@ -601,8 +614,15 @@ class SampledCbfSafetyFilter:
         level_now = max(
             p.disturbance_error_bound_n, p.error_quantile_factor * dist_rms / tb.check_tube
         )
-        # The prediction made check_steps samples ago, with the commands issued since.
         pending = self._pending
+        if self._history_untrusted > 0:
+            # After a fallback or a gap in the filter's own steps the command history holds
+            # commands it did not choose, or that may not have acted (the last hop's retreat):
+            # a prediction over it measures the fault, not the sea (module docstring 4).
+            self._history_untrusted -= 1
+            pending.clear()
+            return min(level_now, p.disturbance_error_max_n)
+        # The prediction made check_steps samples ago, with the commands issued since.
         while pending and pending[0][0] < self._step - tb.check_steps:
             pending.popleft()
         if pending and pending[0][0] == self._step - tb.check_steps:
@@ -621,6 +641,18 @@ class SampledCbfSafetyFilter:
             )
         pending.append((self._step, features, b_delta))
         return min(level_now, p.disturbance_error_max_n)
+
+    def _initial_caution_n(self, t_s: float) -> float:
+        """The forward tube's prior (module docstring 4): initial_caution_n at the first trusted
+        sample, decaying with the error level's time constant, so that the structure's side is
+        covered while the measured prediction error is still being learnt."""
+        p = self._params
+        if self._t_first is None:
+            self._t_first = t_s
+        if p.initial_caution_n <= 0.0:
+            return 0.0
+        age = max(t_s - self._t_first, 0.0)
+        return p.initial_caution_n * math.exp(-age / p.initial_caution_time_s)
 
     # -- the step ----------------------------------------------------------------------------
     def step(
@@ -663,6 +695,9 @@ class SampledCbfSafetyFilter:
         feat[0], feat[1], feat[2] = x1, x2, w
         feat[N_STATE_PARAMS:] = b * hist
         b_delta = None if delta is None else b * delta
+        if self._t_last_step is not None and t_s - self._t_last_step > 1.5 * self.sample_period_s:
+            self._history_untrusted = HISTORY_SAMPLES  # a gap: what acted in it is unknown
+        self._t_last_step = t_s
         level = self._error_bound_n(x1, feat, b, b_delta)
         self._step += 1
 
@@ -689,7 +724,10 @@ class SampledCbfSafetyFilter:
         rest_feat[N_STATE_PARAMS:] = b * hold
         np.matmul(tb.p_map, rest_feat, out=wk.rest)
         sc = wk.scalars
-        sc[0], sc[1], sc[2], sc[3], sc[4] = level + m * self.gamma, level, edge, b, back
+        # The forward tube's level: the measured one, gamma's force toward the structure (the
+        # counterpart of "- gamma" in U_f, eq. 20) and the initial caution (section 4).
+        level_f = level + m * self.gamma + self._initial_caution_n(t_s)
+        sc[0], sc[1], sc[2], sc[3], sc[4] = level_f, level, edge, b, back
         sc[5], sc[6], sc[7], sc[8] = p.decay_rate, p.recovery_rate, p.delta_2_m, hold
         bounds = wk.bounds
         backup_bounds(
@@ -731,7 +769,7 @@ class SampledCbfSafetyFilter:
                 *base.values(),
                 p.face_north_m - x1 - reach,  # clearance_m
                 edge,  # forward_edge_m
-                level + m * self.gamma,  # error_bound_n
+                level_f,  # error_bound_n
                 room,  # operability_margin_m
                 room < p.operability_alarm_margin_m,  # operability_alarm
             )
@@ -746,6 +784,7 @@ class SampledCbfSafetyFilter:
         self._advance_estimates()
         self._record(u_n)
         self._step += 1
+        self._history_untrusted = HISTORY_SAMPLES
 
     def _integrate_gamma(self, t_s: float) -> None:
         """eq. (21), the rate of the previous sample held over the interval, bounded."""
