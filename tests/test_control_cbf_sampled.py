@@ -202,7 +202,7 @@ def test_initial_caution_tightens_only_the_forward_bound_and_decays_exponentiall
     """The forward tube's level is floor + initial_caution_n exp(-t / initial_caution_time_s)
     from the first trusted sample on (gamma 0 at rest in the band); the backward bound is the
     one without the caution, and the forward one tighter while the caution lasts."""
-    plain = SampledCbfSafetyFilter(_params(), T)
+    plain = SampledCbfSafetyFilter(_params(initial_caution_n=0.0), T)
     cautious = SampledCbfSafetyFilter(
         _params(initial_caution_n=250.0, initial_caution_time_s=10.0), T
     )
@@ -222,7 +222,7 @@ def _level_during_an_unannounced_retreat(before: str) -> list[float]:
     (3 cm per sample with no measured velocity: a motion the filter's history cannot explain),
     after ``before``: nothing, one fallback command (record_command), or a 0.2 s gap in the
     filter's own steps."""
-    flt = SampledCbfSafetyFilter(_params(), T)
+    flt = SampledCbfSafetyFilter(_params(initial_caution_n=0.0), T)
     for k in range(60):
         _step(flt, -0.115, 0.0, 0.0, t=k * T)
     t0 = 60 * T
@@ -399,7 +399,13 @@ def test_never_past_the_forward_edge_under_lag_and_latency(ta: float, dm: int) -
     150 N step, five times the tube's floor, pushes away (measured: 34 mm at 0.3 s of lag with
     one sample of latency, docs/model_cbf_sampled.md)."""
     for seed in range(2):
-        p = _params(ta, dm)
+        # With the default start-up caution (section 4) the structure's side holds too; the far
+        # side's 4 cm is the filter's without it (the caution gives up the task side first).
+        cautious = _simulate(
+            SampledCbfSafetyFilter(_params(ta, dm), T), ta, dm, (-0.115, 0.0), seed
+        )
+        assert cautious.max() <= BAND[1], (ta, dm, seed, cautious.max())
+        p = _params(ta, dm, initial_caution_n=0.0)
         xs = _simulate(SampledCbfSafetyFilter(p, T), ta, dm, (-0.115, 0.0), seed)
         assert xs.max() <= BAND[1], (ta, dm, seed, xs.max())
         assert xs.min() >= BAND[0] - 0.04, (ta, dm, seed, xs.min())
@@ -421,9 +427,10 @@ def test_heave_pitch_coupling_is_seen_through_the_full_kinematics() -> None:
 
 
 def test_after_a_violation_the_vehicle_is_back_in_the_band_within_10_s() -> None:
-    """Started 4 cm past delta_1 and 6 cm beyond delta_2: inside within 10 s, no lock-out."""
+    """Started 4 cm past delta_1 and 6 cm beyond delta_2: inside within 10 s, no lock-out (the
+    start-up caution off: at a start it holds the vehicle back by design, section 4)."""
     for x0 in ((-0.04, 0.0), (-0.21, 0.0)):
-        p = _params(0.15, 1)
+        p = _params(0.15, 1, initial_caution_n=0.0)
         flt = SampledCbfSafetyFilter(p, T)
         xs = _simulate(flt, 0.15, 1, x0, seed=1, duration_s=30.0, nominal_n=80.0)
         t = np.arange(xs.size) * T / 20

@@ -151,7 +151,7 @@ class SampledCbfParams(Section):
         3.0, "tube level = factor x the RMS measured prediction error (as a held force)", gt=0
     )
     initial_caution_n: float = param(
-        0.0, "extra force toward the structure in the forward tube at the filter's first sample, "
+        250.0, "extra force toward the structure in the forward tube at the filter's first sample, "
         "decaying with initial_caution_time_s: the prior before the prediction error is "
         "measured (docs/model_cbf_sampled.md section 4)", "N", ge=0,
     )  # fmt: skip
