@@ -64,15 +64,19 @@ def test_sampled_filter_keeps_the_band_with_thrusters_lag_and_latency(actuated) 
     """paper_actuated: 8 thrusters with allocation, 0.15 s lag, one sample of latency."""
     m = {c: r.summary for c, r in actuated.items()}
     s = actuated["sampled_cbf"].series
-    # Measured (60 s): in band 1.000, max violation 0 m; true x1 in [-0.1288, -0.1046] m after
-    # the first entry (the run starts outside the band at -0.2 m).
-    assert m["sampled_cbf"]["time_in_band_after_entry"] >= 0.999
+    # The run starts outside the band at -0.2 m; the start-up caution (docs/model_cbf_sampled.md
+    # section 4) holds the vehicle back while it lasts. Measured (60 s): entry at 10.3 s, 0.997 in
+    # band after it (0.5 mm beyond delta_2 just after the entry), 1.000 from t = 30 s (three
+    # time constants) with true x1 in [-0.1172, -0.0977] m; never past delta_1.
+    assert m["sampled_cbf"]["time_in_band_after_entry"] >= 0.99
     assert m["sampled_cbf"]["max_violation_m"] <= 0.005
     x1 = s["eta_true"][:, 0]
     inside = (x1 >= BAND[0]) & (x1 <= BAND[1])
     k_enter = int(np.argmax(inside))
     assert inside[k_enter]
-    assert x1[k_enter:].min() >= BAND[0] - 0.005 and x1[k_enter:].max() <= BAND[1] + 0.005
+    assert x1[k_enter:].min() >= BAND[0] - 0.005 and x1[k_enter:].max() <= BAND[1]
+    late = s["t_s"] >= 30.0
+    assert inside[late].mean() >= 0.999
     # Ahead of both others. Measured (60 s): nominal only 0.893 / 45 mm (the k_p, k_d loop of
     # Tab. V is nearly undamped with this lag and latency, docs/model_cbf_sampled.md), the
     # paper's filter 0.081 / 192 mm.

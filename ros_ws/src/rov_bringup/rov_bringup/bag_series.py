@@ -12,7 +12,8 @@ Time and ground truth. The metrics are judged on ground-truth time, which no sen
 
 * lockstep (the odometry stamps are the simulator's sample instants): the rows are the odometry
   stamps, the ground truth is the message with the same stamp, ``t_s`` is that stamp;
-* otherwise (realtime, the sensors stamp with their own clock): the rows are the odometry
+* realtime (the simulator's recorded ``/sim/status`` says so; without a status, odometry stamps
+  that are not the simulator's): the rows are the odometry
   messages in the order they were published (their DDS source timestamp: the publishing
   process's clock when it wrote the message, which a wrong header stamp does not change), each
   with the ground truth the simulator had published by then, and ``t_s`` is the instant of the
@@ -124,7 +125,17 @@ def series_from_bag(
 
     truth = per_topic.get(topics.SIM_GROUND_TRUTH)
     series: dict[str, np.ndarray]
-    if truth is None or truth["t_ns"].size == 0 or _on_truth_stamps(odom["t_ns"], truth["t_ns"]):
+    # A realtime run's odometry is stamped with truth stamps too (the sensors sample the truth
+    # stream's grid, docs/running.md, realtime timing), but only its publication order is immune
+    # to a sensor clock fault: the simulator's recorded time mode decides, the stamps only
+    # without a status.
+    status = sim_status(bag) if truth is not None and truth["t_ns"].size else None
+    realtime = (status or {}).get("time_mode") == "realtime"
+    if (
+        truth is None
+        or truth["t_ns"].size == 0
+        or (not realtime and _on_truth_stamps(odom["t_ns"], truth["t_ns"]))
+    ):
         grid = np.unique(odom["t_ns"])  # sorted; a duplicated stamp is one sample
         # t_s counts from the first sample (0 in lockstep, where stamps are sim time).
         series = {"t_s": (grid - grid[0]) * 1e-9, "t_ns": grid.astype(np.int64)}
