@@ -106,11 +106,14 @@ def _on_truth_stamps(stamps_ns: np.ndarray, truth_ns: np.ndarray) -> bool:
 
 
 def series_from_bag(
-    bag: str | Path, invalid: dict[str, int] | None = None
+    bag: str | Path,
+    invalid: dict[str, int] | None = None,
+    status: dict[str, Any] | None = None,
 ) -> dict[str, np.ndarray]:
     """The Series (docs/CONTRACTS.md) of a bag: one row per control sample, on ground-truth
     time (module docstring). Recorded messages that are invalid for their topic are skipped and
-    counted in ``invalid``."""
+    counted in ``invalid``; ``status``: the bag's :func:`sim_status` if the caller has read it
+    already (else it is read here when the bag has ground truth)."""
     per_topic = topic_series.load_series(bag, invalid=invalid)
     odom = per_topic.get(topics.ROV_ODOMETRY)
     if odom is None or odom["t_ns"].size == 0:
@@ -129,7 +132,8 @@ def series_from_bag(
     # stream's grid, docs/running.md, realtime timing), but only its publication order is immune
     # to a sensor clock fault: the simulator's recorded time mode decides, the stamps only
     # without a status.
-    status = sim_status(bag) if truth is not None and truth["t_ns"].size else None
+    if status is None and truth is not None and truth["t_ns"].size:
+        status = sim_status(bag)
     realtime = (status or {}).get("time_mode") == "realtime"
     if (
         truth is None
@@ -251,14 +255,14 @@ def write_outputs(
     scenario = load_scenario(scenario_file)
     params = control_params(scenario)
     invalid: dict[str, int] = {}
-    series = series_from_bag(bag, invalid)
+    status = sim_status(bag) or {}  # read once: the series' time base and the summary use it
+    series = series_from_bag(bag, invalid, status)
     if invalid:
         print(
             "invalid recorded messages skipped: "
             + ", ".join(f"{t} {n}" for t, n in sorted(invalid.items())),
             file=sys.stderr,
         )
-    status = sim_status(bag) or {}
     step_t, step_n, window = observer_step(scenario, series)
     wall = status.get("wall_time_s")
     metrics = compute_metrics(

@@ -644,8 +644,8 @@ class SampledCbfSafetyFilter:
 
     def _initial_caution_n(self, t_s: float) -> float:
         """The forward tube's prior (module docstring 4): initial_caution_n at the first trusted
-        sample, decaying with the error level's time constant, so that the structure's side is
-        covered while the measured prediction error is still being learnt."""
+        sample, decaying with initial_caution_time_s, so that the structure's side is covered
+        while the measured prediction error is still being learnt."""
         p = self._params
         if self._t_first is None:
             self._t_first = t_s
